@@ -1,0 +1,50 @@
+# pomdp-il: `make demo` and `make test` do all their own set-up on a fresh machine.
+SHELL := /bin/bash
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+DEMO_STORE := $(CURDIR)/.store
+
+# lerobot 0.6.1 needs Python 3.12: take python3.12 from PATH, else a pyenv 3.12, else fail clearly.
+define find_python312
+$(shell for c in "$$PYTHON312" python3.12 $$(ls -d $$HOME/.pyenv/versions/3.12*/bin/python3.12 /root/.pyenv/versions/3.12*/bin/python3.12 2>/dev/null | sort -rV); do \
+  if [ -n "$$c" ] && command -v "$$c" >/dev/null 2>&1 && "$$c" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 12))' 2>/dev/null; then command -v "$$c"; break; fi; done)
+endef
+
+.PHONY: install demo test lint format bench constraints clean
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml constraints.txt
+	@PY312="$(strip $(call find_python312))"; \
+	if [ -z "$$PY312" ]; then echo "error: no Python 3.12 found (set PYTHON312=/path/to/python3.12, or 'pyenv install 3.12')" >&2; exit 1; fi; \
+	echo "using $$PY312"; \
+	if [ ! -x $(PY) ] || ! $(PY) -c 'import sys; sys.exit(sys.version_info[:2] != (3, 12))'; then rm -rf $(VENV); "$$PY312" -m venv $(VENV); fi
+	$(PY) -m pip install --quiet -c constraints.txt -e ".[dev]"
+	@touch $(STAMP)
+
+demo: install
+	$(VENV)/bin/collect --env memory-s11 --expert dp --start left_room --episodes 200 --seed 0 --store $(DEMO_STORE)
+	$(VENV)/bin/pomdp datasets list --store $(DEMO_STORE)
+	$(VENV)/bin/pomdp datasets show memory-s11-dp-left_room --store $(DEMO_STORE)
+	$(VENV)/bin/pomdp datasets verify memory-s11-dp-left_room --store $(DEMO_STORE)
+
+test: install
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/pytest
+
+lint:
+	$(VENV)/bin/ruff check --fix .
+	$(VENV)/bin/ruff format .
+
+bench: install
+	$(PY) benchmarks/bench_collect.py
+
+constraints:
+	$(PY) -m pip freeze --exclude-editable | grep -v '^pomdp-il' > constraints.new
+	(echo "# Pinned versions for a reproducible install (pip install -c constraints.txt -e .[dev])."; \
+	 echo "# Regenerate with: make constraints"; cat constraints.new) > constraints.txt; rm constraints.new
+
+clean:
+	rm -rf $(VENV) $(DEMO_STORE) .pytest_cache .ruff_cache

@@ -1,0 +1,34 @@
+"""What every command line of the project shares: one-line errors and exit codes."""
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+
+from pomdp_datasets.errors import PomdpError
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line on stderr and exit code 2, no usage dump."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def run(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None, prog: str) -> int:
+    """Run a command's ``main``; a ``PomdpError`` becomes one line and its exit code, not a traceback."""
+    try:
+        return main(argv)
+    except PomdpError as err:
+        print(f"{prog}: error: {err}", file=sys.stderr)
+        return err.exit_code
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+
+
+def positive_int(text: str) -> int:
+    """argparse type for counts: rejects non-integers here, leaves range checks to the library."""
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid whole number {text!r}") from None

@@ -1,0 +1,30 @@
+"""Errors the command line turns into one clear line and an exit code."""
+
+from collections.abc import Iterable
+
+
+class PomdpError(Exception):
+    """A failure the user should see as one line, without a traceback (exit code 1)."""
+
+    exit_code = 1
+
+
+class BadInputError(PomdpError, ValueError):
+    """The user asked for something that does not exist or is malformed (exit code 2)."""
+
+    exit_code = 2
+
+
+def bad_choice(what: str, value: object, choices: Iterable[object]) -> BadInputError:
+    """Build the error for a value that is not one of the valid choices.
+
+    Args:
+        what: What the value names, e.g. ``"env"`` or ``"start"``.
+        value: The value given.
+        choices: The valid values.
+
+    Returns:
+        A ``BadInputError`` whose message quotes the bad value and lists the choices.
+    """
+    listed = ", ".join(str(c) for c in choices)
+    return BadInputError(f"unknown {what} {value!r}; valid choices: {listed}")

@@ -1,0 +1,152 @@
+"""The manifest beside LeRobot's meta: lineage, parameters, counts, per-file sha256, content hash.
+
+The content hash covers the dataset's files (``data/`` and ``meta/``), not the manifest itself, so the
+same seed and parameters give the same hash whenever and wherever they are collected.
+"""
+
+import hashlib
+import json
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from pomdp_datasets.errors import PomdpError
+
+MANIFEST_FILE = "manifest.json"
+HASHED_FOLDERS = ("data", "meta")
+MANIFEST_FORMAT = 1
+
+
+class IntegrityError(PomdpError):
+    """Stored files do not match their manifest."""
+
+
+@dataclass
+class Manifest:
+    """What a dataset version is, where it came from, and the hashes that pin its bytes."""
+
+    name: str
+    version: str
+    parent: str | None
+    env: str
+    env_id: str
+    start: str
+    expert: str
+    expert_params: dict
+    seed: int
+    episode_seeds: list[int]
+    episodes: int
+    frames: int
+    success_rate: float
+    mean_length: float
+    package_version: str
+    git_commit: str | None
+    created: str
+    command: list[str]
+    lerobot_codebase_version: str
+    files: dict[str, dict] = field(default_factory=dict)
+    content_hash: str = ""
+    extra: dict = field(default_factory=dict)
+    format: int = MANIFEST_FORMAT
+
+    @property
+    def ref(self) -> str:
+        return f"{self.name}@{self.version}"
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), indent=2, sort_keys=False) + "\n"
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Manifest":
+        known = {f for f in cls.__dataclass_fields__}
+        return cls(**{k: v for k, v in data.items() if k in known})
+
+    def write(self, folder: Path) -> None:
+        write_file_synced(Path(folder) / MANIFEST_FILE, self.to_json().encode())
+
+
+def read_manifest(folder: Path) -> Manifest:
+    """Read ``manifest.json`` from a dataset folder.
+
+    Raises:
+        IntegrityError: If it is missing or not valid JSON of the expected shape.
+    """
+    path = Path(folder) / MANIFEST_FILE
+    try:
+        return Manifest.from_dict(json.loads(path.read_text()))
+    except FileNotFoundError as err:
+        raise IntegrityError(f"missing manifest: {path}") from err
+    except (json.JSONDecodeError, TypeError) as err:
+        raise IntegrityError(f"unreadable manifest {path}: {err}") from err
+
+
+def sha256_file(path: Path, block: int = 1 << 20) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        while chunk := handle.read(block):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def dataset_files(folder: Path) -> list[str]:
+    """Relative POSIX paths of every hashed file in a dataset folder, sorted."""
+    folder = Path(folder)
+    paths = [p for name in HASHED_FOLDERS for p in (folder / name).rglob("*") if p.is_file()]
+    return sorted(p.relative_to(folder).as_posix() for p in paths)
+
+
+def hash_files(folder: Path) -> dict[str, dict]:
+    """``{relative path: {"sha256", "bytes"}}`` for every hashed file in ``folder``."""
+    folder = Path(folder)
+    return {
+        rel: {"sha256": sha256_file(folder / rel), "bytes": (folder / rel).stat().st_size}
+        for rel in dataset_files(folder)
+    }
+
+
+def content_hash(files: dict[str, dict]) -> str:
+    """One sha256 over the sorted ``path sha256`` lines of ``files``."""
+    lines = "".join(f"{path} {files[path]['sha256']}\n" for path in sorted(files))
+    return "sha256:" + hashlib.sha256(lines.encode()).hexdigest()
+
+
+def verify_folder(folder: Path, manifest: Manifest | None = None) -> list[str]:
+    """Re-hash a dataset folder against its manifest.
+
+    Returns:
+        One problem per line (``missing``, ``modified``, ``unexpected`` file, or a content hash that
+        does not match its files); empty when the folder is intact.
+    """
+    folder = Path(folder)
+    manifest = manifest or read_manifest(folder)
+    problems = []
+    if content_hash(manifest.files) != manifest.content_hash:
+        problems.append(f"manifest: content hash {manifest.content_hash} does not match its file list")
+    present = set(dataset_files(folder))
+    for rel, expected in sorted(manifest.files.items()):
+        if rel not in present:
+            problems.append(f"missing: {rel}")
+        elif sha256_file(folder / rel) != expected["sha256"]:
+            problems.append(f"modified: {rel} (sha256 differs from the manifest)")
+    problems.extend(f"unexpected: {rel}" for rel in sorted(present - set(manifest.files)))
+    return problems
+
+
+def write_file_synced(path: Path, data: bytes) -> None:
+    with open(path, "wb") as handle:
+        handle.write(data)
+        handle.flush()
+        os.fsync(handle.fileno())
+
+
+def fsync_tree(folder: Path) -> None:
+    """fsync every file and folder under ``folder`` so a rename publishes durable bytes."""
+    for dirpath, _, filenames in os.walk(folder):
+        for name in filenames:
+            with open(os.path.join(dirpath, name), "rb") as handle:
+                os.fsync(handle.fileno())
+        fd = os.open(dirpath, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)

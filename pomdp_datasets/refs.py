@@ -1,0 +1,91 @@
+"""Dataset references: ``NAME@VERSION``, ``NAME`` (latest) and ``hub:ORG/REPO@VERSION``."""
+
+import re
+from dataclasses import dataclass
+
+from pomdp_datasets.errors import BadInputError
+
+NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9._-]{0,99}$")
+# Content versions must not parse as PEP 440: LeRobot reads PEP 440 tags as codebase versions.
+VERSION_PATTERN = re.compile(r"^r([1-9][0-9]*)$")
+REPO_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*/[A-Za-z0-9][A-Za-z0-9._-]*$")
+HUB_PREFIX = "hub:"
+REF_FORMS = "NAME@rN, NAME (latest) or hub:ORG/REPO@rN"
+
+
+@dataclass(frozen=True)
+class DatasetRef:
+    """A parsed dataset reference.
+
+    Attributes:
+        name: Dataset name in the local store, or ``ORG/REPO`` for a Hub ref.
+        version: ``rN``, or None for the latest version.
+        hub: True for a Hub ref.
+    """
+
+    name: str
+    version: str | None = None
+    hub: bool = False
+
+    def __str__(self) -> str:
+        prefix = HUB_PREFIX if self.hub else ""
+        suffix = f"@{self.version}" if self.version else ""
+        return f"{prefix}{self.name}{suffix}"
+
+
+def version_number(version: str) -> int:
+    """The integer N of a version ``rN``.
+
+    Raises:
+        BadInputError: If the version is not of the form ``rN`` with N >= 1.
+    """
+    match = VERSION_PATTERN.match(version)
+    if match is None:
+        raise BadInputError(f"bad version {version!r}; versions look like r1, r2, ...")
+    return int(match.group(1))
+
+
+def format_version(number: int) -> str:
+    """The version string ``rN`` for N >= 1."""
+    if number < 1:
+        raise BadInputError(f"bad version number {number!r}; versions start at r1")
+    return f"r{number}"
+
+
+def check_name(name: str) -> str:
+    """Return ``name`` if it is a valid dataset name, else raise ``BadInputError``."""
+    if not NAME_PATTERN.match(name):
+        raise BadInputError(
+            f"bad dataset name {name!r}; names use lowercase letters, digits, '.', '_' and '-', "
+            "and start with a letter or digit"
+        )
+    return name
+
+
+def parse_ref(text: str) -> DatasetRef:
+    """Parse a user-facing dataset reference.
+
+    Args:
+        text: ``NAME@rN``, ``NAME`` or ``hub:ORG/REPO[@rN]``.
+
+    Returns:
+        The parsed reference.
+
+    Raises:
+        BadInputError: If the text is not one of those forms; the message names it and the forms.
+    """
+    hub = text.startswith(HUB_PREFIX)
+    body = text[len(HUB_PREFIX) :] if hub else text
+    name, sep, version = body.partition("@")
+    if not name or (sep and not version):
+        raise BadInputError(f"bad dataset ref {text!r}; use {REF_FORMS}")
+    if hub:
+        if not REPO_PATTERN.match(name):
+            raise BadInputError(f"bad Hub dataset ref {text!r}; a Hub ref names ORG/REPO: hub:ORG/REPO@rN")
+    elif not NAME_PATTERN.match(name):
+        raise BadInputError(
+            f"bad dataset ref {text!r}; names use lowercase letters, digits, '.', '_' and '-' ({REF_FORMS})"
+        )
+    if sep:
+        version_number(version)
+    return DatasetRef(name=name, version=version or None, hub=hub)

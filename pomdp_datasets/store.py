@@ -1,0 +1,214 @@
+"""The local versioned store: one folder per dataset, one immutable folder per version.
+
+Layout::
+
+    STORE/NAME/rN/{meta/, data/, manifest.json}   a published version (LeRobot ``root``)
+    STORE/.staging/<id>/                          work in progress, never listed
+    STORE/.locks/NAME.lock                        taken while a version number is allocated
+
+Publishing writes into a staging folder, fsyncs it, verifies it against its manifest and renames it
+into place under the dataset's lock, so a version is either complete or absent, and two writers never
+get the same number.
+"""
+
+import contextlib
+import fcntl
+import os
+import shutil
+import stat
+import tempfile
+import uuid
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+from pomdp_datasets.errors import BadInputError, PomdpError
+from pomdp_datasets.manifest import (
+    MANIFEST_FILE,
+    IntegrityError,
+    Manifest,
+    content_hash,
+    fsync_tree,
+    hash_files,
+    read_manifest,
+    verify_folder,
+)
+from pomdp_datasets.refs import DatasetRef, check_name, format_version, parse_ref, version_number
+
+STORE_ENV = "POMDP_STORE"
+STAGING = ".staging"
+LOCKS = ".locks"
+
+
+def default_store_path() -> Path:
+    """``$POMDP_STORE``, else ``$XDG_DATA_HOME/pomdp-il/datasets`` (``~/.local/share/...`` by default)."""
+    if os.environ.get(STORE_ENV):
+        return Path(os.environ[STORE_ENV]).expanduser()
+    data_home = os.environ.get("XDG_DATA_HOME") or Path.home() / ".local" / "share"
+    return Path(data_home) / "pomdp-il" / "datasets"
+
+
+class LocalStore:
+    """A folder of versioned datasets.
+
+    Args:
+        root: The store folder; ``default_store_path()`` when None.
+    """
+
+    def __init__(self, root: Path | str | None = None):
+        self.root = Path(root).expanduser() if root is not None else default_store_path()
+
+    def __repr__(self) -> str:
+        return f"LocalStore({str(self.root)!r})"
+
+    def check_writable(self) -> None:
+        """Create the store if needed and prove a file can be written there.
+
+        Raises:
+            BadInputError: If the store path cannot be created or written, naming the path and why.
+        """
+        try:
+            (self.root / STAGING).mkdir(parents=True, exist_ok=True)
+            with tempfile.NamedTemporaryFile(dir=self.root / STAGING):
+                pass
+        except OSError as err:
+            reason = err.strerror or str(err)
+            raise BadInputError(f"store path {str(self.root)!r} cannot be written: {reason}") from err
+
+    def names(self) -> list[str]:
+        """Dataset names with at least one published version, sorted."""
+        if not self.root.is_dir():
+            return []
+        return sorted(
+            p.name for p in self.root.iterdir() if not p.name.startswith(".") and self.versions(p.name)
+        )
+
+    def versions(self, name: str) -> list[str]:
+        """Published versions of ``name``, oldest first."""
+        folder = self.root / name
+        if not folder.is_dir():
+            return []
+        found = []
+        for path in folder.iterdir():
+            with contextlib.suppress(BadInputError):
+                if (path / MANIFEST_FILE).is_file():
+                    found.append((version_number(path.name), path.name))
+        return [v for _, v in sorted(found)]
+
+    def resolve(self, ref: DatasetRef | str) -> DatasetRef:
+        """The exact ``NAME@rN`` a local reference means (``NAME`` alone = latest).
+
+        Raises:
+            BadInputError: If the reference is malformed, a Hub ref, or names nothing in this store.
+        """
+        ref = parse_ref(ref) if isinstance(ref, str) else ref
+        if ref.hub:
+            raise BadInputError(f"{ref} is a Hub ref; pull it first: pomdp datasets pull {ref}")
+        versions = self.versions(ref.name)
+        if not versions:
+            raise BadInputError(
+                f"no dataset {ref.name!r} in store {str(self.root)!r}; "
+                f"datasets here: {', '.join(self.names()) or '(none)'}"
+            )
+        if ref.version is None:
+            return DatasetRef(ref.name, versions[-1])
+        if ref.version not in versions:
+            raise BadInputError(
+                f"no version {ref.version!r} of {ref.name!r}; versions: {', '.join(versions)}"
+            )
+        return ref
+
+    def path(self, ref: DatasetRef | str) -> Path:
+        """The folder of a published version: LeRobot's ``root`` for it."""
+        ref = self.resolve(ref)
+        return self.root / ref.name / str(ref.version)
+
+    def manifest(self, ref: DatasetRef | str) -> Manifest:
+        return read_manifest(self.path(ref))
+
+    def verify(self, ref: DatasetRef | str) -> list[str]:
+        """Problems found re-hashing a version against its manifest (empty when intact)."""
+        return verify_folder(self.path(ref))
+
+    @contextlib.contextmanager
+    def staging(self) -> Iterator[Path]:
+        """A fresh folder on the store's filesystem to build a version in; removed unless published."""
+        self.check_writable()
+        folder = self.root / STAGING / uuid.uuid4().hex
+        folder.mkdir()
+        try:
+            yield folder
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
+
+    @contextlib.contextmanager
+    def lock(self, name: str) -> Iterator[None]:
+        """Hold the dataset's exclusive lock (blocks until the other writer is done)."""
+        (self.root / LOCKS).mkdir(parents=True, exist_ok=True)
+        with open(self.root / LOCKS / f"{name}.lock", "a") as handle:
+            fcntl.flock(handle, fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                fcntl.flock(handle, fcntl.LOCK_UN)
+
+    def publish(
+        self, staged: Path, make_manifest: Callable[[str], Manifest], version: str | None = None
+    ) -> Manifest:
+        """Turn a staged folder into the next (or the given) version of a dataset, atomically.
+
+        Args:
+            staged: A folder from ``staging()`` holding ``meta/`` and ``data/``.
+            make_manifest: Called with the allocated version; returns the manifest to store. Its
+                ``files`` and ``content_hash`` are filled in here from the staged bytes.
+            version: Publish exactly this version (e.g. one pulled from the Hub); None = next free.
+
+        Returns:
+            The published manifest.
+
+        Raises:
+            PomdpError: If ``version`` is given and already published.
+            IntegrityError: If the staged bytes do not verify.
+        """
+        files = hash_files(staged)
+        probe = make_manifest(version or "r1")
+        name = check_name(probe.name)
+        with self.lock(name):
+            existing = self.versions(name)
+            if version is None:
+                version = format_version(version_number(existing[-1]) + 1 if existing else 1)
+            elif version in existing:
+                raise PomdpError(f"{name}@{version} is already published; versions are immutable")
+            manifest = make_manifest(version)
+            manifest.files = files
+            manifest.content_hash = content_hash(files)
+            manifest.write(staged)
+            fsync_tree(staged)
+            problems = verify_folder(staged, manifest)
+            if problems:
+                raise IntegrityError(f"staged {name}@{version} does not verify: {'; '.join(problems)}")
+            target = self.root / name / version
+            target.parent.mkdir(parents=True, exist_ok=True)
+            os.rename(staged, target)
+            _fsync_dir(target.parent)
+            _make_read_only(target)
+        return manifest
+
+
+def _fsync_dir(folder: Path) -> None:
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _make_read_only(folder: Path) -> None:
+    """Published files are read-only: a version is immutable, and an accidental write should fail."""
+    for dirpath, _, filenames in os.walk(folder):
+        for filename in filenames:
+            path = os.path.join(dirpath, filename)
+            mode = os.stat(path).st_mode
+            os.chmod(path, mode & ~(stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH))
+
+
+__all__ = ["STORE_ENV", "IntegrityError", "LocalStore", "PomdpError", "default_store_path"]

@@ -1,0 +1,235 @@
+"""Write episodes in LeRobot's v3 dataset layout with pyarrow.
+
+LeRobot's own writer (``add_frame``/``save_episode``) manages ~230 frames/s here, far below the
+environment's ~8.6k steps/s, so the collector writes the same files directly: whole batches of
+episodes per Parquet write, statistics computed with vectorized numpy. ``LeRobotDataset(repo_id,
+root=...)`` loads the result (tested).
+
+Layout under ``root``::
+
+    meta/info.json  meta/stats.json  meta/tasks.parquet  meta/episodes/chunk-000/file-000.parquet
+    data/chunk-000/file-000.parquet  (more files once one passes ``data_files_size_in_mb``)
+"""
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+
+import datasets
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from pomdp_datasets import schema, stats
+from pomdp_datasets.episode import Episode
+
+DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+EPISODES_PATH = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+INFO_PATH = "meta/info.json"
+STATS_PATH = "meta/stats.json"
+TASKS_PATH = "meta/tasks.parquet"
+CHUNKS_SIZE = 1000
+DATA_FILES_SIZE_IN_MB = 100
+VIDEO_FILES_SIZE_IN_MB = 200
+
+
+def hf_features(features: dict[str, dict]) -> datasets.Features:
+    """The ``datasets.Features`` LeRobot derives from ``features`` (imported lazily: it pulls in torch)."""
+    from lerobot.datasets.feature_utils import get_hf_features_from_features
+
+    return get_hf_features_from_features({k: {**v, "shape": tuple(v["shape"])} for k, v in features.items()})
+
+
+def _nested_lists(flat: np.ndarray, shape: Sequence[int]) -> pa.Array:
+    """A (N, *shape) array as Arrow nested lists, the storage of a ``datasets`` ArrayND column."""
+    array: pa.Array = pa.array(flat.reshape(-1))
+    for size in reversed(shape):
+        offsets = np.arange(0, len(array) + 1, size, dtype=np.int32)
+        array = pa.ListArray.from_arrays(pa.array(offsets), array)
+    return array
+
+
+def _column(values: np.ndarray, field: pa.Field, shape: Sequence[int]) -> pa.Array:
+    if isinstance(field.type, pa.ExtensionType):
+        return pa.ExtensionArray.from_storage(field.type, _nested_lists(values, shape))
+    if pa.types.is_fixed_size_list(field.type):
+        return pa.FixedSizeListArray.from_arrays(pa.array(values.reshape(-1)), shape[0])
+    return pa.array(values.reshape(-1), type=field.type)
+
+
+class V3Writer:
+    """Appends batches of episodes to a LeRobot v3 dataset folder, then writes its metadata.
+
+    Args:
+        root: The dataset folder to create (must not hold a dataset already).
+        features: LeRobot ``features`` (see ``pomdp_datasets.schema.episode_features``).
+        fps: Nominal frames per second for timestamps.
+        robot_type: LeRobot's ``robot_type`` field.
+        data_files_size_in_mb: Start a new data file once the current one passes this size.
+    """
+
+    def __init__(
+        self,
+        root: Path,
+        features: dict[str, dict],
+        fps: int = schema.FPS,
+        robot_type: str | None = None,
+        data_files_size_in_mb: float = DATA_FILES_SIZE_IN_MB,
+    ):
+        self.root = Path(root)
+        self.features = features
+        self.fps = fps
+        self.robot_type = robot_type
+        self.data_files_size_in_mb = data_files_size_in_mb
+        self.arrow_schema = hf_features(features).arrow_schema
+        self._tasks: dict[str, int] = {}
+        self._episode_rows: list[pa.Table] = []
+        self._file_index = 0
+        self._file_bytes = 0
+        self._writer: pq.ParquetWriter | None = None
+        self.total_episodes = 0
+        self.total_frames = 0
+
+    def _data_file(self) -> tuple[int, int]:
+        return self._file_index // CHUNKS_SIZE, self._file_index % CHUNKS_SIZE
+
+    def _open_writer(self) -> pq.ParquetWriter:
+        if self._writer is None:
+            chunk, file = self._data_file()
+            path = self.root / DATA_PATH.format(chunk_index=chunk, file_index=file)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self._writer = pq.ParquetWriter(path, self.arrow_schema)
+        return self._writer
+
+    def add(self, episodes: Sequence[Episode]) -> None:
+        """Append whole episodes (in order) to the current data file."""
+        if not episodes:
+            return
+        lengths = np.array([len(ep) for ep in episodes], dtype=np.int64)
+        n = int(lengths.sum())
+        episode_index = np.repeat(
+            np.arange(self.total_episodes, self.total_episodes + len(episodes)), lengths
+        )
+        frame_index = np.concatenate([np.arange(length) for length in lengths])
+        task_index = np.repeat([self._task_index(ep.task) for ep in episodes], lengths)
+        values = {
+            schema.GRID: np.concatenate([ep.grid for ep in episodes]),
+            schema.DIRECTION: np.concatenate([ep.direction for ep in episodes]).astype(np.int64),
+            schema.ENV_STATE: np.concatenate([ep.env_state for ep in episodes]),
+            schema.ACTION: np.concatenate([ep.action for ep in episodes]).astype(np.int64),
+            schema.REWARD: np.concatenate([ep.reward for ep in episodes]).astype(np.float32),
+            schema.DONE: np.concatenate([ep.done for ep in episodes]).astype(bool),
+            schema.SUCCESS: np.concatenate([ep.success for ep in episodes]).astype(bool),
+            "timestamp": (frame_index / self.fps).astype(np.float32),
+            "frame_index": frame_index,
+            "episode_index": episode_index,
+            "index": np.arange(self.total_frames, self.total_frames + n),
+            "task_index": task_index.astype(np.int64),
+        }
+        columns = [
+            _column(values[field.name], field, self.features[field.name]["shape"])
+            for field in self.arrow_schema
+        ]
+        table = pa.Table.from_arrays(columns, schema=self.arrow_schema)
+        self._open_writer().write_table(table)
+        self._episode_rows.append(self._episode_table(episodes, lengths, values))
+        self._file_bytes += table.nbytes
+        self.total_episodes += len(episodes)
+        self.total_frames += n
+        if self._file_bytes >= self.data_files_size_in_mb * 1024 * 1024:
+            self._close_data_file()
+            self._file_index += 1
+
+    def _task_index(self, task: str) -> int:
+        return self._tasks.setdefault(task, len(self._tasks))
+
+    def _episode_table(self, episodes: Sequence[Episode], lengths: np.ndarray, values: dict) -> pa.Table:
+        chunk, file = self._data_file()
+        ends = self.total_frames + np.cumsum(lengths)
+        columns: dict[str, pa.Array] = {
+            "episode_index": pa.array(np.arange(self.total_episodes, self.total_episodes + len(episodes))),
+            "tasks": pa.array([[ep.task] for ep in episodes], type=pa.list_(pa.string())),
+            "length": pa.array(lengths),
+            "data/chunk_index": pa.array(np.full(len(episodes), chunk, dtype=np.int64)),
+            "data/file_index": pa.array(np.full(len(episodes), file, dtype=np.int64)),
+            "dataset_from_index": pa.array(ends - lengths),
+            "dataset_to_index": pa.array(ends),
+        }
+        for key, feature_values in values.items():
+            for stat, array in stats.episode_stats(feature_values, lengths).items():
+                offsets = pa.array(np.arange(0, array.size + 1, array.shape[1], dtype=np.int32))
+                columns[f"stats/{key}/{stat}"] = pa.ListArray.from_arrays(
+                    offsets, pa.array(array.reshape(-1))
+                )
+        columns["meta/episodes/chunk_index"] = pa.array(np.zeros(len(episodes), dtype=np.int64))
+        columns["meta/episodes/file_index"] = pa.array(np.zeros(len(episodes), dtype=np.int64))
+        return pa.table(columns)
+
+    def _close_data_file(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+            self._file_bytes = 0
+
+    def finalize(self) -> dict:
+        """Close the data files and write ``meta/``; returns the ``info.json`` content."""
+        if self.total_episodes == 0:
+            raise ValueError("cannot finalize a dataset with no episodes")
+        self._close_data_file()
+        episodes_path = self.root / EPISODES_PATH.format(chunk_index=0, file_index=0)
+        episodes_path.parent.mkdir(parents=True, exist_ok=True)
+        pq.write_table(pa.concat_tables(self._episode_rows), episodes_path)
+        tasks = pd.DataFrame(
+            {"task_index": list(self._tasks.values())}, index=pd.Index(self._tasks, name="task")
+        )
+        tasks.to_parquet(self.root / TASKS_PATH)
+        self._write_json(STATS_PATH, self._dataset_stats())
+        info = {
+            "codebase_version": schema.CODEBASE_VERSION,
+            "fps": self.fps,
+            "features": self.features,
+            "total_episodes": self.total_episodes,
+            "total_frames": self.total_frames,
+            "total_tasks": len(self._tasks),
+            "chunks_size": CHUNKS_SIZE,
+            "data_files_size_in_mb": self.data_files_size_in_mb,
+            "video_files_size_in_mb": VIDEO_FILES_SIZE_IN_MB,
+            "data_path": DATA_PATH,
+            "video_path": None,
+            "robot_type": self.robot_type,
+            "splits": {"train": f"0:{self.total_episodes}"},
+        }
+        self._write_json(INFO_PATH, info)
+        return info
+
+    def _dataset_stats(self) -> dict[str, dict]:
+        files = sorted((self.root / "data").glob("chunk-*/file-*.parquet"))
+        result = {}
+        for key, feature in self.features.items():
+            table = pa.concat_tables(pq.read_table(path, columns=[key]) for path in files)
+            result[key] = stats.dataset_stats(column_to_numpy(table.column(key), feature["shape"]))
+        return result
+
+    def _write_json(self, relative: str, content: dict) -> None:
+        path = self.root / relative
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(content, indent=4) + "\n")
+
+
+def column_to_numpy(column: pa.ChunkedArray, shape: Sequence[int]) -> np.ndarray:
+    """An Arrow column of this project's layout -> (N, *shape) numpy array without per-row Python work.
+
+    Scalars (shape ``(1,)``) come back as (N,).
+    """
+    array = column.combine_chunks()
+    if isinstance(array, pa.ExtensionArray):
+        array = array.storage
+    depth = 0
+    while pa.types.is_list(array.type) or pa.types.is_fixed_size_list(array.type):
+        array = array.flatten()
+        depth += 1
+    flat = array.to_numpy(zero_copy_only=False)
+    if depth == 0:
+        return flat
+    return flat.reshape(-1, *shape)

@@ -1,0 +1,37 @@
+"""Shared fixtures: every test gets its own empty local store."""
+
+import numpy as np
+import pytest
+
+from pomdp_datasets.episode import Episode
+from pomdp_datasets.store import STORE_ENV, LocalStore
+
+
+@pytest.fixture(autouse=True)
+def store(tmp_path, monkeypatch) -> LocalStore:
+    """A fresh local store, also the default (``$POMDP_STORE``) for code under test."""
+    root = tmp_path / "store"
+    monkeypatch.setenv(STORE_ENV, str(root))
+    return LocalStore(root)
+
+
+@pytest.fixture
+def make_episode():
+    """Factory for synthetic episodes of a given length on an 11x11 grid (369-long full state)."""
+
+    def factory(length: int, seed: int = 0, task: str = "go") -> Episode:
+        rng = np.random.default_rng(seed)
+        last = np.arange(length) == length - 1
+        return Episode(
+            seed=seed,
+            task=task,
+            grid=rng.integers(0, 11, (length, 7, 7, 3), dtype=np.uint8),
+            direction=rng.integers(0, 4, length),
+            env_state=rng.integers(0, 11, (length, 369), dtype=np.uint8),
+            action=rng.integers(0, 7, length),
+            reward=np.where(last, 0.5, 0.0).astype(np.float32),
+            done=last,
+            success=last,
+        )
+
+    return factory

@@ -1,0 +1,103 @@
+"""The pyarrow writer produces a folder that LeRobot 0.6.1 itself loads."""
+
+import json
+
+import numpy as np
+import pytest
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+from pomdp_datasets import schema
+from pomdp_datasets.v3_writer import V3Writer
+
+
+@pytest.fixture
+def written(tmp_path, make_episode):
+    episodes = [make_episode(length, seed=i) for i, length in enumerate([5, 1, 9, 3])]
+    writer = V3Writer(tmp_path / "ds", schema.episode_features(11, 11))
+    writer.add(episodes[:2])
+    writer.add(episodes[2:])
+    writer.finalize()
+    return tmp_path / "ds", episodes
+
+
+def test_layout_is_lerobot_v3(written):
+    root, episodes = written
+    info = json.loads((root / "meta/info.json").read_text())
+    assert info["codebase_version"] == "v3.0"
+    assert info["total_episodes"] == 4 and info["total_frames"] == 18
+    for rel in (
+        "meta/stats.json",
+        "meta/tasks.parquet",
+        "meta/episodes/chunk-000/file-000.parquet",
+        "data/chunk-000/file-000.parquet",
+    ):
+        assert (root / rel).is_file(), rel
+
+
+def test_lerobot_dataset_loads_every_frame_exactly(written):
+    root, episodes = written
+    dataset = LeRobotDataset("local/test", root=root)
+    assert dataset.num_episodes == 4 and dataset.num_frames == 18
+    index = 0
+    for ep_index, episode in enumerate(episodes):
+        for t in range(len(episode)):
+            item = dataset[index]
+            assert item["observation.grid"].shape == (7, 7, 3)
+            np.testing.assert_array_equal(item["observation.grid"].numpy(), episode.grid[t])
+            np.testing.assert_array_equal(item["observation.environment_state"].numpy(), episode.env_state[t])
+            assert int(item["action"]) == episode.action[t]
+            assert int(item["episode_index"]) == ep_index and int(item["frame_index"]) == t
+            assert bool(item["next.done"]) == episode.done[t]
+            assert item["task"] == "go"
+            index += 1
+
+
+def test_lerobot_delta_timestamps_pad_at_episode_start(written):
+    root, episodes = written
+    fps = schema.FPS
+    dataset = LeRobotDataset(
+        "local/test", root=root, delta_timestamps={schema.GRID: [k / fps for k in range(-4, 1)]}
+    )
+    item = dataset[7]  # episode 2, frame 1
+    assert item[schema.GRID].shape == (5, 7, 7, 3)
+    assert item[f"{schema.GRID}_is_pad"].tolist() == [True, True, True, False, False]
+    np.testing.assert_array_equal(item[schema.GRID][-1].numpy(), episodes[2].grid[1])
+
+
+def test_stats_match_numpy(written):
+    root, episodes = written
+    stats = json.loads((root / "meta/stats.json").read_text())
+    grid = np.concatenate([ep.grid for ep in episodes]).reshape(-1, 3)
+    np.testing.assert_allclose(stats[schema.GRID]["mean"], grid.mean(axis=0))
+    np.testing.assert_allclose(stats[schema.GRID]["max"], grid.max(axis=0))
+    assert stats[schema.ACTION]["count"] == [18]
+
+
+def test_same_episodes_give_identical_bytes(tmp_path, make_episode):
+    digests = []
+    for run in ("a", "b"):
+        writer = V3Writer(tmp_path / run, schema.episode_features(11, 11))
+        writer.add([make_episode(4, seed=1), make_episode(6, seed=2)])
+        writer.finalize()
+        digests.append(
+            sorted((p.relative_to(tmp_path / run), p.read_bytes()) for p in (tmp_path / run).rglob("*.*"))
+        )
+    assert digests[0] == digests[1]
+
+
+def test_finalize_without_episodes_is_an_error(tmp_path):
+    with pytest.raises(ValueError, match="no episodes"):
+        V3Writer(tmp_path / "empty", schema.episode_features(11, 11)).finalize()
+
+
+def test_lerobot_loads_a_dataset_split_across_data_files(tmp_path, make_episode):
+    episodes = [make_episode(3 + i, seed=i) for i in range(4)]
+    writer = V3Writer(tmp_path / "split", schema.episode_features(11, 11), data_files_size_in_mb=1e-6)
+    for episode in episodes:
+        writer.add([episode])
+    writer.finalize()
+    assert len(list((tmp_path / "split/data").glob("chunk-000/file-*.parquet"))) == 4
+    dataset = LeRobotDataset("local/split", root=tmp_path / "split")
+    assert dataset.num_frames == sum(len(ep) for ep in episodes)
+    last = dataset[dataset.num_frames - 1]
+    np.testing.assert_array_equal(last[schema.GRID].numpy(), episodes[-1].grid[-1])
