@@ -18,6 +18,8 @@ def run(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None,
     """Run a command's ``main``; a ``PomdpError`` becomes one line and its exit code, not a traceback."""
     try:
         return main(argv)
+    except SystemExit as exit_:  # argparse's own exits (errors, --help) keep their code
+        return exit_.code if isinstance(exit_.code, int) else 1
     except PomdpError as err:
         print(f"{prog}: error: {err}", file=sys.stderr)
         return err.exit_code

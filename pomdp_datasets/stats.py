@@ -1,13 +1,15 @@
-"""Feature statistics in LeRobot's layout: per episode (vectorized) and over a whole dataset.
+"""Feature statistics in LeRobot's layout: per episode and over a whole dataset, computed as it is written.
 
 LeRobot reduces every axis but the last: a (7, 7, 3) grid gets per-channel statistics of shape (3,),
-a scalar feature shape (1,), a flat state vector one entry per dimension.
+a scalar feature shape (1,), a flat state vector one entry per dimension. Quantiles use numpy's default
+(linear) definition over every frame, exactly; uint8 features get them from per-dimension histograms,
+so the full-state vectors need not be kept or sorted.
 """
 
 import numpy as np
 
-EPISODE_STATS = ("min", "max", "mean", "std", "count")
 QUANTILES = {"q01": 0.01, "q10": 0.10, "q50": 0.50, "q90": 0.90, "q99": 0.99}
+_SQUARES_U8 = np.arange(256, dtype=np.uint32) ** 2
 
 
 def as_rows(values: np.ndarray) -> np.ndarray:
@@ -15,6 +17,10 @@ def as_rows(values: np.ndarray) -> np.ndarray:
     if values.ndim == 1:
         return values.reshape(-1, 1)
     return values.reshape(-1, values.shape[-1])
+
+
+def _squares(rows: np.ndarray) -> np.ndarray:
+    return _SQUARES_U8[rows] if rows.dtype == np.uint8 else rows.astype(np.float64) ** 2
 
 
 def episode_stats(values: np.ndarray, lengths: np.ndarray) -> dict[str, np.ndarray]:
@@ -28,30 +34,92 @@ def episode_stats(values: np.ndarray, lengths: np.ndarray) -> dict[str, np.ndarr
         ``min``, ``max``, ``mean``, ``std`` as (E, D) float64 and ``count`` as (E, 1) int64 frame counts.
     """
     rows_per_frame = int(np.prod(values.shape[1:-1])) if values.ndim > 2 else 1
-    rows = as_rows(values).astype(np.float64)
+    rows = as_rows(values)
+    if rows.dtype == bool:
+        rows = rows.view(np.uint8)
     starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]) * rows_per_frame
     sizes = (lengths * rows_per_frame).reshape(-1, 1)
-    mean = np.add.reduceat(rows, starts, axis=0) / sizes
-    mean_sq = np.add.reduceat(rows * rows, starts, axis=0) / sizes
+    mean = np.add.reduceat(rows, starts, axis=0, dtype=np.float64) / sizes
+    mean_sq = np.add.reduceat(_squares(rows), starts, axis=0, dtype=np.float64) / sizes
     return {
-        "min": np.minimum.reduceat(rows, starts, axis=0),
-        "max": np.maximum.reduceat(rows, starts, axis=0),
+        "min": np.minimum.reduceat(rows, starts, axis=0).astype(np.float64),
+        "max": np.maximum.reduceat(rows, starts, axis=0).astype(np.float64),
         "mean": mean,
         "std": np.sqrt(np.maximum(mean_sq - mean * mean, 0.0)),
         "count": lengths.astype(np.int64).reshape(-1, 1),
     }
 
 
-def dataset_stats(values: np.ndarray) -> dict[str, list]:
-    """Statistics of one feature over every frame of a dataset, as ``meta/stats.json`` holds them."""
-    rows = as_rows(values).astype(np.float64)
-    stats = {
-        "min": rows.min(axis=0),
-        "max": rows.max(axis=0),
-        "mean": rows.mean(axis=0),
-        "std": rows.std(axis=0),
-        "count": np.array([values.shape[0]]),
-    }
-    quantiles = np.quantile(rows, list(QUANTILES.values()), axis=0)
-    stats.update({name: q for name, q in zip(QUANTILES, quantiles, strict=True)})
-    return {name: stat.tolist() for name, stat in stats.items()}
+class DatasetStats:
+    """Accumulates one feature's dataset statistics (``meta/stats.json``) batch by batch."""
+
+    def __init__(self) -> None:
+        self._frames = 0
+        self._rows = 0
+        self._sum: np.ndarray | None = None
+        self._sum_sq: np.ndarray | None = None
+        self._min: np.ndarray | None = None
+        self._max: np.ndarray | None = None
+        self._histogram: np.ndarray | None = None  # (D, 256) counts, uint8 features only
+        self._kept: list[np.ndarray] = []  # raw rows of every other feature (small ones)
+
+    def update(self, values: np.ndarray) -> None:
+        rows = as_rows(values)
+        if rows.dtype == bool:
+            rows = rows.view(np.uint8).astype(np.int64)
+        self._frames += values.shape[0]
+        self._rows += rows.shape[0]
+        batch_sum = rows.sum(axis=0, dtype=np.float64)
+        batch_sum_sq = _squares(rows).sum(axis=0, dtype=np.float64)
+        batch_min, batch_max = rows.min(axis=0), rows.max(axis=0)
+        if self._sum is None:
+            self._sum, self._sum_sq, self._min, self._max = batch_sum, batch_sum_sq, batch_min, batch_max
+        else:
+            self._sum += batch_sum
+            self._sum_sq += batch_sum_sq
+            self._min = np.minimum(self._min, batch_min)
+            self._max = np.maximum(self._max, batch_max)
+        if rows.dtype == np.uint8:
+            dims = rows.shape[1]
+            codes = rows.astype(np.int64) + 256 * np.arange(dims)
+            counts = np.bincount(codes.reshape(-1), minlength=256 * dims).reshape(dims, 256)
+            self._histogram = counts if self._histogram is None else self._histogram + counts
+        else:
+            self._kept.append(rows)
+
+    def result(self) -> dict[str, list]:
+        """The statistics so far, as lists (``min``, ``max``, ``mean``, ``std``, ``count``, ``q01``...)."""
+        if self._sum is None:
+            raise ValueError("no values were added")
+        mean = self._sum / self._rows
+        std = np.sqrt(np.maximum(self._sum_sq / self._rows - mean * mean, 0.0))
+        if self._histogram is not None:
+            quantiles = _histogram_quantiles(self._histogram, list(QUANTILES.values()))
+        else:
+            quantiles = np.quantile(
+                np.concatenate(self._kept).astype(np.float64), list(QUANTILES.values()), axis=0
+            )
+        stats = {
+            "min": self._min.astype(np.float64),
+            "max": self._max.astype(np.float64),
+            "mean": mean,
+            "std": std,
+            "count": np.array([self._frames]),
+        }
+        stats.update({name: q for name, q in zip(QUANTILES, quantiles, strict=True)})
+        return {name: stat.tolist() for name, stat in stats.items()}
+
+
+def _histogram_quantiles(histogram: np.ndarray, qs: list[float]) -> np.ndarray:
+    """``np.quantile`` (linear) of each row's values, given (D, 256) counts of the values 0..255."""
+    cumulative = np.cumsum(histogram, axis=1)  # (D, 256)
+    n = cumulative[:, -1:]
+    result = []
+    for q in qs:
+        position = q * (n[:, 0] - 1)
+        low, high = np.floor(position).astype(np.int64), np.ceil(position).astype(np.int64)
+        # The k-th smallest value (0-based) is the first v with cumulative[v] > k.
+        value_low = (cumulative <= low[:, None]).sum(axis=1)
+        value_high = (cumulative <= high[:, None]).sum(axis=1)
+        result.append(value_low + (position - low) * (value_high - value_low))
+    return np.array(result, dtype=np.float64)

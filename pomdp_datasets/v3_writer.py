@@ -31,14 +31,31 @@ STATS_PATH = "meta/stats.json"
 TASKS_PATH = "meta/tasks.parquet"
 CHUNKS_SIZE = 1000
 DATA_FILES_SIZE_IN_MB = 100
+# Episodes are buffered and written this many at a time (one Parquet row group each), so the bytes on
+# disk depend only on the episodes, never on how a caller happened to batch them.
+WRITE_BATCH_EPISODES = 1024
 VIDEO_FILES_SIZE_IN_MB = 200
 
 
 def hf_features(features: dict[str, dict]) -> datasets.Features:
-    """The ``datasets.Features`` LeRobot derives from ``features`` (imported lazily: it pulls in torch)."""
-    from lerobot.datasets.feature_utils import get_hf_features_from_features
+    """The ``datasets.Features`` LeRobot derives from ``features`` (its ``get_hf_features_from_features``).
 
-    return get_hf_features_from_features({k: {**v, "shape": tuple(v["shape"])} for k, v in features.items()})
+    Built here rather than imported: LeRobot's module pulls in torch, which costs seconds per
+    collection process. A test checks that both agree for every task's features.
+    """
+    arrays = {2: datasets.Array2D, 3: datasets.Array3D, 4: datasets.Array4D, 5: datasets.Array5D}
+    hf = {}
+    for key, feature in features.items():
+        shape = tuple(feature["shape"])
+        if shape == (1,):
+            hf[key] = datasets.Value(dtype=feature["dtype"])
+        elif len(shape) == 1:
+            hf[key] = datasets.Sequence(length=shape[0], feature=datasets.Value(dtype=feature["dtype"]))
+        elif len(shape) in arrays:
+            hf[key] = arrays[len(shape)](shape=shape, dtype=feature["dtype"])
+        else:
+            raise ValueError(f"feature {key!r} has an unsupported shape {shape}")
+    return datasets.Features(hf)
 
 
 def _nested_lists(flat: np.ndarray, shape: Sequence[int]) -> pa.Array:
@@ -85,6 +102,8 @@ class V3Writer:
         self.arrow_schema = hf_features(features).arrow_schema
         self._tasks: dict[str, int] = {}
         self._episode_rows: list[pa.Table] = []
+        self._pending: list[Episode] = []
+        self._stats = {key: stats.DatasetStats() for key in features}
         self._file_index = 0
         self._file_bytes = 0
         self._writer: pq.ParquetWriter | None = None
@@ -103,9 +122,13 @@ class V3Writer:
         return self._writer
 
     def add(self, episodes: Sequence[Episode]) -> None:
-        """Append whole episodes (in order) to the current data file."""
-        if not episodes:
-            return
+        """Append whole episodes, in order."""
+        self._pending.extend(episodes)
+        while len(self._pending) >= WRITE_BATCH_EPISODES:
+            batch, self._pending = self._pending[:WRITE_BATCH_EPISODES], self._pending[WRITE_BATCH_EPISODES:]
+            self._write(batch)
+
+    def _write(self, episodes: Sequence[Episode]) -> None:
         lengths = np.array([len(ep) for ep in episodes], dtype=np.int64)
         n = int(lengths.sum())
         episode_index = np.repeat(
@@ -134,6 +157,8 @@ class V3Writer:
         table = pa.Table.from_arrays(columns, schema=self.arrow_schema)
         self._open_writer().write_table(table)
         self._episode_rows.append(self._episode_table(episodes, lengths, values))
+        for key, feature_values in values.items():
+            self._stats[key].update(feature_values)
         self._file_bytes += table.nbytes
         self.total_episodes += len(episodes)
         self.total_frames += n
@@ -174,6 +199,9 @@ class V3Writer:
 
     def finalize(self) -> dict:
         """Close the data files and write ``meta/``; returns the ``info.json`` content."""
+        if self._pending:
+            self._write(self._pending)
+            self._pending = []
         if self.total_episodes == 0:
             raise ValueError("cannot finalize a dataset with no episodes")
         self._close_data_file()
@@ -184,7 +212,7 @@ class V3Writer:
             {"task_index": list(self._tasks.values())}, index=pd.Index(self._tasks, name="task")
         )
         tasks.to_parquet(self.root / TASKS_PATH)
-        self._write_json(STATS_PATH, self._dataset_stats())
+        self._write_json(STATS_PATH, {key: acc.result() for key, acc in self._stats.items()})
         info = {
             "codebase_version": schema.CODEBASE_VERSION,
             "fps": self.fps,
@@ -202,14 +230,6 @@ class V3Writer:
         }
         self._write_json(INFO_PATH, info)
         return info
-
-    def _dataset_stats(self) -> dict[str, dict]:
-        files = sorted((self.root / "data").glob("chunk-*/file-*.parquet"))
-        result = {}
-        for key, feature in self.features.items():
-            table = pa.concat_tables(pq.read_table(path, columns=[key]) for path in files)
-            result[key] = stats.dataset_stats(column_to_numpy(table.column(key), feature["shape"]))
-        return result
 
     def _write_json(self, relative: str, content: dict) -> None:
         path = self.root / relative

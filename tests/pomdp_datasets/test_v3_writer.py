@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from pomdp_datasets import schema
-from pomdp_datasets.v3_writer import V3Writer
+from pomdp_datasets import schema, v3_writer
+from pomdp_datasets.v3_writer import V3Writer, hf_features
 
 
 @pytest.fixture
@@ -90,9 +90,10 @@ def test_finalize_without_episodes_is_an_error(tmp_path):
         V3Writer(tmp_path / "empty", schema.episode_features(11, 11)).finalize()
 
 
-def test_lerobot_loads_a_dataset_split_across_data_files(tmp_path, make_episode):
+def test_lerobot_loads_a_dataset_split_across_data_files(tmp_path, make_episode, monkeypatch):
     episodes = [make_episode(3 + i, seed=i) for i in range(4)]
     writer = V3Writer(tmp_path / "split", schema.episode_features(11, 11), data_files_size_in_mb=1e-6)
+    monkeypatch.setattr(v3_writer, "WRITE_BATCH_EPISODES", 1)
     for episode in episodes:
         writer.add([episode])
     writer.finalize()
@@ -101,3 +102,48 @@ def test_lerobot_loads_a_dataset_split_across_data_files(tmp_path, make_episode)
     assert dataset.num_frames == sum(len(ep) for ep in episodes)
     last = dataset[dataset.num_frames - 1]
     np.testing.assert_array_equal(last[schema.GRID].numpy(), episodes[-1].grid[-1])
+
+
+@pytest.mark.parametrize("size", [(8, 8), (11, 11), (17, 17)], ids=["8x8", "11x11", "17x17"])
+def test_hf_features_match_lerobots_own(size):
+    from lerobot.datasets.feature_utils import get_hf_features_from_features
+
+    features = schema.episode_features(*size)
+    ours = hf_features(features)
+    as_tuples = {key: {**value, "shape": tuple(value["shape"])} for key, value in features.items()}
+    theirs = get_hf_features_from_features(as_tuples)
+    assert ours == theirs
+    assert ours.arrow_schema == theirs.arrow_schema
+
+
+def test_dataset_stats_equal_numpy_over_every_frame(written):
+    root, episodes = written
+    stats = json.loads((root / "meta/stats.json").read_text())
+    columns = {
+        schema.GRID: np.concatenate([ep.grid for ep in episodes]).reshape(-1, 3),
+        schema.ENV_STATE: np.concatenate([ep.env_state for ep in episodes]),
+        schema.ACTION: np.concatenate([ep.action for ep in episodes]).reshape(-1, 1),
+        schema.DONE: np.concatenate([ep.done for ep in episodes]).reshape(-1, 1).astype(float),
+    }
+    for key, rows in columns.items():
+        rows = rows.astype(np.float64)
+        np.testing.assert_allclose(stats[key]["mean"], rows.mean(axis=0), err_msg=key)
+        np.testing.assert_allclose(stats[key]["std"], rows.std(axis=0), atol=1e-9, err_msg=key)
+        np.testing.assert_array_equal(stats[key]["min"], rows.min(axis=0), err_msg=key)
+        for name, q in {"q01": 0.01, "q10": 0.1, "q50": 0.5, "q90": 0.9, "q99": 0.99}.items():
+            expected = np.quantile(rows, q, axis=0)
+            np.testing.assert_allclose(stats[key][name], expected, err_msg=f"{key} {name}")
+
+
+def test_bytes_do_not_depend_on_how_episodes_are_batched(tmp_path, make_episode, monkeypatch):
+    monkeypatch.setattr(v3_writer, "WRITE_BATCH_EPISODES", 3)
+    episodes = [make_episode(2 + i % 4, seed=i) for i in range(8)]
+    contents = []
+    for name, batches in {"ones": [[ep] for ep in episodes], "all": [episodes]}.items():
+        writer = V3Writer(tmp_path / name, schema.episode_features(11, 11))
+        for batch in batches:
+            writer.add(batch)
+        writer.finalize()
+        folder = tmp_path / name
+        contents.append({p.relative_to(folder): p.read_bytes() for p in folder.rglob("*.*")})
+    assert contents[0] == contents[1]

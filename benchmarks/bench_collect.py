@@ -1,0 +1,104 @@
+"""Collection speed: DP-expert collection (planning and writing included) vs replaying its actions.
+
+The baseline is the environment alone: for every collected episode, ``reset(seed)`` and the same actions,
+in one process. Both run in this one process run, so the ratios hold on a noisy machine.
+Targets: >= 0.8x the replay rate with one process, >= 1.7x it with ``--workers 2``.
+
+    python benchmarks/bench_collect.py [--env memory-s11] [--start left_room] [--episodes 4000]
+"""
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from collect.collector import CollectRequest, collect
+from collect.envs import make_env
+from pomdp_datasets.store import LocalStore
+
+RESULTS = Path(__file__).parent / "results"
+
+
+def timed_collect(request: CollectRequest, store: LocalStore) -> tuple[float, int, str]:
+    start = time.perf_counter()
+    manifest = collect(request, store, progress=False, command=["bench"])
+    return time.perf_counter() - start, manifest.frames, manifest.ref
+
+
+def replay(env_name: str, start_name: str, seeds: list[int], actions: list[np.ndarray]) -> tuple[float, int]:
+    env = make_env(env_name, start_name)
+    frames = 0
+    begin = time.perf_counter()
+    for seed, episode_actions in zip(seeds, actions, strict=True):
+        env.reset(seed=seed)
+        for action in episode_actions:
+            env.step(int(action))
+        frames += len(episode_actions)
+    return time.perf_counter() - begin, frames
+
+
+def episode_actions(root: Path) -> list[np.ndarray]:
+    table = pq.read_table(sorted((root / "data").rglob("*.parquet"))[0], columns=["episode_index", "action"])
+    index = table.column("episode_index").to_numpy()
+    action = table.column("action").to_numpy()
+    bounds = np.flatnonzero(np.diff(index)) + 1
+    return np.split(action, bounds)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="memory-s11")
+    parser.add_argument("--start", default="left_room")
+    parser.add_argument("--episodes", type=int, default=4000)
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    rates: dict[str, list[float]] = {"replay": [], "collect_1": [], "collect_2": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        store = LocalStore(tmp)
+        for _ in range(args.repeats):
+            for workers in (1, 2):
+                request = CollectRequest(
+                    env=args.env, start=args.start, episodes=args.episodes, seed=0, workers=workers
+                )
+                seconds, frames, ref = timed_collect(request, store)
+                rates[f"collect_{workers}"].append(frames / seconds)
+            manifest = store.manifest(ref)
+            seconds, frames = replay(
+                args.env, args.start, manifest.episode_seeds, episode_actions(store.path(ref))
+            )
+            rates["replay"].append(frames / seconds)
+    best = {key: max(values) for key, values in rates.items()}
+    report = {
+        "env": args.env,
+        "start": args.start,
+        "episodes": args.episodes,
+        "frames_per_episode": manifest.mean_length,
+        "frames_per_second": best,
+        "ratio_1_worker": best["collect_1"] / best["replay"],
+        "ratio_2_workers": best["collect_2"] / best["replay"],
+        "targets": {"ratio_1_worker": 0.8, "ratio_2_workers": 1.7},
+        "all_runs": rates,
+    }
+    RESULTS.mkdir(exist_ok=True)
+    (RESULTS / "collect.json").write_text(json.dumps(report, indent=2) + "\n")
+    lines = [
+        f"# Collection speed ({args.env}, start {args.start}, {args.episodes} episodes, "
+        f"{manifest.mean_length:.2f} frames/episode, best of {args.repeats})",
+        "",
+        "| run | frames/s | vs replay | target |",
+        "|---|---|---|---|",
+        f"| env replay of the same actions (1 process) | {best['replay']:.0f} | 1.00x | |",
+        f"| DP collection, 1 process | {best['collect_1']:.0f} | {report['ratio_1_worker']:.2f}x | >= 0.8x |",
+        f"| DP collection, --workers 2 | {best['collect_2']:.0f} | {report['ratio_2_workers']:.2f}x "
+        "| >= 1.7x |",
+    ]
+    (RESULTS / "collect.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,58 @@
+"""The ``collect`` command: parse, call ``collect.collector``, print the new dataset ref last."""
+
+import sys
+from collections.abc import Sequence
+
+from collect.collector import CollectRequest, collect
+from pomdp_datasets.cliutil import OneLineParser, positive_int, run
+from pomdp_datasets.store import LocalStore
+
+
+def add_arguments(parser: OneLineParser) -> None:
+    parser.add_argument("--env", required=True, help="task, e.g. memory-s11 or doorkey-8x8")
+    parser.add_argument("--expert", default="dp", help="expert: dp (default)")
+    parser.add_argument("--start", default="default", help="named start: default, left_room, aisle, midpoint")
+    parser.add_argument(
+        "--episodes", type=positive_int, default=100, help="episodes to collect (default 100)"
+    )
+    parser.add_argument("--seed", type=positive_int, default=0, help="root seed (default 0)")
+    parser.add_argument("--name", default=None, help="dataset name (default ENV-EXPERT-START)")
+    parser.add_argument("--workers", type=positive_int, default=1, help="parallel processes (default 1)")
+    parser.add_argument("--store", default=None, help="store folder (default $POMDP_STORE or ~/.local/share)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run_collect(args, argv: Sequence[str]) -> int:
+    request = CollectRequest(
+        env=args.env,
+        start=args.start,
+        expert=args.expert,
+        episodes=args.episodes,
+        seed=args.seed,
+        name=args.name,
+        workers=args.workers,
+    )
+    manifest = collect(request, LocalStore(args.store), progress=not args.quiet, command=list(argv))
+    print(
+        f"{manifest.episodes} episodes, {manifest.frames} frames, success {manifest.success_rate:.1%}, "
+        f"mean length {manifest.mean_length:.2f}, content {manifest.content_hash[:19]}"
+    )
+    print(manifest.ref)
+    return 0
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    parser = OneLineParser(
+        prog="collect", description="Collect expert demonstrations into a new dataset version."
+    )
+    add_arguments(parser)
+    args = parser.parse_args(argv)
+    return run_collect(args, ["collect", *(sys.argv[1:] if argv is None else argv)])
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return run(_main, argv, "collect")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,204 @@
+"""Run an expert in an environment and publish the episodes as a new dataset version."""
+
+import contextlib
+import functools
+import multiprocessing as mp
+import subprocess
+import sys
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from collect.envs import check_start, get_task, make_env
+from collect.experts import Expert, make_expert
+from collect.recorder import EpisodeRecorder
+from pomdp_datasets import schema
+from pomdp_datasets.episode import Episode
+from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.manifest import Manifest
+from pomdp_datasets.refs import check_name
+from pomdp_datasets.store import LocalStore
+from pomdp_datasets.v3_writer import V3Writer
+
+MAX_CHUNK = 256
+
+
+@dataclass(frozen=True)
+class CollectRequest:
+    """What to collect.
+
+    Attributes:
+        env: Task name from the registry, e.g. ``memory-s11``.
+        start: Named start, e.g. ``left_room``.
+        expert: Expert name, e.g. ``dp``.
+        episodes: Number of episodes (> 0).
+        seed: Root seed; episode ``i`` resets with ``episode_seeds(seed, episodes)[i]``.
+        name: Dataset name; ``{env}-{expert}-{start}`` when None.
+        workers: Processes that run episodes in parallel.
+        expert_params: Extra keyword arguments for the expert.
+    """
+
+    env: str
+    start: str = "default"
+    expert: str = "dp"
+    episodes: int = 100
+    seed: int = 0
+    name: str | None = None
+    workers: int = 1
+    expert_params: dict = field(default_factory=dict)
+
+    @property
+    def dataset_name(self) -> str:
+        return self.name or f"{self.env}-{self.expert}-{self.start}"
+
+
+def validate(request: CollectRequest) -> None:
+    """Check every field before anything runs or is written.
+
+    Raises:
+        BadInputError: Naming the bad value and the valid choices.
+    """
+    get_task(request.env)
+    check_start(request.env, request.start)
+    make_expert(request.expert, request.env, **request.expert_params)
+    if request.episodes < 1:
+        raise BadInputError(f"bad --episodes {request.episodes!r}; it must be a whole number >= 1")
+    if request.workers < 1:
+        raise BadInputError(f"bad --workers {request.workers!r}; it must be a whole number >= 1")
+    if request.seed < 0:
+        raise BadInputError(f"bad --seed {request.seed!r}; it must be a whole number >= 0")
+    check_name(request.dataset_name)
+
+
+def episode_seeds(seed: int, episodes: int) -> list[int]:
+    """Reset seeds of a collection's episodes: distinct streams per root seed, prefix-stable in count."""
+    return [int(s) for s in np.random.SeedSequence(seed).generate_state(episodes, dtype=np.uint32)]
+
+
+def run_episode(env: EpisodeRecorder, expert: Expert, seed: int) -> Episode:
+    """Reset to ``seed``, let the expert act until the episode ends, return the recording."""
+    env.reset(seed=seed)
+    expert.reset(env.unwrapped)
+    done = False
+    while not done:
+        _, _, terminated, truncated, _ = env.step(expert.act(env.unwrapped))
+        done = terminated or truncated
+    return env.pop_episode()
+
+
+@functools.cache
+def _worker_setup(env_name: str, start: str, expert: str, params: tuple) -> tuple[EpisodeRecorder, Expert]:
+    return EpisodeRecorder(make_env(env_name, start)), make_expert(expert, env_name, **dict(params))
+
+
+def _run_chunk(request: CollectRequest, seeds: Sequence[int]) -> list[Episode]:
+    env, expert = _worker_setup(
+        request.env, request.start, request.expert, tuple(sorted(request.expert_params.items()))
+    )
+    return [run_episode(env, expert, seed) for seed in seeds]
+
+
+@contextlib.contextmanager
+def episode_chunks(request: CollectRequest, seeds: Sequence[int]) -> Iterator[Iterator[list[Episode]]]:
+    """Episodes for ``seeds``, in seed order, as chunks, run across ``request.workers`` processes.
+
+    The worker pool is started on entry, before the caller starts threads (a progress bar's
+    monitor): forking a process that has threads can deadlock the child.
+    """
+    size = max(1, min(MAX_CHUNK, len(seeds) // (request.workers * 8) or 1))
+    chunks = [seeds[i : i + size] for i in range(0, len(seeds), size)]
+    if request.workers == 1:
+        yield (_run_chunk(request, chunk) for chunk in chunks)
+        return
+    with mp.get_context("fork").Pool(request.workers) as pool:
+        yield pool.imap(functools.partial(_run_chunk, request), chunks)
+
+
+def _git_commit() -> str | None:
+    try:
+        out = subprocess.run(
+            ["git", "-C", str(Path(__file__).resolve().parent), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None
+
+
+def package_version() -> str:
+    try:
+        return metadata.version("pomdp-il")
+    except metadata.PackageNotFoundError:
+        return "0+unknown"
+
+
+def collect(
+    request: CollectRequest,
+    store: LocalStore,
+    progress: bool = True,
+    command: Sequence[str] | None = None,
+) -> Manifest:
+    """Collect ``request.episodes`` episodes and publish them as the next version in ``store``.
+
+    Returns:
+        The manifest of the new version.
+
+    Raises:
+        BadInputError: For a bad request or a store that cannot be written; nothing is stored then.
+    """
+    validate(request)
+    store.check_writable()
+    spec = get_task(request.env)
+    probe = make_env(request.env, request.start)
+    probe.reset(seed=0)
+    features = schema.episode_features(probe.unwrapped.width, probe.unwrapped.height)
+    seeds = episode_seeds(request.seed, request.episodes)
+    lengths: list[int] = []
+    successes = 0
+    with store.staging() as staged:
+        writer = V3Writer(staged, features, robot_type="minigrid")
+        with (
+            episode_chunks(request, seeds) as chunks,
+            tqdm(total=request.episodes, unit="ep", desc=request.dataset_name, disable=not progress) as bar,
+        ):
+            for chunk in chunks:
+                writer.add(chunk)
+                lengths.extend(len(ep) for ep in chunk)
+                successes += sum(ep.succeeded for ep in chunk)
+                bar.update(len(chunk))
+        info = writer.finalize()
+        expert_params = make_expert(request.expert, request.env, **request.expert_params).params()
+
+        def make_manifest(version: str) -> Manifest:
+            return Manifest(
+                name=request.dataset_name,
+                version=version,
+                parent=None,
+                env=request.env,
+                env_id=spec.env_id,
+                start=request.start,
+                expert=request.expert,
+                expert_params=expert_params,
+                seed=request.seed,
+                episode_seeds=seeds,
+                episodes=info["total_episodes"],
+                frames=info["total_frames"],
+                success_rate=successes / len(lengths),
+                mean_length=float(np.mean(lengths)),
+                package_version=package_version(),
+                git_commit=_git_commit(),
+                created=datetime.now(UTC).isoformat(timespec="seconds"),
+                command=list(command if command is not None else sys.argv),
+                lerobot_codebase_version=schema.CODEBASE_VERSION,
+                extra={"workers": request.workers},
+            )
+
+        return store.publish(staged, make_manifest)

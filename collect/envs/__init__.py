@@ -1,0 +1,19 @@
+"""The task table (MiniGrid env x start) and ``make_env``.
+
+Importing this package registers the start variants with gymnasium (``PomdpIL/...`` ids), so
+``gymnasium.make`` works in this process; elsewhere use ``gymnasium.make("collect.envs:<id>")``.
+"""
+
+from collect.envs.memory_starts import MEMORY_STARTS, MemoryStartEnv
+from collect.envs.registry import TASKS, TaskSpec, check_start, get_task, make_env, task_names
+
+__all__ = [
+    "MEMORY_STARTS",
+    "TASKS",
+    "MemoryStartEnv",
+    "TaskSpec",
+    "check_start",
+    "get_task",
+    "make_env",
+    "task_names",
+]

@@ -1,0 +1,187 @@
+"""Load a dataset version into memory once, as flat tensors the samplers gather from.
+
+``LeRobotDataset.__getitem__`` decodes one row at a time (~330 windows/s here); training instead reads the
+Parquet files once with pyarrow into contiguous tensors, one row per frame in ``index`` order, and the
+samplers in :mod:`pomdp_datasets.sampling` build batches by index arithmetic on them.
+
+The bytes that are parsed are the bytes that are hashed: with a manifest beside ``meta/``, every file it
+lists is read, hashed and compared before anything is loaded, so a corrupted version is never trained on.
+"""
+
+import hashlib
+import json
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import torch
+from torch import Tensor
+
+from pomdp_datasets import schema
+from pomdp_datasets.errors import PomdpError
+from pomdp_datasets.manifest import MANIFEST_FILE, IntegrityError, content_hash, dataset_files, read_manifest
+from pomdp_datasets.refs import DatasetRef
+from pomdp_datasets.store import LocalStore
+from pomdp_datasets.v3_writer import INFO_PATH, column_to_numpy
+
+COLUMNS = (schema.GRID, schema.DIRECTION, schema.ACTION, "timestamp", "episode_index", "frame_index", "index")
+
+
+@dataclass(frozen=True)
+class EpisodeTensors:
+    """A whole dataset in memory: one row per frame, episodes contiguous and in order.
+
+    Attributes:
+        grid: (N, 7, 7, 3) uint8 egocentric views.
+        direction: (N,) int64 agent directions.
+        action: (N,) int64 actions.
+        timestamp: (N,) float32 LeRobot timestamps (``frame_index / fps``).
+        episode_index: (N,) int64 episode of each frame.
+        frame_index: (N,) int64 step of each frame within its episode.
+        starts: (E,) int64 index of each episode's first frame.
+        lengths: (E,) int64 frames per episode.
+        fps: The dataset's nominal frames per second.
+    """
+
+    grid: Tensor
+    direction: Tensor
+    action: Tensor
+    timestamp: Tensor
+    episode_index: Tensor
+    frame_index: Tensor
+    starts: Tensor
+    lengths: Tensor
+    fps: int
+
+    @property
+    def num_frames(self) -> int:
+        return int(self.grid.shape[0])
+
+    @property
+    def num_episodes(self) -> int:
+        return int(self.starts.shape[0])
+
+    @property
+    def device(self) -> torch.device:
+        return self.grid.device
+
+    @property
+    def episode_start(self) -> Tensor:
+        """(N,) int64: the index of the first frame of each frame's episode."""
+        return self.starts[self.episode_index]
+
+    def to(self, device: torch.device | str) -> "EpisodeTensors":
+        """A copy on ``device`` (e.g. the GPU, so batches are gathered there)."""
+        tensors = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "fps"}
+        return replace(self, **{name: tensor.to(device) for name, tensor in tensors.items()})
+
+    @classmethod
+    def from_folder(cls, folder: Path | str, verify: bool = True) -> "EpisodeTensors":
+        """Load a LeRobot v3 dataset folder written by :class:`~pomdp_datasets.v3_writer.V3Writer`.
+
+        Args:
+            folder: The dataset folder (LeRobot's ``root``).
+            verify: Hash every file against ``manifest.json`` first, when the folder has one.
+
+        Returns:
+            The dataset's frames as tensors.
+
+        Raises:
+            IntegrityError: If a file is missing, modified or unexpected with respect to the manifest
+                (the message names it), or the manifest itself is unreadable.
+            PomdpError: If the folder is not a dataset, or its index columns are not one contiguous run
+                of frames per episode in order.
+        """
+        folder = Path(folder)
+        info_bytes, data_bytes = _read_files(folder, verify)
+        info = json.loads(info_bytes)
+        tables = [pq.read_table(pa.BufferReader(raw), columns=list(COLUMNS)) for raw in data_bytes]
+        table = pa.concat_tables(tables)
+        features = info["features"]
+        arrays = {key: column_to_numpy(table.column(key), features[key]["shape"]) for key in COLUMNS}
+        starts, lengths = _episode_bounds(arrays, int(info["total_frames"]), folder)
+        return cls(
+            grid=torch.from_numpy(arrays[schema.GRID].astype(np.uint8)),  # a copy: Arrow memory is read-only
+            direction=torch.from_numpy(arrays[schema.DIRECTION].astype(np.int64)),
+            action=torch.from_numpy(arrays[schema.ACTION].astype(np.int64)),
+            timestamp=torch.from_numpy(arrays["timestamp"].astype(np.float32)),
+            episode_index=torch.from_numpy(arrays["episode_index"].astype(np.int64)),
+            frame_index=torch.from_numpy(arrays["frame_index"].astype(np.int64)),
+            starts=torch.from_numpy(starts),
+            lengths=torch.from_numpy(lengths),
+            fps=int(info["fps"]),
+        )
+
+    @classmethod
+    def from_store(
+        cls, ref: DatasetRef | str, store: LocalStore | None = None, verify: bool = True
+    ) -> "EpisodeTensors":
+        """Load a published version, ``NAME@rN`` or ``NAME`` (latest), from a local store.
+
+        Args:
+            ref: The dataset reference.
+            store: The store; the default store (``$POMDP_STORE``) when None.
+            verify: Hash every file against the version's manifest first.
+
+        Raises:
+            BadInputError: If the reference names nothing in the store.
+            IntegrityError: If the version's files do not match its manifest.
+        """
+        store = store if store is not None else LocalStore()
+        return cls.from_folder(store.path(ref), verify=verify)
+
+
+def _read_files(folder: Path, verify: bool) -> tuple[bytes, list[bytes]]:
+    """The bytes of ``meta/info.json`` and of every data file (sorted), checked against the manifest."""
+    if not (folder / INFO_PATH).is_file():
+        raise PomdpError(f"{folder} is not a dataset folder: no {INFO_PATH}")
+    present = dataset_files(folder)
+    data_files = [rel for rel in present if rel.startswith("data/") and rel.endswith(".parquet")]
+    if not data_files:
+        raise PomdpError(f"{folder} has no data files under data/")
+    if not verify or not (folder / MANIFEST_FILE).is_file():
+        return (folder / INFO_PATH).read_bytes(), [(folder / rel).read_bytes() for rel in data_files]
+
+    manifest = read_manifest(folder)
+    problems = []
+    if content_hash(manifest.files) != manifest.content_hash:
+        problems.append(f"manifest: content hash {manifest.content_hash} does not match its file list")
+    wanted = {INFO_PATH, *data_files}
+    kept: dict[str, bytes] = {}
+    for rel, expected in sorted(manifest.files.items()):
+        if rel not in present:
+            problems.append(f"missing: {rel}")
+            continue
+        raw = (folder / rel).read_bytes()
+        if hashlib.sha256(raw).hexdigest() != expected["sha256"]:
+            problems.append(f"modified: {rel} (sha256 differs from the manifest)")
+        if rel in wanted:
+            kept[rel] = raw
+    problems.extend(f"unexpected: {rel}" for rel in present if rel not in manifest.files)
+    if problems:
+        raise IntegrityError(f"{folder} does not match its manifest: {'; '.join(problems)}")
+    return kept[INFO_PATH], [kept[rel] for rel in data_files]
+
+
+def _episode_bounds(arrays: dict[str, np.ndarray], total_frames: int, folder: Path) -> tuple[np.ndarray, ...]:
+    """Episode starts and lengths, after checking the rows are episodes in order, frames in order.
+
+    The samplers find a frame's episode by index arithmetic, so a dataset whose rows are not laid out
+    like this would give wrong windows silently; refuse it instead.
+    """
+    index, episode, frame = arrays["index"], arrays["episode_index"], arrays["frame_index"]
+    n = len(index)
+    if n != total_frames or not np.array_equal(index, np.arange(n)):
+        raise PomdpError(f"{folder}: rows are not frames 0..{total_frames - 1} in order ({n} rows read)")
+    starts = np.flatnonzero(np.r_[True, episode[1:] != episode[:-1]])
+    lengths = np.diff(np.r_[starts, n])
+    if not np.array_equal(episode[starts], np.arange(len(starts))):
+        raise PomdpError(f"{folder}: episodes are not stored as contiguous runs 0, 1, 2, ... in order")
+    if not np.array_equal(frame, np.arange(n) - np.repeat(starts, lengths)):
+        raise PomdpError(f"{folder}: frame_index does not count 0, 1, ... within each episode")
+    return starts.astype(np.int64), lengths.astype(np.int64)
+
+
+__all__ = ["EpisodeTensors"]

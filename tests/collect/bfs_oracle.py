@@ -1,0 +1,73 @@
+"""An independent optimum for tests: breadth-first search over copies of the real env, stepped for real.
+
+It shares no code with ``collect.experts``: states are whole env copies, successors come from the env's
+own ``step``, and states are told apart by hashing the full grid encoding, the agent's pose and what it
+carries. Two shortcuts keep it fast, neither of which models the dynamics: the copies skip building
+observations (``step`` never reads them), and a copy is one level deep where ``step`` only rebinds
+attributes: the env, the grid's cell list, each object that is not a wall or goal (``step`` never
+changes those) and the carried one are copied; their attribute values are shared.
+"""
+
+import copy
+
+from minigrid.core.world_object import Goal, Lava, Wall
+
+ALL_ACTIONS = tuple(range(7))
+NO_DROP = (0, 1, 2, 3, 5)  # left, right, forward, pickup, toggle: without drop and done
+_IMMUTABLE = (Wall, Goal, Lava)
+
+
+def state_key(env) -> tuple:
+    """A hashable key of the full state (grid, agent pose, carried object)."""
+    u = env.unwrapped
+    carrying = None if u.carrying is None else u.carrying.encode()
+    cells = tuple(None if c is None else c.encode() for c in u.grid.grid)
+    return tuple(int(v) for v in u.agent_pos), int(u.agent_dir), carrying, cells
+
+
+def _clone(env):
+    """A copy that a ``step`` can change without touching ``env``."""
+    child = copy.copy(env)
+    child.grid = copy.copy(env.grid)
+    child.grid.grid = [c if c is None or isinstance(c, _IMMUTABLE) else copy.copy(c) for c in env.grid.grid]
+    child.carrying = copy.copy(env.carrying)
+    return child
+
+
+def shortest_solution(env, actions: tuple[int, ...] = ALL_ACTIONS, max_depth: int = 200) -> int | None:
+    """The fewest steps from the env's current state to a successful end (positive reward).
+
+    Args:
+        env: A reset (gymnasium or unwrapped) MiniGrid env; it is not changed.
+        actions: The actions to try in every state.
+        max_depth: Give up beyond this many steps.
+
+    Returns:
+        The optimal number of steps, or ``None`` if no success is reachable within ``max_depth``.
+    """
+    root = copy.deepcopy(env.unwrapped)
+    root.render_mode = None
+    root.gen_obs = lambda: None
+
+    seen = {state_key(root)}
+    frontier = [root]
+    for depth in range(1, max_depth + 1):
+        nxt = []
+        for parent in frontier:
+            for a in actions:
+                child = _clone(parent)
+                _, reward, terminated, truncated, _ = child.step(a)
+                if terminated:
+                    if reward > 0:
+                        return depth
+                    continue
+                if truncated:
+                    continue
+                key = state_key(child)
+                if key not in seen:
+                    seen.add(key)
+                    nxt.append(child)
+        if not nxt:
+            return None
+        frontier = nxt
+    return None
