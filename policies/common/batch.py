@@ -1,0 +1,193 @@
+"""The batch contract every pomdp policy reads, and the one parser that enforces it.
+
+Both producers, ``lerobot-train`` (``LeRobotDataset`` with ``delta_timestamps`` from the config's
+``*_delta_indices``) and ``pomdp train``'s fast loader, hand ``forward`` a dict with these keys (``B``
+batch, ``T`` time; other keys, ``observation.environment_state`` included, are ignored: it is privileged):
+
+- ``observation.grid`` uint8 (any int): ``(B, 7, 7, 3)`` one step, or ``(B, T, 7, 7, 3)``.
+- ``observation.direction`` int: ``(B,)``/``(B, 1)`` one step, or ``(B, T)``/``(B, T, 1)``.
+- ``observation.grid_is_pad`` bool ``(B, T)``, optional: True = padding (LeRobot's ``{key}_is_pad``);
+  absent = no padding.
+- ``action`` int: ``(B,)``/``(B, 1)`` = the target of each row's last non-pad step; ``(B, T)``/
+  ``(B, T, 1)`` = one target per step.
+- ``action_is_pad`` bool ``(B, T)``, optional, with per-step targets.
+- ``timestamp`` float ``(B,)``/``(B, 1)``, optional, read by the transformer only: LeRobot's timestamp of
+  each row's last non-pad step.
+
+Padding. A row's non-pad steps must be contiguous; padding may sit at the start (a lerobot-train window
+reaching before the episode start: LeRobot repeats the first frame there and flags it), at the end (whole
+episodes of different lengths padded to ``T``), or both. Each row is shifted so that its first non-pad step
+sits at ``t = 0`` (:func:`parse_batch`), and that step is taken as the episode's first step: the frame stack
+zero-pads before it, the LSTM starts there from zero state, the transformer attends from there on. Padded
+steps never reach a real step's output and never count in the loss.
+
+Episode step index. Whole episodes start at step 0. A lerobot-train window that lies inside an episode (no
+padding) starts mid-episode: the models then see a truncated history (the LSTM starts from zero state at
+the window start). The transformer reads ``timestamp`` (``round(timestamp * fps)`` is the episode step of
+the last non-pad step) so its positional encoding still uses the true step index; without it, ``t = 0`` is
+episode step 0.
+
+Targets. Per-step targets count where neither the observation nor the action is padding; the loss is the
+cross-entropy averaged over all counted steps of the batch. A single target ``(B,)``/``(B, 1)`` belongs to
+each row's last non-pad step (lerobot-train's frame stack: ``observation_delta_indices = [-4..0]``,
+``action_delta_indices = None``). Note that LeRobot's own batch step unsqueezes a 1-D action to ``(1, B)``:
+give ``(B, 1)`` when a batch goes through the preprocessor.
+"""
+
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from pomdp_datasets.schema import ACTION, DIRECTION, GRID, GRID_CHANNELS, VIEW_SIZE
+
+GRID_IS_PAD = f"{GRID}_is_pad"
+ACTION_IS_PAD = f"{ACTION}_is_pad"
+TIMESTAMP = "timestamp"
+VIEW_SHAPE = (VIEW_SIZE, VIEW_SIZE, GRID_CHANNELS)
+
+
+@dataclass(frozen=True)
+class StepBatch:
+    """A parsed batch: every row left-aligned, its non-pad steps at ``t < lengths``."""
+
+    grid: Tensor  # (B, T, 7, 7, 3) long
+    direction: Tensor  # (B, T) long
+    lengths: Tensor  # (B,) long, >= 1
+    first_step: Tensor  # (B,) long: episode step index of t = 0
+    shift: Tensor  # (B,) long: leading pad steps removed from each row
+    target: Tensor | None  # (B, T) long, or None without actions
+    target_mask: Tensor | None  # (B, T) bool: steps that count in the loss
+    last_only: bool  # the only target of each row is its last non-pad step
+
+    @property
+    def valid(self) -> Tensor:
+        """(B, T) bool: True on non-pad steps."""
+        steps = torch.arange(self.grid.shape[1], device=self.grid.device)
+        return steps[None, :] < self.lengths[:, None]
+
+    def unalign(self, x: Tensor) -> Tensor:
+        """Undo the left shift on a (B, T, ...) tensor, back to the caller's time layout."""
+        if not bool(self.shift.any()):
+            return x
+        return _roll_rows(x, -self.shift)
+
+
+def _roll_rows(x: Tensor, shift: Tensor) -> Tensor:
+    """Row b of the result is row b of x moved ``shift[b]`` steps towards t = 0 (cyclically)."""
+    b, t = x.shape[:2]
+    index = (torch.arange(t, device=x.device)[None, :] + shift[:, None]) % t  # (B, T)
+    index = index.view(b, t, *([1] * (x.dim() - 2))).expand_as(x)
+    return x.gather(1, index)
+
+
+def gather_steps(x: Tensor, index: Tensor) -> Tensor:
+    """Pick steps per row: x (B, T, ...) and index (B, S) -> (B, S, ...)."""
+    rows = torch.arange(x.shape[0], device=x.device).view(-1, *([1] * (index.dim() - 1)))
+    return x[rows, index]
+
+
+def _time_major(x: Tensor, b: int, t: int, name: str) -> Tensor:
+    """(B,), (B, 1), (B, T) or (B, T, 1) -> (B, T)."""
+    x = torch.as_tensor(x)
+    if x.numel() != b * t or x.shape[0] != b:
+        raise ValueError(f"{name} must hold one value per step, shape ({b}, {t}); got {tuple(x.shape)}")
+    return x.reshape(b, t)
+
+
+def parse_batch(batch: dict[str, Tensor], fps: float | None = None) -> StepBatch:
+    """Parse a batch that follows the contract in this module's docstring.
+
+    Args:
+        batch: The batch; only the contract's keys are read.
+        fps: Frames per second of the dataset, to read ``timestamp`` as an episode step index; None
+            ignores ``timestamp`` (every row's first non-pad step is episode step 0).
+
+    Returns:
+        The left-aligned :class:`StepBatch`.
+
+    Raises:
+        ValueError: On a shape outside the contract, a row with no observation, or padding that is not
+            contiguous.
+    """
+    grid = torch.as_tensor(batch[GRID])
+    if grid.dim() == 4:
+        grid = grid.unsqueeze(1)  # (B, 7, 7, 3) -> (B, 1, 7, 7, 3)
+    if grid.dim() != 5 or tuple(grid.shape[2:]) != VIEW_SHAPE:
+        raise ValueError(f"{GRID} must be (B, 7, 7, 3) or (B, T, 7, 7, 3); got {tuple(grid.shape)}")
+    b, t = grid.shape[:2]
+    direction = _time_major(batch[DIRECTION], b, t, DIRECTION)
+    pad = batch.get(GRID_IS_PAD)
+    pad = _time_major(pad, b, t, GRID_IS_PAD).bool() if pad is not None else None
+
+    device = grid.device
+    steps = torch.arange(t, device=device)
+    if pad is None:
+        shift = torch.zeros(b, dtype=torch.long, device=device)
+        lengths = torch.full((b,), t, dtype=torch.long, device=device)
+    else:
+        valid = ~pad
+        lengths = valid.sum(1)
+        if not bool((lengths > 0).all()):
+            raise ValueError(f"every row needs at least one non-pad step; got lengths {lengths.tolist()}")
+        shift = valid.int().argmax(1)  # first non-pad step
+        contiguous = (steps[None, :] >= shift[:, None]) & (steps[None, :] < (shift + lengths)[:, None])
+        if not torch.equal(contiguous, valid):
+            raise ValueError(
+                f"{GRID_IS_PAD} must pad only before and after a row's steps; got {pad.tolist()}"
+            )
+
+    aligned = bool(shift.any())
+
+    def align(x: Tensor) -> Tensor:
+        return _roll_rows(x, shift) if aligned else x
+
+    grid, direction = align(grid.long()), align(direction.long())
+
+    target, target_mask, last_only = None, None, False
+    if ACTION in batch:
+        action = torch.as_tensor(batch[ACTION]).to(device)
+        if action.dim() == 3 and action.shape[-1] == 1:
+            action = action.squeeze(-1)  # (B, T, 1) -> (B, T)
+        if action.dim() == 1:
+            action = action.unsqueeze(1)  # (B,) -> (B, 1)
+        if action.dim() != 2 or action.shape[0] != b or action.shape[1] not in (1, t):
+            raise ValueError(f"{ACTION} must be (B,), (B, 1), (B, T) or (B, T, 1); got {tuple(action.shape)}")
+        valid = steps[None, :] < lengths[:, None]
+        if action.shape[1] == t and t > 1:
+            target = align(action.long())
+            action_pad = batch.get(ACTION_IS_PAD)
+            target_mask = valid
+            if action_pad is not None:
+                target_mask = valid & ~align(_time_major(action_pad, b, t, ACTION_IS_PAD).bool().to(device))
+        else:
+            last = (lengths - 1)[:, None]
+            target = torch.zeros(b, t, dtype=torch.long, device=device).scatter(1, last, action.long())
+            target_mask = steps[None, :] == last
+            last_only = True
+
+    first_step = torch.zeros(b, dtype=torch.long, device=device)
+    if fps is not None and TIMESTAMP in batch:
+        timestamp = torch.as_tensor(batch[TIMESTAMP]).to(device).reshape(b)
+        first_step = torch.round(timestamp.double() * fps).long() - (lengths - 1)
+        if not bool((first_step >= 0).all()):
+            raise ValueError(
+                f"{TIMESTAMP} * fps is earlier than the number of steps before it: {timestamp.tolist()}"
+            )
+
+    return StepBatch(grid, direction, lengths, first_step, shift, target, target_mask, last_only)
+
+
+def parse_step(batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
+    """The current observation of a batch of environments, for ``select_action``.
+
+    Returns:
+        ``grid`` (B, 7, 7, 3) long and ``direction`` (B,) long.
+
+    Raises:
+        ValueError: If the grid is not one (B, 7, 7, 3) step.
+    """
+    grid = torch.as_tensor(batch[GRID])
+    if grid.dim() != 4 or tuple(grid.shape[1:]) != VIEW_SHAPE:
+        raise ValueError(f"select_action takes one step, {GRID} (B, 7, 7, 3); got {tuple(grid.shape)}")
+    return grid.long(), _time_major(batch[DIRECTION], grid.shape[0], 1, DIRECTION)[:, 0].long()

@@ -1,0 +1,48 @@
+"""The recurrent policy: per-step CNN features and direction into an LSTM, MLP head."""
+
+from typing import Any
+
+from torch import Tensor, nn
+
+from policies.common.batch import StepBatch
+from policies.common.blocks import MLPHead, StepEncoder
+from policies.common.policy import PomdpPolicy
+from pomdp_datasets.schema import NUM_ACTIONS
+
+from .configuration_lstm import LstmConfig
+
+
+class LstmPolicy(PomdpPolicy):
+    """An LSTM over the episode; ``select_action`` carries (h, c) from step to step."""
+
+    config_class = LstmConfig
+    name = "pomdp_lstm"
+
+    def __init__(self, config: LstmConfig, **kwargs: Any):
+        super().__init__(config, **kwargs)
+        self.encoder = StepEncoder.from_config(config)
+        # Unnormalized CNN features saturate the LSTM's gates from the start (training then stalls at
+        # the action prior on some seeds): normalize each step's features first.
+        self.norm = nn.LayerNorm(self.encoder.out_dim)
+        self.lstm = nn.LSTM(
+            self.encoder.out_dim, config.lstm_hidden_dim, config.lstm_layers, batch_first=True
+        )
+        self.head = MLPHead(config.lstm_hidden_dim, config.head_hidden_dim, NUM_ACTIONS)
+        self._state: tuple[Tensor, Tensor] | None = None
+
+    def sequence_logits(self, steps: StepBatch) -> Tensor:
+        # Rows are left-aligned, so starting from zero state is starting at the episode's first step,
+        # and the end padding comes after every real step: no packing needed.
+        features = self.norm(self.encoder(steps.grid, steps.direction))  # (B, T, 7, 7, 3) -> (B, T, D)
+        hidden, _ = self.lstm(features)  # -> (B, T, H)
+        return self.head(hidden)  # -> (B, T, 7)
+
+    def step_logits(self, grid: Tensor, direction: Tensor) -> Tensor:
+        self._check_batch_size(None if self._state is None else self._state[0].shape[1], grid.shape[0])
+        features = self.norm(self.encoder(grid[:, None], direction[:, None]))  # (B, 1, D)
+        hidden, self._state = self.lstm(features, self._state)
+        return self.head(hidden[:, 0])
+
+    def reset(self) -> None:
+        """Back to zero state."""
+        self._state = None

@@ -1,0 +1,75 @@
+"""``lerobot-train`` itself trains a pomdp policy on a LeRobot-written dataset, offline."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+
+from pomdp_datasets.schema import FPS, INDEX_COLUMNS, episode_features
+from tests.policies.synthetic import random_episodes, step
+
+
+def write_tiny_dataset(root: Path) -> None:
+    """Three short episodes through LeRobot's own writer (no video)."""
+    from lerobot.datasets import LeRobotDataset
+
+    features = {k: v for k, v in episode_features(8, 8).items() if k not in INDEX_COLUMNS}
+    dataset = LeRobotDataset.create("local/tiny", fps=FPS, features=features, root=root, use_videos=False)
+    rng = np.random.default_rng(0)
+    for length in (6, 9, 12):
+        for t in range(length):
+            dataset.add_frame(
+                {
+                    "observation.grid": rng.integers(0, 3, (7, 7, 3)).astype(np.uint8),
+                    "observation.direction": np.array([t % 4]),
+                    "observation.environment_state": rng.integers(0, 3, (198,)).astype(np.uint8),
+                    "action": np.array([rng.integers(0, 7)]),
+                    "next.reward": np.array([0.0], dtype=np.float32),
+                    "next.done": np.array([t == length - 1]),
+                    "next.success": np.array([False]),
+                    "task": "go",
+                }
+            )
+        dataset.save_episode()
+    dataset.finalize()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "policy_type", ["pomdp_framestack", "pomdp_transformer"], ids=["framestack", "transformer"]
+)
+def test_lerobot_train_runs_offline(tmp_path, policy_type):
+    write_tiny_dataset(tmp_path / "dataset")
+    output = tmp_path / "train"
+    command = [
+        str(Path(sys.executable).parent / "lerobot-train"),
+        "--discover_packages_path=policies",
+        f"--policy.type={policy_type}",
+        "--policy.feature_dim=16",
+        "--policy.device=cpu",
+        "--policy.push_to_hub=false",
+        "--dataset.repo_id=local/tiny",
+        f"--dataset.root={tmp_path / 'dataset'}",
+        "--wandb.enable=false",
+        "--steps=2",
+        "--batch_size=4",
+        "--save_freq=2",
+        "--num_workers=0",
+        f"--output_dir={output}",
+    ]
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_LEROBOT_HOME": str(tmp_path / "home")}
+    result = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+
+    checkpoint = output / "checkpoints" / "last" / "pretrained_model"
+    policy = get_policy_class(policy_type).from_pretrained(checkpoint)
+    assert sorted(policy.config.input_features) == ["observation.direction", "observation.grid"]
+    preprocessor, postprocessor = make_pre_post_processors(policy.config, pretrained_path=str(checkpoint))
+    episodes = random_episodes(batch=2, steps=1)
+    action = postprocessor(policy.select_action(preprocessor(step(episodes, 0))))
+    assert action.shape == (2, 1) and action.dtype == torch.int64
