@@ -6,6 +6,8 @@ import pytest
 from pomdp_datasets.episode import Episode
 from pomdp_datasets.store import STORE_ENV, LocalStore
 
+pytest_plugins = ["tests.fixtures.hub"]
+
 
 @pytest.fixture(autouse=True)
 def store(tmp_path, monkeypatch) -> LocalStore:
