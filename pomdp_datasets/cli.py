@@ -4,6 +4,7 @@ import argparse
 import json
 from dataclasses import asdict
 
+from pomdp_datasets import hub
 from pomdp_datasets.manifest import IntegrityError
 from pomdp_datasets.store import LocalStore
 
@@ -12,7 +13,9 @@ def add_parser(subparsers) -> None:
     parser = subparsers.add_parser("datasets", help="list, show and verify dataset versions")
     commands = parser.add_subparsers(dest="datasets_command", required=True, metavar="COMMAND")
 
-    listing = commands.add_parser("list", help="datasets and versions in the store")
+    listing = commands.add_parser("list", help="datasets and versions in the store, or in a Hub repo")
+    listing.add_argument("--repo", default=None, help="list this Hub dataset repo's versions (ORG/NAME)")
+    _hub_arguments(listing)
     _store_argument(listing)
     listing.set_defaults(func=list_datasets)
 
@@ -27,12 +30,40 @@ def add_parser(subparsers) -> None:
     _store_argument(verify)
     verify.set_defaults(func=verify_dataset)
 
+    diff = commands.add_parser("diff", help="what changed between two versions: parameters, counts, files")
+    diff.add_argument("ref_a", help="NAME@rN")
+    diff.add_argument("ref_b", help="NAME@rM")
+    _store_argument(diff)
+    diff.set_defaults(func=diff_datasets)
+
+    push = commands.add_parser("push", help="upload a version to a Hub dataset repo, tagged with its version")
+    push.add_argument("ref", help="NAME@rN or NAME (latest)")
+    push.add_argument("--repo", required=True, help="Hub dataset repo, ORG/NAME")
+    _hub_arguments(push)
+    _store_argument(push)
+    push.set_defaults(func=push_dataset)
+
+    pull = commands.add_parser(
+        "pull", help="download exactly hub:ORG/NAME@rN, verify it, add it to the store"
+    )
+    pull.add_argument("ref", help="hub:ORG/NAME@rN (or hub:ORG/NAME for the newest)")
+    _hub_arguments(pull)
+    _store_argument(pull)
+    pull.set_defaults(func=pull_dataset)
+
+
+def _hub_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--endpoint", default=None, help="Hub URL (default $HF_ENDPOINT or huggingface.co)")
+    parser.add_argument("--token", default=None, help="Hub token (default $HF_TOKEN or the saved login)")
+
 
 def _store_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--store", default=None, help="store folder (default $POMDP_STORE or ~/.local/share)")
 
 
 def list_datasets(args) -> int:
+    if args.repo:
+        return list_remote(args)
     store = LocalStore(args.store)
     names = store.names()
     if not names:
@@ -105,4 +136,82 @@ def verify_dataset(args) -> int:
             print(f"{ref}: {problem}")
         raise IntegrityError(f"{ref} does not match its manifest ({len(problems)} problem(s))")
     print(f"{ref}: ok, {len(store.manifest(ref).files)} files match {store.manifest(ref).content_hash}")
+    return 0
+
+
+def list_remote(args) -> int:
+    versions = hub.remote_versions(args.repo, args.endpoint, args.token)
+    if not versions:
+        print(f"no versions in hub:{args.repo}")
+        return 0
+    for remote in versions:
+        m = remote.manifest
+        summary = f"{m.episodes} episodes, {m.frames} frames, {m.content_hash}" if m else "(no manifest)"
+        print(f"hub:{args.repo}@{remote.version}  {remote.commit[:12]}  {summary}")
+    return 0
+
+
+def push_dataset(args) -> int:
+    result = hub.push(LocalStore(args.store), args.ref, args.repo, args.endpoint, args.token)
+    where = f"hub:{result.repo_id}@{result.version}"
+    if result.status == "already there":
+        print(
+            f"{where} is already on the Hub with the same content "
+            f"(commit {result.commit[:12]}); nothing to do"
+        )
+    else:
+        print(f"pushed {where} (commit {result.commit[:12]})")
+    print(where)
+    return 0
+
+
+def pull_dataset(args) -> int:
+    store = LocalStore(args.store)
+    manifest = hub.pull(store, args.ref, args.endpoint, args.token)
+    print(f"{args.ref}: {manifest.episodes} episodes, {manifest.content_hash}, verified")
+    print(f"root {store.path(manifest.ref)}")
+    print(manifest.ref)
+    return 0
+
+
+DIFF_FIELDS = (
+    "name",
+    "version",
+    "parent",
+    "env",
+    "env_id",
+    "start",
+    "expert",
+    "expert_params",
+    "seed",
+    "episodes",
+    "frames",
+    "success_rate",
+    "mean_length",
+    "package_version",
+    "git_commit",
+    "content_hash",
+)
+
+
+def diff_datasets(args) -> int:
+    store = LocalStore(args.store)
+    a, b = store.manifest(args.ref_a), store.manifest(args.ref_b)
+    print(f"--- {a.ref}\n+++ {b.ref}")
+    for name in DIFF_FIELDS:
+        left, right = getattr(a, name), getattr(b, name)
+        if left != right:
+            print(f"{name}: {json.dumps(left)} -> {json.dumps(right)}")
+    if a.episode_seeds != b.episode_seeds:
+        shared = len(set(a.episode_seeds) & set(b.episode_seeds))
+        print(f"episode_seeds: {len(a.episode_seeds)} -> {len(b.episode_seeds)} ({shared} in common)")
+    for rel in sorted(set(a.files) | set(b.files)):
+        if rel not in b.files:
+            print(f"file removed: {rel}")
+        elif rel not in a.files:
+            print(f"file added: {rel}")
+        elif a.files[rel]["sha256"] != b.files[rel]["sha256"]:
+            print(f"file changed: {rel} ({a.files[rel]['bytes']} -> {b.files[rel]['bytes']} bytes)")
+    if a.content_hash == b.content_hash:
+        print("same content")
     return 0

@@ -1,0 +1,314 @@
+"""Share dataset versions through a Hugging Face Hub: push, pull, list, with ``huggingface_hub``.
+
+One dataset is one Hub dataset repo; each version is one commit on ``main`` tagged ``rN`` (tags that do
+not parse as PEP 440, so LeRobot never mistakes them for codebase versions). LeRobot's ``v3.0`` tag is
+kept on the newest version: ``LeRobotDataset(repo_id)`` gets the latest, ``revision="rN"`` exactly rN.
+
+A pulled version is checked file by file against its manifest's sha256 before it is registered in the
+local store (as ``hub--ORG--REPO@rN``), so a name@version means the same bytes everywhere. Offline, only
+versions already in the store or the Hub cache load; anything else is an error, never another version.
+"""
+
+import contextlib
+import shutil
+from collections.abc import Iterator
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import httpx
+import numpy as np
+import pyarrow.parquet as pq
+from huggingface_hub import CommitOperationAdd, CommitOperationDelete, HfApi, constants, hf_hub_download
+from huggingface_hub import snapshot_download as hf_snapshot_download
+from huggingface_hub.errors import (
+    EntryNotFoundError,
+    HfHubHTTPError,
+    LocalEntryNotFoundError,
+    OfflineModeIsEnabled,
+    RepositoryNotFoundError,
+    RevisionNotFoundError,
+)
+
+from pomdp_datasets.card import render_dataset_card
+from pomdp_datasets.errors import BadInputError, PomdpError
+from pomdp_datasets.manifest import MANIFEST_FILE, IntegrityError, Manifest, read_manifest, verify_folder
+from pomdp_datasets.refs import REPO_PATTERN, DatasetRef, check_name, version_number
+from pomdp_datasets.schema import CODEBASE_VERSION
+from pomdp_datasets.store import LocalStore
+
+REPO_TYPE = "dataset"
+CARD_FILE = "README.md"
+HUB_LOCAL_PREFIX = "hub--"
+
+
+@dataclass(frozen=True)
+class PushResult:
+    """What a push did: ``pushed`` a new commit and tag, or found the version ``already there``."""
+
+    repo_id: str
+    version: str
+    commit: str
+    status: str
+
+
+@dataclass(frozen=True)
+class RemoteVersion:
+    version: str
+    commit: str
+    manifest: Manifest | None
+
+
+def local_name(repo_id: str) -> str:
+    """The local store name of a Hub repo's pulled versions."""
+    return check_name(HUB_LOCAL_PREFIX + repo_id.replace("/", "--").lower())
+
+
+def check_repo_id(repo_id: str) -> str:
+    if not REPO_PATTERN.match(repo_id):
+        raise BadInputError(f"bad Hub repo {repo_id!r}; use ORG/NAME")
+    return repo_id
+
+
+def is_offline() -> bool:
+    return bool(constants.HF_HUB_OFFLINE)
+
+
+@contextlib.contextmanager
+def hub_errors(what: str, endpoint: str | None, token: str | None = None) -> Iterator[None]:
+    """Turn client and network failures into one clear ``PomdpError`` line (the token never shown)."""
+    where = endpoint or constants.ENDPOINT
+    try:
+        yield
+    except (PomdpError, BadInputError):
+        raise
+    except RepositoryNotFoundError as err:
+        raise BadInputError(f"{what}: no such Hub dataset repo at {where}") from err
+    except RevisionNotFoundError as err:
+        raise BadInputError(f"{what}: no such version on the Hub at {where}") from err
+    except (OfflineModeIsEnabled, LocalEntryNotFoundError) as err:
+        if is_offline():
+            raise PomdpError(
+                f"{what}: not in the local cache and the Hub is offline (HF_HUB_OFFLINE=1); "
+                "pull it once while online"
+            ) from err
+        raise PomdpError(f"{what}: the Hub at {where} could not be reached ({_scrub(err, token)})") from err
+    except HfHubHTTPError as err:
+        status = err.response.status_code if err.response is not None else "?"
+        raise PomdpError(f"{what}: the Hub at {where} answered HTTP {status} ({_scrub(err, token)})") from err
+    except (httpx.HTTPError, OSError) as err:
+        raise PomdpError(f"{what}: the Hub at {where} could not be reached ({_scrub(err, token)})") from err
+
+
+def _scrub(err: Exception, token: str | None) -> str:
+    text = str(err).splitlines()[0] if str(err) else type(err).__name__
+    return text.replace(token, "***") if token else text
+
+
+def remote_versions(
+    repo_id: str, endpoint: str | None = None, token: str | None = None
+) -> list[RemoteVersion]:
+    """The ``rN`` tags of a Hub dataset repo, oldest first, each with its manifest."""
+    check_repo_id(repo_id)
+    api = HfApi(endpoint=endpoint, token=token)
+    with hub_errors(f"hub:{repo_id}", endpoint, token):
+        refs = api.list_repo_refs(repo_id, repo_type=REPO_TYPE)
+        tags = sorted(
+            ((version_number(t.name), t.name, t.target_commit) for t in refs.tags if _is_version(t.name)),
+        )
+        return [
+            RemoteVersion(name, commit, _remote_manifest(repo_id, commit, endpoint, token))
+            for _, name, commit in tags
+        ]
+
+
+def _is_version(tag: str) -> bool:
+    try:
+        version_number(tag)
+    except BadInputError:
+        return False
+    return True
+
+
+def _remote_manifest(repo_id: str, revision: str, endpoint: str | None, token: str | None) -> Manifest | None:
+    try:
+        path = hf_hub_download(
+            repo_id, MANIFEST_FILE, repo_type=REPO_TYPE, revision=revision, endpoint=endpoint, token=token
+        )
+    except EntryNotFoundError:
+        return None
+    return read_manifest(Path(path).parent)
+
+
+def push(
+    store: LocalStore,
+    ref: DatasetRef | str,
+    repo_id: str,
+    endpoint: str | None = None,
+    token: str | None = None,
+) -> PushResult:
+    """Upload one local version as a commit tagged with its version; move ``v3.0`` if it is the newest.
+
+    Raises:
+        IntegrityError: If the local version does not verify (nothing is uploaded).
+        PomdpError: If the Hub already holds different content under this version, or cannot be reached.
+    """
+    check_repo_id(repo_id)
+    ref = store.resolve(ref)
+    folder = store.path(ref)
+    manifest = store.manifest(ref)
+    problems = verify_folder(folder, manifest)
+    if problems:
+        raise IntegrityError(f"{ref} does not match its manifest, refusing to push: {'; '.join(problems)}")
+    api = HfApi(endpoint=endpoint, token=token)
+    what = f"push {ref} to hub:{repo_id}"
+    with hub_errors(what, endpoint, token):
+        api.create_repo(repo_id, repo_type=REPO_TYPE, exist_ok=True)
+        for _attempt in range(3):
+            tags = {t.name: t.target_commit for t in api.list_repo_refs(repo_id, repo_type=REPO_TYPE).tags}
+            if manifest.version in tags:
+                return _already_there(repo_id, manifest, tags[manifest.version], endpoint, token)
+            head = api.repo_info(repo_id, repo_type=REPO_TYPE).sha
+            operations = _operations(folder, manifest, repo_id, head, endpoint, token)
+            try:
+                commit = api.create_commit(
+                    repo_id,
+                    operations,
+                    commit_message=f"{manifest.ref}: {manifest.episodes} episodes, {manifest.env} "
+                    f"({manifest.start}) by {manifest.expert}",
+                    repo_type=REPO_TYPE,
+                    parent_commit=head,
+                )
+            except HfHubHTTPError as err:
+                if err.response is not None and err.response.status_code in (409, 412):
+                    continue  # another writer moved main first: look again
+                raise
+            try:
+                api.create_tag(repo_id, tag=manifest.version, revision=commit.oid, repo_type=REPO_TYPE)
+            except HfHubHTTPError as err:
+                if err.response is not None and err.response.status_code == 409:
+                    continue  # another push of this version tagged first: compare with it
+                raise
+            _move_codebase_tag(api, repo_id, manifest.version, commit.oid, tags)
+            return PushResult(repo_id, manifest.version, commit.oid, "pushed")
+    raise PomdpError(f"{what}: the Hub repo kept changing during the push; try again")
+
+
+def _already_there(repo_id: str, manifest: Manifest, commit: str, endpoint, token) -> PushResult:
+    remote = _remote_manifest(repo_id, commit, endpoint, token)
+    if remote is None or remote.content_hash != manifest.content_hash:
+        theirs = remote.content_hash if remote else "no manifest"
+        raise PomdpError(
+            f"refused: hub:{repo_id}@{manifest.version} already holds different content ({theirs}) than "
+            f"{manifest.ref} ({manifest.content_hash}); versions are immutable"
+        )
+    return PushResult(repo_id, manifest.version, commit, "already there")
+
+
+def _operations(folder: Path, manifest: Manifest, repo_id: str, head: str, endpoint, token) -> list:
+    """Adds for the files that differ from ``main``'s version, deletes for the ones it no longer has."""
+    previous = _remote_manifest(repo_id, head, endpoint, token)
+    before = previous.files if previous else {}
+    operations: list = [
+        CommitOperationAdd(path_in_repo=rel, path_or_fileobj=str(folder / rel))
+        for rel, entry in sorted(manifest.files.items())
+        if before.get(rel, {}).get("sha256") != entry["sha256"]
+    ]
+    operations += [
+        CommitOperationDelete(path_in_repo=rel) for rel in sorted(set(before) - set(manifest.files))
+    ]
+    card = render_dataset_card(manifest, repo_id, episode_lengths(folder))
+    operations.append(CommitOperationAdd(path_in_repo=CARD_FILE, path_or_fileobj=card.encode()))
+    operations.append(
+        CommitOperationAdd(path_in_repo=MANIFEST_FILE, path_or_fileobj=manifest.to_json().encode())
+    )
+    return operations
+
+
+def _move_codebase_tag(api: HfApi, repo_id: str, version: str, commit: str, tags: dict[str, str]) -> None:
+    newest = max([version_number(t) for t in tags if _is_version(t)] + [version_number(version)])
+    if version_number(version) != newest:
+        return
+    if CODEBASE_VERSION in tags:
+        api.delete_tag(repo_id, tag=CODEBASE_VERSION, repo_type=REPO_TYPE)
+    api.create_tag(repo_id, tag=CODEBASE_VERSION, revision=commit, repo_type=REPO_TYPE)
+
+
+def episode_lengths(folder: Path) -> np.ndarray:
+    files = sorted((Path(folder) / "meta" / "episodes").rglob("*.parquet"))
+    return np.concatenate([pq.read_table(f, columns=["length"]).column("length").to_numpy() for f in files])
+
+
+def pull(
+    store: LocalStore,
+    ref: DatasetRef | str,
+    endpoint: str | None = None,
+    token: str | None = None,
+) -> Manifest:
+    """Fetch exactly ``hub:ORG/REPO@rN``, verify every file, register it in the local store.
+
+    A version already in the store is returned without network access. ``hub:ORG/REPO`` alone means the
+    newest version on the Hub (online only).
+
+    Raises:
+        BadInputError: For a malformed ref, an unknown repo or version.
+        IntegrityError: If a downloaded file does not match the manifest (nothing is registered).
+        PomdpError: If the Hub cannot be reached, or it is offline and the version is not cached.
+    """
+    from pomdp_datasets.refs import parse_ref
+
+    ref = parse_ref(ref) if isinstance(ref, str) else ref
+    if not ref.hub:
+        raise BadInputError(f"{ref} is not a Hub ref; use hub:ORG/REPO@rN")
+    repo_id = check_repo_id(ref.name)
+    version = ref.version or _latest_remote(repo_id, endpoint, token)
+    name = local_name(repo_id)
+    if version in store.versions(name):
+        return store.manifest(f"{name}@{version}")
+    with hub_errors(f"pull hub:{repo_id}@{version}", endpoint, token):
+        snapshot = Path(
+            hf_snapshot_download(
+                repo_id,
+                repo_type=REPO_TYPE,
+                revision=version,
+                endpoint=endpoint,
+                token=token,
+                local_files_only=is_offline(),
+            )
+        )
+    return _register(store, snapshot, repo_id, version, name)
+
+
+def _latest_remote(repo_id: str, endpoint: str | None, token: str | None) -> str:
+    if is_offline():
+        raise PomdpError(f"hub:{repo_id}: name a version (hub:{repo_id}@rN) to load it offline")
+    versions = remote_versions(repo_id, endpoint, token)
+    if not versions:
+        raise BadInputError(f"hub:{repo_id} has no versions (no rN tags)")
+    return versions[-1].version
+
+
+def _register(store: LocalStore, snapshot: Path, repo_id: str, version: str, name: str) -> Manifest:
+    manifest = read_manifest(snapshot)
+    where = f"hub:{repo_id}@{version}"
+    if manifest.version != version:
+        raise IntegrityError(f"{where}: its manifest says version {manifest.version!r}")
+    problems = verify_folder(snapshot, manifest)
+    if problems:
+        raise IntegrityError(f"{where}: downloaded files do not match the manifest: {'; '.join(problems)}")
+    store.check_writable()
+    with store.staging() as staged:
+        for rel in manifest.files:
+            target = staged / rel
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(snapshot / rel, target)  # the cache holds symlinks to blobs: copy the bytes
+        hub = {"repo_id": repo_id, "commit": snapshot.name, "name": manifest.name}
+        pulled = replace(manifest, name=name, extra={**manifest.extra, "hub": hub})
+        try:
+            published = store.publish(staged, lambda v: replace(pulled, version=v), version=version)
+        except PomdpError:
+            if version not in store.versions(name):
+                raise
+            published = store.manifest(f"{name}@{version}")  # a concurrent pull registered it first
+    if published.content_hash != manifest.content_hash:
+        raise IntegrityError(f"{where}: local {published.content_hash} differs from {manifest.content_hash}")
+    return published
