@@ -45,6 +45,10 @@ class _EpochSampler:
     """Shared epoch logic: a permutation of ``num_items`` cut into batches."""
 
     num_items: int
+    # Batches gathered together, then split into views: each gather's fixed cost (a few microseconds
+    # per op here, as much as a whole batch's copying) is paid once per block. Only for samplers whose
+    # batches do not depend on their neighbours (not for episodes padded to their batch's longest).
+    block_batches = 1
 
     def __init__(self, data: EpisodeTensors, batch_size: int, seed: int, shuffle: bool, drop_last: bool):
         if batch_size < 1:
@@ -74,9 +78,15 @@ class _EpochSampler:
 
     def batches(self, epoch: int) -> Iterator[dict[str, Tensor]]:
         """The batches of one epoch, every item exactly once (the last batch may be short)."""
-        order = self.order(epoch)
-        for i in range(len(self)):
-            yield self.batch(order[i * self.batch_size : (i + 1) * self.batch_size])
+        order = self.order(epoch)[: len(self) * self.batch_size]
+        if self.block_batches == 1:
+            for items in order.split(self.batch_size):
+                yield self.batch(items)
+            return
+        for block in order.split(self.batch_size * self.block_batches):
+            parts = {key: value.split(self.batch_size) for key, value in self.batch(block).items()}
+            for i in range(-(-block.shape[0] // self.batch_size)):
+                yield {key: chunks[i] for key, chunks in parts.items()}
 
     def __iter__(self) -> Iterator[dict[str, Tensor]]:
         epoch = self.epoch
@@ -98,6 +108,8 @@ class WindowSampler(_EpochSampler):
         shuffle: Visit frames in a random order per epoch (else in index order).
         drop_last: Drop each epoch's last, short batch.
     """
+
+    block_batches = 16
 
     def __init__(
         self,
@@ -123,6 +135,8 @@ class WindowSampler(_EpochSampler):
         # index_select on (N, 147) rows is several times faster than advanced indexing on (N, 7, 7, 3).
         self._grid_rows = data.grid.view(data.num_frames, -1)
         self._window_shape = (k, *data.grid.shape[1:])
+        self._action = data.action[:, None]  # (N, 1): gathers straight into the (B, 1) target
+        self._timestamp = data.timestamp[:, None]
 
     def batch(self, items: Tensor) -> dict[str, Tensor]:
         """The windows ending at frames ``items``.
@@ -145,8 +159,8 @@ class WindowSampler(_EpochSampler):
             GRID_IS_PAD: pad,
             DIRECTION: data.direction.index_select(0, flat).view(b, self.k),
             DIRECTION_IS_PAD: pad,
-            ACTION: data.action.index_select(0, items)[:, None],
-            TIMESTAMP: data.timestamp.index_select(0, items)[:, None],
+            ACTION: self._action.index_select(0, items),
+            TIMESTAMP: self._timestamp.index_select(0, items),
             "index": items,
         }
 

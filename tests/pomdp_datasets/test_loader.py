@@ -169,6 +169,18 @@ def test_an_epoch_covers_each_frame_and_episode_once(folder, drop_last):
         assert sorted(seen_episodes.tolist()) == list(range(data.num_episodes)) and len(episodes) == 2
 
 
+@pytest.mark.parametrize("batch_size", [1, 3, 64], ids=["b1", "b3", "b64"])
+def test_iterated_window_batches_equal_direct_gathers(folder, batch_size):
+    """Batches are gathered in blocks and split; each must be exactly the batch of its own frames."""
+    sampler = WindowSampler(EpisodeTensors.from_folder(folder), k=5, batch_size=batch_size, seed=2)
+    batches = list(sampler)
+    assert [len(b["index"]) for b in batches[:-1]] == [batch_size] * (len(batches) - 1)
+    for batch in batches:
+        direct = sampler.batch(batch["index"])
+        assert batch.keys() == direct.keys()
+        assert all(torch.equal(batch[key], direct[key]) and batch[key].is_contiguous() for key in batch)
+
+
 def test_from_store_loads_a_published_version(store, published, episodes):
     data = EpisodeTensors.from_store(published.ref)
     np.testing.assert_array_equal(data.grid.numpy(), np.concatenate([ep.grid for ep in episodes]))
