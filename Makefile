@@ -40,6 +40,7 @@ lint:
 
 bench: install
 	$(PY) benchmarks/bench_collect.py
+	$(PY) benchmarks/bench_loader.py
 
 constraints:
 	$(PY) -m pip freeze --exclude-editable | grep -v '^pomdp-il' > constraints.new

@@ -1,5 +1,6 @@
 """The ``collect`` command: parse, call ``collect.collector``, print the new dataset ref last."""
 
+import argparse
 import sys
 from collections.abc import Sequence
 
@@ -19,7 +20,22 @@ def add_arguments(parser: OneLineParser) -> None:
     parser.add_argument("--name", default=None, help="dataset name (default ENV-EXPERT-START)")
     parser.add_argument("--workers", type=positive_int, default=1, help="parallel processes (default 1)")
     parser.add_argument("--store", default=None, help="store folder (default $POMDP_STORE or ~/.local/share)")
+    parser.add_argument(
+        "--shard",
+        type=shard_arg,
+        default=None,
+        metavar="I/N",
+        help="collect only block I of N of the episodes (merge with `pomdp datasets merge`)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def shard_arg(text: str) -> tuple[int, int]:
+    index, sep, count = text.partition("/")
+    try:
+        return int(index), int(count)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid shard {text!r}; use I/N, e.g. 0/4") from None
 
 
 def run_collect(args, argv: Sequence[str]) -> int:
@@ -31,6 +47,7 @@ def run_collect(args, argv: Sequence[str]) -> int:
         seed=args.seed,
         name=args.name,
         workers=args.workers,
+        shard=args.shard,
     )
     manifest = collect(request, LocalStore(args.store), progress=not args.quiet, command=list(argv))
     print(

@@ -41,6 +41,8 @@ class CollectRequest:
         name: Dataset name; ``{env}-{expert}-{start}`` when None.
         workers: Processes that run episodes in parallel.
         expert_params: Extra keyword arguments for the expert.
+        shard: ``(index, count)``: collect only the ``index``-th of ``count`` contiguous blocks of the
+            episodes, as its own dataset ``NAME.shard-I-of-N``; ``pomdp datasets merge`` joins them.
     """
 
     env: str
@@ -51,10 +53,34 @@ class CollectRequest:
     name: str | None = None
     workers: int = 1
     expert_params: dict = field(default_factory=dict)
+    shard: tuple[int, int] | None = None
+
+    @property
+    def base_name(self) -> str:
+        return self.name or f"{self.env}-{self.expert}-{self.start}"
 
     @property
     def dataset_name(self) -> str:
-        return self.name or f"{self.env}-{self.expert}-{self.start}"
+        if self.shard is None:
+            return self.base_name
+        return shard_name(self.base_name, *self.shard)
+
+    def seeds(self) -> list[int]:
+        """Reset seeds of the episodes this request runs (its shard's block, if sharded)."""
+        seeds = episode_seeds(self.seed, self.episodes)
+        if self.shard is None:
+            return seeds
+        first, end = shard_bounds(self.episodes, *self.shard)
+        return seeds[first:end]
+
+
+def shard_name(base: str, index: int, count: int) -> str:
+    return f"{base}.shard-{index}-of-{count}"
+
+
+def shard_bounds(episodes: int, index: int, count: int) -> tuple[int, int]:
+    """First and end episode of shard ``index`` of ``count``: contiguous, sizes differing by at most one."""
+    return index * episodes // count, (index + 1) * episodes // count
 
 
 def validate(request: CollectRequest) -> None:
@@ -72,6 +98,13 @@ def validate(request: CollectRequest) -> None:
         raise BadInputError(f"bad --workers {request.workers!r}; it must be a whole number >= 1")
     if request.seed < 0:
         raise BadInputError(f"bad --seed {request.seed!r}; it must be a whole number >= 0")
+    if request.shard is not None:
+        index, count = request.shard
+        if not (1 <= count <= request.episodes and 0 <= index < count):
+            raise BadInputError(
+                f"bad --shard {index}/{count}; use I/N with 0 <= I < N and N <= --episodes "
+                f"({request.episodes})"
+            )
     check_name(request.dataset_name)
 
 
@@ -119,6 +152,20 @@ def episode_chunks(request: CollectRequest, seeds: Sequence[int]) -> Iterator[It
         yield pool.imap(functools.partial(_run_chunk, request), chunks)
 
 
+def _extra(request: CollectRequest) -> dict:
+    extra: dict = {"workers": request.workers}
+    if request.shard is not None:
+        first, end = shard_bounds(request.episodes, *request.shard)
+        extra["shard"] = {
+            "index": request.shard[0],
+            "count": request.shard[1],
+            "base_name": request.base_name,
+            "episodes_total": request.episodes,
+            "first_episode": first,
+        }
+    return extra
+
+
 def _git_commit() -> str | None:
     try:
         out = subprocess.run(
@@ -160,14 +207,14 @@ def collect(
     probe = make_env(request.env, request.start)
     probe.reset(seed=0)
     features = schema.episode_features(probe.unwrapped.width, probe.unwrapped.height)
-    seeds = episode_seeds(request.seed, request.episodes)
+    seeds = request.seeds()
     lengths: list[int] = []
     successes = 0
     with store.staging() as staged:
         writer = V3Writer(staged, features, robot_type="minigrid")
         with (
             episode_chunks(request, seeds) as chunks,
-            tqdm(total=request.episodes, unit="ep", desc=request.dataset_name, disable=not progress) as bar,
+            tqdm(total=len(seeds), unit="ep", desc=request.dataset_name, disable=not progress) as bar,
         ):
             for chunk in chunks:
                 writer.add(chunk)
@@ -198,7 +245,7 @@ def collect(
                 created=datetime.now(UTC).isoformat(timespec="seconds"),
                 command=list(command if command is not None else sys.argv),
                 lerobot_codebase_version=schema.CODEBASE_VERSION,
-                extra={"workers": request.workers},
+                extra=_extra(request),
             )
 
         return store.publish(staged, make_manifest)

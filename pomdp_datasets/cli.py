@@ -6,6 +6,7 @@ from dataclasses import asdict
 
 from pomdp_datasets import hub
 from pomdp_datasets.manifest import IntegrityError
+from pomdp_datasets.merge import merge_shards
 from pomdp_datasets.store import LocalStore
 
 
@@ -35,6 +36,12 @@ def add_parser(subparsers) -> None:
     diff.add_argument("ref_b", help="NAME@rM")
     _store_argument(diff)
     diff.set_defaults(func=diff_datasets)
+
+    merge = commands.add_parser("merge", help="join the shards of one collection (collect --shard I/N)")
+    merge.add_argument("refs", nargs="+", help="every shard version, e.g. NAME.shard-0-of-2@r1 ...")
+    merge.add_argument("--name", default=None, help="merged dataset name (default: the shards' base name)")
+    _store_argument(merge)
+    merge.set_defaults(func=merge_datasets)
 
     push = commands.add_parser("push", help="upload a version to a Hub dataset repo, tagged with its version")
     push.add_argument("ref", help="NAME@rN or NAME (latest)")
@@ -214,4 +221,14 @@ def diff_datasets(args) -> int:
             print(f"file changed: {rel} ({a.files[rel]['bytes']} -> {b.files[rel]['bytes']} bytes)")
     if a.content_hash == b.content_hash:
         print("same content")
+    return 0
+
+
+def merge_datasets(args) -> int:
+    manifest = merge_shards(LocalStore(args.store), args.refs, args.name, command=["pomdp", *args.argv])
+    print(
+        f"{manifest.episodes} episodes, {manifest.frames} frames from {len(args.refs)} shards, "
+        f"{manifest.content_hash}"
+    )
+    print(manifest.ref)
     return 0
