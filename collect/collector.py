@@ -19,7 +19,7 @@ from collect.experts import Expert, make_expert
 from collect.recorder import EpisodeRecorder
 from pomdp_datasets import schema
 from pomdp_datasets.episode import Episode
-from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.errors import BadInputError, InterruptedByUser
 from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.refs import check_name
 from pomdp_datasets.store import LocalStore
@@ -152,6 +152,17 @@ def episode_chunks(request: CollectRequest, seeds: Sequence[int]) -> Iterator[It
         yield pool.imap(functools.partial(_run_chunk, request), chunks)
 
 
+@contextlib.contextmanager
+def _interrupt_hint(request: CollectRequest) -> Iterator[None]:
+    try:
+        yield
+    except KeyboardInterrupt:
+        raise InterruptedByUser(
+            f"interrupted; nothing was stored for {request.dataset_name}. Run the same command again to "
+            f"collect it: seed {request.seed} gives the same episodes and the same content hash"
+        ) from None
+
+
 def _extra(request: CollectRequest) -> dict:
     extra: dict = {"workers": request.workers}
     if request.shard is not None:
@@ -213,6 +224,7 @@ def collect(
     with store.staging() as staged:
         writer = V3Writer(staged, features, robot_type="minigrid")
         with (
+            _interrupt_hint(request),
             episode_chunks(request, seeds) as chunks,
             tqdm(total=len(seeds), unit="ep", desc=request.dataset_name, disable=not progress) as bar,
         ):

@@ -28,3 +28,9 @@ def bad_choice(what: str, value: object, choices: Iterable[object]) -> BadInputE
     """
     listed = ", ".join(str(c) for c in choices)
     return BadInputError(f"unknown {what} {value!r}; valid choices: {listed}")
+
+
+class InterruptedByUser(PomdpError):
+    """The user stopped the command (Ctrl-C); nothing half-done was kept (exit code 130)."""
+
+    exit_code = 130

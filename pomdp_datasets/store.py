@@ -15,6 +15,7 @@ import contextlib
 import fcntl
 import os
 import shutil
+import socket
 import stat
 import tempfile
 import uuid
@@ -131,14 +132,30 @@ class LocalStore:
 
     @contextlib.contextmanager
     def staging(self) -> Iterator[Path]:
-        """A fresh folder on the store's filesystem to build a version in; removed unless published."""
+        """A fresh folder on the store's filesystem to build a version in; removed unless published.
+
+        The folder's name records this host and process, so the leftovers of a killed writer can be
+        recognised and removed by the next one (``remove_stale_staging``).
+        """
         self.check_writable()
-        folder = self.root / STAGING / uuid.uuid4().hex
+        self.remove_stale_staging()
+        folder = self.root / STAGING / f"{socket.gethostname()}.{os.getpid()}.{uuid.uuid4().hex}"
         folder.mkdir()
         try:
             yield folder
         finally:
             shutil.rmtree(folder, ignore_errors=True)
+
+    def remove_stale_staging(self) -> list[str]:
+        """Delete staging folders of writers on this host that no longer run; returns their names."""
+        removed = []
+        host = socket.gethostname()
+        for folder in (self.root / STAGING).glob(f"{host}.*.*"):
+            pid = folder.name[len(host) + 1 :].split(".", 1)[0]
+            if pid.isdigit() and not _process_alive(int(pid)):
+                shutil.rmtree(folder, ignore_errors=True)
+                removed.append(folder.name)
+        return removed
 
     @contextlib.contextmanager
     def lock(self, name: str) -> Iterator[None]:
@@ -192,6 +209,16 @@ class LocalStore:
             _fsync_dir(target.parent)
             _make_read_only(target)
         return manifest
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def _fsync_dir(folder: Path) -> None:
