@@ -134,21 +134,33 @@ class EpisodeTensors:
 
 
 def _read_files(folder: Path, verify: bool) -> tuple[bytes, list[bytes]]:
-    """The bytes of ``meta/info.json`` and of every data file (sorted), checked against the manifest."""
-    if not (folder / INFO_PATH).is_file():
-        raise PomdpError(f"{folder} is not a dataset folder: no {INFO_PATH}")
+    """The bytes of ``meta/info.json`` and of every data file (sorted), checked against the manifest.
+
+    With a manifest, the check comes first, so a missing or damaged file is named as such.
+    """
     present = dataset_files(folder)
-    data_files = [rel for rel in present if rel.startswith("data/") and rel.endswith(".parquet")]
+    if verify and (folder / MANIFEST_FILE).is_file():
+        kept = _verified_bytes(folder, present)
+    else:
+        kept = {rel: (folder / rel).read_bytes() for rel in present if rel == INFO_PATH or _is_data(rel)}
+    if INFO_PATH not in kept:
+        raise PomdpError(f"{folder} is not a dataset folder: no {INFO_PATH}")
+    data_files = sorted(rel for rel in kept if _is_data(rel))
     if not data_files:
         raise PomdpError(f"{folder} has no data files under data/")
-    if not verify or not (folder / MANIFEST_FILE).is_file():
-        return (folder / INFO_PATH).read_bytes(), [(folder / rel).read_bytes() for rel in data_files]
+    return kept[INFO_PATH], [kept[rel] for rel in data_files]
 
+
+def _is_data(rel: str) -> bool:
+    return rel.startswith("data/") and rel.endswith(".parquet")
+
+
+def _verified_bytes(folder: Path, present: list[str]) -> dict[str, bytes]:
+    """info.json and data files, read once and hashed: the bytes parsed are the bytes checked."""
     manifest = read_manifest(folder)
     problems = []
     if content_hash(manifest.files) != manifest.content_hash:
         problems.append(f"manifest: content hash {manifest.content_hash} does not match its file list")
-    wanted = {INFO_PATH, *data_files}
     kept: dict[str, bytes] = {}
     for rel, expected in sorted(manifest.files.items()):
         if rel not in present:
@@ -157,12 +169,12 @@ def _read_files(folder: Path, verify: bool) -> tuple[bytes, list[bytes]]:
         raw = (folder / rel).read_bytes()
         if hashlib.sha256(raw).hexdigest() != expected["sha256"]:
             problems.append(f"modified: {rel} (sha256 differs from the manifest)")
-        if rel in wanted:
+        if rel == INFO_PATH or _is_data(rel):
             kept[rel] = raw
     problems.extend(f"unexpected: {rel}" for rel in present if rel not in manifest.files)
     if problems:
         raise IntegrityError(f"{folder} does not match its manifest: {'; '.join(problems)}")
-    return kept[INFO_PATH], [kept[rel] for rel in data_files]
+    return kept
 
 
 def _episode_bounds(arrays: dict[str, np.ndarray], total_frames: int, folder: Path) -> tuple[np.ndarray, ...]:
