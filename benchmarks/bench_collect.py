@@ -9,6 +9,8 @@ Targets: >= 0.8x the replay rate with one process, >= 1.7x it with ``--workers 2
 
 import argparse
 import json
+import os
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -23,22 +25,30 @@ from pomdp_datasets.store import LocalStore
 RESULTS = Path(__file__).parent / "results"
 
 
-def timed_collect(request: CollectRequest, store: LocalStore) -> tuple[float, int, str]:
-    start = time.perf_counter()
+def cpu_seconds() -> float:
+    """CPU time of this process and its finished children: robust to other load on the machine."""
+    me, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + children.ru_utime + children.ru_stime
+
+
+def timed_collect(request: CollectRequest, store: LocalStore) -> tuple[float, float, int, str]:
+    start, cpu = time.perf_counter(), cpu_seconds()
     manifest = collect(request, store, progress=False, command=["bench"])
-    return time.perf_counter() - start, manifest.frames, manifest.ref
+    return time.perf_counter() - start, cpu_seconds() - cpu, manifest.frames, manifest.ref
 
 
-def replay(env_name: str, start_name: str, seeds: list[int], actions: list[np.ndarray]) -> tuple[float, int]:
+def replay(
+    env_name: str, start_name: str, seeds: list[int], actions: list[np.ndarray]
+) -> tuple[float, float, int]:
     env = make_env(env_name, start_name)
     frames = 0
-    begin = time.perf_counter()
+    begin, cpu = time.perf_counter(), cpu_seconds()
     for seed, episode_actions in zip(seeds, actions, strict=True):
         env.reset(seed=seed)
         for action in episode_actions:
             env.step(int(action))
         frames += len(episode_actions)
-    return time.perf_counter() - begin, frames
+    return time.perf_counter() - begin, cpu_seconds() - cpu, frames
 
 
 def episode_actions(root: Path) -> list[np.ndarray]:
@@ -57,6 +67,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     rates: dict[str, list[float]] = {"replay": [], "collect_1": [], "collect_2": []}
+    cpu_per_frame: dict[str, list[float]] = {"replay": [], "collect_1": [], "collect_2": []}
     with tempfile.TemporaryDirectory() as tmp:
         store = LocalStore(tmp)
         for _ in range(args.repeats):
@@ -64,20 +75,25 @@ def main() -> None:
                 request = CollectRequest(
                     env=args.env, start=args.start, episodes=args.episodes, seed=0, workers=workers
                 )
-                seconds, frames, ref = timed_collect(request, store)
+                seconds, cpu, frames, ref = timed_collect(request, store)
                 rates[f"collect_{workers}"].append(frames / seconds)
+                cpu_per_frame[f"collect_{workers}"].append(cpu / frames * 1e6)
             manifest = store.manifest(ref)
-            seconds, frames = replay(
+            seconds, cpu, frames = replay(
                 args.env, args.start, manifest.episode_seeds, episode_actions(store.path(ref))
             )
             rates["replay"].append(frames / seconds)
+            cpu_per_frame["replay"].append(cpu / frames * 1e6)
     best = {key: max(values) for key, values in rates.items()}
+    cpu = {key: min(values) for key, values in cpu_per_frame.items()}
     report = {
         "env": args.env,
         "start": args.start,
         "episodes": args.episodes,
         "frames_per_episode": manifest.mean_length,
         "frames_per_second": best,
+        "cpu_us_per_frame": cpu,
+        "load_average": os.getloadavg(),
         "ratio_1_worker": best["collect_1"] / best["replay"],
         "ratio_2_workers": best["collect_2"] / best["replay"],
         "targets": {"ratio_1_worker": 0.8, "ratio_2_workers": 1.7},
@@ -95,6 +111,12 @@ def main() -> None:
         f"| DP collection, 1 process | {best['collect_1']:.0f} | {report['ratio_1_worker']:.2f}x | >= 0.8x |",
         f"| DP collection, --workers 2 | {best['collect_2']:.0f} | {report['ratio_2_workers']:.2f}x "
         "| >= 1.7x |",
+    ]
+    lines += [
+        "",
+        f"CPU time per frame (all processes): replay {cpu['replay']:.1f} us, collection "
+        f"{cpu['collect_1']:.1f} us (1 process), {cpu['collect_2']:.1f} us (2 workers). "
+        f"Load average during the run: {', '.join(f'{x:.2f}' for x in os.getloadavg())}.",
     ]
     (RESULTS / "collect.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

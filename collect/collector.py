@@ -3,8 +3,10 @@
 import contextlib
 import functools
 import multiprocessing as mp
+import queue
 import subprocess
 import sys
+import threading
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -152,6 +154,43 @@ def episode_chunks(request: CollectRequest, seeds: Sequence[int]) -> Iterator[It
         yield pool.imap(functools.partial(_run_chunk, request), chunks)
 
 
+class WriterThread:
+    """Feeds a ``V3Writer`` from a thread, so writing overlaps the episode loop.
+
+    NumPy's reductions and Parquet encoding release the GIL, while the env loop is pure Python: on a
+    second core the writer costs the collector almost nothing. Episodes keep their order.
+    """
+
+    def __init__(self, writer: V3Writer, depth: int = 4):
+        self.writer = writer
+        self._queue: queue.Queue = queue.Queue(maxsize=depth)
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="pomdp-writer", daemon=True)
+
+    def _run(self) -> None:
+        while (chunk := self._queue.get()) is not None:
+            if self._error is None:
+                try:
+                    self.writer.add(chunk)
+                except BaseException as err:  # noqa: BLE001 - re-raised in the caller's thread
+                    self._error = err
+
+    def add(self, chunk: list[Episode]) -> None:
+        if self._error is not None:
+            raise self._error
+        self._queue.put(chunk)
+
+    def __enter__(self) -> "WriterThread":
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._queue.put(None)
+        self._thread.join()
+        if self._error is not None and exc[0] is None:
+            raise self._error
+
+
 @contextlib.contextmanager
 def _interrupt_hint(request: CollectRequest) -> Iterator[None]:
     try:
@@ -227,9 +266,10 @@ def collect(
             _interrupt_hint(request),
             episode_chunks(request, seeds) as chunks,
             tqdm(total=len(seeds), unit="ep", desc=request.dataset_name, disable=not progress) as bar,
+            WriterThread(writer) as background,
         ):
             for chunk in chunks:
-                writer.add(chunk)
+                background.add(chunk)
                 lengths.extend(len(ep) for ep in chunk)
                 successes += sum(ep.succeeded for ep in chunk)
                 bar.update(len(chunk))

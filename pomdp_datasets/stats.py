@@ -20,7 +20,11 @@ def as_rows(values: np.ndarray) -> np.ndarray:
 
 
 def _squares(rows: np.ndarray) -> np.ndarray:
-    return _SQUARES_U8[rows] if rows.dtype == np.uint8 else rows.astype(np.float64) ** 2
+    if rows.dtype == np.uint8:
+        return _SQUARES_U8[rows]
+    if rows.dtype.kind in "iu":
+        return rows.astype(np.int64) ** 2
+    return rows.astype(np.float64) ** 2
 
 
 def episode_stats(values: np.ndarray, lengths: np.ndarray) -> dict[str, np.ndarray]:
@@ -39,15 +43,28 @@ def episode_stats(values: np.ndarray, lengths: np.ndarray) -> dict[str, np.ndarr
         rows = rows.view(np.uint8)
     starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]) * rows_per_frame
     sizes = (lengths * rows_per_frame).reshape(-1, 1)
-    mean = np.add.reduceat(rows, starts, axis=0, dtype=np.float64) / sizes
-    mean_sq = np.add.reduceat(_squares(rows), starts, axis=0, dtype=np.float64) / sizes
-    return {
-        "min": np.minimum.reduceat(rows, starts, axis=0).astype(np.float64),
-        "max": np.maximum.reduceat(rows, starts, axis=0).astype(np.float64),
-        "mean": mean,
-        "std": np.sqrt(np.maximum(mean_sq - mean * mean, 0.0)),
-        "count": lengths.astype(np.int64).reshape(-1, 1),
-    }
+    # Most full-state dimensions (walls, floor) never change: reduce only the ones that do.
+    varying = _varying_columns(rows)
+    constant = rows[0].astype(np.float64)
+    result = {name: np.repeat(constant[None, :], len(lengths), axis=0) for name in ("min", "max", "mean")}
+    result["std"] = np.zeros((len(lengths), rows.shape[1]))
+    if varying.size:
+        part = rows[:, varying] if varying.size < rows.shape[1] else rows
+        # Integer sums are exact and several times faster than float64 ones on uint8 data.
+        accumulate = np.int64 if part.dtype.kind in "iu" else np.float64
+        mean = np.add.reduceat(part, starts, axis=0, dtype=accumulate) / sizes
+        mean_sq = np.add.reduceat(_squares(part), starts, axis=0, dtype=accumulate) / sizes
+        result["min"][:, varying] = np.minimum.reduceat(part, starts, axis=0)
+        result["max"][:, varying] = np.maximum.reduceat(part, starts, axis=0)
+        result["mean"][:, varying] = mean
+        result["std"][:, varying] = np.sqrt(np.maximum(mean_sq - mean * mean, 0.0))
+    result["count"] = lengths.astype(np.int64).reshape(-1, 1)
+    return result
+
+
+def _varying_columns(rows: np.ndarray) -> np.ndarray:
+    """Indices of the columns whose value is not the same in every row."""
+    return np.flatnonzero((rows != rows[0]).any(axis=0))
 
 
 class DatasetStats:
@@ -65,10 +82,24 @@ class DatasetStats:
 
     def update(self, values: np.ndarray) -> None:
         rows = as_rows(values)
-        if rows.dtype == bool:
-            rows = rows.view(np.uint8).astype(np.int64)
         self._frames += values.shape[0]
         self._rows += rows.shape[0]
+        if rows.dtype == np.uint8:
+            # Every moment and quantile of a uint8 feature follows from its histogram; columns that
+            # are constant in this batch add all their rows to one bin without being counted.
+            dims = rows.shape[1]
+            counts = np.zeros((dims, 256), dtype=np.int64)
+            counts[np.arange(dims), rows[0]] = rows.shape[0]
+            varying = _varying_columns(rows)
+            if varying.size:
+                codes = rows[:, varying] + (256 * np.arange(varying.size, dtype=np.int32))
+                counts[varying] = np.bincount(codes.reshape(-1), minlength=256 * varying.size).reshape(
+                    -1, 256
+                )
+            self._histogram = counts if self._histogram is None else self._histogram + counts
+            return
+        if rows.dtype == bool:
+            rows = rows.view(np.uint8).astype(np.int64)
         batch_sum = rows.sum(axis=0, dtype=np.float64)
         batch_sum_sq = _squares(rows).sum(axis=0, dtype=np.float64)
         batch_min, batch_max = rows.min(axis=0), rows.max(axis=0)
@@ -79,16 +110,17 @@ class DatasetStats:
             self._sum_sq += batch_sum_sq
             self._min = np.minimum(self._min, batch_min)
             self._max = np.maximum(self._max, batch_max)
-        if rows.dtype == np.uint8:
-            dims = rows.shape[1]
-            codes = rows.astype(np.int64) + 256 * np.arange(dims)
-            counts = np.bincount(codes.reshape(-1), minlength=256 * dims).reshape(dims, 256)
-            self._histogram = counts if self._histogram is None else self._histogram + counts
-        else:
-            self._kept.append(rows)
+        self._kept.append(rows)
 
     def result(self) -> dict[str, list]:
         """The statistics so far, as lists (``min``, ``max``, ``mean``, ``std``, ``count``, ``q01``...)."""
+        if self._histogram is not None:
+            values = np.arange(256, dtype=np.float64)
+            present = self._histogram > 0
+            self._sum = self._histogram @ values
+            self._sum_sq = self._histogram @ (values * values)
+            self._min = present.argmax(axis=1)
+            self._max = 255 - present[:, ::-1].argmax(axis=1)
         if self._sum is None:
             raise ValueError("no values were added")
         mean = self._sum / self._rows

@@ -1,0 +1,39 @@
+"""Statistics equal numpy's over the same frames, also when most columns never change (walls)."""
+
+import numpy as np
+import pytest
+
+from pomdp_datasets import stats
+
+
+@pytest.mark.parametrize(
+    "constant_share", [0.0, 0.9, 1.0], ids=["all-varying", "mostly-constant", "constant"]
+)
+@pytest.mark.parametrize("shape", [(369,), (7, 7, 3), (1,)], ids=["state", "grid", "scalar"])
+def test_episode_and_dataset_stats_match_numpy(shape, constant_share):
+    rng = np.random.default_rng(0)
+    lengths = np.array([3, 1, 7, 5])
+    values = rng.integers(0, 12, (int(lengths.sum()), *shape), dtype=np.uint8)
+    fixed = rng.random(shape[-1]) < constant_share
+    values[..., fixed] = 4
+    rows = values.reshape(values.shape[0], -1, shape[-1])
+    per_episode = stats.episode_stats(values, lengths)
+    bounds = np.r_[0, np.cumsum(lengths)]
+    for e in range(len(lengths)):
+        frames = rows[bounds[e] : bounds[e + 1]].reshape(-1, shape[-1]).astype(np.float64)
+        np.testing.assert_array_equal(per_episode["min"][e], frames.min(axis=0))
+        np.testing.assert_array_equal(per_episode["max"][e], frames.max(axis=0))
+        np.testing.assert_allclose(per_episode["mean"][e], frames.mean(axis=0))
+        np.testing.assert_allclose(per_episode["std"][e], frames.std(axis=0), atol=1e-9)
+    accumulated = stats.DatasetStats()
+    accumulated.update(values[:6])
+    accumulated.update(values[6:])
+    result = accumulated.result()
+    everything = rows.reshape(-1, shape[-1]).astype(np.float64)
+    np.testing.assert_allclose(result["mean"], everything.mean(axis=0))
+    np.testing.assert_allclose(result["std"], everything.std(axis=0), atol=1e-9)
+    np.testing.assert_array_equal(result["min"], everything.min(axis=0))
+    np.testing.assert_array_equal(result["max"], everything.max(axis=0))
+    assert result["count"] == [values.shape[0]]
+    for name, q in stats.QUANTILES.items():
+        np.testing.assert_allclose(result[name], np.quantile(everything, q, axis=0), err_msg=name)
