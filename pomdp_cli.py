@@ -1,9 +1,10 @@
-"""The umbrella ``pomdp`` command: ``pomdp collect|datasets ...``."""
+"""The umbrella ``pomdp`` command: ``pomdp collect|datasets|train|eval|ppo ...``."""
 
 import sys
 from collections.abc import Sequence
 
 from collect import cli as collect_cli
+from eval import cli as eval_cli
 from pomdp_datasets import cli as datasets_cli
 from pomdp_datasets.cliutil import OneLineParser, run
 
@@ -19,6 +20,7 @@ def build_parser() -> OneLineParser:
     collect_cli.add_arguments(collect)
     collect.set_defaults(func=lambda args: collect_cli.run_collect(args, ["pomdp", *args.argv]))
     datasets_cli.add_parser(commands)
+    eval_cli.add_parser(commands)
     return parser
 
 

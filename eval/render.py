@@ -1,0 +1,74 @@
+"""Animated GIFs of evaluation episodes: the full grid beside the agent's 7x7 view."""
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from PIL import Image
+
+from collect.envs import make_env
+from eval.agents import Agent
+from eval.metrics import EpisodeRecord
+from eval.rollout import rollout
+
+FRAME_MS = 100
+LAST_FRAME_MS = 1000  # hold each episode's end
+GAP = 8
+BACKGROUND = 40
+
+
+def side_by_side(full: np.ndarray, view: np.ndarray) -> np.ndarray:
+    """One RGB frame: ``full`` (H1, W1, 3) and ``view`` (H2, W2, 3), top-aligned, on a dark background."""
+    height = max(full.shape[0], view.shape[0])
+    frame = np.full((height, full.shape[1] + GAP + view.shape[1], 3), BACKGROUND, np.uint8)
+    frame[: full.shape[0], : full.shape[1]] = full
+    frame[: view.shape[0], full.shape[1] + GAP :] = view
+    return frame
+
+
+def render_frame(env: gym.Env) -> np.ndarray:
+    """The env's full render (``render_mode="rgb_array"``, view highlighted) beside the agent's view."""
+    u = env.unwrapped
+    return side_by_side(env.render(), u.get_pov_render(u.tile_size))
+
+
+def render_gif(
+    agent: Agent, task: str, start: str, seeds: Sequence[int], path: str | Path
+) -> list[EpisodeRecord]:
+    """Play one episode per seed with ``agent`` (one env, this process) and save them as one GIF.
+
+    The episodes go through the same rollout as :func:`eval.rollout.evaluate`, so a seed gives the same
+    episode here as there.
+
+    Args:
+        agent: The agent; it must be able to act in ``task`` (``prepare`` is called here).
+        task: Task name.
+        start: Named start.
+        seeds: Reset seeds, one episode each.
+        path: Where the GIF goes.
+
+    Returns:
+        The episodes' records.
+    """
+    probe = make_env(task, start)
+    agent.prepare(
+        task, probe.observation_space, probe.action_space, probe.unwrapped.max_steps, full_state=True
+    )
+    frames: list[np.ndarray] = []
+    durations: list[int] = []
+
+    def observe(envs: Sequence[gym.Env], fresh: np.ndarray) -> None:
+        if fresh[0]:
+            frames.append(render_frame(envs[0]))
+            durations.append(FRAME_MS)
+
+    records = []
+    for seed in seeds:
+        records += rollout(
+            agent, task, start, [seed], batch_size=1, render_mode="rgb_array", observer=observe
+        )
+        durations[-1] = LAST_FRAME_MS
+    images = [Image.fromarray(frame) for frame in frames]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=durations, loop=0)
+    return records
