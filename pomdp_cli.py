@@ -1,32 +1,44 @@
-"""The umbrella ``pomdp`` command: ``pomdp collect|datasets|train|eval|ppo ...``."""
+"""The umbrella ``pomdp`` command: ``pomdp collect|datasets|train|eval|ppo ...``.
 
+Each command's module is imported only when that command runs, so ``pomdp datasets list`` does not pay
+for torch; ``pomdp --help`` lists every command from the table below.
+"""
+
+import importlib
 import sys
 from collections.abc import Sequence
 
-from collect import cli as collect_cli
-from eval import cli as eval_cli
-from pomdp_datasets import cli as datasets_cli
 from pomdp_datasets.cliutil import OneLineParser, run
 
+# command -> (module with ``add_parser(subparsers)``, one-line help)
+COMMANDS = {
+    "collect": ("collect.cli", "collect expert demonstrations (same as `collect`)"),
+    "datasets": ("pomdp_datasets.cli", "list, show, verify, diff, merge, push and pull dataset versions"),
+    "train": ("policies.train.cli", "behaviour-clone a policy on a dataset version"),
+    "eval": ("eval.cli", "evaluate a policy (or the dp/random agents) on seeded episodes"),
+}
 
-def build_parser() -> OneLineParser:
+
+def build_parser(command: str | None = None) -> OneLineParser:
+    """The parser; only ``command``'s module is imported (all of them when None)."""
     parser = OneLineParser(
         prog="pomdp", description="Imitation learning under partial observability (MiniGrid)."
     )
     commands = parser.add_subparsers(
         dest="command", required=True, metavar="COMMAND", parser_class=OneLineParser
     )
-    collect = commands.add_parser("collect", help="collect expert demonstrations (same as `collect`)")
-    collect_cli.add_arguments(collect)
-    collect.set_defaults(func=lambda args: collect_cli.run_collect(args, ["pomdp", *args.argv]))
-    datasets_cli.add_parser(commands)
-    eval_cli.add_parser(commands)
+    for name, (module, help_text) in COMMANDS.items():
+        if command is None or name == command:
+            importlib.import_module(module).add_parser(commands)
+        else:
+            commands.add_parser(name, help=help_text)
     return parser
 
 
 def _main(argv: Sequence[str] | None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = build_parser().parse_args(argv)
+    command = next((arg for arg in argv if not arg.startswith("-")), None)
+    args = build_parser(command if command in COMMANDS else None).parse_args(argv)
     args.argv = argv
     return args.func(args)
 

@@ -1,6 +1,7 @@
 """The ``collect`` command: parse, call ``collect.collector``, print the new dataset ref last."""
 
 import argparse
+import json
 import sys
 from collections.abc import Sequence
 
@@ -27,6 +28,13 @@ def add_arguments(parser: OneLineParser) -> None:
         metavar="I/N",
         help="collect only block I of N of the episodes (merge with `pomdp datasets merge`)",
     )
+    parser.add_argument(
+        "--expert-params",
+        type=json_object,
+        default={},
+        metavar="JSON",
+        help="the expert's parameters as a JSON object, e.g. '{\"look_steps\": 6}' (default {})",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -36,6 +44,23 @@ def shard_arg(text: str) -> tuple[int, int]:
         return int(index), int(count)
     except ValueError:
         raise argparse.ArgumentTypeError(f"invalid shard {text!r}; use I/N, e.g. 0/4") from None
+
+
+def json_object(text: str) -> dict:
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise argparse.ArgumentTypeError(f"invalid JSON {text!r}: {err}") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"expected a JSON object, got {text!r}")
+    return value
+
+
+def add_parser(subparsers) -> None:
+    """Register ``pomdp collect``, the same command as ``collect``."""
+    parser = subparsers.add_parser("collect", help="collect expert demonstrations (same as `collect`)")
+    add_arguments(parser)
+    parser.set_defaults(func=lambda args: run_collect(args, ["pomdp", *args.argv]))
 
 
 def run_collect(args, argv: Sequence[str]) -> int:
@@ -48,6 +73,7 @@ def run_collect(args, argv: Sequence[str]) -> int:
         name=args.name,
         workers=args.workers,
         shard=args.shard,
+        expert_params=args.expert_params,
     )
     manifest = collect(request, LocalStore(args.store), progress=not args.quiet, command=list(argv))
     print(

@@ -2,6 +2,7 @@
 
 import contextlib
 import functools
+import json
 import multiprocessing as mp
 import queue
 import subprocess
@@ -45,6 +46,8 @@ class CollectRequest:
         expert_params: Extra keyword arguments for the expert.
         shard: ``(index, count)``: collect only the ``index``-th of ``count`` contiguous blocks of the
             episodes, as its own dataset ``NAME.shard-I-of-N``; ``pomdp datasets merge`` joins them.
+        parent: The manifest's ``parent``: the ref of the version this one was derived from, if any.
+        extra: More JSON-able facts for the manifest's ``extra`` (e.g. the policy an expert adapted to).
     """
 
     env: str
@@ -56,6 +59,8 @@ class CollectRequest:
     workers: int = 1
     expert_params: dict = field(default_factory=dict)
     shard: tuple[int, int] | None = None
+    parent: str | None = None
+    extra: dict = field(default_factory=dict)
 
     @property
     def base_name(self) -> str:
@@ -127,13 +132,14 @@ def run_episode(env: EpisodeRecorder, expert: Expert, seed: int) -> Episode:
 
 
 @functools.cache
-def _worker_setup(env_name: str, start: str, expert: str, params: tuple) -> tuple[EpisodeRecorder, Expert]:
-    return EpisodeRecorder(make_env(env_name, start)), make_expert(expert, env_name, **dict(params))
+def _worker_setup(env_name: str, start: str, expert: str, params: str) -> tuple[EpisodeRecorder, Expert]:
+    return EpisodeRecorder(make_env(env_name, start)), make_expert(expert, env_name, **json.loads(params))
 
 
 def _run_chunk(request: CollectRequest, seeds: Sequence[int]) -> list[Episode]:
+    # JSON as the cache key: expert parameters may be tables (an a2d reward), which do not hash.
     env, expert = _worker_setup(
-        request.env, request.start, request.expert, tuple(sorted(request.expert_params.items()))
+        request.env, request.start, request.expert, json.dumps(request.expert_params, sort_keys=True)
     )
     return [run_episode(env, expert, seed) for seed in seeds]
 
@@ -203,7 +209,7 @@ def _interrupt_hint(request: CollectRequest) -> Iterator[None]:
 
 
 def _extra(request: CollectRequest) -> dict:
-    extra: dict = {"workers": request.workers}
+    extra: dict = {**request.extra, "workers": request.workers}
     if request.shard is not None:
         first, end = shard_bounds(request.episodes, *request.shard)
         extra["shard"] = {
@@ -280,7 +286,7 @@ def collect(
             return Manifest(
                 name=request.dataset_name,
                 version=version,
-                parent=None,
+                parent=request.parent,
                 env=request.env,
                 env_id=spec.env_id,
                 start=request.start,

@@ -1,0 +1,198 @@
+"""Checkpoints of a run: ``save_pretrained`` weights + ``training_state.pt``, and the final export.
+
+Layout under the run's folder::
+
+    checkpoints/epoch-0005/   config.json  model.safetensors  policy_*processor*.json  training_state.pt
+    final/                    the same policy files + README.md (model card) + train_config.json
+
+A checkpoint folder is written under a temporary name and renamed into place, so a run killed while
+saving never leaves a partial checkpoint for ``--resume`` to pick up.
+"""
+
+import json
+import random
+import shutil
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from lerobot.policies.factory import make_pre_post_processors
+from safetensors.torch import load_model
+
+from policies.common.policy import PomdpPolicy
+from pomdp_datasets.errors import PomdpError
+
+CHECKPOINTS = "checkpoints"
+FINAL = "final"
+STATE_FILE = "training_state.pt"
+WEIGHTS_FILE = "model.safetensors"
+STATE_FORMAT = 1
+
+
+@dataclass(frozen=True)
+class Progress:
+    """How far a run has come: after ``epoch`` epochs (0 = none), ``step`` optimizer steps in all."""
+
+    epoch: int = 0
+    step: int = 0
+    samples: int = 0
+    frames: int = 0
+    wall_time: float = 0.0
+
+
+def checkpoint_dir(out: Path, epoch: int) -> Path:
+    """``OUT/checkpoints/epoch-XXXX``."""
+    return Path(out) / CHECKPOINTS / f"epoch-{epoch:04d}"
+
+
+def save_policy(policy: PomdpPolicy, folder: Path) -> None:
+    """``save_pretrained`` plus the processor pipelines, as lerobot-train saves ``pretrained_model/``."""
+    policy.save_pretrained(folder)
+    preprocessor, postprocessor = make_pre_post_processors(policy.config, dataset_stats=None)
+    preprocessor.save_pretrained(folder)
+    postprocessor.save_pretrained(folder)
+
+
+def _publish(staged: Path, target: Path) -> None:
+    """Move a finished folder into place, replacing an older one of the same name."""
+    if target.exists():
+        old = target.with_name(f".{target.name}.old")
+        shutil.rmtree(old, ignore_errors=True)
+        target.rename(old)
+        staged.rename(target)
+        shutil.rmtree(old)
+    else:
+        staged.rename(target)
+
+
+def _staging(target: Path) -> Path:
+    """An empty temporary folder beside ``target``."""
+    staged = target.with_name(f".{target.name}.tmp")
+    shutil.rmtree(staged, ignore_errors=True)
+    staged.parent.mkdir(parents=True, exist_ok=True)
+    return staged
+
+
+def rng_state() -> dict:
+    """Every global RNG a training step may draw from (dropout: torch's), in ``weights_only`` types."""
+    np_state = np.random.get_state()
+    state = {
+        "torch": torch.get_rng_state(),
+        "numpy": (np_state[0], torch.from_numpy(np_state[1].astype(np.int64)), *np_state[2:]),
+        "python": random.getstate(),
+    }
+    if torch.cuda.is_available():
+        state["cuda"] = torch.cuda.get_rng_state_all()
+    return state
+
+
+def set_rng_state(state: dict) -> None:
+    """Inverse of :func:`rng_state`."""
+    torch.set_rng_state(state["torch"])
+    name, key, *rest = state["numpy"]
+    np.random.set_state((name, key.numpy().astype(np.uint32), *rest))
+    random.setstate(state["python"])
+    if "cuda" in state and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+
+
+def save_checkpoint(
+    out: Path, policy: PomdpPolicy, optimizer: torch.optim.Optimizer, progress: Progress, run: dict
+) -> Path:
+    """Write ``checkpoints/epoch-XXXX/`` after ``progress.epoch`` epochs.
+
+    Args:
+        out: The run's folder.
+        policy: The policy (weights and config).
+        optimizer: Its optimizer (moments and step counts).
+        progress: Where the run stands.
+        run: The run description (``train_config.json``), kept beside the state to check a resume.
+
+    Returns:
+        The checkpoint folder.
+    """
+    target = checkpoint_dir(out, progress.epoch)
+    staged = _staging(target)
+    save_policy(policy, staged)
+    state = {
+        "format": STATE_FORMAT,
+        "progress": asdict(progress),
+        "optimizer": optimizer.state_dict(),
+        "rng": rng_state(),
+        "run": json.dumps(run),
+    }
+    torch.save(state, staged / STATE_FILE)
+    _publish(staged, target)
+    return target
+
+
+def latest_checkpoint(out: Path) -> Path | None:
+    """The complete checkpoint of the latest epoch in ``out``, or None."""
+    root = Path(out) / CHECKPOINTS
+    found = sorted(p for p in root.glob("epoch-[0-9][0-9][0-9][0-9]") if (p / STATE_FILE).is_file())
+    return found[-1] if found else None
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    """A checkpoint read from disk, not yet applied: its progress, run description and saved state."""
+
+    folder: Path
+    progress: Progress
+    run: dict
+    state: dict
+
+
+def read_checkpoint(folder: Path) -> Checkpoint:
+    """Read ``training_state.pt`` of a checkpoint folder.
+
+    Raises:
+        PomdpError: If it is unreadable or of another format.
+    """
+    try:
+        state = torch.load(Path(folder) / STATE_FILE, weights_only=True)
+    except (OSError, RuntimeError, EOFError) as err:
+        raise PomdpError(f"cannot read {Path(folder) / STATE_FILE}: {err}") from err
+    if state.get("format") != STATE_FORMAT:
+        raise PomdpError(
+            f"{Path(folder) / STATE_FILE} has format {state.get('format')!r}, not {STATE_FORMAT}"
+        )
+    return Checkpoint(Path(folder), Progress(**state["progress"]), json.loads(state["run"]), state)
+
+
+def restore_checkpoint(checkpoint: Checkpoint, policy: PomdpPolicy, optimizer: torch.optim.Optimizer) -> None:
+    """Put the checkpoint's weights, optimizer state and RNG states back.
+
+    Raises:
+        PomdpError: If the weights or the optimizer state do not fit.
+    """
+    try:
+        weights = str(checkpoint.folder / WEIGHTS_FILE)
+        load_model(policy, weights, strict=True, device=str(policy.config.device))
+        optimizer.load_state_dict(checkpoint.state["optimizer"])
+    except (OSError, RuntimeError, KeyError, ValueError) as err:
+        raise PomdpError(f"cannot resume from {checkpoint.folder}: {err}") from err
+    set_rng_state(checkpoint.state["rng"])
+
+
+def export_final(out: Path, policy: PomdpPolicy, run: dict, make_card: Callable[[dict], str]) -> Path:
+    """Write ``final/``: the policy, ``train_config.json`` and ``README.md``.
+
+    Args:
+        out: The run's folder.
+        policy: The trained policy.
+        run: The run description, final metrics included.
+        make_card: Renders the card from the saved ``config.json`` content.
+
+    Returns:
+        The ``final/`` folder.
+    """
+    target = Path(out) / FINAL
+    staged = _staging(target)
+    save_policy(policy, staged)
+    (staged / "train_config.json").write_text(json.dumps(run, indent=2) + "\n")
+    (staged / "README.md").write_text(make_card(json.loads((staged / "config.json").read_text())))
+    _publish(staged, target)
+    return target

@@ -1,0 +1,97 @@
+"""What a ``pomdp train`` run is: the :class:`TrainConfig` and the names it accepts."""
+
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from pomdp_datasets.errors import BadInputError, bad_choice
+
+ENCODERS = ("single", "framestack", "lstm", "transformer")
+DEFAULT_OUT_ROOT = Path("outputs/train")
+# Items per batch when none is given: windows for the frame-based encoders, whole episodes otherwise.
+DEFAULT_WINDOW_BATCH = 256
+DEFAULT_EPISODE_BATCH = 32
+# Fields a resumed run may change: they decide how long it runs and what it measures on the way, not
+# the weights of the epochs it shares with the first run.
+RESUMABLE_CHANGES = ("epochs", "eval_every", "eval_episodes", "eval_train_seeds", "save_every", "workers")
+
+
+def policy_type(encoder: str) -> str:
+    """LeRobot's registered type of an encoder: ``framestack`` -> ``pomdp_framestack``.
+
+    Raises:
+        BadInputError: If ``encoder`` is not one of :data:`ENCODERS` (``pomdp_`` prefix allowed).
+    """
+    name = encoder.removeprefix("pomdp_")
+    if name not in ENCODERS:
+        raise bad_choice("policy", encoder, ENCODERS)
+    return f"pomdp_{name}"
+
+
+@dataclass
+class TrainConfig:
+    """One behaviour-cloning run of an encoder on a dataset version."""
+
+    policy: str
+    """Encoder: ``single``, ``framestack``, ``lstm`` or ``transformer``."""
+    dataset: str
+    """Dataset reference as given: ``NAME@rN``, ``NAME`` (latest) or ``hub:ORG/REPO@rN``."""
+    epochs: int = 20
+    """Passes over the dataset (every window, or every episode, once each)."""
+    batch_size: int | None = None
+    """Windows (single, framestack) or whole episodes (lstm, transformer) per step; None = 256 / 32."""
+    lr: float | None = None
+    """AdamW learning rate; None = the policy config's preset (``optimizer_lr``)."""
+    seed: int = 0
+    """Seeds the weights' initialization, the epochs' shuffles and the torch RNG."""
+    out: str | None = None
+    """Output folder; None = ``outputs/train/<dataset>-<version>-<policy>-s<seed>``."""
+    eval_every: int = 5
+    """Evaluate every this many epochs and after the last one; 0 = never."""
+    eval_episodes: int = 50
+    """Episodes per evaluation, on seeds distinct from the dataset's."""
+    eval_train_seeds: bool = False
+    """Also evaluate on the dataset's own episode seeds (the first ``eval_episodes`` of them)."""
+    save_every: int = 5
+    """Checkpoint every this many epochs (and always after the last one); 0 = last only."""
+    workers: int = 1
+    """Env processes for the evaluations."""
+    device: str = "cpu"
+    """Torch device of the weights and the in-memory dataset."""
+    policy_overrides: dict = field(default_factory=dict)
+    """Policy config fields to set, e.g. ``{"n_obs_steps": 3, "feature_dim": 64}``."""
+
+    def __post_init__(self) -> None:
+        self.policy = policy_type(self.policy).removeprefix("pomdp_")
+        for name, low in (("epochs", 1), ("eval_every", 0), ("eval_episodes", 1), ("save_every", 0)):
+            _check_int(name, getattr(self, name), low)
+        _check_int("seed", self.seed, 0)
+        _check_int("workers", self.workers, 1)
+        if self.batch_size is not None:
+            _check_int("batch_size", self.batch_size, 1)
+        if self.lr is not None and not self.lr > 0:
+            raise BadInputError(f"bad lr {self.lr!r}; it must be > 0")
+
+    @property
+    def policy_type(self) -> str:
+        """LeRobot's type name, ``pomdp_<policy>``."""
+        return f"pomdp_{self.policy}"
+
+    def to_dict(self) -> dict:
+        """Plain JSON types, as ``train_config.json`` keeps them under ``"train"``."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "TrainConfig":
+        """Inverse of :meth:`to_dict`; unknown keys are ignored."""
+        known = set(cls.__dataclass_fields__)
+        return cls(**{key: value for key, value in data.items() if key in known})
+
+
+def _check_int(name: str, value: object, low: int) -> None:
+    if not isinstance(value, int) or isinstance(value, bool) or value < low:
+        raise BadInputError(f"bad {name} {value!r}; it must be a whole number >= {low}")
+
+
+def default_out(dataset_name: str, version: str, encoder: str, seed: int) -> Path:
+    """``outputs/train/<name>-<version>-<encoder>-s<seed>`` (a Hub repo's ``/`` becomes ``--``)."""
+    return DEFAULT_OUT_ROOT / f"{dataset_name.replace('/', '--')}-{version}-{encoder}-s{seed}"

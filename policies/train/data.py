@@ -1,0 +1,180 @@
+"""The dataset side of a run: resolve and check a version, build the policy config and the sampler from it.
+
+The features are checked from ``meta/info.json`` before the frames are loaded: a dataset the policies
+cannot read is refused in one line naming the feature, not with a shape error from inside ``forward``.
+"""
+
+import json
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+from lerobot.configs import FeatureType, PreTrainedConfig
+from lerobot.policies.factory import make_policy_config
+from lerobot.utils.feature_utils import dataset_to_policy_features
+
+from policies.common.batch import VIEW_SHAPE
+from policies.common.config import PomdpConfig
+from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.loader import EpisodeTensors
+from pomdp_datasets.manifest import Manifest
+from pomdp_datasets.refs import parse_ref
+from pomdp_datasets.resolve import resolve_dataset
+from pomdp_datasets.sampling import EpisodeSampler, WindowSampler
+from pomdp_datasets.schema import ACTION, DIRECTION, GRID
+from pomdp_datasets.store import LocalStore
+from pomdp_datasets.v3_writer import INFO_PATH
+
+from .config import DEFAULT_EPISODE_BATCH, DEFAULT_WINDOW_BATCH, TrainConfig
+
+INTEGER_DTYPES = ("uint8", "int8", "int16", "int32", "int64", "uint16", "uint32", "uint64")
+# What the four policies read and predict, as dataset features: (shape, what the values are).
+REQUIRED = {
+    GRID: (VIEW_SHAPE, "the 7x7 (object, color, state) view"),
+    DIRECTION: ((1,), "the agent's direction"),
+    ACTION: ((1,), "MiniGrid's discrete action"),
+}
+
+
+@dataclass(frozen=True)
+class TrainingData:
+    """A resolved, verified dataset version in memory.
+
+    Attributes:
+        manifest: The version's manifest (exact ``ref``, ``content_hash``, env, start, seeds).
+        folder: Its LeRobot ``root`` folder.
+        hub_repo: ``ORG/REPO`` when it was given as a Hub reference, else None.
+        features: LeRobot ``features`` from ``meta/info.json``.
+        tensors: Every frame, as tensors on the run's device.
+    """
+
+    manifest: Manifest
+    folder: Path
+    hub_repo: str | None
+    features: dict[str, dict]
+    tensors: EpisodeTensors
+
+    @property
+    def source(self) -> str:
+        """Where the version came from: ``hub:ORG/REPO@rN`` or the local ``NAME@rN``."""
+        if self.hub_repo:
+            return f"hub:{self.hub_repo}@{self.manifest.version}"
+        return self.manifest.ref
+
+
+def check_dataset_features(features: dict[str, dict], ref: str) -> None:
+    """Check that a dataset gives what the policies read: the view, the direction, a discrete action.
+
+    Raises:
+        BadInputError: One line naming the dataset and the missing or mismatched feature.
+    """
+    for key, (shape, what) in REQUIRED.items():
+        feature = features.get(key)
+        if feature is None:
+            raise BadInputError(
+                f"dataset {ref} has no {key!r} feature ({what}); the pomdp policies need "
+                f"{', '.join(REQUIRED)}"
+            )
+        if tuple(feature.get("shape", ())) != shape:
+            raise BadInputError(
+                f"dataset {ref} has {key} of shape {tuple(feature.get('shape', ()))}, but the pomdp "
+                f"policies read {what} of shape {shape}"
+            )
+        if feature.get("dtype") not in INTEGER_DTYPES:
+            kind = "discrete (integer)" if key == ACTION else "categorical (integer)"
+            raise BadInputError(
+                f"dataset {ref} has {key} of dtype {feature.get('dtype')!r}; the pomdp policies need a "
+                f"{kind} {key}"
+            )
+
+
+def load_training_data(ref: str, store: LocalStore | None = None, device: str = "cpu") -> TrainingData:
+    """Resolve ``ref``, check its features, load it (sha256-verified) onto ``device``.
+
+    Raises:
+        BadInputError: An unknown reference, or features the policies cannot read.
+        IntegrityError: Files that do not match the version's manifest.
+    """
+    parsed = parse_ref(ref)
+    manifest, folder = resolve_dataset(parsed, store)
+    features = json.loads((folder / INFO_PATH).read_text())["features"]
+    check_dataset_features(features, manifest.ref)
+    tensors = EpisodeTensors.from_folder(folder)
+    if device != "cpu":
+        tensors = tensors.to(device)
+    return TrainingData(manifest, folder, parsed.name if parsed.hub else None, features, tensors)
+
+
+def build_policy_config(config: TrainConfig, data: TrainingData) -> PomdpConfig:
+    """The policy config of a run: the dataset's features, the run's overrides, its learning rate.
+
+    Features are split as ``lerobot-train`` does (``make_policy``): the action outputs, every other
+    feature in; the policy itself keeps only the view and the direction.
+
+    Raises:
+        BadInputError: An unknown or invalid policy field, or features the policy refuses.
+    """
+    features = dataset_to_policy_features(data.features)
+    outputs = {key: ft for key, ft in features.items() if ft.type is FeatureType.ACTION}
+    inputs = {key: ft for key, ft in features.items() if key not in outputs}
+    # Runs save locally; pushing is a separate, explicit step (and LeRobot refuses push_to_hub without a
+    # repo_id when the saved config is fine-tuned with lerobot-train --policy.path).
+    overrides = {"push_to_hub": False, **config.policy_overrides}
+    if config.lr is not None:
+        overrides["optimizer_lr"] = config.lr
+    try:
+        config_class = PreTrainedConfig.get_choice_class(config.policy_type)
+        # A policy that reads timestamps must read them at the dataset's rate.
+        if "fps" in {f.name for f in fields(config_class)}:
+            overrides.setdefault("fps", float(data.tensors.fps))
+        policy_config = make_policy_config(
+            config.policy_type,
+            input_features=inputs,
+            output_features=outputs,
+            device=config.device,
+            **overrides,
+        )
+        policy_config.validate_features()
+    except TypeError as err:
+        raise BadInputError(f"bad policy option for {config.policy_type}: {err}") from err
+    except ValueError as err:
+        raise BadInputError(f"{config.policy_type} cannot train on {data.manifest.ref}: {err}") from err
+    check_episode_lengths(policy_config, data)
+    return policy_config
+
+
+def check_episode_lengths(policy_config: PomdpConfig, data: TrainingData) -> None:
+    """A policy with a step limit (the transformer's ``max_len``) must fit the longest episode.
+
+    Raises:
+        BadInputError: If an episode is longer than the limit.
+    """
+    limit = getattr(policy_config, "max_len", None)
+    longest = int(data.tensors.lengths.max())
+    if limit is not None and longest > limit:
+        raise BadInputError(
+            f"{data.manifest.ref} has an episode of {longest} steps, past {policy_config.type}'s "
+            f"max_len={limit}; set max_len={longest} or more"
+        )
+
+
+def resolved_batch_size(config: TrainConfig, policy_config: PomdpConfig) -> int:
+    """The run's batch size: as given, else the default of its sampler."""
+    if config.batch_size is not None:
+        return config.batch_size
+    return DEFAULT_EPISODE_BATCH if type(policy_config).per_step_targets else DEFAULT_WINDOW_BATCH
+
+
+def make_sampler(
+    policy_config: PomdpConfig, data: TrainingData, batch_size: int, seed: int
+) -> WindowSampler | EpisodeSampler:
+    """Whole padded episodes for the sequence models (a target per step), else windows of ``n_obs_steps``."""
+    if type(policy_config).per_step_targets:
+        return EpisodeSampler(data.tensors, batch_size=batch_size, seed=seed)
+    return WindowSampler(data.tensors, k=policy_config.n_obs_steps, batch_size=batch_size, seed=seed)
+
+
+def describe_sampler(sampler: WindowSampler | EpisodeSampler) -> str:
+    """One line for the run description: what a batch is."""
+    if isinstance(sampler, EpisodeSampler):
+        return f"whole episodes, padded at the end, {sampler.batch_size} per batch, a target per step"
+    return f"windows of the last {sampler.k} frames, {sampler.batch_size} per batch, one target each"

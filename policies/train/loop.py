@@ -1,0 +1,319 @@
+"""``train``: behaviour cloning of one encoder on one dataset version, with logs, evals and checkpoints.
+
+Reproducible: the weights' initialization is seeded by ``seed``, every epoch's order by ``(seed, epoch)``
+(the samplers), and a checkpoint holds all the rest (weights, AdamW's moments and step counts, the global
+RNGs), so a resumed run continues the same curve to the same weights as a run that was never stopped
+(tested bit for bit on CPU).
+"""
+
+import json
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from importlib import metadata
+from pathlib import Path
+
+import torch
+from lerobot.policies.factory import get_policy_class
+from torch.nn.utils import clip_grad_norm_
+from tqdm import tqdm
+
+from policies.common.policy import PomdpPolicy
+from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.sampling import ACTION_IS_PAD
+from pomdp_datasets.schema import ACTION
+from pomdp_datasets.store import LocalStore
+
+from .allocator import keep_freed_memory
+from .card import render_model_card
+from .checkpoint import (
+    CHECKPOINTS,
+    FINAL,
+    Progress,
+    export_final,
+    latest_checkpoint,
+    read_checkpoint,
+    restore_checkpoint,
+    save_checkpoint,
+)
+from .config import RESUMABLE_CHANGES, TrainConfig, default_out
+from .data import (
+    TrainingData,
+    build_policy_config,
+    describe_sampler,
+    load_training_data,
+    make_sampler,
+    resolved_batch_size,
+)
+from .evaluation import check_eval_fits, evaluate_policy, held_out_seeds
+from .training_log import JSONL, TrainingLog
+
+RUN_FILE = "train_config.json"
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    """What a run produced.
+
+    Attributes:
+        out: The run's folder.
+        final: ``out/final``, the ``save_pretrained`` folder with its card.
+        history: The log's records, one per epoch.
+        metrics: The final metrics (the last record).
+        policy: The trained policy, in train mode.
+    """
+
+    out: Path
+    final: Path
+    history: list[dict]
+    metrics: dict
+    policy: PomdpPolicy
+
+
+def _package_version() -> str:
+    try:
+        return metadata.version("pomdp-il")
+    except metadata.PackageNotFoundError:
+        return "0+unknown"
+
+
+def describe_run(config: TrainConfig, data: TrainingData, sampler_text: str, command: Sequence[str]) -> dict:
+    """The run description written to ``train_config.json`` (the run's folder and ``final/``)."""
+    manifest = data.manifest
+    return {
+        "train": config.to_dict(),
+        "policy_type": config.policy_type,
+        "dataset": {
+            "ref": manifest.ref,
+            "source": data.source,
+            "content_hash": manifest.content_hash,
+            "env": manifest.env,
+            "env_id": manifest.env_id,
+            "start": manifest.start,
+            "episodes": manifest.episodes,
+            "frames": manifest.frames,
+        },
+        "sampler": sampler_text,
+        "eval_seed_root": manifest.seed,
+        "package_version": _package_version(),
+        "torch_version": torch.__version__,
+        "lerobot_version": metadata.version("lerobot"),
+        "command": list(command),
+    }
+
+
+def check_resumable(saved: dict, run: dict, checkpoint: Path) -> None:
+    """A resume must train the same policy the same way on the same bytes; only its length may change.
+
+    Raises:
+        BadInputError: Naming what differs from the checkpoint's run.
+    """
+    if saved["dataset"]["content_hash"] != run["dataset"]["content_hash"]:
+        raise BadInputError(
+            f"{checkpoint} was trained on {saved['dataset']['ref']} ({saved['dataset']['content_hash']}), "
+            f"not on {run['dataset']['ref']} ({run['dataset']['content_hash']}); use another --out"
+        )
+    skip = {*RESUMABLE_CHANGES, "out", "device", "dataset"}
+    differ = [
+        f"{key} {saved['train'].get(key)!r} -> {value!r}"
+        for key, value in run["train"].items()
+        if key not in skip and saved["train"].get(key) != value
+    ]
+    if differ:
+        raise BadInputError(f"cannot resume {checkpoint} with other settings: {'; '.join(differ)}")
+
+
+def _targets(batch: dict[str, torch.Tensor]) -> int:
+    """Supervised steps in a batch: one per window, or every non-pad step of whole episodes."""
+    pad = batch.get(ACTION_IS_PAD)
+    return batch[ACTION].shape[0] if pad is None else int((~pad).sum())
+
+
+def train_step(
+    policy: PomdpPolicy,
+    optimizer: torch.optim.Optimizer,
+    batch: dict[str, torch.Tensor],
+    params: list[torch.nn.Parameter],
+    clip: float,
+) -> dict[str, float]:
+    """One behaviour-cloning step, as lerobot-train's ``update_policy`` does it (without AMP).
+
+    Returns:
+        The policy's ``{"ce_loss", "accuracy"}`` of the batch, before the update.
+    """
+    loss, info = policy.forward(batch)
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    if clip:
+        clip_grad_norm_(params, clip)
+    optimizer.step()
+    return info
+
+
+@dataclass
+class _EpochStats:
+    loss_sum: float = 0.0
+    correct: float = 0.0
+    targets: int = 0
+    samples: int = 0
+
+
+def _run_epoch(
+    policy, optimizer, sampler, epoch: int, params, clip: float, bar: tqdm
+) -> tuple[_EpochStats, float]:
+    """Train one epoch (1-based); returns its sums and its seconds."""
+    stats, start = _EpochStats(), time.perf_counter()
+    for batch in sampler.batches(epoch - 1):
+        info = train_step(policy, optimizer, batch, params, clip)
+        n = _targets(batch)
+        stats.loss_sum += info["ce_loss"] * n
+        stats.correct += info["accuracy"] * n
+        stats.targets += n
+        stats.samples += batch[ACTION].shape[0]
+        bar.update(1)
+        rate = stats.samples / (time.perf_counter() - start)
+        bar.set_postfix(loss=f"{info['ce_loss']:.4f}", samples_s=f"{rate:.0f}", refresh=False)
+    return stats, time.perf_counter() - start
+
+
+def _open_run(out: Path, resume: bool, epochs: int, run: dict, policy, optimizer) -> Progress:
+    """Start a fresh run folder, or restore its latest checkpoint; returns where the run stands.
+
+    Raises:
+        BadInputError: A folder that already holds a run (fresh), or nothing / something else to resume.
+    """
+    if not resume:
+        if (out / JSONL).exists() or (out / CHECKPOINTS).exists():
+            raise BadInputError(
+                f"{out} already holds a run; pass --resume to continue it, or pick another --out"
+            )
+        return Progress()
+    folder = latest_checkpoint(out)
+    if folder is None:
+        raise BadInputError(f"nothing to resume: no checkpoint in {out / CHECKPOINTS}")
+    checkpoint = read_checkpoint(folder)
+    check_resumable(checkpoint.run, run, folder)  # before touching the policy: a clear message first
+    if checkpoint.progress.epoch > epochs:
+        raise BadInputError(f"{folder} is past --epochs {epochs}; ask for more epochs")
+    restore_checkpoint(checkpoint, policy, optimizer)
+    return checkpoint.progress
+
+
+def train(
+    config: TrainConfig,
+    store: LocalStore | None = None,
+    *,
+    resume: bool = False,
+    progress: bool = True,
+    command: Sequence[str] | None = None,
+) -> TrainResult:
+    """Train ``config.policy`` on ``config.dataset``; write logs, checkpoints and ``final/``.
+
+    Args:
+        config: The run.
+        store: The local store to resolve the dataset in; the default store when None.
+        resume: Continue from the latest checkpoint in the run's folder (same settings, more epochs
+            allowed).
+        progress: Show a tqdm bar with the loss and samples/s.
+        command: The command line to record; ``sys.argv`` when None.
+
+    Returns:
+        The :class:`TrainResult`.
+
+    Raises:
+        BadInputError: A dataset the policy cannot read, bad settings, a folder that already holds a
+            run (without ``resume``), or a resume that does not match its checkpoint.
+        PomdpError: An unreadable checkpoint or a dataset that fails its integrity check.
+    """
+    keep_freed_memory()
+    data = load_training_data(config.dataset, store, config.device)
+    manifest = data.manifest
+    default = default_out(manifest.name, manifest.version, config.policy, config.seed)
+    out = Path(config.out) if config.out else default
+    policy_config = build_policy_config(config, data)
+    batch_size = resolved_batch_size(config, policy_config)
+    config = replace(config, out=str(out), batch_size=batch_size, lr=policy_config.optimizer_lr)
+    torch.manual_seed(config.seed)
+    try:
+        policy = get_policy_class(config.policy_type)(policy_config)
+    except ValueError as err:
+        raise BadInputError(f"{config.policy_type} cannot train on {manifest.ref}: {err}") from err
+    policy.to(config.device).train()
+    if config.eval_every:
+        check_eval_fits(policy, manifest)
+    preset = policy_config.get_optimizer_preset()
+    optimizer = preset.build(policy.get_optim_params())
+    sampler = make_sampler(policy_config, data, batch_size, config.seed)
+    run = describe_run(config, data, describe_sampler(sampler), sys.argv if command is None else command)
+
+    done = _open_run(out, resume, config.epochs, run, policy, optimizer)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / RUN_FILE).write_text(json.dumps(run, indent=2) + "\n")
+    log = TrainingLog(out)
+    log.start(done.epoch)
+
+    evaluating = config.eval_every > 0
+    eval_seeds = held_out_seeds(manifest, config.eval_episodes) if evaluating else []
+    on_train = evaluating and config.eval_train_seeds
+    train_seeds = manifest.episode_seeds[: config.eval_episodes] if on_train else []
+    params = [p for p in policy.parameters() if p.requires_grad]
+    started = time.perf_counter() - done.wall_time
+    total = config.epochs * len(sampler)
+    desc = f"{config.policy} {manifest.ref}"
+    with tqdm(total=total, initial=done.step, unit="step", desc=desc, disable=not progress) as bar:
+        for epoch in range(done.epoch + 1, config.epochs + 1):
+            stats, seconds = _run_epoch(policy, optimizer, sampler, epoch, params, preset.grad_clip_norm, bar)
+            done = replace(
+                done,
+                epoch=epoch,
+                step=done.step + len(sampler),
+                samples=done.samples + stats.samples,
+                frames=done.frames + stats.targets,
+            )
+            record = {
+                "epoch": epoch,
+                "step": done.step,
+                "loss": stats.loss_sum / stats.targets,
+                "accuracy": stats.correct / stats.targets,
+                "samples": done.samples,
+                "frames": done.frames,
+                "samples_per_s": stats.samples / seconds,
+            }
+            last = epoch == config.epochs
+            if evaluating and (epoch % config.eval_every == 0 or last):
+                record.update(_evaluations(policy, data, eval_seeds, train_seeds, config.workers))
+            done = replace(done, wall_time=time.perf_counter() - started)
+            record["wall_time"] = done.wall_time
+            log.append(record)
+            if last or (config.save_every and epoch % config.save_every == 0):
+                save_checkpoint(out, policy, optimizer, done, run)
+            bar.set_postfix(loss=f"{record['loss']:.4f}", acc=f"{record['accuracy']:.3f}", refresh=True)
+
+    metrics = dict(log.records[-1]) if log.records else {}
+
+    def card(policy_config_json: dict) -> str:
+        return render_model_card(
+            data=data,
+            policy_class=type(policy).__name__,
+            policy_config=policy_config_json,
+            run=run,
+            metrics=metrics,
+            load_path=str(out / FINAL),
+            eval_seed_root=manifest.seed,
+        )
+
+    final = export_final(out, policy, {**run, "final_metrics": metrics}, card)
+    return TrainResult(out, final, list(log.records), metrics, policy)
+
+
+def _evaluations(
+    policy: PomdpPolicy, data: TrainingData, eval_seeds: list[int], train_seeds: list[int], workers: int
+) -> dict:
+    """Eval metrics for the log: ``eval_*`` on held-out seeds, ``train_seeds_*`` on the dataset's own."""
+    record = {}
+    for prefix, seeds in (("eval", eval_seeds), ("train_seeds", train_seeds)):
+        if seeds:
+            metrics = evaluate_policy(policy, data.manifest, seeds, workers)
+            record.update({f"{prefix}_{key}": value for key, value in metrics.items()})
+    return record

@@ -1,0 +1,128 @@
+"""``pomdp train`` end to end on real DP data: logs, checkpoints, the final card, resume, one-line errors."""
+
+import json
+
+import pytest
+
+import pomdp_cli
+from collect.collector import CollectRequest, collect
+from pomdp_datasets import schema
+from pomdp_datasets.store import LocalStore
+from tests.policies.test_train import publish
+
+TINY_ARGS = [
+    "--policy-arg",
+    "feature_dim=16",
+    "--policy-arg",
+    "cnn_channels=8",
+    "--policy-arg",
+    "lstm_hidden_dim=16",
+]
+LOG_KEYS = {"epoch", "step", "loss", "accuracy", "samples", "samples_per_s", "wall_time"}
+EVAL_KEYS = {"eval_success_rate", "eval_mean_reward", "eval_mean_length", "eval_episodes"}
+
+
+@pytest.fixture
+def ref(store: LocalStore) -> str:
+    return collect(
+        CollectRequest(env="memory-s11", start="left_room", episodes=5, seed=0), store, progress=False
+    ).ref
+
+
+def pomdp(capsys, *argv) -> tuple[int, str, str]:
+    code = pomdp_cli.main(["train", *argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_tiny_run_writes_log_checkpoints_and_card(capsys, tmp_path, store, ref):
+    out = tmp_path / "run"
+    argv = ["--policy", "lstm", "--dataset", ref, "--epochs", "2", "--batch-size", "2", "--eval-every", "2"]
+    argv += ["--eval-episodes", "2", "--save-every", "1", "--out", str(out), "--quiet", *TINY_ARGS]
+    code, stdout, stderr = pomdp(capsys, *argv)
+    assert code == 0, stderr
+    assert stdout.splitlines()[-1] == str(out / "final")
+    assert "eval success" in stdout.splitlines()[-2]
+
+    records = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    assert [r["epoch"] for r in records] == [1, 2] and all(set(r) >= LOG_KEYS for r in records)
+    assert set(records[1]) >= EVAL_KEYS and not EVAL_KEYS & set(records[0])
+    assert records[1]["step"] == 2 * 3 and records[1]["samples"] == 2 * 5  # 5 episodes, 2 per batch
+    csv_lines = (out / "log.csv").read_text().splitlines()
+    assert csv_lines[0].startswith("epoch,step,loss,accuracy") and len(csv_lines) == 3
+
+    for epoch in (1, 2):
+        folder = out / "checkpoints" / f"epoch-{epoch:04d}"
+        assert {"config.json", "model.safetensors", "training_state.pt"} <= {p.name for p in folder.iterdir()}
+    final = {p.name for p in (out / "final").iterdir()}
+    assert {"config.json", "model.safetensors", "README.md", "train_config.json"} <= final
+    card = (out / "final" / "README.md").read_text()
+    assert card.startswith("---\nlibrary_name: lerobot\n") and ref in card
+    assert store.manifest(ref).content_hash in card
+
+    code, stdout, stderr = pomdp(
+        capsys,
+        *argv[: argv.index("--epochs")],
+        "--epochs",
+        "3",
+        *argv[argv.index("--epochs") + 2 :],
+        "--resume",
+    )
+    assert code == 0, stderr
+    records = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    assert [r["epoch"] for r in records] == [1, 2, 3]
+    assert json.loads((out / "final" / "train_config.json").read_text())["final_metrics"]["epoch"] == 3
+
+
+def test_default_out_folder(capsys, tmp_path, monkeypatch, ref):
+    monkeypatch.chdir(tmp_path)
+    code, stdout, stderr = pomdp(
+        capsys, "--policy", "single", "--dataset", ref, "--epochs", "1", "--eval-every", "0", "--quiet"
+    )
+    assert code == 0, stderr
+    name, version = ref.split("@")
+    assert (tmp_path / "outputs" / "train" / f"{name}-{version}-single-s0" / "final" / "README.md").is_file()
+
+
+def one_line_error(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(("pomdp: error: ", "pomdp train: error: ")), err
+    return lines[0]
+
+
+def test_refuses_a_mismatched_dataset_in_one_line(capsys, tmp_path, store, make_episode):
+    features = schema.episode_features(11, 11)
+    bad = publish(store, "no-direction", features, [make_episode(4)], edit=lambda f: f.pop(schema.DIRECTION))
+    code, _, err = pomdp(capsys, "--policy", "framestack", "--dataset", bad, "--out", str(tmp_path / "run"))
+    assert code == 2
+    assert "no 'observation.direction' feature" in one_line_error(err) and bad in err
+    assert not (tmp_path / "run").exists()
+
+
+def test_one_line_errors(capsys, tmp_path, ref):
+    run = [
+        "--policy",
+        "single",
+        "--dataset",
+        ref,
+        "--epochs",
+        "1",
+        "--eval-every",
+        "0",
+        "--out",
+        str(tmp_path),
+        "--quiet",
+    ]
+    cases = [
+        (["--policy", "single", "--dataset", "nope@r1"], "nope"),
+        ([*run, "--resume"], "nothing to resume"),
+        ([*run, "--policy-arg", "feature_dims=3"], "bad policy option"),
+        ([*run, "--policy-arg", "feature_dim"], "expected KEY=VALUE"),
+        (["--policy", "gru", "--dataset", ref], "invalid choice: 'gru'"),
+    ]
+    for argv, message in cases:
+        code, _, err = pomdp(capsys, *argv)
+        assert code == 2 and message in one_line_error(err), (argv, err)
+    assert pomdp(capsys, *run)[0] == 0
+    code, _, err = pomdp(capsys, *run)
+    assert code == 2 and "already holds a run" in one_line_error(err)

@@ -1,0 +1,115 @@
+"""One table of bad inputs across every command: one line, the bad value named, exit 2 (1 at runtime),
+no traceback, and the store exactly as it was."""
+
+import pytest
+
+from collect.cli import main as collect_main
+from collect.collector import CollectRequest, collect
+from pomdp_cli import main as pomdp_main
+from tests.fixtures.hub import fast_hub_retries
+
+DEAD_HUB = "http://127.0.0.1:9"  # the discard port: nothing listens, connections are refused
+M = ["--env", "memory-s11"]
+
+# (command, arguments, exit code, texts the one error line must contain)
+CASES = {
+    "collect-unknown-env": ("collect", ["--env", "memory-s99"], 2, ["'memory-s99'", "memory-s11"]),
+    "collect-unknown-start": ("collect", [*M, "--start", "corner"], 2, ["'corner'", "left_room"]),
+    "collect-start-not-of-task": ("collect", ["--env", "doorkey-8x8", "--start", "aisle"], 2, ["'aisle'"]),
+    "collect-unknown-expert": ("collect", [*M, "--expert", "oracle"], 2, ["'oracle'", "dp"]),
+    "collect-zero-episodes": ("collect", [*M, "--episodes", "0"], 2, ["--episodes", "0"]),
+    "collect-negative-episodes": ("collect", [*M, "--episodes=-3"], 2, ["-3"]),
+    "collect-word-episodes": ("collect", [*M, "--episodes", "ten"], 2, ["'ten'"]),
+    "collect-zero-workers": ("collect", [*M, "--workers", "0"], 2, ["--workers"]),
+    "collect-bad-shard": ("collect", [*M, "--shard", "2/2"], 2, ["2/2"]),
+    "collect-bad-name": ("collect", [*M, "--name", "Bad Name"], 2, ["'Bad Name'"]),
+    "collect-unwritable-store": ("collect", [*M, "--store", "/proc/pomdp-store"], 2, ["/proc/pomdp-store"]),
+    "show-name-at": ("pomdp", ["datasets", "show", "name@"], 2, ["'name@'", "NAME@rN"]),
+    "show-at-version": ("pomdp", ["datasets", "show", "@r1"], 2, ["'@r1'"]),
+    "show-hub-no-repo": ("pomdp", ["datasets", "show", "hub:x"], 2, ["'hub:x'", "ORG/REPO"]),
+    "show-pep440-version": ("pomdp", ["datasets", "show", "demo@v3"], 2, ["'v3'", "r1"]),
+    "show-missing-version": ("pomdp", ["datasets", "show", "demo@r9"], 2, ["'r9'", "r1"]),
+    "show-unknown-dataset": ("pomdp", ["datasets", "show", "nothing"], 2, ["'nothing'", "demo"]),
+    "verify-unknown": ("pomdp", ["datasets", "verify", "nothing@r1"], 2, ["'nothing'"]),
+    "diff-missing-version": ("pomdp", ["datasets", "diff", "demo@r1", "demo@r2"], 2, ["'r2'"]),
+    "merge-not-a-shard": ("pomdp", ["datasets", "merge", "demo@r1"], 2, ["demo@r1", "not a shard"]),
+    "pull-not-hub": ("pomdp", ["datasets", "pull", "demo@r1"], 2, ["demo@r1", "hub:ORG/REPO"]),
+    "pull-malformed-hub": ("pomdp", ["datasets", "pull", "hub:x@r1"], 2, ["'hub:x@r1'"]),
+    "push-bad-repo": ("pomdp", ["datasets", "push", "demo@r1", "--repo", "noslash"], 2, ["'noslash'"]),
+    "pull-dead-hub": (
+        "pomdp",
+        ["datasets", "pull", "hub:org/repo@r1", "--endpoint", DEAD_HUB],
+        1,
+        [DEAD_HUB, "reached"],
+    ),
+    "push-dead-hub": (
+        "pomdp",
+        ["datasets", "push", "demo@r1", "--repo", "org/repo", "--endpoint", DEAD_HUB],
+        1,
+        [DEAD_HUB],
+    ),
+    "train-unknown-policy": (
+        "pomdp",
+        ["train", "--policy", "cnn", "--dataset", "demo@r1"],
+        2,
+        ["'cnn'", "lstm"],
+    ),
+    "train-unknown-dataset": (
+        "pomdp",
+        ["train", "--policy", "lstm", "--dataset", "nothing@r1"],
+        2,
+        ["'nothing'"],
+    ),
+    "train-malformed-ref": ("pomdp", ["train", "--policy", "lstm", "--dataset", "demo@"], 2, ["'demo@'"]),
+    "train-zero-epochs": (
+        "pomdp",
+        ["train", "--policy", "lstm", "--dataset", "demo", "--epochs", "0"],
+        2,
+        ["0"],
+    ),
+    "eval-unknown-env": (
+        "pomdp",
+        ["eval", "--policy", "random", "--env", "maze"],
+        2,
+        ["'maze'", "memory-s11"],
+    ),
+    "eval-unknown-start": ("pomdp", ["eval", "--policy", "random", *M, "--start", "x"], 2, ["'x'", "aisle"]),
+    "eval-zero-episodes": ("pomdp", ["eval", "--policy", "random", *M, "--episodes", "0"], 2, ["0"]),
+    "eval-missing-policy": (
+        "pomdp",
+        ["eval", "--policy", "/nonexistent/policy", *M],
+        2,
+        ["/nonexistent/policy"],
+    ),
+    "eval-hub-policy": ("pomdp", ["eval", "--policy", "hub:org/model", *M], 2, ["hub:org/model"]),
+}
+
+
+def snapshot(root):
+    return sorted((p.relative_to(root), p.stat().st_size) for p in root.rglob("*") if p.is_file())
+
+
+@pytest.fixture
+def demo_store(store, hub_env):
+    collect(CollectRequest(env="memory-s11", episodes=3, name="demo"), store, progress=False)
+    return store
+
+
+def test_the_matrix_has_at_least_25_cases():
+    assert len(CASES) >= 25
+
+
+@pytest.mark.parametrize("case", list(CASES), ids=list(CASES))
+def test_bad_input(case, demo_store, capsys):
+    command, args, code, texts = CASES[case]
+    before = snapshot(demo_store.root)
+    main = collect_main if command == "collect" else pomdp_main
+    with fast_hub_retries():
+        assert main([*args, "--quiet"] if command == "collect" else args) == code
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert "Traceback" not in err and "Traceback" not in out
+    for text in texts:
+        assert text in lines[0], (text, lines[0])
+    assert snapshot(demo_store.root) == before
