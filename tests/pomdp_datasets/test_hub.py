@@ -179,3 +179,29 @@ def test_resolve_dataset_takes_local_and_hub_refs(two_versions, store, tmp_path)
     fresh = LocalStore(tmp_path / "fresh")
     manifest, root = resolve_dataset(f"hub:{REPO}@r1", fresh)
     assert manifest.content_hash == two_versions[0].content_hash and (root / "meta/info.json").is_file()
+
+
+def test_two_concurrent_pushes_of_one_version_leave_one_clean_tag(store, hub_env, hub_server):
+    import threading
+
+    make_version(store, 4, seed=0)
+    results, errors = [], []
+
+    def push_once() -> None:
+        try:
+            results.append(hub.push(store, "demo@r1", REPO).status)
+        except Exception as err:  # noqa: BLE001 - surfaced by the assertion below
+            errors.append(err)
+
+    threads = [threading.Thread(target=push_once) for _ in range(2)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert errors == []
+    assert sorted(results) == ["already there", "pushed"]
+    versions = hub.remote_versions(REPO)
+    assert [v.version for v in versions] == ["r1"]
+    assert versions[0].manifest.content_hash == store.manifest("demo@r1").content_hash
+    pulled = hub.pull(LocalStore(store.root.parent / "fresh"), f"hub:{REPO}@r1")
+    assert pulled.content_hash == store.manifest("demo@r1").content_hash
