@@ -2,33 +2,8 @@
 
 import numpy as np
 import pytest
-import torch
-from lerobot.policies.factory import get_policy_class, make_policy_config
-from lerobot.utils.feature_utils import dataset_to_policy_features
 
-import policies  # noqa: F401  (registers the four configs)
-from pomdp_datasets.schema import ACTION, episode_features
-
-# The same tiny sizes as tests/policies.
-TINY = {
-    "tile_embed_dim": 4,
-    "cnn_channels": 8,
-    "feature_dim": 32,
-    "direction_embed_dim": 4,
-    "head_hidden_dim": 32,
-}
-TINY_EXTRA = {
-    "pomdp_lstm": {"lstm_hidden_dim": 32},
-    "pomdp_transformer": {"d_model": 32, "n_heads": 2, "n_layers": 2, "dim_feedforward": 64},
-}
-
-
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+from tests.fixtures.policies import one_torch_thread, task_features, tiny_policy  # noqa: F401 (fixture)
 
 
 @pytest.fixture
@@ -36,14 +11,7 @@ def make_policy():
     """Factory: a tiny untrained policy of a registered type, with a fixed torch seed (7x7 task features)."""
 
     def factory(policy_type: str, seed: int = 0, **overrides):
-        features = dataset_to_policy_features(episode_features(7, 7))
-        inputs = {k: v for k, v in features.items() if k != ACTION}
-        kwargs = {**TINY, **TINY_EXTRA.get(policy_type, {}), "device": "cpu", **overrides}
-        config = make_policy_config(
-            policy_type, input_features=inputs, output_features={ACTION: features[ACTION]}, **kwargs
-        )
-        torch.manual_seed(seed)
-        return get_policy_class(policy_type)(config)
+        return tiny_policy(policy_type, task_features(7), seed, **overrides)
 
     return factory
 

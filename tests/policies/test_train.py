@@ -19,7 +19,7 @@ from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.store import LocalStore
 from pomdp_datasets.v3_writer import INFO_PATH, V3Writer
-from tests.policies.conftest import TINY, TINY_EXTRA
+from tests.fixtures.policies import TINY, TINY_EXTRA
 
 ENCODERS = ("single", "framestack", "lstm", "transformer")
 
