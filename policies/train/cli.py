@@ -91,6 +91,8 @@ def run_train(args) -> int:
         progress=not args.quiet,
         command=["pomdp", *args.argv],
     )
+    if not result.main_process:  # the other ranks of a multi-process run: the main one reports
+        return 0
     metrics = result.metrics
     line = f"epoch {metrics.get('epoch')}: loss {metrics.get('loss', float('nan')):.4f}"
     line += f", accuracy {metrics.get('accuracy', float('nan')):.1%}"

@@ -4,6 +4,9 @@ Reproducible: the weights' initialization is seeded by ``seed``, every epoch's o
 (the samplers), and a checkpoint holds all the rest (weights, AdamW's moments and step counts, the global
 RNGs), so a resumed run continues the same curve to the same weights as a run that was never stopped
 (tested bit for bit on CPU).
+
+Launched with several processes (``accelerate launch``), the same loop runs data-parallel: see
+:mod:`.distributed`. Only the main process then writes logs, checkpoints and ``final/`` and evaluates.
 """
 
 import json
@@ -21,10 +24,10 @@ from tqdm import tqdm
 
 from policies.common.policy import PomdpPolicy
 from pomdp_datasets.errors import BadInputError
-from pomdp_datasets.sampling import ACTION_IS_PAD
 from pomdp_datasets.schema import ACTION
 from pomdp_datasets.store import LocalStore
 
+from . import distributed
 from .allocator import keep_freed_memory
 from .card import render_model_card
 from .checkpoint import (
@@ -46,6 +49,7 @@ from .data import (
     make_sampler,
     resolved_batch_size,
 )
+from .distributed import EpochStats, batch_targets
 from .evaluation import check_eval_fits, evaluate_policy, held_out_seeds
 from .training_log import JSONL, TrainingLog
 
@@ -62,6 +66,8 @@ class TrainResult:
         history: The log's records, one per epoch.
         metrics: The final metrics (the last record).
         policy: The trained policy, in train mode.
+        main_process: False on the other ranks of a multi-process run, which write nothing (their
+            ``history`` holds this session's epochs, without evaluations).
     """
 
     out: Path
@@ -69,6 +75,7 @@ class TrainResult:
     history: list[dict]
     metrics: dict
     policy: PomdpPolicy
+    main_process: bool = True
 
 
 def _package_version() -> str:
@@ -78,12 +85,15 @@ def _package_version() -> str:
         return "0+unknown"
 
 
-def describe_run(config: TrainConfig, data: TrainingData, sampler_text: str, command: Sequence[str]) -> dict:
+def describe_run(
+    config: TrainConfig, data: TrainingData, sampler_text: str, command: Sequence[str], processes: int = 1
+) -> dict:
     """The run description written to ``train_config.json`` (the run's folder and ``final/``)."""
     manifest = data.manifest
     return {
         "train": config.to_dict(),
         "policy_type": config.policy_type,
+        "processes": processes,
         "dataset": {
             "ref": manifest.ref,
             "source": data.source,
@@ -124,12 +134,6 @@ def check_resumable(saved: dict, run: dict, checkpoint: Path) -> None:
         raise BadInputError(f"cannot resume {checkpoint} with other settings: {'; '.join(differ)}")
 
 
-def _targets(batch: dict[str, torch.Tensor]) -> int:
-    """Supervised steps in a batch: one per window, or every non-pad step of whole episodes."""
-    pad = batch.get(ACTION_IS_PAD)
-    return batch[ACTION].shape[0] if pad is None else int((~pad).sum())
-
-
 def train_step(
     policy: PomdpPolicy,
     optimizer: torch.optim.Optimizer,
@@ -151,22 +155,18 @@ def train_step(
     return info
 
 
-@dataclass
-class _EpochStats:
-    loss_sum: float = 0.0
-    correct: float = 0.0
-    targets: int = 0
-    samples: int = 0
-
-
 def _run_epoch(
-    policy, optimizer, sampler, epoch: int, params, clip: float, bar: tqdm
-) -> tuple[_EpochStats, float]:
-    """Train one epoch (1-based); returns its sums and its seconds."""
-    stats, start = _EpochStats(), time.perf_counter()
+    policy, optimizer, sampler, epoch: int, params, clip: float, bar: tqdm, accelerator=None
+) -> tuple[EpochStats, float]:
+    """Train one epoch (1-based); returns its sums (over every rank) and its seconds."""
+    start = time.perf_counter()
+    if accelerator is not None:
+        stats = distributed.run_epoch(accelerator, policy, optimizer, sampler, epoch, params, clip, bar)
+        return stats, time.perf_counter() - start
+    stats = EpochStats()
     for batch in sampler.batches(epoch - 1):
         info = train_step(policy, optimizer, batch, params, clip)
-        n = _targets(batch)
+        n = batch_targets(batch)
         stats.loss_sum += info["ce_loss"] * n
         stats.correct += info["accuracy"] * n
         stats.targets += n
@@ -227,6 +227,11 @@ def train(
         PomdpError: An unreadable checkpoint or a dataset that fails its integrity check.
     """
     keep_freed_memory()
+    accelerator = distributed.make_accelerator(config.device)
+    if accelerator is not None:  # each rank on its own device: cpu, or cuda:LOCAL_RANK
+        config = replace(config, device=distributed.process_device(accelerator))
+    main = accelerator is None or accelerator.is_main_process
+    processes = 1 if accelerator is None else accelerator.num_processes
     data = load_training_data(config.dataset, store, config.device)
     manifest = data.manifest
     default = default_out(manifest.name, manifest.version, config.policy, config.seed)
@@ -245,13 +250,23 @@ def train(
     preset = policy_config.get_optimizer_preset()
     optimizer = preset.build(policy.get_optim_params())
     sampler = make_sampler(policy_config, data, batch_size, config.seed)
-    run = describe_run(config, data, describe_sampler(sampler), sys.argv if command is None else command)
+    command = sys.argv if command is None else command
+    run = describe_run(config, data, describe_sampler(sampler), command, processes)
 
+    # Every rank checks the folder and restores the checkpoint (same weights, moments and step) before
+    # the main process writes anything, so none sees a half-started run.
     done = _open_run(out, resume, config.epochs, run, policy, optimizer)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / RUN_FILE).write_text(json.dumps(run, indent=2) + "\n")
-    log = TrainingLog(out)
-    log.start(done.epoch)
+    model, stepper = policy, optimizer  # what trains; the checkpoints save the unwrapped pair
+    if accelerator is not None:
+        accelerator.wait_for_everyone()
+        model, stepper = accelerator.prepare(policy, optimizer)
+    history: list[dict] = []
+    if main:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / RUN_FILE).write_text(json.dumps(run, indent=2) + "\n")
+        log = TrainingLog(out)
+        log.start(done.epoch)
+        history = log.records
 
     evaluating = config.eval_every > 0
     eval_seeds = held_out_seeds(manifest, config.eval_episodes) if evaluating else []
@@ -261,9 +276,10 @@ def train(
     started = time.perf_counter() - done.wall_time
     total = config.epochs * len(sampler)
     desc = f"{config.policy} {manifest.ref}"
-    with tqdm(total=total, initial=done.step, unit="step", desc=desc, disable=not progress) as bar:
+    clip = preset.grad_clip_norm
+    with tqdm(total=total, initial=done.step, unit="step", desc=desc, disable=not (progress and main)) as bar:
         for epoch in range(done.epoch + 1, config.epochs + 1):
-            stats, seconds = _run_epoch(policy, optimizer, sampler, epoch, params, preset.grad_clip_norm, bar)
+            stats, seconds = _run_epoch(model, stepper, sampler, epoch, params, clip, bar, accelerator)
             done = replace(
                 done,
                 epoch=epoch,
@@ -281,16 +297,19 @@ def train(
                 "samples_per_s": stats.samples / seconds,
             }
             last = epoch == config.epochs
-            if evaluating and (epoch % config.eval_every == 0 or last):
+            if main and evaluating and (epoch % config.eval_every == 0 or last):
                 record.update(_evaluations(policy, data, eval_seeds, train_seeds, config.workers))
             done = replace(done, wall_time=time.perf_counter() - started)
             record["wall_time"] = done.wall_time
+            if not main:
+                history.append(record)
+                continue
             log.append(record)
             if last or (config.save_every and epoch % config.save_every == 0):
                 save_checkpoint(out, policy, optimizer, done, run)
             bar.set_postfix(loss=f"{record['loss']:.4f}", acc=f"{record['accuracy']:.3f}", refresh=True)
 
-    metrics = dict(log.records[-1]) if log.records else {}
+    metrics = dict(history[-1]) if history else {}
 
     def card(policy_config_json: dict) -> str:
         return render_model_card(
@@ -303,8 +322,16 @@ def train(
             eval_seed_root=manifest.seed,
         )
 
-    final = export_final(out, policy, {**run, "final_metrics": metrics}, card)
-    return TrainResult(out, final, list(log.records), metrics, policy)
+    final = out / FINAL
+    if main:
+        export_final(out, policy, {**run, "final_metrics": metrics}, card)
+    if accelerator is not None:
+        # DDP's wrapper goes while every rank is still there: freed after the process group is gone (at
+        # this function's return), it could hang a rank whose peer had already exited.
+        model, stepper = accelerator.free_memory(model, stepper)
+        accelerator.wait_for_everyone()  # every rank returns once final/ is written
+        accelerator.end_training()
+    return TrainResult(out, final, list(history), metrics, policy, main)
 
 
 def _evaluations(
