@@ -16,6 +16,7 @@ COMMANDS = {
     "datasets": ("pomdp_datasets.cli", "list, show, verify, diff, merge, push and pull dataset versions"),
     "train": ("policies.train.cli", "behaviour-clone a policy on a dataset version"),
     "eval": ("eval.cli", "evaluate a policy (or the dp/random agents) on seeded episodes"),
+    "ppo": ("policies.ppo.cli", "PPO fine-tuning of the frame-stack policy (or from scratch)"),
 }
 
 

@@ -1,0 +1,415 @@
+"""PPO on the frame-stack policy, CleanRL style (``ppo.py``), importable: ``main(Args(...))``.
+
+The actor *is* a :class:`~policies.framestack.FramestackPolicy`: its encoder and MLP head give the logits,
+so a BC checkpoint (``init``) starts PPO and the result saves back as a policy folder that ``from_pretrained``
+and ``eval`` load. The critic is a separate encoder + MLP on the same frame stack by default (``critic``):
+a value head on the actor's features would send the untrained critic's large early gradients into the
+BC encoder and wreck the behaviour it starts from. ``critic="shared"`` puts the value head on the actor's
+encoder features instead (CleanRL's Atari layout), for comparison.
+
+Vector envs reset in the same step (``AutoresetMode.SAME_STEP``): the observation returned with
+``done`` is the next episode's first, so the frame stack is masked with ``(1 - done)`` before it is
+pushed, and GAE reads ``dones[t + 1]`` as CleanRL does. Truncation is treated as termination (as CleanRL).
+"""
+
+import json
+import math
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+import torch.nn.functional as F
+from gymnasium.vector import AutoresetMode, SyncVectorEnv
+from gymnasium.wrappers import FilterObservation
+from lerobot.policies.factory import make_policy_config
+from lerobot.utils.feature_utils import dataset_to_policy_features
+from torch import Tensor, nn
+
+from collect.envs import TASKS, check_start, make_env, task_names
+from policies.common.batch import VIEW_SHAPE
+from policies.common.blocks import MLPHead, StepEncoder
+from policies.framestack import FramestackPolicy
+from pomdp_datasets.errors import BadInputError, bad_choice
+from pomdp_datasets.schema import ACTION, NUM_ACTIONS, episode_features
+
+CRITICS = ("separate", "shared")
+LOG_FIELDS = (
+    "update", "env_steps", "episodes", "success_rate", "mean_return", "mean_length", "policy_loss",
+    "value_loss", "entropy", "approx_kl", "old_approx_kl", "clipfrac", "explained_variance", "lr", "sps",
+)  # fmt: skip
+
+
+@dataclass
+class Args:
+    """One PPO run (one seed)."""
+
+    env: str = "memory-s7"
+    """Task name (``memory-s7``, ``memory-s11``...) or a registered gymnasium id with MiniGrid's obs dict."""
+    start: str = "midpoint"
+    """Named start of the task (ignored for a gymnasium id)."""
+    init: str | None = None
+    """Frame-stack policy folder (``save_pretrained``, e.g. BC) the actor starts from; None = fresh."""
+    seed: int = 0
+    """Seeds torch, the envs' resets and the fresh weights."""
+    total_timesteps: int = 200_000
+    """Env steps over all envs."""
+    num_envs: int = 16
+    """Envs stepped together (one process, ``SyncVectorEnv``)."""
+    num_steps: int = 128
+    """Steps per env per rollout."""
+    learning_rate: float = 2.5e-4
+    """Adam learning rate."""
+    anneal_lr: bool = True
+    """Decay the learning rate linearly to 0 over the run."""
+    gamma: float = 0.99
+    """Discount."""
+    gae_lambda: float = 0.95
+    """GAE lambda."""
+    num_minibatches: int = 4
+    """Minibatches per epoch."""
+    update_epochs: int = 4
+    """Epochs over each rollout."""
+    norm_adv: bool = True
+    """Normalize advantages per minibatch."""
+    clip_coef: float = 0.2
+    """Surrogate clip range."""
+    clip_vloss: bool = True
+    """Clip the value loss as in the PPO paper."""
+    ent_coef: float = 0.01
+    """Entropy bonus."""
+    vf_coef: float = 0.5
+    """Value-loss weight."""
+    max_grad_norm: float = 0.5
+    """Gradient-norm clip."""
+    target_kl: float | None = None
+    """Stop an update's epochs once approx KL passes this; None = never."""
+    critic: str = "separate"
+    """``separate`` (own encoder) or ``shared`` (value head on the actor's encoder features)."""
+    policy_overrides: dict = field(default_factory=dict)
+    """FramestackConfig fields of a fresh actor (and of a separate critic), e.g. ``{"feature_dim": 32}``."""
+    eval_episodes: int = 100
+    """Greedy episodes of ``eval.rollout.evaluate`` after training (tasks only); 0 = none."""
+    out: str | None = None
+    """Folder for ``log.jsonl``/``.csv``, ``policy/``, ``critic.pt``, ``result.json``; None = no files."""
+    threads: int = 1
+    """Torch CPU threads."""
+    quiet: bool = False
+    """No per-update line on stdout."""
+
+    def __post_init__(self) -> None:
+        if self.env in TASKS:
+            check_start(self.env, self.start)
+        elif self.env not in gym.registry:
+            raise bad_choice("env", self.env, task_names())
+        if self.critic not in CRITICS:
+            raise BadInputError(f"unknown critic {self.critic!r}; valid choices: {', '.join(CRITICS)}")
+        for name in ("total_timesteps", "num_envs", "num_steps", "num_minibatches", "update_epochs"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise BadInputError(f"bad {name} {value!r}; it must be a whole number >= 1")
+        if (self.num_envs * self.num_steps) % self.num_minibatches:
+            raise BadInputError(
+                f"num_envs * num_steps ({self.num_envs * self.num_steps}) must divide into "
+                f"num_minibatches={self.num_minibatches}"
+            )
+
+
+# Env factory.
+
+
+def make_vector_env(env: str, start: str, num_envs: int) -> SyncVectorEnv:
+    """``num_envs`` copies of a task (or gymnasium id), auto-reset in the step that ends an episode."""
+
+    def thunk() -> gym.Env:
+        made = make_env(env, start) if env in TASKS else gym.make(env)
+        return FilterObservation(made, ["image", "direction"])  # the mission string only slows batching
+
+    return SyncVectorEnv([thunk] * num_envs, autoreset_mode=AutoresetMode.SAME_STEP)
+
+
+class FrameStack:
+    """The last ``k`` views of each env, oldest first; an env's frames are cleared when its episode ends.
+
+    The layout is :class:`~policies.common.history.FrameBuffer`'s (absent frames lead and are flagged),
+    so the actor reads the stacks exactly as ``FramestackPolicy.select_action`` would.
+    """
+
+    def __init__(self, num_envs: int, k: int):
+        self.grid = torch.zeros(num_envs, k, *VIEW_SHAPE, dtype=torch.uint8)  # (N, K, 7, 7, 3)
+        self.direction = torch.zeros(num_envs, k, dtype=torch.long)  # (N, K)
+        self.valid = torch.zeros(num_envs, k, dtype=torch.bool)  # (N, K)
+
+    def push(self, image: np.ndarray, direction: np.ndarray, done: Tensor | None = None) -> dict[str, Tensor]:
+        """Append each env's new view; where ``done`` (N,) is 1 the view starts a new episode."""
+        if done is not None:
+            keep = 1 - done.long()  # (N,): (1 - done) masking of the previous episode's frames
+            self.grid *= keep.view(-1, 1, 1, 1, 1).to(torch.uint8)
+            self.direction *= keep.view(-1, 1)
+            self.valid &= keep.view(-1, 1).bool()
+        self.grid = torch.cat([self.grid[:, 1:], torch.as_tensor(image, dtype=torch.uint8)[:, None]], 1)
+        self.direction = torch.cat([self.direction[:, 1:], torch.as_tensor(direction).long()[:, None]], 1)
+        self.valid = torch.cat([self.valid[:, 1:], self.valid.new_ones(self.valid.shape[0], 1)], 1)
+        return {"grid": self.grid, "direction": self.direction, "valid": self.valid}
+
+
+# Agent.
+
+
+def layer_init(layer: nn.Linear, std: float = math.sqrt(2), bias: float = 0.0) -> nn.Linear:
+    nn.init.orthogonal_(layer.weight, std)
+    nn.init.constant_(layer.bias, bias)
+    return layer
+
+
+def fresh_actor(overrides: dict, seed: int) -> FramestackPolicy:
+    """An untrained frame-stack policy, last layer scaled down (CleanRL: std 0.01) to start near uniform."""
+    features = dataset_to_policy_features(episode_features(8, 8))  # the env state is dropped by the policy
+    inputs = {key: ft for key, ft in features.items() if key != ACTION}
+    try:
+        config = make_policy_config(
+            "pomdp_framestack", input_features=inputs, output_features={ACTION: features[ACTION]},
+            device="cpu", **overrides,
+        )  # fmt: skip
+    except (TypeError, ValueError) as err:
+        raise BadInputError(f"bad policy option for pomdp_framestack: {err}") from err
+    torch.manual_seed(seed)
+    actor = FramestackPolicy(config)
+    layer_init(actor.head.net[-1], std=0.01)
+    return actor
+
+
+def load_actor(path: str) -> FramestackPolicy:
+    """A saved frame-stack policy, to fine-tune.
+
+    Raises:
+        BadInputError: A missing folder or a policy of another type.
+    """
+    from eval.agents import load_policy
+
+    actor = load_policy(path, device="cpu")
+    if not isinstance(actor, FramestackPolicy):
+        raise BadInputError(
+            f"--init {path!r} is a {actor.config.type} policy; PPO fine-tunes pomdp_framestack"
+        )
+    return actor
+
+
+class Agent(nn.Module):
+    """The frame-stack actor plus a critic; every method takes stacks ``grid`` (B, K, 7, 7, 3) etc."""
+
+    def __init__(self, actor: FramestackPolicy, critic: str = "separate"):
+        super().__init__()
+        self.actor = actor
+        config = actor.config
+        self.critic_encoder = (
+            StepEncoder.from_config(config, n_frames=config.n_obs_steps) if critic == "separate" else None
+        )
+        value = MLPHead(actor.encoder.out_dim, config.head_hidden_dim, 1)
+        layer_init(value.net[0])
+        layer_init(value.net[-1], std=1.0)
+        self.value = value
+
+    def _encode(self, encoder: StepEncoder, obs: dict[str, Tensor]) -> Tensor:
+        # (B, K, 7, 7, 3) -> (B, 1, K, 7, 7, 3) -> (B, 1, D) -> (B, D): one "time step" per stack.
+        grid, direction, valid = obs["grid"].long(), obs["direction"], obs["valid"]
+        return encoder(grid[:, None], direction[:, None], valid[:, None])[:, 0]
+
+    def get_value(self, obs: dict[str, Tensor]) -> Tensor:
+        return self.value(self._encode(self.critic_encoder or self.actor.encoder, obs)).squeeze(-1)  # (B,)
+
+    def get_action_and_value(self, obs: dict[str, Tensor], action: Tensor | None = None):
+        """Sample (or score ``action``): action, log-prob, entropy, value, each (B,)."""
+        features = self._encode(self.actor.encoder, obs)
+        logits = self.actor.head(features)  # (B, D) -> (B, 7)
+        dist = torch.distributions.Categorical(logits=logits)
+        if action is None:
+            action = dist.sample()
+        critic_features = features if self.critic_encoder is None else self._encode(self.critic_encoder, obs)
+        value = self.value(critic_features).squeeze(-1)
+        return action, dist.log_prob(action), dist.entropy(), value
+
+
+# Loop.
+
+
+def main(args: Args) -> dict:
+    """Train one seed; returns its result (args, last logged row, greedy eval), also in ``result.json``."""
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    rng = np.random.default_rng(args.seed)
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "args.json").write_text(json.dumps(asdict(args), indent=2) + "\n")
+        jsonl, csv = (out / "log.jsonl").open("w"), (out / "log.csv").open("w")
+        csv.write(",".join(LOG_FIELDS) + "\n")
+
+    envs = make_vector_env(args.env, args.start, args.num_envs)
+    if envs.single_action_space.n != NUM_ACTIONS:
+        raise BadInputError(
+            f"{args.env} has {envs.single_action_space.n} actions; the policies have {NUM_ACTIONS}"
+        )
+    actor = load_actor(args.init) if args.init else fresh_actor(args.policy_overrides, args.seed)
+    agent = Agent(actor.train(), args.critic)
+    optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
+
+    n, t_len, k = args.num_envs, args.num_steps, actor.config.n_obs_steps
+    batch_size = n * t_len
+    minibatch_size = batch_size // args.num_minibatches
+    num_updates = max(1, args.total_timesteps // batch_size)
+    obs_buf = {
+        "grid": torch.zeros(t_len, n, k, *VIEW_SHAPE, dtype=torch.uint8),
+        "direction": torch.zeros(t_len, n, k, dtype=torch.long),
+        "valid": torch.zeros(t_len, n, k, dtype=torch.bool),
+    }
+    actions, logprobs, rewards, dones, values = (torch.zeros(t_len, n) for _ in range(5))
+
+    stack = FrameStack(n, k)
+    obs, _ = envs.reset(seed=[int(s) for s in rng.integers(0, 2**31, n)])
+    next_obs = stack.push(obs["image"], obs["direction"])
+    next_done = torch.zeros(n)
+    ep_return, ep_length = np.zeros(n), np.zeros(n, np.int64)
+    global_step, start_time, row = 0, time.time(), {}
+
+    for update in range(1, num_updates + 1):
+        if args.anneal_lr:
+            optimizer.param_groups[0]["lr"] = (1.0 - (update - 1.0) / num_updates) * args.learning_rate
+        finished = []  # (return, length, success) of the episodes that end in this rollout
+        for step in range(t_len):
+            global_step += n
+            for key in obs_buf:
+                obs_buf[key][step] = next_obs[key]
+            dones[step] = next_done
+            with torch.no_grad():
+                action, logprob, _, value = agent.get_action_and_value(next_obs)
+            values[step], actions[step], logprobs[step] = value, action, logprob
+
+            obs, reward, terminated, truncated, _ = envs.step(action.numpy())
+            done = np.logical_or(terminated, truncated)
+            ep_return += reward
+            ep_length += 1
+            for i in np.flatnonzero(done):
+                finished.append((ep_return[i], int(ep_length[i]), bool(terminated[i] and reward[i] > 0)))
+            ep_return[done], ep_length[done] = 0.0, 0
+            rewards[step] = torch.as_tensor(reward, dtype=torch.float32)
+            next_done = torch.as_tensor(done, dtype=torch.float32)
+            next_obs = stack.push(obs["image"], obs["direction"], next_done)
+
+        with torch.no_grad():  # GAE
+            next_value = agent.get_value(next_obs)
+            advantages = torch.zeros_like(rewards)
+            lastgaelam = 0
+            for t in reversed(range(t_len)):
+                nextnonterminal = 1.0 - (next_done if t == t_len - 1 else dones[t + 1])
+                nextvalues = next_value if t == t_len - 1 else values[t + 1]
+                delta = rewards[t] + args.gamma * nextvalues * nextnonterminal - values[t]
+                advantages[t] = lastgaelam = (
+                    delta + args.gamma * args.gae_lambda * nextnonterminal * lastgaelam
+                )
+            returns = advantages + values
+
+        b_obs = {key: value.flatten(0, 1) for key, value in obs_buf.items()}
+        b_actions, b_logprobs = actions.flatten().long(), logprobs.flatten()
+        b_advantages, b_returns, b_values = advantages.flatten(), returns.flatten(), values.flatten()
+
+        clipfracs = []
+        for _epoch in range(args.update_epochs):
+            order = torch.randperm(batch_size)
+            for mb in order.split(minibatch_size):
+                _, newlogprob, entropy, newvalue = agent.get_action_and_value(
+                    {key: value[mb] for key, value in b_obs.items()}, b_actions[mb]
+                )
+                logratio = newlogprob - b_logprobs[mb]
+                ratio = logratio.exp()
+                with torch.no_grad():
+                    old_approx_kl = (-logratio).mean()
+                    approx_kl = ((ratio - 1) - logratio).mean()
+                    clipfracs.append(((ratio - 1.0).abs() > args.clip_coef).float().mean().item())
+                mb_adv = b_advantages[mb]
+                if args.norm_adv:
+                    mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
+                pg_loss = torch.max(
+                    -mb_adv * ratio, -mb_adv * torch.clamp(ratio, 1 - args.clip_coef, 1 + args.clip_coef)
+                ).mean()
+                if args.clip_vloss:
+                    v_clipped = b_values[mb] + torch.clamp(
+                        newvalue - b_values[mb], -args.clip_coef, args.clip_coef
+                    )
+                    v_loss = (
+                        0.5
+                        * torch.max((newvalue - b_returns[mb]) ** 2, (v_clipped - b_returns[mb]) ** 2).mean()
+                    )
+                else:
+                    v_loss = 0.5 * F.mse_loss(newvalue, b_returns[mb])
+                entropy_loss = entropy.mean()
+                loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef
+                optimizer.zero_grad()
+                loss.backward()
+                nn.utils.clip_grad_norm_(agent.parameters(), args.max_grad_norm)
+                optimizer.step()
+            if args.target_kl is not None and approx_kl > args.target_kl:
+                break
+
+        var_y = b_returns.var().item()
+        explained_var = math.nan if var_y == 0 else 1 - (b_returns - b_values).var().item() / var_y
+        rets = [f[0] for f in finished]
+        row = {
+            "update": update,
+            "env_steps": global_step,
+            "episodes": len(finished),
+            "success_rate": float(np.mean([f[2] for f in finished])) if finished else None,
+            "mean_return": float(np.mean(rets)) if finished else None,
+            "mean_length": float(np.mean([f[1] for f in finished])) if finished else None,
+            "policy_loss": pg_loss.item(),
+            "value_loss": v_loss.item(),
+            "entropy": entropy_loss.item(),
+            "approx_kl": approx_kl.item(),
+            "old_approx_kl": old_approx_kl.item(),
+            "clipfrac": float(np.mean(clipfracs)),
+            "explained_variance": None if math.isnan(explained_var) else explained_var,
+            "lr": optimizer.param_groups[0]["lr"],
+            "sps": int(global_step / (time.time() - start_time)),
+        }
+        if out is not None:
+            jsonl.write(json.dumps(row) + "\n")
+            csv.write(",".join("" if row[f] is None else f"{row[f]:.6g}" for f in LOG_FIELDS) + "\n")
+            jsonl.flush(), csv.flush()
+        if not args.quiet:
+            sr = "-" if row["success_rate"] is None else f"{row['success_rate']:.2f}"
+            print(
+                f"update {update}/{num_updates} steps {global_step} episodes {len(finished)} success {sr} "
+                f"v_loss {row['value_loss']:.4f} kl {row['approx_kl']:.4f} sps {row['sps']}",
+                flush=True,
+            )
+    envs.close()
+
+    result = {"args": asdict(args), "last": row, "wall_s": round(time.time() - start_time, 1), "eval": None}
+    actor.eval()
+    if out is not None:  # saved before the eval, so a failing eval keeps the trained weights
+        jsonl.close(), csv.close()
+        actor.save_pretrained(out / "policy")
+        critic = {"value": agent.value.state_dict(), "critic": args.critic}
+        if agent.critic_encoder is not None:
+            critic["critic_encoder"] = agent.critic_encoder.state_dict()
+        torch.save(critic, out / "critic.pt")
+    if args.eval_episodes and args.env in TASKS:
+        from eval.agents import PolicyAgent
+        from eval.rollout import evaluate
+
+        try:
+            ev = evaluate(
+                PolicyAgent(actor), args.env, args.start, episodes=args.eval_episodes, seed=args.seed
+            )
+        except Exception as err:  # the weights are saved: keep the run's log and result, say what failed
+            result["eval_error"] = f"{type(err).__name__}: {err}"
+            print(f"warning: greedy eval failed: {result['eval_error']}", file=sys.stderr)
+        else:
+            keys = ("episodes", "success_rate", "mean_reward", "mean_length", "saw_cue_rate")
+            result["eval"] = {k: getattr(ev, k) for k in keys} | {"success_ci95": list(ev.success_ci95)}
+    if out is not None:
+        (out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
+    return result
