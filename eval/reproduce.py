@@ -1,0 +1,440 @@
+"""``reproduce encoders``: the study's encoder comparison, from one dataset version, on one budget.
+
+Collect (or reuse, when a version with exactly these manifest parameters exists) the DP expert's dataset,
+train all four encoders on it with the same epochs and seeds, evaluate on held-out seeds every few epochs,
+and write ``curves*.png``, ``curves.csv``, ``table.md``, ``summary.json`` and each run's log into ``out``.
+
+An epoch is the trainer's: every frame once (as the last frame of a window) for ``single`` and
+``framestack``, every episode once (whole, padded, masked) for ``lstm`` and ``transformer``.
+"""
+
+import json
+import shlex
+import shutil
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from collect.collector import CollectRequest, collect, episode_seeds
+from collect.experts import make_expert
+from policies.train.config import ENCODERS, TrainConfig
+from pomdp_datasets.errors import BadInputError, bad_choice
+from pomdp_datasets.manifest import Manifest
+from pomdp_datasets.store import LocalStore
+
+from .curves import Run, curves_for, final_value, first_reaching, group_runs, load_run, write_curves_csv
+from .plots import plot_curves
+
+# task -> the start the study used and the default sizes (what fits this 2-core box; see the README).
+TASKS = {
+    "doorkey-8x8": {"start": "default", "episodes": 500, "epochs": 20, "eval_every": 2},
+    "memory-s11": {"start": "left_room", "episodes": 500, "epochs": 50, "eval_every": 5},
+}
+THRESHOLDS = (0.95, 1.0)
+SEQUENCE_ENCODERS = ("lstm", "transformer")
+RUN_FILES = ("log.jsonl", "log.csv", "train_config.json")
+
+
+@dataclass(frozen=True)
+class EncoderStudy:
+    """One ``reproduce encoders`` experiment.
+
+    Attributes:
+        task: ``doorkey-8x8`` or ``memory-s11``.
+        seeds: Training seeds ``0 .. seeds-1`` for every encoder.
+        episodes: DP episodes in the dataset; None = the task's default.
+        epochs: Epochs per run (the same for every encoder); None = the task's default.
+        eval_every: Evaluate every this many epochs (and after the last); None = the task's default.
+        eval_episodes: Held-out episodes per evaluation.
+        collect_seed: Root seed of the dataset's episodes.
+        out: Results folder; None = ``results/encoders-<task>``.
+        runs_root: Where the run folders (checkpoints included) go; None = ``outputs/reproduce/<out name>``.
+        encoders: The encoders to train, in order.
+        policy_args: Policy config overrides for every encoder (e.g. ``{"feature_dim": 16}`` in tests).
+        workers: Env processes for the evaluations.
+        lr: AdamW learning rate of every encoder; None = the policies' preset (1e-3).
+        episode_batch: Whole episodes per batch for ``lstm`` and ``transformer``; None = the trainer's 32.
+    """
+
+    task: str
+    seeds: int = 3
+    episodes: int | None = None
+    epochs: int | None = None
+    eval_every: int | None = None
+    eval_episodes: int = 100
+    collect_seed: int = 0
+    out: str | None = None
+    runs_root: str | None = None
+    encoders: tuple[str, ...] = ENCODERS
+    policy_args: dict = field(default_factory=dict)
+    workers: int = 1
+    lr: float | None = None
+    episode_batch: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.task not in TASKS:
+            raise bad_choice("task", self.task, tuple(TASKS))
+        for name in ("seeds", "episodes", "epochs", "eval_every", "eval_episodes", "episode_batch"):
+            value = getattr(self, name)
+            if value is not None and (not isinstance(value, int) or value < 1):
+                raise BadInputError(f"bad {name} {value!r}; it must be a whole number >= 1")
+        for encoder in self.encoders:
+            if encoder not in ENCODERS:
+                raise bad_choice("encoder", encoder, ENCODERS)
+
+    def resolved(self) -> "EncoderStudy":
+        """This study with every None filled from the task's defaults."""
+        defaults = TASKS[self.task]
+        filled = {
+            k: defaults[k] if getattr(self, k) is None else getattr(self, k) for k in defaults if k != "start"
+        }
+        out = self.out or f"results/encoders-{self.task}"
+        runs_root = self.runs_root or str(Path("outputs/reproduce") / Path(out).name)
+        return EncoderStudy(**{**asdict(self), **filled, "out": out, "runs_root": runs_root})
+
+    @property
+    def start(self) -> str:
+        return TASKS[self.task]["start"]
+
+
+def dataset_request(study: EncoderStudy) -> CollectRequest:
+    """The DP collection the study trains on."""
+    return CollectRequest(
+        env=study.task, start=study.start, expert="dp", episodes=study.episodes, seed=study.collect_seed
+    )
+
+
+def find_dataset(request: CollectRequest, store: LocalStore) -> Manifest | None:
+    """The newest version whose manifest has exactly the request's parameters, or None."""
+    if request.base_name not in store.names():
+        return None
+    params = make_expert(request.expert, request.env, **request.expert_params).params()
+    seeds = episode_seeds(request.seed, request.episodes)
+    for version in reversed(store.versions(request.base_name)):
+        m = store.manifest(f"{request.base_name}@{version}")
+        same = (m.env, m.start, m.expert, m.expert_params, m.seed, m.episodes, m.episode_seeds, m.parent) == (
+            request.env,
+            request.start,
+            request.expert,
+            params,
+            request.seed,
+            request.episodes,
+            seeds,
+            None,
+        )
+        if same and not store.verify(m.ref):
+            return m
+    return None
+
+
+def dataset_for(study: EncoderStudy, store: LocalStore, progress: bool) -> tuple[Manifest, bool]:
+    """Reuse the matching version or collect it; returns ``(manifest, reused)``."""
+    request = dataset_request(study)
+    found = find_dataset(request, store)
+    if found is not None:
+        return found, True
+    return collect(request, store, progress=progress, command=collect_command(request)), False
+
+
+def reproduce_command(study: EncoderStudy) -> list[str]:
+    """The ``pomdp reproduce encoders`` command line of a resolved study, every size spelled out."""
+    words = ["pomdp", "reproduce", "encoders", "--task", study.task, "--seeds", str(study.seeds)]
+    for flag in ("episodes", "epochs", "eval_every", "eval_episodes", "collect_seed", "lr", "episode_batch"):
+        value = getattr(study, flag)
+        if value is not None:
+            words += [f"--{flag.replace('_', '-')}", str(value)]
+    for key, value in study.policy_args.items():
+        words += ["--policy-arg", f"{key}={json.dumps(value)}"]
+    return words + ["--out", study.out]
+
+
+def collect_command(request: CollectRequest) -> list[str]:
+    """The ``collect`` command line equivalent to ``request``."""
+    flags = {"env": request.env, "expert": request.expert, "start": request.start}
+    flags.update(episodes=request.episodes, seed=request.seed)
+    return ["collect", *_flags(flags)]
+
+
+def _flags(values: dict) -> list[str]:
+    """``{"eval_every": 5}`` -> ``["--eval-every", "5"]``."""
+    return [word for key, value in values.items() for word in (f"--{key.replace('_', '-')}", str(value))]
+
+
+def train_config(study: EncoderStudy, dataset: str, encoder: str, seed: int) -> TrainConfig:
+    """The run of ``encoder`` with ``seed``; every encoder gets the same epochs and evaluations."""
+    return TrainConfig(
+        policy=encoder,
+        dataset=dataset,
+        epochs=study.epochs,
+        seed=seed,
+        out=str(Path(study.runs_root) / f"{encoder}-s{seed}"),
+        eval_every=study.eval_every,
+        eval_episodes=study.eval_episodes,
+        save_every=0,
+        workers=study.workers,
+        policy_overrides=dict(study.policy_args),
+        lr=study.lr,
+        batch_size=study.episode_batch if encoder in SEQUENCE_ENCODERS else None,
+    )
+
+
+def train_command(config: TrainConfig) -> list[str]:
+    """The ``pomdp train`` command line of ``config``."""
+    flags = {"policy": config.policy, "dataset": config.dataset, "epochs": config.epochs}
+    flags.update(seed=config.seed, out=config.out, eval_every=config.eval_every)
+    words = ["pomdp", "train", *_flags({**flags, "eval_episodes": config.eval_episodes, "save_every": 0})]
+    for flag, value in (("--lr", config.lr), ("--batch-size", config.batch_size)):
+        if value is not None:
+            words += [flag, str(value)]
+    for key, value in config.policy_overrides.items():
+        words += ["--policy-arg", f"{key}={json.dumps(value)}"]
+    return words
+
+
+def _finished(config: TrainConfig, content_hash: str) -> bool:
+    """A run folder that already holds this exact run, finished (so a rerun resumes the study)."""
+    path = Path(config.out) / "final" / "train_config.json"
+    if not path.is_file():
+        return False
+    saved = json.loads(path.read_text())
+    # None means "the default", which the saved config holds resolved.
+    mine = {k: v for k, v in config.to_dict().items() if v is not None or k not in ("batch_size", "lr")}
+    theirs = {k: saved["train"].get(k) for k in mine}
+    return saved["dataset"]["content_hash"] == content_hash and theirs == mine
+
+
+def run_study(
+    study: EncoderStudy,
+    store: LocalStore | None = None,
+    progress: bool = False,
+    command: Sequence[str] | None = None,
+    extra_analysis=None,
+) -> dict:
+    """Run (or finish) the study and write its results; returns the summary.
+
+    Args:
+        study: The experiment.
+        store: Where the dataset is found or collected; the default store when None.
+        progress: Show collection and training progress bars.
+        command: The command line to record.
+        extra_analysis: ``f(manifest, store) -> dict`` merged into the summary (Memory's cue window).
+    """
+    from policies.train.loop import train
+
+    study, store = study.resolved(), store or LocalStore()
+    started = time.perf_counter()
+    manifest, reused = dataset_for(study, store, progress)
+    runs: list[Run] = []
+    commands = [shlex.join(reproduce_command(study)), shlex.join(collect_command(dataset_request(study)))]
+    # Seed-major, so an interrupted study already has every encoder for its first seeds.
+    for seed in range(study.seeds):
+        for encoder in study.encoders:
+            config = train_config(study, manifest.ref, encoder, seed)
+            commands.append(shlex.join(train_command(config)))
+            if not _finished(config, manifest.content_hash):
+                if Path(config.out).exists():
+                    shutil.rmtree(config.out)  # an unfinished or different earlier try of this run
+                train(config, store, progress=progress, command=train_command(config))
+            runs.append(load_run(config.out))
+    summary = summarize(study, manifest, reused, runs, commands, command)
+    # This call's seconds (near 0 when every run was already done) and the runs' own, summed.
+    summary["invocation_wall_time_s"] = time.perf_counter() - started
+    summary["runs_wall_time_s_total"] = sum(run.records[-1]["wall_time"] for run in runs)
+    if extra_analysis is not None:
+        summary.update(extra_analysis(manifest, store))
+    write_results(study, summary, runs)
+    return summary
+
+
+def _seed_stats(values: list[float]) -> dict:
+    if not values:
+        return {"n": 0}
+    mean = sum(values) / len(values)
+    std = (sum((v - mean) ** 2 for v in values) / len(values)) ** 0.5
+    return {"n": len(values), "mean": mean, "std": std, "min": min(values), "max": max(values)}
+
+
+def summarize(
+    study: EncoderStudy,
+    manifest: Manifest,
+    reused: bool,
+    runs: list[Run],
+    commands: list[str],
+    command: Sequence[str] | None,
+) -> dict:
+    """The study's numbers: per encoder, time to each threshold and the final success over seeds."""
+    encoders = {}
+    for encoder, group in group_runs(runs).items():
+        row = {"seeds": [r.seed for r in group], "runs": [str(r.path) for r in group]}
+        for threshold in THRESHOLDS:
+            hits = [first_reaching(r, threshold) for r in group]
+            reached = [h for h in hits if h is not None]
+            row[f"to_{threshold:g}"] = {
+                "reached": len(reached),
+                "per_seed_epoch": [h[0] if h else None for h in hits],
+                "epochs": _seed_stats([h[0] for h in reached]),
+                "wall_time_s": _seed_stats([h[1] for h in reached]),
+                "train_time_s": _seed_stats([h[2] for h in reached]),
+            }
+        row["final_success"] = _seed_stats([v for r in group if (v := final_value(r)) is not None])
+        row["final_loss"] = _seed_stats([r.records[-1]["loss"] for r in group])
+        row["best_success"] = _seed_stats(
+            [
+                max(x["eval_success_rate"] for x in r.records if x.get("eval_success_rate") is not None)
+                for r in group
+            ]
+        )
+        row["wall_time_s"] = _seed_stats([r.records[-1]["wall_time"] for r in group])
+        row["train_time_s"] = _seed_stats([r.records[-1]["train_time"] for r in group])
+        encoders[encoder] = row
+    return {
+        "study": asdict(study),
+        "dataset": {
+            "ref": manifest.ref,
+            "content_hash": manifest.content_hash,
+            "env": manifest.env,
+            "env_id": manifest.env_id,
+            "start": manifest.start,
+            "episodes": manifest.episodes,
+            "frames": manifest.frames,
+            "mean_length": manifest.mean_length,
+            "expert_success_rate": manifest.success_rate,
+            "reused": reused,
+        },
+        "epoch": "single/framestack: every frame once (as a window's last frame), 256 per batch; "
+        "lstm/transformer: every episode once (whole, padded, masked), 32 per batch",
+        "spread": "mean ± population std over seeds; plots shade min–max",
+        "encoders": encoders,
+        "commands": commands,
+        "command": list(command) if command is not None else None,
+    }
+
+
+def _pm(stats: dict, scale: float = 1.0, digits: int = 1) -> str:
+    if not stats.get("n"):
+        return "—"
+    return f"{stats['mean'] * scale:.{digits}f} ± {stats['std'] * scale:.{digits}f}"
+
+
+def _seconds(stats: dict) -> str:
+    wall, trained = stats["wall_time_s"], stats["train_time_s"]
+    return f"{wall['mean']:.0f} ({trained['mean']:.0f})" if wall.get("n") else "—"
+
+
+def render_table(summary: dict) -> str:
+    """``table.md``: the per-encoder numbers, the dataset and the exact commands."""
+    study, data = summary["study"], summary["dataset"]
+    lines = [
+        f"# Encoder comparison: {study['task']} ({data['start']} start)",
+        "",
+        f"Dataset `{data['ref']}` (content hash `{data['content_hash']}`): {data['episodes']} DP episodes, "
+        f"{data['frames']} frames, mean length {data['mean_length']:.2f}. {study['seeds']} seeds x "
+        f"{study['epochs']} epochs; held-out eval of {study['eval_episodes']} episodes every "
+        f"{study['eval_every']} epochs. Epoch: {summary['epoch']}. Spread: {summary['spread']}. "
+        "Epochs / seconds to a threshold: mean over the seeds that reached it (k/n reached); seconds as "
+        "`wall (train)`: wall clock with the evaluations, and the training steps alone.",
+        "",
+        "| encoder | final success | best success | epochs to 95% | s to 95% | epochs to 100% | s to 100% "
+        "| final loss | run s |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, row in summary["encoders"].items():
+        cells = [name, _pm(row["final_success"], 100) + "%", _pm(row["best_success"], 100) + "%"]
+        for threshold in THRESHOLDS:
+            hit = row[f"to_{threshold:g}"]
+            n = len(row["seeds"])
+            cells.append(f"{_pm(hit['epochs'])} ({hit['reached']}/{n})")
+            cells.append(_seconds(hit))
+        cells += [_pm(row["final_loss"], 1, 4), _seconds(row)]
+        lines.append("| " + " | ".join(cells) + " |")
+    if "cue_window" in summary:
+        cue = summary["cue_window"]
+        lines += ["", "## Why a 5-frame stack cannot solve Memory from the left room", "", cue["text"]]
+    lines += [
+        "",
+        "## Commands",
+        "",
+        "The study (as run, then with every size spelled out), and what it ran:",
+        "",
+        "```",
+    ]
+    if summary.get("command"):
+        lines.append(shlex.join(summary["command"]))
+    lines += [*summary["commands"], "```", ""]
+    return "\n".join(lines)
+
+
+def write_results(study: EncoderStudy, summary: dict, runs: list[Run]) -> None:
+    """Curves (PNGs + CSV), ``table.md``, ``summary.json`` and a copy of each run's log into ``out``."""
+    out = Path(study.out)
+    out.mkdir(parents=True, exist_ok=True)
+    curves = curves_for(group_runs(runs))
+    plot_curves(curves, out, title=f"{study.task} ({study.start})")
+    write_curves_csv(curves, out / "curves.csv")
+    for run in runs:
+        target = out / "runs" / run.path.name
+        target.mkdir(parents=True, exist_ok=True)
+        for name in RUN_FILES:
+            source = run.path / name
+            if source.is_file():
+                shutil.copyfile(source, target / name)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    (out / "table.md").write_text(render_table(summary))
+
+
+def cue_window(manifest: Manifest, store: LocalStore, stack: int = 5) -> dict:
+    """How far the Memory cue is behind the decision in the dataset's own episodes.
+
+    Replays each episode's actions; the cue counts as seen at a step when its cell is in the agent's
+    observed (unoccluded) view. The decision is the first step in the column east of the hallway's end,
+    between the two objects, where the agent turns toward one of them. A ``k``-frame stack holds the cue
+    at the decision only if ``k >= decision - last_seen + 1``.
+    """
+    import numpy as np
+
+    from collect.envs import make_env
+    from pomdp_datasets.loader import EpisodeTensors
+
+    tensors = EpisodeTensors.from_folder(store.path(manifest.ref))
+    env = make_env(manifest.env, manifest.start)
+    needed = []
+    for i, seed in enumerate(manifest.episode_seeds):
+        env.reset(seed=seed)
+        base = env.unwrapped
+        cue, decision_x = (1, base.height // 2 - 1), base.success_pos[0]
+        start, length = int(tensors.starts[i]), int(tensors.lengths[i])
+        last_seen = decision = None
+        for t in range(length):
+            _, vis = base.gen_obs_grid()
+            rel = base.relative_coords(*cue)
+            if rel is not None and vis[rel[0], rel[1]]:
+                last_seen = t
+            if decision is None and int(base.agent_pos[0]) == decision_x:
+                decision = t
+            env.step(int(tensors.action[start + t]))
+        if last_seen is not None and decision is not None:
+            needed.append(decision - last_seen + 1)
+    needed = np.array(needed)
+    share = float((needed <= stack).mean()) if len(needed) else float("nan")
+    low, high, median = int(needed.min()), int(needed.max()), float(np.median(needed))
+    text = (
+        f"Replaying the {len(needed)} dataset episodes: the cue was last in the (unoccluded) view "
+        f"{low - 1}-{high - 1} steps (median {median - 1:.0f}) before the decision step (between the "
+        f"two objects), so a stack needs at least {low} frames (median {median:.0f}) to see it there. "
+        f"A {stack}-frame stack holds the cue at the decision in {share:.0%} of them; in the others it "
+        "must guess the side, as single-state does (50%)."
+    )
+    return {
+        "cue_window": {
+            "frames_needed": _seed_stats([float(x) for x in needed]),
+            "stack": stack,
+            "share_stack_sees_cue": share,
+            "text": text,
+        }
+    }
+
+
+def task_analysis(task: str):
+    """The task's extra analysis for :func:`run_study` (Memory: :func:`cue_window`), or None."""
+    return cue_window if task.startswith("memory") else None

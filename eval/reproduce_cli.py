@@ -1,0 +1,118 @@
+"""``pomdp plot`` (learning curves of run folders) and ``pomdp reproduce encoders`` (the encoder study)."""
+
+import argparse
+import json
+
+from pomdp_datasets.cliutil import positive_int
+from pomdp_datasets.store import LocalStore
+
+
+def _policy_arg(text: str) -> tuple[str, object]:
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    try:
+        return key, json.loads(value)
+    except json.JSONDecodeError:
+        return key, value
+
+
+def add_parser(subparsers) -> None:
+    """Register the first of ``plot``, ``reproduce`` that ``subparsers`` does not have yet.
+
+    Both commands live here and the umbrella table names this module for each, calling this once per
+    entry in table order (``plot`` first), either for real or after a help-only placeholder of the other.
+    """
+    if "plot" not in subparsers.choices:
+        _add_plot(subparsers)
+    elif "reproduce" not in subparsers.choices:
+        _add_reproduce(subparsers)
+
+
+def _add_plot(subparsers) -> None:
+    plot = subparsers.add_parser("plot", help="learning curves (PNG + CSV) of `pomdp train` run folders")
+    plot.add_argument("runs", nargs="+", metavar="RUN_DIR", help="`pomdp train` output folders")
+    plot.add_argument("--out", default="outputs/plots", help="folder for the PNGs and curves.csv")
+    plot.add_argument("--title", default="", help="figure title")
+    plot.set_defaults(func=run_plot)
+
+
+def _add_reproduce(subparsers) -> None:
+    reproduce = subparsers.add_parser("reproduce", help="reproduce the study's experiments")
+    experiments = reproduce.add_subparsers(dest="experiment", required=True, metavar="EXPERIMENT")
+    encoders = experiments.add_parser("encoders", help="all four encoders on one DP dataset version")
+    encoders.add_argument("--task", required=True, choices=("doorkey-8x8", "memory-s11"))
+    encoders.add_argument("--seeds", type=positive_int, default=3, help="training seeds per encoder")
+    encoders.add_argument("--episodes", type=positive_int, default=None, help="DP episodes in the dataset")
+    encoders.add_argument("--epochs", type=positive_int, default=None, help="epochs per run (all encoders)")
+    encoders.add_argument("--eval-every", type=positive_int, default=None, help="evaluate every N epochs")
+    encoders.add_argument(
+        "--eval-episodes", type=positive_int, default=100, help="held-out episodes per eval"
+    )
+    encoders.add_argument("--collect-seed", type=int, default=0, help="root seed of the dataset (default 0)")
+    encoders.add_argument("--out", default=None, help="results folder (default results/encoders-TASK)")
+    encoders.add_argument("--runs-root", default=None, help="run folders (default outputs/reproduce/OUT)")
+    encoders.add_argument(
+        "--policy-arg",
+        type=_policy_arg,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="policy config field for every encoder, e.g. feature_dim=16 (repeatable)",
+    )
+    encoders.add_argument(
+        "--lr", type=float, default=None, help="learning rate of every encoder (default 1e-3)"
+    )
+    encoders.add_argument(
+        "--episode-batch",
+        type=positive_int,
+        default=None,
+        help="episodes per batch for lstm/transformer (32)",
+    )
+    encoders.add_argument("--workers", type=positive_int, default=1, help="env processes for evaluations")
+    encoders.add_argument("--store", default=None, help="store folder (default $POMDP_STORE)")
+    encoders.add_argument("--progress", action="store_true", help="show progress bars")
+    encoders.set_defaults(func=run_reproduce)
+
+
+def run_plot(args) -> int:
+    """Run ``pomdp plot``; prints each written file."""
+    from .plots import plot_runs
+
+    for path in plot_runs(args.runs, args.out, args.title):
+        print(path)
+    return 0
+
+
+def run_reproduce(args) -> int:
+    """Run ``pomdp reproduce encoders``; prints the table and where the results are."""
+    import torch
+
+    from .reproduce import EncoderStudy, run_study, task_analysis
+
+    torch.set_num_threads(1)
+    study = EncoderStudy(
+        task=args.task,
+        seeds=args.seeds,
+        episodes=args.episodes,
+        epochs=args.epochs,
+        eval_every=args.eval_every,
+        eval_episodes=args.eval_episodes,
+        collect_seed=args.collect_seed,
+        out=args.out,
+        runs_root=args.runs_root,
+        policy_args=dict(args.policy_arg),
+        workers=args.workers,
+        lr=args.lr,
+        episode_batch=args.episode_batch,
+    )
+    summary = run_study(
+        study,
+        LocalStore(args.store),
+        progress=args.progress,
+        command=["pomdp", *args.argv],
+        extra_analysis=task_analysis(args.task),
+    )
+    print(f"{summary['dataset']['ref']}: {summary['runs_wall_time_s_total']:.0f} s of training runs")
+    print(summary["study"]["out"])
+    return 0

@@ -1,0 +1,45 @@
+"""``pomdp reproduce encoders`` end to end at a tiny size, and its dataset reuse."""
+
+import json
+
+from collect.collector import CollectRequest, collect
+from eval.reproduce import EncoderStudy, dataset_request, find_dataset
+from pomdp_cli import main
+
+TINY_ARGS = [
+    "--policy-arg", "feature_dim=16",
+    "--policy-arg", "cnn_channels=4",
+    "--policy-arg", "head_hidden_dim=16",
+]  # fmt: skip
+
+
+def test_reproduce_encoders_end_to_end(store, tmp_path, capsys):
+    out, runs = tmp_path / "results", tmp_path / "runs"
+    argv = ["reproduce", "encoders", "--task", "doorkey-8x8", "--seeds", "1", "--episodes", "10"]
+    argv += ["--epochs", "1", "--eval-episodes", "3", "--out", str(out), "--runs-root", str(runs), *TINY_ARGS]
+    assert main(argv) == 0
+    for name in ("table.md", "summary.json", "curves.csv", "curves.png", "success_vs_epoch.png"):
+        assert (out / name).is_file(), name
+    summary = json.loads((out / "summary.json").read_text())
+    assert list(summary["encoders"]) == ["single", "framestack", "lstm", "transformer"]
+    assert summary["dataset"]["episodes"] == 10 and not summary["dataset"]["reused"]
+    table = (out / "table.md").read_text()
+    assert summary["dataset"]["content_hash"] in table and "pomdp train --policy lstm" in table
+    assert (out / "runs" / "transformer-s0" / "log.jsonl").is_file()
+    # A second run reuses the dataset version and the finished runs.
+    capsys.readouterr()
+    trained = (runs / "lstm-s0" / "log.jsonl").stat().st_mtime_ns
+    assert main(argv) == 0
+    assert (runs / "lstm-s0" / "log.jsonl").stat().st_mtime_ns == trained
+    again = json.loads((out / "summary.json").read_text())
+    assert again["dataset"]["reused"] and again["dataset"]["ref"] == summary["dataset"]["ref"]
+    assert store.versions("doorkey-8x8-dp-default") == ["r1"]
+
+
+def test_find_dataset_matches_exact_parameters(store):
+    study = EncoderStudy(task="memory-s11", episodes=4).resolved()
+    assert find_dataset(dataset_request(study), store) is None
+    made = collect(CollectRequest(env="memory-s11", start="left_room", episodes=4), store, progress=False)
+    assert find_dataset(dataset_request(study), store).ref == made.ref
+    other = EncoderStudy(task="memory-s11", episodes=5).resolved()
+    assert find_dataset(dataset_request(other), store) is None
