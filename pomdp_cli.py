@@ -17,6 +17,7 @@ COMMANDS = {
     "train": ("policies.train.cli", "behaviour-clone a policy on a dataset version"),
     "eval": ("eval.cli", "evaluate a policy (or the dp/random agents) on seeded episodes"),
     "ppo": ("policies.ppo.cli", "PPO fine-tuning of the frame-stack policy (or from scratch)"),
+    "gail": ("policies.gail.cli", "GAIL on BC-encoder history embeddings (no env reward)"),
     "plot": ("eval.reproduce_cli", "learning curves (PNG + CSV) of `pomdp train` run folders"),
     "reproduce": ("eval.reproduce_cli", "reproduce the study's experiments (`reproduce encoders`)"),
 }

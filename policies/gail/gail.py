@@ -1,0 +1,396 @@
+"""GAIL on frame-stack histories, CleanRL style, importable: ``main(Args(...))``.
+
+The generator is PPO's :class:`~policies.ppo.ppo.Agent` started from a BC frame-stack policy (``init``);
+it never sees the env's reward. Its reward is a discriminator's: a small MLP on the *embedding* of a
+history (the last ``n_obs_steps`` views, laid out as :class:`~policies.ppo.ppo.FrameStack` lays them out)
+by a frozen copy of the BC policy's encoder (``encoder_lr > 0`` tunes that copy slowly), plus the action
+taken. ``D`` is the probability that a (history, action) pair is the expert's; the reward is
+``-log(1 - D)`` (clipped), as in Ho & Ermon (2016).
+
+A discriminator that wins outright gives the generator no signal, so it can be limited: ``disc_every``
+and ``disc_updates_per_iter`` slow it, and ``disc_max_accuracy`` skips an iteration's updates while its
+accuracy on the fresh rollout (against as many expert pairs) is already above that threshold.
+
+The rollout, GAE and PPO update mirror ``policies/ppo/ppo.py`` (same ``(1 - done)`` frame-stack masking,
+same ``dones[t + 1]`` convention); env pieces and the agent are imported from there.
+"""
+
+import copy
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from collect.envs import TASKS
+from eval.metrics import EvalResult
+from eval.rollout import eval_seeds, evaluate, rollout
+from policies.common.batch import VIEW_SHAPE
+from policies.common.blocks import StepEncoder
+from policies.ppo import ppo
+from policies.ppo.ppo import Agent, FrameStack, load_actor, make_vector_env
+from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.loader import EpisodeTensors
+from pomdp_datasets.schema import NUM_ACTIONS
+from pomdp_datasets.store import LocalStore
+
+LOG_FIELDS = (
+    "update", "env_steps", "episodes", "success_rate", "mean_return", "mean_length", "gail_reward",
+    "disc_loss", "disc_accuracy", "disc_expert_prob", "disc_agent_prob", "disc_updated", "disc_skipped",
+    "policy_loss", "value_loss", "entropy", "approx_kl", "sps",
+)  # fmt: skip
+DISC_STATS = ("disc_loss", "disc_accuracy", "disc_expert_prob", "disc_agent_prob")
+REWARD_FORMS = ("gail", "logit")
+LEFT_MARGIN = 2  # cells west of the start x that count an episode as "exploring left" (back to the cue)
+
+
+@dataclass
+class Args(ppo.Args):
+    """One GAIL run (one seed); PPO's fields as in :class:`policies.ppo.ppo.Args` (``init`` required)."""
+
+    expert: str = "memory-s7-dp-midpoint"
+    """Expert dataset ``NAME[@rN]`` (same task and start as ``env``/``start``)."""
+    store: str | None = None
+    """Local store root holding ``expert``; None = the default store (``$POMDP_STORE``)."""
+    disc_hidden_dim: int = 64
+    """Hidden width of the discriminator's MLP."""
+    disc_lr: float = 3e-4
+    """Adam learning rate of the discriminator."""
+    disc_use_action: bool = True
+    """Feed the action (one-hot) to the discriminator beside the history embedding."""
+    encoder_lr: float = 0.0
+    """Learning rate of the embedding encoder (a copy of the BC encoder); 0 = frozen."""
+    disc_batch_size: int = 256
+    """Expert and agent pairs (each) per discriminator step."""
+    disc_updates_per_iter: int = 4
+    """Discriminator gradient steps per PPO iteration (limit: fewer)."""
+    disc_every: int = 1
+    """Update the discriminator only every this many iterations (limit: more)."""
+    disc_max_accuracy: float | None = None
+    """Skip an iteration's discriminator updates while its accuracy is above this (limit); None = never."""
+    reward_form: str = "gail"
+    """``gail``: ``-log(1 - D)`` (> 0 always: favours long episodes); ``logit``: ``log D - log(1 - D)``."""
+    reward_clip: float = 10.0
+    """Clip of the reward's magnitude."""
+    eval_margin: int = LEFT_MARGIN
+    """An eval episode "explores left" once its x is this many cells west of its start x."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.init is None:
+            raise BadInputError("GAIL needs --init: the BC frame-stack policy whose encoder embeds histories")
+        for name, least in (("disc_updates_per_iter", 0), ("disc_every", 1), ("disc_batch_size", 1)):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < least:
+                raise BadInputError(f"bad {name} {value!r}; it must be a whole number >= {least}")
+        if self.reward_form not in REWARD_FORMS:
+            raise BadInputError(f"unknown reward_form {self.reward_form!r}; valid: {', '.join(REWARD_FORMS)}")
+        if self.disc_max_accuracy is not None and not 0.0 < self.disc_max_accuracy <= 1.0:
+            raise BadInputError(f"bad disc_max_accuracy {self.disc_max_accuracy!r}; it must be in (0, 1]")
+
+
+# Expert histories.
+
+
+def expert_stacks(data: EpisodeTensors, k: int) -> tuple[dict[str, Tensor], Tensor]:
+    """Every expert frame's stack of its last ``k`` views in FrameStack's layout, and its action.
+
+    Frames before the episode's first are zeros with ``valid`` False, leading, as the agent's stacks are,
+    so the discriminator cannot tell the two apart by padding alone.
+    """
+    query = torch.arange(data.num_frames)[:, None] + torch.arange(1 - k, 1)  # (N, K)
+    first = data.episode_start[:, None]
+    valid = query >= first  # (N, K)
+    index = torch.maximum(query, first)
+    grid = data.grid[index] * valid[..., None, None, None].to(torch.uint8)  # (N, K, 7, 7, 3)
+    return {"grid": grid, "direction": data.direction[index] * valid, "valid": valid}, data.action
+
+
+# Discriminator.
+
+
+class Discriminator(nn.Module):
+    """Logit that a (history, action) pair is the expert's, on a history embedding by ``encoder``."""
+
+    def __init__(self, encoder: StepEncoder, hidden_dim: int, use_action: bool, train_encoder: bool):
+        super().__init__()
+        self.encoder = encoder.requires_grad_(train_encoder)
+        self.use_action = use_action
+        in_dim = encoder.out_dim + (NUM_ACTIONS if use_action else 0)
+        self.net = nn.Sequential(
+            nn.Linear(in_dim, hidden_dim), nn.Tanh(), nn.Linear(hidden_dim, hidden_dim), nn.Tanh(),
+            nn.Linear(hidden_dim, 1),
+        )  # fmt: skip
+
+    def embed(self, obs: dict[str, Tensor]) -> Tensor:
+        # (B, K, 7, 7, 3) -> (B, 1, K, 7, 7, 3) -> (B, 1, D) -> (B, D)
+        grid, direction, valid = obs["grid"].long(), obs["direction"], obs["valid"]
+        return self.encoder(grid[:, None], direction[:, None], valid[:, None])[:, 0]
+
+    def forward(self, obs: dict[str, Tensor], action: Tensor) -> Tensor:
+        x = self.embed(obs)
+        if self.use_action:
+            x = torch.cat([x, F.one_hot(action.long(), NUM_ACTIONS).float()], -1)  # (B, D + 7)
+        return self.net(x).squeeze(-1)  # (B,)
+
+    def reward(self, obs: dict[str, Tensor], action: Tensor, clip: float, form: str = "gail") -> Tensor:
+        """``-log(1 - D)`` = softplus(logit) (``gail``) or the logit itself, clipped: high where expert-like.
+
+        ``gail`` is positive on every step, so it pays to keep an episode going (survival bias); the logit
+        is positive only where the pair looks more expert than not.
+        """
+        with torch.no_grad():
+            logit = self(obs, action)
+            return (F.softplus(logit) if form == "gail" else logit).clamp(-clip, clip)
+
+
+def disc_batch(expert_obs, expert_act, agent_obs, agent_act, size: int, gen: torch.Generator):
+    """``size`` random expert pairs and ``size`` random agent pairs (with replacement)."""
+    e = torch.randint(0, expert_act.shape[0], (size,), generator=gen)
+    a = torch.randint(0, agent_act.shape[0], (size,), generator=gen)
+    return (
+        {key: value[e] for key, value in expert_obs.items()}, expert_act[e],
+        {key: value[a] for key, value in agent_obs.items()}, agent_act[a],
+    )  # fmt: skip
+
+
+def disc_loss(disc: Discriminator, expert_obs, expert_act, agent_obs, agent_act) -> tuple[Tensor, dict]:
+    """Binary cross-entropy (expert = 1, agent = 0) and accuracy / mean probabilities, for logging."""
+    e_logit, a_logit = disc(expert_obs, expert_act), disc(agent_obs, agent_act)
+    loss = F.binary_cross_entropy_with_logits(e_logit, torch.ones_like(e_logit)) + (
+        F.binary_cross_entropy_with_logits(a_logit, torch.zeros_like(a_logit))
+    )
+    with torch.no_grad():
+        acc = 0.5 * ((e_logit > 0).float().mean() + (a_logit < 0).float().mean())
+        stats = {
+            "disc_loss": loss.item(),
+            "disc_accuracy": acc.item(),
+            "disc_expert_prob": torch.sigmoid(e_logit).mean().item(),
+            "disc_agent_prob": torch.sigmoid(a_logit).mean().item(),
+        }
+    return loss, stats
+
+
+def update_discriminator(disc, optimizer, expert, agent, args: Args, gen: torch.Generator) -> dict:
+    """One iteration's discriminator training, honouring ``disc_max_accuracy``: stats plus ``updated``."""
+    with torch.no_grad():
+        _, stats = disc_loss(disc, *disc_batch(*expert, *agent, args.disc_batch_size, gen))
+    stats["updated"] = 0
+    if args.disc_max_accuracy is not None and stats["disc_accuracy"] > args.disc_max_accuracy:
+        return stats  # already winning: leave the generator a signal to climb
+    for _ in range(args.disc_updates_per_iter):
+        loss, stats_now = disc_loss(disc, *disc_batch(*expert, *agent, args.disc_batch_size, gen))
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        stats |= stats_now
+        stats["updated"] += 1
+    return stats
+
+
+# Generator: PPO's update on the discriminator's reward.
+
+
+def ppo_update(agent: Agent, optimizer, args: Args, b: dict) -> dict:
+    """CleanRL's clipped-surrogate epochs over one rollout (``b``: flattened obs, actions, ...)."""
+    batch_size = b["actions"].shape[0]
+    for _epoch in range(args.update_epochs):
+        for mb in torch.randperm(batch_size).split(batch_size // args.num_minibatches):
+            _, newlogprob, entropy, newvalue = agent.get_action_and_value(
+                {key: value[mb] for key, value in b["obs"].items()}, b["actions"][mb]
+            )
+            logratio = newlogprob - b["logprobs"][mb]
+            ratio = logratio.exp()
+            with torch.no_grad():
+                approx_kl = ((ratio - 1) - logratio).mean()
+            adv = b["advantages"][mb]
+            if args.norm_adv:
+                adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+            clipped = torch.clamp(ratio, 1 - args.clip_coef, 1 + args.clip_coef)
+            pg_loss = torch.max(-adv * ratio, -adv * clipped).mean()
+            v_old, ret = b["values"][mb], b["returns"][mb]
+            v_clipped = v_old + torch.clamp(newvalue - v_old, -args.clip_coef, args.clip_coef)
+            v_loss = 0.5 * torch.max((newvalue - ret) ** 2, (v_clipped - ret) ** 2).mean()
+            if not args.clip_vloss:
+                v_loss = 0.5 * F.mse_loss(newvalue, ret)
+            loss = pg_loss - args.ent_coef * entropy.mean() + args.vf_coef * v_loss
+            optimizer.zero_grad()
+            loss.backward()
+            nn.utils.clip_grad_norm_(agent.parameters(), args.max_grad_norm)
+            optimizer.step()
+        if args.target_kl is not None and approx_kl > args.target_kl:
+            break
+    return {
+        "policy_loss": pg_loss.item(),
+        "value_loss": v_loss.item(),
+        "entropy": entropy.mean().item(),
+        "approx_kl": approx_kl.item(),
+    }
+
+
+# Evaluation: how often the greedy policy goes back west, toward the cue.
+
+
+def explore_left_share(agent, env: str, start: str, seeds: list[int], margin: int = LEFT_MARGIN) -> float:
+    """Share of episodes whose x goes ``margin`` cells below the start x; ``agent`` already prepared."""
+    state: dict = {}
+
+    def observer(envs, stepped: np.ndarray) -> None:
+        xs = np.array([int(e.unwrapped.agent_pos[0]) for e in envs])
+        if "start" not in state:  # the call right after the (single) batch's reset
+            state["start"], state["min"] = xs.copy(), xs.copy()
+        state["min"] = np.where(stepped, np.minimum(state["min"], xs), state["min"])
+
+    rollout(agent, env, start, seeds, batch_size=len(seeds), observer=observer)
+    return float(np.mean(state["min"] <= state["start"] - margin))
+
+
+def evaluate_gail(actor, args: Args) -> dict:
+    """Greedy success, reward and cue-seeing of ``eval.rollout.evaluate``, plus the explore-left share."""
+    from eval.agents import PolicyAgent
+
+    agent = PolicyAgent(actor)
+    ev: EvalResult = evaluate(agent, args.env, args.start, episodes=args.eval_episodes, seed=args.seed)
+    keys = ("episodes", "success_rate", "mean_reward", "mean_length", "saw_cue_rate")
+    result = {k: getattr(ev, k) for k in keys} | {"success_ci95": list(ev.success_ci95)}
+    seeds = eval_seeds(args.seed, args.eval_episodes)  # evaluate's episodes; the greedy policy replays them
+    result["explore_left_share"] = explore_left_share(agent, args.env, args.start, seeds, args.eval_margin)
+    return result
+
+
+# Loop.
+
+
+def main(args: Args) -> dict:
+    """Train one seed; returns its result (args, last logged row, greedy eval), also in ``result.json``."""
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    rng, gen = np.random.default_rng(args.seed), torch.Generator().manual_seed(args.seed)
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "args.json").write_text(json.dumps(asdict(args), indent=2) + "\n")
+        jsonl = (out / "log.jsonl").open("w")
+
+    actor = load_actor(args.init)
+    k = actor.config.n_obs_steps
+    data = EpisodeTensors.from_store(args.expert, LocalStore(args.store) if args.store else None)
+    expert = expert_stacks(data, k)
+    disc = Discriminator(
+        copy.deepcopy(actor.encoder), args.disc_hidden_dim, args.disc_use_action, args.encoder_lr > 0
+    )
+    groups = [{"params": disc.net.parameters(), "lr": args.disc_lr}]
+    if args.encoder_lr > 0:
+        groups.append({"params": disc.encoder.parameters(), "lr": args.encoder_lr})
+    disc_opt = torch.optim.Adam(groups)
+
+    envs = make_vector_env(args.env, args.start, args.num_envs)
+    agent = Agent(actor.train(), args.critic)
+    optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
+    n, t_len = args.num_envs, args.num_steps
+    num_updates = max(1, args.total_timesteps // (n * t_len))
+    obs_buf = {
+        "grid": torch.zeros(t_len, n, k, *VIEW_SHAPE, dtype=torch.uint8),
+        "direction": torch.zeros(t_len, n, k, dtype=torch.long),
+        "valid": torch.zeros(t_len, n, k, dtype=torch.bool),
+    }
+    actions, logprobs, dones, values = (torch.zeros(t_len, n) for _ in range(4))
+
+    stack = FrameStack(n, k)
+    obs, _ = envs.reset(seed=[int(s) for s in rng.integers(0, 2**31, n)])
+    next_obs = stack.push(obs["image"], obs["direction"])
+    next_done = torch.zeros(n)
+    ep_return, ep_length = np.zeros(n), np.zeros(n, np.int64)
+    global_step, start_time, row, skipped = 0, time.time(), {}, 0
+
+    for update in range(1, num_updates + 1):
+        if args.anneal_lr:
+            optimizer.param_groups[0]["lr"] = (1.0 - (update - 1.0) / num_updates) * args.learning_rate
+        finished = []  # (env return, length, success): logged only, never a reward
+        for step in range(t_len):
+            global_step += n
+            for key in obs_buf:
+                obs_buf[key][step] = next_obs[key]
+            dones[step] = next_done
+            with torch.no_grad():
+                action, logprob, _, value = agent.get_action_and_value(next_obs)
+            values[step], actions[step], logprobs[step] = value, action, logprob
+            obs, reward, terminated, truncated, _ = envs.step(action.numpy())
+            done = np.logical_or(terminated, truncated)
+            ep_return += reward
+            ep_length += 1
+            for i in np.flatnonzero(done):
+                finished.append((ep_return[i], int(ep_length[i]), bool(terminated[i] and reward[i] > 0)))
+            ep_return[done], ep_length[done] = 0.0, 0
+            next_done = torch.as_tensor(done, dtype=torch.float32)
+            next_obs = stack.push(obs["image"], obs["direction"], next_done)
+
+        b_obs = {key: value.flatten(0, 1) for key, value in obs_buf.items()}
+        b_actions = actions.flatten().long()
+        disc_stats = {"updated": 0}
+        if (update - 1) % args.disc_every == 0:
+            disc_stats = update_discriminator(disc, disc_opt, expert, (b_obs, b_actions), args, gen)
+            skipped += disc_stats["updated"] == 0
+        rewards = disc.reward(b_obs, b_actions, args.reward_clip, args.reward_form).view(t_len, n)
+
+        with torch.no_grad():  # GAE, as ppo.py
+            next_value = agent.get_value(next_obs)
+            advantages, lastgaelam = torch.zeros_like(rewards), 0
+            for t in reversed(range(t_len)):
+                nextnonterminal = 1.0 - (next_done if t == t_len - 1 else dones[t + 1])
+                nextvalues = next_value if t == t_len - 1 else values[t + 1]
+                delta = rewards[t] + args.gamma * nextvalues * nextnonterminal - values[t]
+                advantages[t] = lastgaelam = (
+                    delta + args.gamma * args.gae_lambda * nextnonterminal * lastgaelam
+                )
+            returns = advantages + values
+        batch = {
+            "obs": b_obs, "actions": b_actions, "logprobs": logprobs.flatten(),
+            "advantages": advantages.flatten(), "returns": returns.flatten(), "values": values.flatten(),
+        }  # fmt: skip
+        ppo_stats = ppo_update(agent, optimizer, args, batch)
+
+        row = {
+            "update": update,
+            "env_steps": global_step,
+            "episodes": len(finished),
+            "success_rate": float(np.mean([f[2] for f in finished])) if finished else None,
+            "mean_return": float(np.mean([f[0] for f in finished])) if finished else None,
+            "mean_length": float(np.mean([f[1] for f in finished])) if finished else None,
+            "gail_reward": rewards.mean().item(),
+            **{key: disc_stats.get(key) for key in DISC_STATS},  # None in an iteration without the disc
+            "disc_updated": disc_stats["updated"],
+            "disc_skipped": skipped,
+            **ppo_stats,
+            "sps": int(global_step / (time.time() - start_time)),
+        }
+        if out is not None:
+            jsonl.write(json.dumps(row) + "\n")
+            jsonl.flush()
+        if not args.quiet:
+            sr = "-" if row["success_rate"] is None else f"{row['success_rate']:.2f}"
+            acc = disc_stats.get("disc_accuracy")
+            print(
+                f"update {update}/{num_updates} steps {global_step} success {sr} "
+                f"disc_acc {'-' if acc is None else f'{acc:.2f}'} updated {disc_stats['updated']} "
+                f"reward {row['gail_reward']:.3f} sps {row['sps']}",
+                flush=True,
+            )
+    envs.close()
+
+    result = {"args": asdict(args), "last": row, "wall_s": round(time.time() - start_time, 1), "eval": None}
+    result["disc_skipped"] = skipped
+    actor.eval()
+    if out is not None:
+        jsonl.close()
+        actor.save_pretrained(out / "policy")
+        torch.save(disc.state_dict(), out / "discriminator.pt")
+    if args.eval_episodes and args.env in TASKS:
+        result["eval"] = evaluate_gail(actor, args)
+    if out is not None:
+        (out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
+    return result
