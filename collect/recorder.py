@@ -1,10 +1,12 @@
 """Record a MiniGrid env's steps as an ``Episode``: a ``gym.Wrapper`` plus a small step callback."""
 
+import itertools
 from typing import Any, TypedDict
 
 import gymnasium as gym
 import numpy as np
 from minigrid.core.actions import Actions
+from minigrid.core.constants import OBJECT_TO_IDX
 
 from pomdp_datasets.episode import Episode
 
@@ -12,6 +14,7 @@ from pomdp_datasets.episode import Episode
 # after any other action the cached full-grid encoding is still exact.
 GRID_CHANGING_ACTIONS = frozenset({Actions.pickup, Actions.drop, Actions.toggle})
 EMPTY_CARRY = (0, 0, 0)
+EMPTY_CELL = (OBJECT_TO_IDX["empty"], 0, 0)
 
 
 class StepData(TypedDict):
@@ -26,6 +29,19 @@ class StepData(TypedDict):
     success: bool
 
 
+def encode_grid(grid) -> np.ndarray:
+    """``grid.encode()`` (W, H, 3) uint8, computed in one pass: about 3x faster than MiniGrid's own loop.
+
+    An episode's full state starts from this encoding, so it is paid once per episode, a sizeable share of
+    a short Memory episode's cost.
+    """
+    codes = (EMPTY_CELL if cell is None else cell.encode() for cell in grid.grid)
+    flat = np.fromiter(
+        itertools.chain.from_iterable(codes), dtype=np.uint8, count=grid.width * grid.height * 3
+    )
+    return flat.reshape(grid.height, grid.width, 3).transpose(1, 0, 2)
+
+
 class FullStateCallback:
     """Builds the full-state vector: the whole grid's encoding, then agent x, y, direction, carried object.
 
@@ -37,7 +53,7 @@ class FullStateCallback:
         self._grid_code: np.ndarray | None = None
 
     def reset(self, env: gym.Env) -> None:
-        self._grid_code = env.unwrapped.grid.encode().reshape(-1)
+        self._grid_code = encode_grid(env.unwrapped.grid).reshape(-1)
 
     def __call__(self, env: gym.Env, last_action: int | None) -> np.ndarray:
         base = env.unwrapped

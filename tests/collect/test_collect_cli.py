@@ -113,3 +113,18 @@ def test_unwritable_store_is_exit_2_naming_the_path(capsys, tmp_path):
     code = collect_main(["--env", "memory-s11", "--quiet", "--store", str(blocker / "store")])
     err = capsys.readouterr().err
     assert code == 2 and "cannot be written" in err and str(blocker / "store") in err
+
+
+@pytest.mark.parametrize("task", ["memory-s11", "memory-s17-random", "doorkey-8x8"], ids=str)
+def test_fast_grid_encoding_equals_minigrids(task):
+    import numpy as np
+
+    from collect.envs import make_env
+    from collect.recorder import encode_grid
+
+    env = make_env(task)
+    for seed in range(30):
+        env.reset(seed=seed)
+        for action in (2, 3, 5, 1, 2, 2, 3, 5):  # pickups and toggles change DoorKey's grid
+            env.step(action)
+            np.testing.assert_array_equal(encode_grid(env.unwrapped.grid), env.unwrapped.grid.encode())
