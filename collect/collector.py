@@ -48,6 +48,8 @@ class CollectRequest:
             episodes, as its own dataset ``NAME.shard-I-of-N``; ``pomdp datasets merge`` joins them.
         parent: The manifest's ``parent``: the ref of the version this one was derived from, if any.
         extra: More JSON-able facts for the manifest's ``extra`` (e.g. the policy an expert adapted to).
+        reset_seeds: Explicit reset seeds, one per episode (``episodes`` must be their count), instead of
+            ``episode_seeds(seed, episodes)``: for a caller that chooses its episodes.
     """
 
     env: str
@@ -61,6 +63,7 @@ class CollectRequest:
     shard: tuple[int, int] | None = None
     parent: str | None = None
     extra: dict = field(default_factory=dict)
+    reset_seeds: tuple[int, ...] | None = None
 
     @property
     def base_name(self) -> str:
@@ -74,7 +77,11 @@ class CollectRequest:
 
     def seeds(self) -> list[int]:
         """Reset seeds of the episodes this request runs (its shard's block, if sharded)."""
-        seeds = episode_seeds(self.seed, self.episodes)
+        seeds = (
+            list(self.reset_seeds)
+            if self.reset_seeds is not None
+            else episode_seeds(self.seed, self.episodes)
+        )
         if self.shard is None:
             return seeds
         first, end = shard_bounds(self.episodes, *self.shard)
@@ -101,6 +108,10 @@ def validate(request: CollectRequest) -> None:
     make_expert(request.expert, request.env, **request.expert_params)
     if request.episodes < 1:
         raise BadInputError(f"bad --episodes {request.episodes!r}; it must be a whole number >= 1")
+    if request.reset_seeds is not None and len(request.reset_seeds) != request.episodes:
+        raise BadInputError(
+            f"{len(request.reset_seeds)} reset seeds for {request.episodes} episodes; give one per episode"
+        )
     if request.workers < 1:
         raise BadInputError(f"bad --workers {request.workers!r}; it must be a whole number >= 1")
     if request.seed < 0:
@@ -123,10 +134,11 @@ def episode_seeds(seed: int, episodes: int) -> list[int]:
 def run_episode(env: EpisodeRecorder, expert: Expert, seed: int) -> Episode:
     """Reset to ``seed``, let the expert act until the episode ends, return the recording."""
     env.reset(seed=seed)
-    expert.reset(env.unwrapped)
+    base = env.unwrapped  # the property walks the wrapper chain: once per episode, not per step
+    expert.reset(base)
     done = False
     while not done:
-        _, _, terminated, truncated, _ = env.step(expert.act(env.unwrapped))
+        _, _, terminated, truncated, _ = env.step(expert.act(base))
         done = terminated or truncated
     return env.pop_episode()
 

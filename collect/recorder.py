@@ -7,6 +7,7 @@ import gymnasium as gym
 import numpy as np
 from minigrid.core.actions import Actions
 from minigrid.core.constants import OBJECT_TO_IDX
+from minigrid.minigrid_env import MiniGridEnv
 
 from pomdp_datasets.episode import Episode
 
@@ -56,7 +57,7 @@ class FullStateCallback:
         self._grid_code = encode_grid(env.unwrapped.grid).reshape(-1)
 
     def __call__(self, env: gym.Env, last_action: int | None) -> np.ndarray:
-        base = env.unwrapped
+        base = env if isinstance(env, MiniGridEnv) else env.unwrapped
         if self._grid_code is None or last_action in GRID_CHANGING_ACTIONS:
             self.reset(env)
         carry = base.carrying.encode() if base.carrying is not None else EMPTY_CARRY
@@ -74,6 +75,7 @@ class EpisodeRecorder(gym.Wrapper):
     def __init__(self, env: gym.Env):
         super().__init__(env)
         self._full_state = FullStateCallback()
+        self._base: MiniGridEnv = env.unwrapped
         self._steps: list[StepData] = []
         self._obs: dict[str, Any] | None = None
         self._state: np.ndarray | None = None
@@ -86,8 +88,8 @@ class EpisodeRecorder(gym.Wrapper):
         self._seed = seed
         self._obs = obs
         self._mission = obs["mission"]
-        self._full_state.reset(self.env)
-        self._state = self._full_state(self.env, None)
+        self._full_state.reset(self._base)
+        self._state = self._full_state(self._base, None)
         return obs, info
 
     def step(self, action):
@@ -106,7 +108,7 @@ class EpisodeRecorder(gym.Wrapper):
             )
         )
         self._obs = obs
-        self._state = self._full_state(self.env, int(action))
+        self._state = self._full_state(self._base, int(action))
         return obs, reward, terminated, truncated, info
 
     def pop_episode(self) -> Episode:
