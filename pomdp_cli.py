@@ -20,6 +20,7 @@ COMMANDS = {
     "gail": ("policies.gail.cli", "GAIL on BC-encoder history embeddings (no env reward)"),
     "plot": ("eval.reproduce_cli", "learning curves (PNG + CSV) of `pomdp train` run folders"),
     "reproduce": ("eval.reproduce_cli", "reproduce the study's experiments (`reproduce encoders`)"),
+    "a2d": ("collect.a2d_cli", "A2D rounds: collect, train, evaluate, learn the expert's reward"),
 }
 
 

@@ -32,6 +32,7 @@ class Expert(Protocol):
 # expert module may import this one. A new expert joins with one line here (or register_expert).
 EXPERTS: dict[str, str] = {
     "dp": "collect.experts.dp:DPExpert",
+    "a2d": "collect.experts.a2d:A2DExpert",
 }
 
 

@@ -1,0 +1,413 @@
+"""A2D rounds: collect with the adapted expert, train the learner, evaluate it, learn the reward, repeat.
+
+Round ``k`` (``k = 0, 1, ...``):
+
+1. *collect* version ``r{k+1}`` of the dataset with the ``a2d`` expert on the learned reward ``R_k``
+   (``R_0``: all zero, so round 0's expert is the DP expert). Its manifest's ``parent`` is the previous
+   version and ``extra["a2d"]`` names the round, the reward's sha256, and the policy that ``R_k`` was
+   learned from (``adapted_to``: its folder, the version it was trained on, its success);
+2. *train* the learner by behaviour cloning on that version alone (``policies.train.train``);
+3. *evaluate* it with ``eval.rollout.evaluate`` on every evaluation start (greedy, held-out seeds);
+4. *update* the reward: ``R_{k+1}`` = ``R_k`` moved toward the credits (``learnable_env``) of the learner's
+   own episodes: its evaluation episodes (alone, greedy) and *handover* episodes, in which the round's
+   expert looks (with its temperature) and the learner, having watched, acts from the handover on (A2D's
+   mixture rollouts ``pi_beta`` with ``beta = 1`` during the look and ``0`` after), optionally with a
+   per-step mixture ``beta`` after the handover and the learner's actions sampled from its softmax.
+
+The loop stops after ``rounds`` rounds or once every evaluation start reaches ``target``. Every
+environment step it takes (collection, evaluation, update rollouts) is counted in the round records.
+"""
+
+import json
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from collect.collector import CollectRequest, collect, episode_seeds
+from collect.envs import check_start, get_task, make_env
+from collect.experts.a2d import DEFAULT_LOOK_STEPS, load_reward
+from collect.experts.learnable_env import DEFAULT_MEMORY_CAP, LearnedReward, Trajectory
+from collect.experts.mixture import LearnerRollouts
+from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.store import LocalStore
+
+ROUNDS_FILE = "rounds.jsonl"
+UPDATE_STREAM = 2  # SeedSequence([seed, 2, round]) seeds the update rollouts (eval uses [seed, 1])
+
+
+@dataclass(frozen=True)
+class A2DConfig:
+    """One A2D run (see the module docstring)."""
+
+    env: str = "memory-s11"
+    """Task name (a Memory task)."""
+    start: str = "default"
+    """Start the datasets are collected from."""
+    name: str | None = None
+    """Dataset name; ``{env}-a2d-{start}`` when None."""
+    out: str = "outputs/a2d"
+    """Folder for the round records, reward tables and trained policies."""
+    rounds: int = 3
+    """Most rounds (collect, train, evaluate, update)."""
+    episodes: int = 2000
+    """Episodes collected per round."""
+    seed: int = 0
+    """Root seed: round ``k`` collects with ``seed + k``; training, evaluation and updates derive theirs."""
+    workers: int = 1
+    """Collection processes."""
+    look_steps: int = DEFAULT_LOOK_STEPS
+    """The expert's look horizon."""
+    chooser: str = "stop"
+    """The expert's chooser: ``stop`` or ``fixed``."""
+    temperatures: tuple[float, ...] = (1.0, 0.0)
+    """Look temperature of round k's expert (the last one repeats)."""
+    memory_cap: int = DEFAULT_MEMORY_CAP
+    """Cap of the cue's age in the information state."""
+    gamma: float = 0.95
+    """Discount of the reward's backward credit."""
+    alpha: float = 1.0
+    """Step size of the reward update."""
+    wrong_reward: float = -1.0
+    """Reward of the wrong terminal in the learnable env."""
+    initial_reward: str | None = None
+    """A reward table (JSON file) to start from instead of all zero."""
+    policy: str = "lstm"
+    """Learner encoder."""
+    epochs: int = 20
+    """Behaviour-cloning epochs per round."""
+    batch_size: int | None = None
+    """Training batch size (None: the trainer's default)."""
+    lr: float | None = None
+    """Learning rate (None: the policy's preset)."""
+    policy_overrides: dict = field(default_factory=dict)
+    """Policy config fields, as ``pomdp train --policy-arg``."""
+    eval_starts: tuple[str, ...] = ("default", "aisle")
+    """Starts the learner is evaluated from (greedy) each round."""
+    eval_episodes: int = 200
+    """Episodes per evaluation start."""
+    update_episodes: int = 500
+    """Handover episodes per round for the reward update."""
+    update_beta: float = 0.0
+    """Per-step chance that the expert acts after the handover in the update rollouts."""
+    update_sample: bool = True
+    """Sample the learner's actions in the update rollouts (else greedy)."""
+    update_temperature: float | None = None
+    """Look temperature of the expert in the update rollouts (None: the round's own)."""
+    target: float = 0.95
+    """Stop once every evaluation start's success rate reaches this."""
+    key_top_share: float | None = 0.75
+    """Share of each round's episodes whose top choice object is the key (None: as the env draws, 1/2).
+
+    Not A2D: a data-collection choice that breaks the symmetry of the task for behaviour cloning. The
+    right turn is the XOR of two fair coins (the cue, the order of the choice objects), so on balanced
+    data no single input predicts it and gradient descent sits at chance; with the order skewed the cue
+    alone predicts the turn (3 times in 4 at 0.75), the learner learns to keep it, then the rest.
+    """
+
+    def __post_init__(self) -> None:
+        spec = get_task(self.env)
+        if spec.family != "memory":
+            raise BadInputError(f"a2d runs on Memory tasks, not {self.env!r}")
+        check_start(self.env, self.start)
+        for start in self.eval_starts:
+            check_start(self.env, start)
+        for key in ("rounds", "episodes", "workers", "eval_episodes", "epochs", "memory_cap"):
+            value = getattr(self, key)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise BadInputError(f"bad a2d {key} {value!r}; it must be a whole number >= 1")
+        if not self.temperatures or any(t < 0 for t in self.temperatures):
+            raise BadInputError(f"bad a2d temperatures {self.temperatures!r}; give one or more values >= 0")
+        if not 0 <= self.update_beta <= 1:
+            raise BadInputError(f"bad a2d update_beta {self.update_beta!r}; it must be in [0, 1]")
+        if self.key_top_share is not None and not 0 < self.key_top_share < 1:
+            raise BadInputError(f"bad a2d key_top_share {self.key_top_share!r}; it must be in (0, 1)")
+        if self.update_episodes < 0:
+            raise BadInputError(f"bad a2d update_episodes {self.update_episodes!r}; it must be >= 0")
+
+    @property
+    def dataset_name(self) -> str:
+        return self.name or f"{self.env}-a2d-{self.start}"
+
+    def temperature(self, k: int) -> float:
+        return float(self.temperatures[min(k, len(self.temperatures) - 1)])
+
+
+def choose_seeds(task: str, start: str, seed: int, episodes: int, key_top_share: float | None) -> list[int]:
+    """Reset seeds for a round: ``episode_seeds(seed, ...)`` in order, keeping ``round(share * episodes)``
+    whose top choice object is the key and the rest whose is the ball (all of them when ``share`` is None).
+    """
+    if key_top_share is None:
+        return episode_seeds(seed, episodes)
+    env = make_env(task, start)
+    u = env.unwrapped
+    wanted = {"Key": round(key_top_share * episodes)}
+    wanted["Ball"] = episodes - wanted["Key"]
+    chosen: list[int] = []
+    for s in episode_seeds(seed, 8 * episodes + 64):
+        env.reset(seed=s)
+        top = type(u.grid.get(u.success_pos[0], u.height // 2 - 2)).__name__
+        if wanted.get(top, 0) > 0:
+            wanted[top] -= 1
+            chosen.append(s)
+            if len(chosen) == episodes:
+                return chosen
+    raise RuntimeError(f"could not draw {episodes} episodes with key_top_share={key_top_share}")
+
+
+def _stream(seed: int, k: int, episodes: int) -> list[int]:
+    words = np.random.SeedSequence([seed, UPDATE_STREAM, k]).generate_state(episodes, dtype=np.uint32)
+    return [int(s) for s in words]
+
+
+def reward_summary(reward: LearnedReward) -> dict:
+    """Mean ``R`` of the visited states by the cue's age ``m`` (0: never seen)."""
+    by_age: dict[int, list[float]] = {}
+    for s, v in reward.values.items():
+        by_age.setdefault(s % (reward.memory_cap + 1), []).append(v)
+    return {
+        "states": len(reward.values),
+        "mean_by_age": {str(m): round(float(np.mean(v)), 4) for m, v in sorted(by_age.items())},
+    }
+
+
+def _rollouts(agent: LearnerRollouts, config: A2DConfig, start: str, seeds: list[int]):
+    """Run ``agent`` on ``seeds`` from ``start`` in this process, recording its trajectories."""
+    from eval.rollout import rollout
+
+    probe = make_env(config.env, start)
+    max_steps = int(probe.unwrapped.max_steps)
+    agent.prepare(config.env, probe.observation_space, probe.action_space, max_steps, True)
+    return rollout(agent, config.env, start, seeds, observer=agent.observe), max_steps
+
+
+def update_reward(
+    policy,
+    config: A2DConfig,
+    reward: LearnedReward,
+    expert_params: dict,
+    k: int,
+    own: Sequence[Trajectory] = (),
+) -> tuple[LearnedReward, dict]:
+    """``R_{k+1}``: ``R_k`` updated on the learner's handover episodes under round ``k``'s expert and on
+    ``own`` (the learner's episodes alone), in one update.
+
+    Returns:
+        The new table (``R_k`` is left as it was) and the rollouts' statistics.
+    """
+    new = LearnedReward.from_dict({**reward.to_dict(), "alpha": config.alpha})
+    if config.update_episodes == 0:
+        new.update(own)
+        return new, {"episodes": 0, "steps": 0}
+    params = dict(expert_params)
+    if config.update_temperature is not None:
+        params["temperature"] = config.update_temperature
+    agent = LearnerRollouts(
+        policy,
+        config.env,
+        params,
+        handover=True,
+        beta=config.update_beta,
+        sample=config.update_sample,
+        seed=config.seed * 1000 + k,
+    )
+    records, _ = _rollouts(agent, config, config.start, _stream(config.seed, k, config.update_episodes))
+    new.update([*agent.trajectories(records, new.wrong_reward), *own])
+    return new, {
+        "episodes": len(records),
+        "steps": sum(r.length for r in records),
+        "temperature": params["temperature"],
+        "success_rate": sum(r.success for r in records) / len(records),
+        "saw_cue_rate": sum(bool(r.saw_cue) for r in records) / len(records),
+    }
+
+
+def evaluate_learner(
+    policy, config: A2DConfig, reward: LearnedReward, expert_params: dict
+) -> tuple[dict, list[Trajectory]]:
+    """The learner alone, greedy, on every eval start, on ``pomdp eval``'s seeds (``eval_seeds(seed)``).
+
+    Returns:
+        Metrics per start, and the learner's trajectories from the collection start (if evaluated).
+    """
+    from eval.metrics import EvalResult
+    from eval.rollout import eval_seeds
+
+    metrics, trajectories = {}, []
+    for start in config.eval_starts:
+        agent = LearnerRollouts(policy, config.env, expert_params, handover=False)
+        records, max_steps = _rollouts(agent, config, start, eval_seeds(config.seed, config.eval_episodes))
+        result = EvalResult.from_records(
+            records, agent=agent.name, task=config.env, start=start, seed=config.seed, max_steps=max_steps
+        )
+        metrics[start] = {
+            "success_rate": result.success_rate,
+            "success_ci95": list(result.success_ci95),
+            "saw_cue_rate": result.saw_cue_rate,
+            "wrong_rate": result.wrong_rate,
+            "mean_length": result.mean_length,
+            "episodes": result.episodes,
+            "steps": sum(r.length for r in records),
+        }
+        if start == config.start:
+            trajectories = agent.trajectories(records, reward.wrong_reward)
+    return metrics, trajectories
+
+
+def describe_round(record: dict) -> str:
+    """One line: the round, its dataset, the learner's success per start, the env steps so far."""
+    evals = ", ".join(
+        f"{start} {m['success_rate']:.1%} (saw cue {m['saw_cue_rate']:.0%})"
+        for start, m in record["eval"].items()
+    )
+    return (
+        f"round {record['round']}: {record['dataset']} ({record['collected']['episodes']} episodes, "
+        f"mean length {record['collected']['mean_length']:.2f}); learner {evals}; "
+        f"env steps {record['env_steps']['total_so_far']}"
+    )
+
+
+def run_a2d(
+    config: A2DConfig,
+    store: LocalStore,
+    progress: bool = False,
+    echo: Callable[[str], None] | None = None,
+    command: Sequence[str] = ("pomdp", "a2d"),
+) -> list[dict]:
+    """Run the rounds (module docstring); returns one record per round (also in ``out/rounds.jsonl``).
+
+    Args:
+        config: The run.
+        store: Where the versions are published (and the learner's datasets are read from).
+        progress: Show the collectors' and trainers' progress bars.
+        echo: Called with a one-line summary after each round.
+        command: The command line recorded in the manifests and training runs (the round is appended).
+
+    Raises:
+        BadInputError: A bad configuration, or an ``out`` folder that already holds a run.
+    """
+    from eval.agents import load_policy
+    from policies.train import TrainConfig, train
+
+    out = Path(config.out)
+    if (out / ROUNDS_FILE).exists():
+        raise BadInputError(f"{out} already holds an a2d run ({ROUNDS_FILE}); pick another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(json.dumps(asdict(config), indent=2) + "\n")
+    spec = get_task(config.env)
+    reward = load_reward(config.initial_reward, spec.size, config.memory_cap)
+    settings = {"gamma": config.gamma, "alpha": config.alpha, "wrong_reward": config.wrong_reward}
+    reward = LearnedReward.from_dict({**reward.to_dict(), **settings})
+    versions = store.versions(config.dataset_name) if config.dataset_name in store.names() else []
+    parent = f"{config.dataset_name}@{versions[-1]}" if versions else None
+    adapted_to = None
+    records: list[dict] = []
+    total_steps = 0
+    for k in range(config.rounds):
+        began = time.perf_counter()
+        folder = out / f"round-{k}"
+        folder.mkdir(exist_ok=True)
+        reward_file = folder / "reward.json"
+        reward_file.write_text(reward.to_json())
+        expert_params = {
+            "reward": str(reward_file.resolve()),
+            "look_steps": config.look_steps,
+            "chooser": config.chooser,
+            "temperature": config.temperature(k),
+            "seed": config.seed,
+        }
+        seeds = choose_seeds(config.env, config.start, config.seed + k, config.episodes, config.key_top_share)
+        request = CollectRequest(
+            env=config.env,
+            start=config.start,
+            expert="a2d",
+            episodes=config.episodes,
+            seed=config.seed + k,
+            reset_seeds=tuple(seeds),
+            name=config.dataset_name,
+            workers=config.workers,
+            expert_params=expert_params,
+            parent=parent,
+            extra={
+                "a2d": {
+                    "round": k,
+                    "adapted_to": adapted_to,
+                    "reward_sha256": reward.fingerprint(),
+                    "reward_summary": reward_summary(reward),
+                    "key_top_share": config.key_top_share,
+                }
+            },
+        )
+        manifest = collect(request, store, progress=progress, command=[*command, f"(round {k})"])
+        collected = time.perf_counter()
+        result = train(
+            TrainConfig(
+                policy=config.policy,
+                dataset=manifest.ref,
+                epochs=config.epochs,
+                batch_size=config.batch_size,
+                lr=config.lr,
+                seed=config.seed,
+                out=str(folder / "policy"),
+                eval_every=0,
+                save_every=0,
+                policy_overrides=dict(config.policy_overrides),
+            ),
+            store,
+            progress=progress,
+            command=[*command, f"(round {k})"],
+        )
+        trained = time.perf_counter()
+        policy = load_policy(result.final)
+        metrics, own = evaluate_learner(policy, config, reward, expert_params)
+        reward, update = update_reward(policy, config, reward, expert_params, k, own)
+        eval_steps = sum(m["steps"] for m in metrics.values())
+        steps = manifest.frames + eval_steps + update["steps"]
+        total_steps += steps
+        record = {
+            "round": k,
+            "dataset": manifest.ref,
+            "parent": manifest.parent,
+            "temperature": config.temperature(k),
+            "collected": {
+                "episodes": manifest.episodes,
+                "frames": manifest.frames,
+                "expert_success": manifest.success_rate,
+                "mean_length": manifest.mean_length,
+            },
+            "policy": str(result.final),
+            "train_loss": result.metrics.get("loss"),
+            "eval": metrics,
+            "update": update,
+            "reward_after": reward_summary(reward),
+            "env_steps": {
+                "collect": manifest.frames,
+                "eval": eval_steps,
+                "update": update["steps"],
+                "total_so_far": total_steps,
+            },
+            "seconds": {
+                "collect": round(collected - began, 1),
+                "train": round(trained - collected, 1),
+                "eval_update": round(time.perf_counter() - trained, 1),
+            },
+        }
+        records.append(record)
+        with (out / ROUNDS_FILE).open("a") as f:
+            f.write(json.dumps(record) + "\n")
+        if echo is not None:
+            echo(describe_round(record))
+        (out / f"round-{k + 1}").mkdir(exist_ok=True)
+        (out / f"round-{k + 1}" / "reward.json").write_text(reward.to_json())
+        parent = manifest.ref
+        adapted_to = {
+            "policy": str(result.final),
+            "trained_on": manifest.ref,
+            "content_hash": manifest.content_hash,
+            "success": {start: m["success_rate"] for start, m in metrics.items()},
+        }
+        if all(m["success_rate"] >= config.target for m in metrics.values()):
+            break
+    return records
