@@ -1,21 +1,11 @@
 """``pomdp a2d``: parse, call :func:`collect.a2d_loop.run_a2d`, print one line per round and the final ref."""
 
-import json
-
-from pomdp_datasets.cliutil import positive_int
+from pomdp_datasets.cliutil import add_store_argument, key_value, positive_int
 from pomdp_datasets.store import LocalStore
 
 
 def _floats(text: str) -> tuple[float, ...]:
     return tuple(float(v) for v in text.split(","))
-
-
-def _policy_arg(text: str) -> tuple[str, object]:
-    key, _, value = text.partition("=")
-    try:
-        return key, json.loads(value)
-    except json.JSONDecodeError:
-        return key, value
 
 
 def add_parser(subparsers) -> None:
@@ -46,7 +36,7 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--lr", type=float, default=None, help="BC learning rate")
     parser.add_argument(
         "--policy-arg",
-        type=_policy_arg,
+        type=key_value,
         action="append",
         default=[],
         metavar="KEY=VALUE",
@@ -63,7 +53,7 @@ def add_parser(subparsers) -> None:
         help="share of episodes with the key on top (default 0.75; 0.5 = as the env draws)",
     )
     parser.add_argument("--target", type=float, default=0.95, help="stop at this success on every start")
-    parser.add_argument("--store", default=None, help="store folder (default $POMDP_STORE or ~/.local/share)")
+    add_store_argument(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     parser.set_defaults(func=run)
 

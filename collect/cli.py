@@ -6,7 +6,7 @@ import sys
 from collections.abc import Sequence
 
 from collect.collector import CollectRequest, collect
-from pomdp_datasets.cliutil import OneLineParser, positive_int, run
+from pomdp_datasets.cliutil import OneLineParser, add_store_argument, positive_int, run
 from pomdp_datasets.store import LocalStore
 
 
@@ -20,7 +20,7 @@ def add_arguments(parser: OneLineParser) -> None:
     parser.add_argument("--seed", type=positive_int, default=0, help="root seed (default 0)")
     parser.add_argument("--name", default=None, help="dataset name (default ENV-EXPERT-START)")
     parser.add_argument("--workers", type=positive_int, default=1, help="parallel processes (default 1)")
-    parser.add_argument("--store", default=None, help="store folder (default $POMDP_STORE or ~/.local/share)")
+    add_store_argument(parser)
     parser.add_argument(
         "--shard",
         type=shard_arg,

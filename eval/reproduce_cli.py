@@ -1,20 +1,7 @@
 """``pomdp plot`` (learning curves of run folders) and ``pomdp reproduce encoders`` (the encoder study)."""
 
-import argparse
-import json
-
-from pomdp_datasets.cliutil import positive_int
+from pomdp_datasets.cliutil import key_value, positive_int
 from pomdp_datasets.store import LocalStore
-
-
-def _policy_arg(text: str) -> tuple[str, object]:
-    key, sep, value = text.partition("=")
-    if not sep or not key:
-        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
-    try:
-        return key, json.loads(value)
-    except json.JSONDecodeError:
-        return key, value
 
 
 def add_parser(subparsers) -> None:
@@ -54,7 +41,7 @@ def _add_reproduce(subparsers) -> None:
     encoders.add_argument("--runs-root", default=None, help="run folders (default outputs/reproduce/OUT)")
     encoders.add_argument(
         "--policy-arg",
-        type=_policy_arg,
+        type=key_value,
         action="append",
         default=[],
         metavar="KEY=VALUE",

@@ -5,6 +5,7 @@ import json
 from dataclasses import asdict
 
 from pomdp_datasets import hub
+from pomdp_datasets.cliutil import add_store_argument
 from pomdp_datasets.manifest import IntegrityError
 from pomdp_datasets.merge import merge_shards
 from pomdp_datasets.store import LocalStore
@@ -17,37 +18,37 @@ def add_parser(subparsers) -> None:
     listing = commands.add_parser("list", help="datasets and versions in the store, or in a Hub repo")
     listing.add_argument("--repo", default=None, help="list this Hub dataset repo's versions (ORG/NAME)")
     _hub_arguments(listing)
-    _store_argument(listing)
+    add_store_argument(listing)
     listing.set_defaults(func=list_datasets)
 
     show = commands.add_parser("show", help="one version: manifest, counts, LeRobot root")
     show.add_argument("ref", help="NAME@rN or NAME (latest)")
     show.add_argument("--json", action="store_true", help="print the manifest as JSON")
-    _store_argument(show)
+    add_store_argument(show)
     show.set_defaults(func=show_dataset)
 
     verify = commands.add_parser("verify", help="re-hash a version against its manifest")
     verify.add_argument("ref", help="NAME@rN or NAME (latest)")
-    _store_argument(verify)
+    add_store_argument(verify)
     verify.set_defaults(func=verify_dataset)
 
     diff = commands.add_parser("diff", help="what changed between two versions: parameters, counts, files")
     diff.add_argument("ref_a", help="NAME@rN")
     diff.add_argument("ref_b", help="NAME@rM")
-    _store_argument(diff)
+    add_store_argument(diff)
     diff.set_defaults(func=diff_datasets)
 
     merge = commands.add_parser("merge", help="join the shards of one collection (collect --shard I/N)")
     merge.add_argument("refs", nargs="+", help="every shard version, e.g. NAME.shard-0-of-2@r1 ...")
     merge.add_argument("--name", default=None, help="merged dataset name (default: the shards' base name)")
-    _store_argument(merge)
+    add_store_argument(merge)
     merge.set_defaults(func=merge_datasets)
 
     push = commands.add_parser("push", help="upload a version to a Hub dataset repo, tagged with its version")
     push.add_argument("ref", help="NAME@rN or NAME (latest)")
     push.add_argument("--repo", required=True, help="Hub dataset repo, ORG/NAME")
     _hub_arguments(push)
-    _store_argument(push)
+    add_store_argument(push)
     push.set_defaults(func=push_dataset)
 
     pull = commands.add_parser(
@@ -55,17 +56,13 @@ def add_parser(subparsers) -> None:
     )
     pull.add_argument("ref", help="hub:ORG/NAME@rN (or hub:ORG/NAME for the newest)")
     _hub_arguments(pull)
-    _store_argument(pull)
+    add_store_argument(pull)
     pull.set_defaults(func=pull_dataset)
 
 
 def _hub_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--endpoint", default=None, help="Hub URL (default $HF_ENDPOINT or huggingface.co)")
     parser.add_argument("--token", default=None, help="Hub token (default $HF_TOKEN or the saved login)")
-
-
-def _store_argument(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--store", default=None, help="store folder (default $POMDP_STORE or ~/.local/share)")
 
 
 def list_datasets(args) -> int:

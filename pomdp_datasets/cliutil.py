@@ -1,6 +1,7 @@
 """What every command line of the project shares: one-line errors and exit codes."""
 
 import argparse
+import json
 import sys
 from collections.abc import Callable, Sequence
 
@@ -34,3 +35,19 @@ def positive_int(text: str) -> int:
         return int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"invalid whole number {text!r}") from None
+
+
+def key_value(text: str) -> tuple[str, object]:
+    """argparse type for ``KEY=VALUE``: VALUE read as JSON where it parses (``3``, ``true``), else text."""
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    try:
+        return key, json.loads(value)
+    except json.JSONDecodeError:
+        return key, value
+
+
+def add_store_argument(parser: argparse.ArgumentParser) -> None:
+    """The ``--store`` option every command that reads or writes the local store takes."""
+    parser.add_argument("--store", default=None, help="store folder (default $POMDP_STORE or ~/.local/share)")

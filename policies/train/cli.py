@@ -1,23 +1,9 @@
 """``pomdp train``: parse, call :func:`policies.train.train`, print where the policy is."""
 
-import argparse
-import json
-
-from pomdp_datasets.cliutil import positive_int
+from pomdp_datasets.cliutil import add_store_argument, key_value, positive_int
 from pomdp_datasets.store import LocalStore
 
 from .config import ENCODERS, TrainConfig
-
-
-def _policy_arg(text: str) -> tuple[str, object]:
-    """``KEY=VALUE`` with VALUE read as JSON where it parses (``3``, ``0.1``, ``true``), else a string."""
-    key, sep, value = text.partition("=")
-    if not sep or not key:
-        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
-    try:
-        return key, json.loads(value)
-    except json.JSONDecodeError:
-        return key, value
 
 
 def add_parser(subparsers) -> None:
@@ -53,13 +39,13 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
     parser.add_argument(
         "--policy-arg",
-        type=_policy_arg,
+        type=key_value,
         action="append",
         default=[],
         metavar="KEY=VALUE",
         help="set a policy config field, e.g. --policy-arg feature_dim=64 (repeatable)",
     )
-    parser.add_argument("--store", default=None, help="store folder (default $POMDP_STORE or ~/.local/share)")
+    add_store_argument(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(func=run_train)
 
