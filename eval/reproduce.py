@@ -8,13 +8,17 @@ An epoch is the trainer's: every frame once (as the last frame of a window) for 
 ``framestack``, every episode once (whole, padded, masked) for ``lstm`` and ``transformer``.
 """
 
+import functools
 import json
+import multiprocessing as mp
 import shlex
 import shutil
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+
+from tqdm import tqdm
 
 from collect.collector import CollectRequest, collect, episode_seeds
 from collect.experts import make_expert
@@ -55,6 +59,7 @@ class EncoderStudy:
         workers: Env processes for the evaluations.
         lr: AdamW learning rate of every encoder; None = the policies' preset (1e-3).
         episode_batch: Whole episodes per batch for ``lstm`` and ``transformer``; None = the trainer's 32.
+        jobs: Training runs at once, each in its own process with one torch thread (1 = in this process).
     """
 
     task: str
@@ -71,11 +76,12 @@ class EncoderStudy:
     workers: int = 1
     lr: float | None = None
     episode_batch: int | None = None
+    jobs: int = 1
 
     def __post_init__(self) -> None:
         if self.task not in TASKS:
             raise bad_choice("task", self.task, tuple(TASKS))
-        for name in ("seeds", "episodes", "epochs", "eval_every", "eval_episodes", "episode_batch"):
+        for name in ("seeds", "episodes", "epochs", "eval_every", "eval_episodes", "episode_batch", "jobs"):
             value = getattr(self, name)
             if value is not None and (not isinstance(value, int) or value < 1):
                 raise BadInputError(f"bad {name} {value!r}; it must be a whole number >= 1")
@@ -204,6 +210,35 @@ def _finished(config: TrainConfig, content_hash: str) -> bool:
     return saved["dataset"]["content_hash"] == content_hash and theirs == mine
 
 
+def _train_in_child(config: TrainConfig, store_root: str) -> str:
+    import torch
+
+    from policies.train.loop import train
+
+    torch.set_num_threads(1)
+    train(config, LocalStore(store_root), progress=False, command=train_command(config))
+    return config.out
+
+
+def train_all(configs: Sequence[TrainConfig], store: LocalStore, jobs: int, progress: bool) -> None:
+    """Run ``configs``: in this process one after another, or ``jobs`` at a time in fresh processes.
+
+    The processes are spawned, not forked (torch's thread pools do not survive a fork), and each gets one
+    torch thread, so ``jobs`` runs share the cores instead of contending for them.
+    """
+    from policies.train.loop import train
+
+    if jobs == 1 or len(configs) <= 1:
+        for config in configs:
+            train(config, store, progress=progress, command=train_command(config))
+        return
+    work = functools.partial(_train_in_child, store_root=str(store.root))
+    with mp.get_context("spawn").Pool(min(jobs, len(configs))) as pool:
+        done = pool.imap_unordered(work, configs)
+        for _ in tqdm(done, total=len(configs), unit="run", desc="training runs", disable=not progress):
+            pass
+
+
 def run_study(
     study: EncoderStudy,
     store: LocalStore | None = None,
@@ -220,23 +255,23 @@ def run_study(
         command: The command line to record.
         extra_analysis: ``f(manifest, store) -> dict`` merged into the summary (Memory's cue window).
     """
-    from policies.train.loop import train
-
     study, store = study.resolved(), store or LocalStore()
     started = time.perf_counter()
     manifest, reused = dataset_for(study, store, progress)
-    runs: list[Run] = []
     commands = [shlex.join(reproduce_command(study)), shlex.join(collect_command(dataset_request(study)))]
     # Seed-major, so an interrupted study already has every encoder for its first seeds.
-    for seed in range(study.seeds):
-        for encoder in study.encoders:
-            config = train_config(study, manifest.ref, encoder, seed)
-            commands.append(shlex.join(train_command(config)))
-            if not _finished(config, manifest.content_hash):
-                if Path(config.out).exists():
-                    shutil.rmtree(config.out)  # an unfinished or different earlier try of this run
-                train(config, store, progress=progress, command=train_command(config))
-            runs.append(load_run(config.out))
+    configs = [
+        train_config(study, manifest.ref, encoder, seed)
+        for seed in range(study.seeds)
+        for encoder in study.encoders
+    ]
+    commands += [shlex.join(train_command(config)) for config in configs]
+    pending = [config for config in configs if not _finished(config, manifest.content_hash)]
+    for config in pending:
+        if Path(config.out).exists():
+            shutil.rmtree(config.out)  # an unfinished or different earlier try of this run
+    train_all(pending, store, study.jobs, progress)
+    runs = [load_run(config.out) for config in configs]
     summary = summarize(study, manifest, reused, runs, commands, command)
     # This call's seconds (near 0 when every run was already done) and the runs' own, summed.
     summary["invocation_wall_time_s"] = time.perf_counter() - started

@@ -57,6 +57,9 @@ def _add_reproduce(subparsers) -> None:
         help="episodes per batch for lstm/transformer (32)",
     )
     encoders.add_argument("--workers", type=positive_int, default=1, help="env processes for evaluations")
+    encoders.add_argument(
+        "--jobs", type=positive_int, default=1, help="training runs at once, one process each (default 1)"
+    )
     encoders.add_argument("--store", default=None, help="store folder (default $POMDP_STORE)")
     encoders.add_argument("--progress", action="store_true", help="show progress bars")
     encoders.set_defaults(func=run_reproduce)
@@ -92,6 +95,7 @@ def run_reproduce(args) -> int:
         workers=args.workers,
         lr=args.lr,
         episode_batch=args.episode_batch,
+        jobs=args.jobs,
     )
     summary = run_study(
         study,

@@ -2,6 +2,7 @@
 
 from typing import Any
 
+import torch
 from torch import Tensor, nn
 
 from policies.common.batch import StepBatch
@@ -10,6 +11,18 @@ from policies.common.policy import PomdpPolicy
 from pomdp_datasets.schema import NUM_ACTIONS
 
 from .configuration_lstm import LstmConfig
+
+
+def init_forget_gate(lstm: nn.LSTM, bias: float) -> None:
+    """Start every layer's forget gate at ``sigmoid(bias)``: input-side bias ``bias``, hidden-side 0.
+
+    PyTorch orders each layer's gate biases (input, forget, cell, output), ``hidden_size`` each.
+    """
+    h = lstm.hidden_size
+    with torch.no_grad():
+        for layer in range(lstm.num_layers):
+            getattr(lstm, f"bias_ih_l{layer}")[h : 2 * h].fill_(bias)
+            getattr(lstm, f"bias_hh_l{layer}")[h : 2 * h].zero_()
 
 
 class LstmPolicy(PomdpPolicy):
@@ -27,6 +40,7 @@ class LstmPolicy(PomdpPolicy):
         self.lstm = nn.LSTM(
             self.encoder.out_dim, config.lstm_hidden_dim, config.lstm_layers, batch_first=True
         )
+        init_forget_gate(self.lstm, config.lstm_forget_bias)
         self.head = MLPHead(config.lstm_hidden_dim, config.head_hidden_dim, NUM_ACTIONS)
         self._state: tuple[Tensor, Tensor] | None = None
 

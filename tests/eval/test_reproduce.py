@@ -43,3 +43,22 @@ def test_find_dataset_matches_exact_parameters(store):
     assert find_dataset(dataset_request(study), store).ref == made.ref
     other = EncoderStudy(task="memory-s11", episodes=5).resolved()
     assert find_dataset(dataset_request(other), store) is None
+
+
+def test_parallel_jobs_train_the_same_runs(store, tmp_path):
+    argv = ["reproduce", "encoders", "--task", "doorkey-8x8", "--seeds", "1", "--episodes", "6"]
+    argv += ["--epochs", "2", "--eval-every", "1", "--eval-episodes", "2", *TINY_ARGS]
+    logs = {}
+    for jobs in (1, 2):
+        runs = tmp_path / f"runs-{jobs}"
+        extra = ["--jobs", str(jobs), "--out", str(tmp_path / f"out-{jobs}"), "--runs-root", str(runs)]
+        assert main([*argv, *extra]) == 0
+        logs[jobs] = {
+            encoder: [
+                {k: v for k, v in json.loads(line).items() if "time" not in k and "per_s" not in k}
+                for line in (runs / f"{encoder}-s0" / "log.jsonl").read_text().splitlines()
+            ]
+            for encoder in ("single", "framestack", "lstm", "transformer")
+        }
+    assert logs[2] == logs[1]
+    assert all(len(records) == 2 for records in logs[1].values())
