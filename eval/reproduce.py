@@ -146,6 +146,8 @@ def dataset_for(study: EncoderStudy, store: LocalStore, progress: bool) -> tuple
 def reproduce_command(study: EncoderStudy) -> list[str]:
     """The ``pomdp reproduce encoders`` command line of a resolved study, every size spelled out."""
     words = ["pomdp", "reproduce", "encoders", "--task", study.task, "--seeds", str(study.seeds)]
+    if tuple(study.encoders) != ENCODERS:
+        words += ["--encoders", *study.encoders]
     for flag in ("episodes", "epochs", "eval_every", "eval_episodes", "collect_seed", "lr", "episode_batch"):
         value = getattr(study, flag)
         if value is not None:

@@ -1,5 +1,6 @@
 """``pomdp plot`` (learning curves of run folders) and ``pomdp reproduce encoders`` (the encoder study)."""
 
+from policies.train.config import ENCODERS
 from pomdp_datasets.cliutil import key_value, positive_int
 from pomdp_datasets.store import LocalStore
 
@@ -29,6 +30,14 @@ def _add_reproduce(subparsers) -> None:
     experiments = reproduce.add_subparsers(dest="experiment", required=True, metavar="EXPERIMENT")
     encoders = experiments.add_parser("encoders", help="all four encoders on one DP dataset version")
     encoders.add_argument("--task", required=True, choices=("doorkey-8x8", "memory-s11"))
+    encoders.add_argument(
+        "--encoders",
+        nargs="+",
+        choices=ENCODERS,
+        default=list(ENCODERS),
+        metavar="ENCODER",
+        help=f"encoders to train (default: all of {', '.join(ENCODERS)})",
+    )
     encoders.add_argument("--seeds", type=positive_int, default=3, help="training seeds per encoder")
     encoders.add_argument("--episodes", type=positive_int, default=None, help="DP episodes in the dataset")
     encoders.add_argument("--epochs", type=positive_int, default=None, help="epochs per run (all encoders)")
@@ -83,6 +92,7 @@ def run_reproduce(args) -> int:
     torch.set_num_threads(1)
     study = EncoderStudy(
         task=args.task,
+        encoders=tuple(args.encoders),
         seeds=args.seeds,
         episodes=args.episodes,
         epochs=args.epochs,

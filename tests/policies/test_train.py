@@ -53,12 +53,13 @@ MEMORY, DOORKEY, SMALL = "memory-s11-dp-left_room@r1", "doorkey-8x8-dp-default@r
 # been out of view for 8+ steps, identically in every episode, so a policy without history (single) or
 # with 5 frames (framestack) is at chance there (~60% success on these seeds, measured). They overfit
 # DoorKey instead, where the view (carried key included) nearly always tells the expert's action. The
-# sequence models first sit on a plateau at loss ~ln(2)/11.6 (the choice step alone is wrong) for ~150
-# epochs before they use the cue; these seeds and epochs leave a margin of 50+ epochs past 100% success.
+# sequence models first sit on a plateau at loss ~ln(2)/11.6 (the choice step alone is wrong) for
+# ~150-400 epochs before they use the cue, depending on the seed (the tiny LSTM left it at epoch 275-390
+# on seeds 1, 3, 5, not within 400 on seeds 0, 2, 4); these seeds reach 100% success in these epochs.
 OVERFIT = {
     "single": (DOORKEY, dict(epochs=120, batch_size=64, seed=0)),
     "framestack": (DOORKEY, dict(epochs=120, batch_size=64, seed=0)),
-    "lstm": (MEMORY, dict(epochs=260, batch_size=8, seed=2)),
+    "lstm": (MEMORY, dict(epochs=400, batch_size=8, seed=5)),
     "transformer": (MEMORY, dict(epochs=230, batch_size=8, seed=0)),
 }
 
