@@ -21,7 +21,7 @@ from collect.envs import check_start, get_task, make_env
 from collect.experts import Expert, make_expert
 from collect.recorder import EpisodeRecorder
 from pomdp_datasets import schema
-from pomdp_datasets.episode import Episode
+from pomdp_datasets.episode import Episode, EpisodeBatch
 from pomdp_datasets.errors import BadInputError, InterruptedByUser
 from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.refs import check_name
@@ -148,16 +148,16 @@ def _worker_setup(env_name: str, start: str, expert: str, params: str) -> tuple[
     return EpisodeRecorder(make_env(env_name, start)), make_expert(expert, env_name, **json.loads(params))
 
 
-def _run_chunk(request: CollectRequest, seeds: Sequence[int]) -> list[Episode]:
+def _run_chunk(request: CollectRequest, seeds: Sequence[int]) -> EpisodeBatch:
     # JSON as the cache key: expert parameters may be tables (an a2d reward), which do not hash.
     env, expert = _worker_setup(
         request.env, request.start, request.expert, json.dumps(request.expert_params, sort_keys=True)
     )
-    return [run_episode(env, expert, seed) for seed in seeds]
+    return EpisodeBatch.from_episodes([run_episode(env, expert, seed) for seed in seeds])
 
 
 @contextlib.contextmanager
-def episode_chunks(request: CollectRequest, seeds: Sequence[int]) -> Iterator[Iterator[list[Episode]]]:
+def episode_chunks(request: CollectRequest, seeds: Sequence[int]) -> Iterator[Iterator[EpisodeBatch]]:
     """Episodes for ``seeds``, in seed order, as chunks, run across ``request.workers`` processes.
 
     The worker pool is started on entry, before the caller starts threads (a progress bar's
@@ -193,7 +193,7 @@ class WriterThread:
                 except BaseException as err:  # noqa: BLE001 - re-raised in the caller's thread
                     self._error = err
 
-    def add(self, chunk: list[Episode]) -> None:
+    def add(self, chunk: EpisodeBatch) -> None:
         if self._error is not None:
             raise self._error
         self._queue.put(chunk)
@@ -288,8 +288,8 @@ def collect(
         ):
             for chunk in chunks:
                 background.add(chunk)
-                lengths.extend(len(ep) for ep in chunk)
-                successes += sum(ep.succeeded for ep in chunk)
+                lengths.extend(chunk.lengths.tolist())
+                successes += int(chunk.succeeded.sum())
                 bar.update(len(chunk))
         info = writer.finalize()
         expert_params = make_expert(request.expert, request.env, **request.expert_params).params()

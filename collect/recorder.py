@@ -1,7 +1,7 @@
 """Record a MiniGrid env's steps as an ``Episode``: a ``gym.Wrapper`` plus a small step callback."""
 
 import itertools
-from typing import Any, TypedDict
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -18,18 +18,6 @@ EMPTY_CARRY = (0, 0, 0)
 EMPTY_CELL = (OBJECT_TO_IDX["empty"], 0, 0)
 
 
-class StepData(TypedDict):
-    """One recorded step: what the agent saw and did, and what came of it."""
-
-    grid: np.ndarray
-    direction: int
-    env_state: np.ndarray
-    action: int
-    reward: float
-    done: bool
-    success: bool
-
-
 def encode_grid(grid) -> np.ndarray:
     """``grid.encode()`` (W, H, 3) uint8, computed in one pass: about 3x faster than MiniGrid's own loop.
 
@@ -44,7 +32,7 @@ def encode_grid(grid) -> np.ndarray:
 
 
 class FullStateCallback:
-    """Builds the full-state vector: the whole grid's encoding, then agent x, y, direction, carried object.
+    """Writes the full-state vector: the whole grid's encoding, then agent x, y, direction, carried object.
 
     ``Grid.encode`` costs about as much as an env step, so the grid part is re-encoded only after an
     action that can change the grid.
@@ -56,13 +44,25 @@ class FullStateCallback:
     def reset(self, env: gym.Env) -> None:
         self._grid_code = encode_grid(env.unwrapped.grid).reshape(-1)
 
+    def size(self, env: gym.Env) -> int:
+        base = env.unwrapped
+        return base.width * base.height * 3 + 6
+
+    def write(self, base: MiniGridEnv, last_action: int | None, out: np.ndarray) -> None:
+        """Write the state of ``base`` (the unwrapped env) into ``out``, after ``last_action``."""
+        if self._grid_code is None or last_action in GRID_CHANGING_ACTIONS:
+            self.reset(base)
+        cells = self._grid_code.shape[0]
+        out[:cells] = self._grid_code
+        x, y = base.agent_pos
+        carried = base.carrying.encode() if base.carrying is not None else EMPTY_CARRY
+        out[cells:] = (x, y, base.agent_dir, *carried)
+
     def __call__(self, env: gym.Env, last_action: int | None) -> np.ndarray:
         base = env if isinstance(env, MiniGridEnv) else env.unwrapped
-        if self._grid_code is None or last_action in GRID_CHANGING_ACTIONS:
-            self.reset(env)
-        carry = base.carrying.encode() if base.carrying is not None else EMPTY_CARRY
-        agent = np.array([*base.agent_pos, base.agent_dir, *carry], dtype=np.uint8)
-        return np.concatenate([self._grid_code, agent])
+        out = np.empty(self.size(base), dtype=np.uint8)
+        self.write(base, last_action, out)
+        return out
 
 
 class EpisodeRecorder(gym.Wrapper):
@@ -70,60 +70,77 @@ class EpisodeRecorder(gym.Wrapper):
 
     A frame holds the observation the action was chosen from, the action, and the reward/done/success
     that followed (LeRobot's ``next.*`` convention); the observation after the last step is not stored.
+    Steps are written into arrays kept from episode to episode (grown when an episode outlasts them),
+    so a step costs a few array stores and an episode one copy per field.
     """
 
     def __init__(self, env: gym.Env):
         super().__init__(env)
         self._full_state = FullStateCallback()
         self._base: MiniGridEnv = env.unwrapped
-        self._steps: list[StepData] = []
+        self._t = 0
+        self._buffers: dict[str, np.ndarray] = {}
         self._obs: dict[str, Any] | None = None
-        self._state: np.ndarray | None = None
         self._seed: int | None = None
         self._mission = ""
 
+    def _allocate(self, capacity: int) -> None:
+        view = self.env.observation_space["image"].shape
+        old, self._buffers = (
+            self._buffers,
+            {
+                "grid": np.empty((capacity, *view), dtype=np.uint8),
+                "direction": np.empty(capacity, dtype=np.int64),
+                "env_state": np.empty((capacity + 1, self._full_state.size(self._base)), dtype=np.uint8),
+                "action": np.empty(capacity, dtype=np.int64),
+                "reward": np.empty(capacity, dtype=np.float32),
+                "done": np.empty(capacity, dtype=bool),
+                "success": np.empty(capacity, dtype=bool),
+            },
+        )
+        for name, values in old.items():  # a longer episode than the buffers: keep its steps so far
+            self._buffers[name][: len(values)] = values
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
-        self._steps = []
+        width = self._full_state.size(self._base)
+        if not self._buffers or self._buffers["env_state"].shape[1] != width:
+            self._buffers = {}
+            self._allocate(max(1, self._base.max_steps))
+        self._t = 0
         self._seed = seed
         self._obs = obs
         self._mission = obs["mission"]
         self._full_state.reset(self._base)
-        self._state = self._full_state(self._base, None)
+        self._full_state.write(self._base, None, self._buffers["env_state"][0])
         return obs, info
 
     def step(self, action):
         if self._obs is None:
             raise RuntimeError("call reset() before step()")
         obs, reward, terminated, truncated, info = self.env.step(action)
-        self._steps.append(
-            StepData(
-                grid=self._obs["image"],
-                direction=int(self._obs["direction"]),
-                env_state=self._state,
-                action=int(action),
-                reward=float(reward),
-                done=bool(terminated or truncated),
-                success=bool(terminated and reward > 0),
-            )
-        )
-        self._obs = obs
-        self._state = self._full_state(self._base, int(action))
+        t, buffers = self._t, self._buffers
+        if t == len(buffers["action"]):
+            self._allocate(2 * len(buffers["action"]))
+            buffers = self._buffers
+        last = self._obs
+        buffers["grid"][t] = last["image"]
+        buffers["direction"][t] = last["direction"]
+        buffers["action"][t] = action
+        buffers["reward"][t] = reward
+        buffers["done"][t] = terminated or truncated
+        buffers["success"][t] = terminated and reward > 0
+        self._full_state.write(self._base, int(action), buffers["env_state"][t + 1])
+        self._obs, self._t = obs, t + 1
         return obs, reward, terminated, truncated, info
 
     def pop_episode(self) -> Episode:
-        """The steps recorded since the last reset, as an ``Episode``."""
-        if not self._steps or self._seed is None:
+        """The steps recorded since the last reset, as an ``Episode`` (copies, not views)."""
+        if self._t == 0 or self._seed is None:
             raise RuntimeError("no recorded steps: reset(seed=...) and step() first")
-        steps, self._steps = self._steps, []
+        t, self._t = self._t, 0
         return Episode(
             seed=self._seed,
             task=self._mission,
-            grid=np.stack([s["grid"] for s in steps]).astype(np.uint8, copy=False),
-            direction=np.array([s["direction"] for s in steps], dtype=np.int64),
-            env_state=np.stack([s["env_state"] for s in steps]),
-            action=np.array([s["action"] for s in steps], dtype=np.int64),
-            reward=np.array([s["reward"] for s in steps], dtype=np.float32),
-            done=np.array([s["done"] for s in steps], dtype=bool),
-            success=np.array([s["success"] for s in steps], dtype=bool),
+            **{name: values[:t].copy() for name, values in self._buffers.items()},
         )

@@ -22,7 +22,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pomdp_datasets import schema, stats
-from pomdp_datasets.episode import Episode
+from pomdp_datasets.episode import Episode, EpisodeBatch
 
 DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 EPISODES_PATH = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
@@ -34,6 +34,9 @@ DATA_FILES_SIZE_IN_MB = 100
 # Episodes are buffered and written this many at a time (one Parquet row group each), so the bytes on
 # disk depend only on the episodes, never on how a caller happened to batch them.
 WRITE_BATCH_EPISODES = 1024
+# meta/episodes: per-episode stats of every feature dimension, mostly repeated values. zstd over
+# dictionary pages keeps it at ~0.1 KB an episode (snappy: 2x that) for about the same time.
+EPISODES_PARQUET_OPTIONS = {"compression": "zstd"}
 VIDEO_FILES_SIZE_IN_MB = 200
 
 
@@ -101,8 +104,9 @@ class V3Writer:
         self.data_files_size_in_mb = data_files_size_in_mb
         self.arrow_schema = hf_features(features).arrow_schema
         self._tasks: dict[str, int] = {}
-        self._episode_rows: list[pa.Table] = []
-        self._pending: list[Episode] = []
+        self._episodes_writer: pq.ParquetWriter | None = None
+        self._pending: list[EpisodeBatch] = []
+        self._pending_episodes = 0
         self._stats = {key: stats.DatasetStats() for key in features}
         self._file_index = 0
         self._file_bytes = 0
@@ -130,29 +134,34 @@ class V3Writer:
             )
         return self._writer
 
-    def add(self, episodes: Sequence[Episode]) -> None:
-        """Append whole episodes, in order."""
-        self._pending.extend(episodes)
-        while len(self._pending) >= WRITE_BATCH_EPISODES:
-            batch, self._pending = self._pending[:WRITE_BATCH_EPISODES], self._pending[WRITE_BATCH_EPISODES:]
-            self._write(batch)
+    def add(self, episodes: Sequence[Episode] | EpisodeBatch) -> None:
+        """Append whole episodes, in order: a list of them, or an :class:`EpisodeBatch`."""
+        batch = episodes if isinstance(episodes, EpisodeBatch) else EpisodeBatch.from_episodes(episodes)
+        self._pending.append(batch)
+        self._pending_episodes += len(batch)
+        if self._pending_episodes >= WRITE_BATCH_EPISODES:
+            pending = EpisodeBatch.concat(self._pending)
+            first = 0
+            while len(pending) - first >= WRITE_BATCH_EPISODES:
+                self._write(pending.take(first, first + WRITE_BATCH_EPISODES))
+                first += WRITE_BATCH_EPISODES
+            self._pending = [pending.take(first, len(pending))] if first < len(pending) else []
+            self._pending_episodes = len(pending) - first
 
-    def _write(self, episodes: Sequence[Episode]) -> None:
-        lengths = np.array([len(ep) for ep in episodes], dtype=np.int64)
-        n = int(lengths.sum())
-        episode_index = np.repeat(
-            np.arange(self.total_episodes, self.total_episodes + len(episodes)), lengths
-        )
-        frame_index = np.concatenate([np.arange(length) for length in lengths])
-        task_index = np.repeat([self._task_index(ep.task) for ep in episodes], lengths)
+    def _write(self, batch: EpisodeBatch) -> None:
+        lengths = batch.lengths
+        n = batch.frames
+        episode_index = np.repeat(np.arange(self.total_episodes, self.total_episodes + len(batch)), lengths)
+        frame_index = np.arange(n) - np.repeat(batch.starts, lengths)
+        task_index = np.repeat([self._task_index(task) for task in batch.tasks], lengths)
         values = {
-            schema.GRID: np.concatenate([ep.grid for ep in episodes]),
-            schema.DIRECTION: np.concatenate([ep.direction for ep in episodes]).astype(np.int64),
-            schema.ENV_STATE: np.concatenate([ep.env_state for ep in episodes]),
-            schema.ACTION: np.concatenate([ep.action for ep in episodes]).astype(np.int64),
-            schema.REWARD: np.concatenate([ep.reward for ep in episodes]).astype(np.float32),
-            schema.DONE: np.concatenate([ep.done for ep in episodes]).astype(bool),
-            schema.SUCCESS: np.concatenate([ep.success for ep in episodes]).astype(bool),
+            schema.GRID: batch.grid,
+            schema.DIRECTION: batch.direction.astype(np.int64, copy=False),
+            schema.ENV_STATE: batch.env_state,
+            schema.ACTION: batch.action.astype(np.int64, copy=False),
+            schema.REWARD: batch.reward.astype(np.float32, copy=False),
+            schema.DONE: batch.done.astype(bool, copy=False),
+            schema.SUCCESS: batch.success.astype(bool, copy=False),
             "timestamp": (frame_index / self.fps).astype(np.float32),
             "frame_index": frame_index,
             "episode_index": episode_index,
@@ -165,11 +174,11 @@ class V3Writer:
         ]
         table = pa.Table.from_arrays(columns, schema=self.arrow_schema)
         self._open_writer().write_table(table)
-        self._episode_rows.append(self._episode_table(episodes, lengths, values))
+        self._append_episode_rows(self._episode_table(batch, values))
         for key, feature_values in values.items():
             self._stats[key].update(feature_values)
         self._file_bytes += table.nbytes
-        self.total_episodes += len(episodes)
+        self.total_episodes += len(batch)
         self.total_frames += n
         if self._file_bytes >= self.data_files_size_in_mb * 1024 * 1024:
             self._close_data_file()
@@ -178,15 +187,16 @@ class V3Writer:
     def _task_index(self, task: str) -> int:
         return self._tasks.setdefault(task, len(self._tasks))
 
-    def _episode_table(self, episodes: Sequence[Episode], lengths: np.ndarray, values: dict) -> pa.Table:
+    def _episode_table(self, batch: EpisodeBatch, values: dict) -> pa.Table:
         chunk, file = self._data_file()
+        lengths, episodes = batch.lengths, len(batch)
         ends = self.total_frames + np.cumsum(lengths)
         columns: dict[str, pa.Array] = {
-            "episode_index": pa.array(np.arange(self.total_episodes, self.total_episodes + len(episodes))),
-            "tasks": pa.array([[ep.task] for ep in episodes], type=pa.list_(pa.string())),
+            "episode_index": pa.array(np.arange(self.total_episodes, self.total_episodes + episodes)),
+            "tasks": pa.array([[task] for task in batch.tasks], type=pa.list_(pa.string())),
             "length": pa.array(lengths),
-            "data/chunk_index": pa.array(np.full(len(episodes), chunk, dtype=np.int64)),
-            "data/file_index": pa.array(np.full(len(episodes), file, dtype=np.int64)),
+            "data/chunk_index": pa.array(np.full(episodes, chunk, dtype=np.int64)),
+            "data/file_index": pa.array(np.full(episodes, file, dtype=np.int64)),
             "dataset_from_index": pa.array(ends - lengths),
             "dataset_to_index": pa.array(ends),
         }
@@ -196,9 +206,17 @@ class V3Writer:
                 columns[f"stats/{key}/{stat}"] = pa.ListArray.from_arrays(
                     offsets, pa.array(array.reshape(-1))
                 )
-        columns["meta/episodes/chunk_index"] = pa.array(np.zeros(len(episodes), dtype=np.int64))
-        columns["meta/episodes/file_index"] = pa.array(np.zeros(len(episodes), dtype=np.int64))
+        columns["meta/episodes/chunk_index"] = pa.array(np.zeros(episodes, dtype=np.int64))
+        columns["meta/episodes/file_index"] = pa.array(np.zeros(episodes, dtype=np.int64))
         return pa.table(columns)
+
+    def _append_episode_rows(self, table: pa.Table) -> None:
+        # Written as the batches come (one row group each), so finalize has no big table left to encode.
+        if self._episodes_writer is None:
+            path = self.root / EPISODES_PATH.format(chunk_index=0, file_index=0)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self._episodes_writer = pq.ParquetWriter(path, table.schema, **EPISODES_PARQUET_OPTIONS)
+        self._episodes_writer.write_table(table)
 
     def _close_data_file(self) -> None:
         if self._writer is not None:
@@ -209,14 +227,12 @@ class V3Writer:
     def finalize(self) -> dict:
         """Close the data files and write ``meta/``; returns the ``info.json`` content."""
         if self._pending:
-            self._write(self._pending)
-            self._pending = []
+            self._write(EpisodeBatch.concat(self._pending))
+            self._pending, self._pending_episodes = [], 0
         if self.total_episodes == 0:
             raise ValueError("cannot finalize a dataset with no episodes")
         self._close_data_file()
-        episodes_path = self.root / EPISODES_PATH.format(chunk_index=0, file_index=0)
-        episodes_path.parent.mkdir(parents=True, exist_ok=True)
-        pq.write_table(pa.concat_tables(self._episode_rows), episodes_path)
+        self._episodes_writer.close()
         tasks = pd.DataFrame(
             {"task_index": list(self._tasks.values())}, index=pd.Index(self._tasks, name="task")
         )

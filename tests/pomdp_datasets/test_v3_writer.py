@@ -147,3 +147,27 @@ def test_bytes_do_not_depend_on_how_episodes_are_batched(tmp_path, make_episode,
         folder = tmp_path / name
         contents.append({p.relative_to(folder): p.read_bytes() for p in folder.rglob("*.*")})
     assert contents[0] == contents[1]
+
+
+def test_an_episode_batch_writes_the_same_bytes_as_its_episodes(tmp_path, make_episode, monkeypatch):
+    from pomdp_datasets.episode import EpisodeBatch
+
+    monkeypatch.setattr(v3_writer, "WRITE_BATCH_EPISODES", 3)
+    episodes = [make_episode(1 + i % 5, seed=i, task=f"go {i % 2}") for i in range(10)]
+    batch = EpisodeBatch.from_episodes(episodes)
+    assert len(batch) == 10 and batch.frames == sum(len(ep) for ep in episodes)
+    for got, want in zip(batch.take(2, 7).episodes(), episodes[2:7], strict=True):
+        assert got.seed == want.seed and got.task == want.task
+        for name in ("grid", "env_state", "action", "done"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
+    assert EpisodeBatch.concat([batch.take(0, 4), batch.take(4, 10)]).episodes()[9].seed == 9
+    contents = []
+    for name, parts in {"list": [episodes], "batches": [batch.take(0, 4), batch.take(4, 10)]}.items():
+        writer = V3Writer(tmp_path / name, schema.episode_features(11, 11))
+        for part in parts:
+            writer.add(part)
+        writer.finalize()
+        contents.append(
+            {p.relative_to(tmp_path / name): p.read_bytes() for p in (tmp_path / name).rglob("*.*")}
+        )
+    assert contents[0] == contents[1]
