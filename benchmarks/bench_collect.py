@@ -4,6 +4,10 @@ The baseline is the environment alone: for every collected episode, ``reset(seed
 in one process. Both run in this one process run, so the ratios hold on a noisy machine.
 Targets: >= 0.8x the replay rate with one process, >= 1.7x it with ``--workers 2``.
 
+``collect`` runs episodes in ``--workers`` forked processes and writes in the calling process, so
+``--workers 1`` is one episode process with the writing beside it; the CPU time per frame (all processes)
+says what that costs in total.
+
     python benchmarks/bench_collect.py [--env memory-s11] [--start left_room] [--episodes 4000]
 """
 
@@ -108,7 +112,8 @@ def main() -> None:
         "| run | frames/s | vs replay | target |",
         "|---|---|---|---|",
         f"| env replay of the same actions (1 process) | {best['replay']:.0f} | 1.00x | |",
-        f"| DP collection, 1 process | {best['collect_1']:.0f} | {report['ratio_1_worker']:.2f}x | >= 0.8x |",
+        f"| DP collection, --workers 1 | {best['collect_1']:.0f} | {report['ratio_1_worker']:.2f}x "
+        "| >= 0.8x |",
         f"| DP collection, --workers 2 | {best['collect_2']:.0f} | {report['ratio_2_workers']:.2f}x "
         "| >= 1.7x |",
     ]

@@ -4,10 +4,8 @@ import contextlib
 import functools
 import json
 import multiprocessing as mp
-import queue
 import subprocess
 import sys
-import threading
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -160,53 +158,15 @@ def _run_chunk(request: CollectRequest, seeds: Sequence[int]) -> EpisodeBatch:
 def episode_chunks(request: CollectRequest, seeds: Sequence[int]) -> Iterator[Iterator[EpisodeBatch]]:
     """Episodes for ``seeds``, in seed order, as chunks, run across ``request.workers`` processes.
 
-    The worker pool is started on entry, before the caller starts threads (a progress bar's
-    monitor): forking a process that has threads can deadlock the child.
+    Episodes always run in forked worker processes, even with one worker, and the caller only writes:
+    writing then overlaps the episode loop on another core without sharing its GIL. The pool is
+    started on entry, before the caller starts threads (a progress bar's monitor): forking a process
+    that has threads can deadlock the child.
     """
     size = max(1, min(MAX_CHUNK, len(seeds) // (request.workers * 8) or 1))
     chunks = [seeds[i : i + size] for i in range(0, len(seeds), size)]
-    if request.workers == 1:
-        yield (_run_chunk(request, chunk) for chunk in chunks)
-        return
     with mp.get_context("fork").Pool(request.workers) as pool:
         yield pool.imap(functools.partial(_run_chunk, request), chunks)
-
-
-class WriterThread:
-    """Feeds a ``V3Writer`` from a thread, so writing overlaps the episode loop.
-
-    NumPy's reductions and Parquet encoding release the GIL, while the env loop is pure Python: on a
-    second core the writer costs the collector almost nothing. Episodes keep their order.
-    """
-
-    def __init__(self, writer: V3Writer, depth: int = 4):
-        self.writer = writer
-        self._queue: queue.Queue = queue.Queue(maxsize=depth)
-        self._error: BaseException | None = None
-        self._thread = threading.Thread(target=self._run, name="pomdp-writer", daemon=True)
-
-    def _run(self) -> None:
-        while (chunk := self._queue.get()) is not None:
-            if self._error is None:
-                try:
-                    self.writer.add(chunk)
-                except BaseException as err:  # noqa: BLE001 - re-raised in the caller's thread
-                    self._error = err
-
-    def add(self, chunk: EpisodeBatch) -> None:
-        if self._error is not None:
-            raise self._error
-        self._queue.put(chunk)
-
-    def __enter__(self) -> "WriterThread":
-        self._thread.start()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self._queue.put(None)
-        self._thread.join()
-        if self._error is not None and exc[0] is None:
-            raise self._error
 
 
 @contextlib.contextmanager
@@ -284,10 +244,9 @@ def collect(
             _interrupt_hint(request),
             episode_chunks(request, seeds) as chunks,
             tqdm(total=len(seeds), unit="ep", desc=request.dataset_name, disable=not progress) as bar,
-            WriterThread(writer) as background,
         ):
             for chunk in chunks:
-                background.add(chunk)
+                writer.add(chunk)
                 lengths.extend(chunk.lengths.tolist())
                 successes += int(chunk.succeeded.sum())
                 bar.update(len(chunk))
