@@ -10,7 +10,7 @@ from collections.abc import Sequence
 
 from pomdp_datasets.cliutil import OneLineParser, run
 
-# command -> (module with ``add_parser(subparsers)``, one-line help)
+# command -> ("module" with ``add_parser(subparsers)``, or "module:function" naming another, one-line help)
 COMMANDS = {
     "collect": ("collect.cli", "collect expert demonstrations (same as `collect`)"),
     "datasets": ("pomdp_datasets.cli", "list, show, verify, diff, merge, push and pull dataset versions"),
@@ -18,8 +18,14 @@ COMMANDS = {
     "eval": ("eval.cli", "evaluate a policy (or the dp/random agents) on seeded episodes"),
     "ppo": ("policies.ppo.cli", "PPO fine-tuning of the frame-stack policy (or from scratch)"),
     "gail": ("policies.gail.cli", "GAIL on BC-encoder history embeddings (no env reward)"),
-    "plot": ("eval.reproduce_cli", "learning curves (PNG + CSV) of `pomdp train` run folders"),
-    "reproduce": ("eval.reproduce_cli", "reproduce the study's experiments (`reproduce encoders`)"),
+    "plot": (
+        "eval.reproduce_cli:add_plot_parser",
+        "learning curves (PNG + CSV) of `pomdp train` run folders",
+    ),
+    "reproduce": (
+        "eval.reproduce_cli:add_reproduce_parser",
+        "reproduce the study's experiments (`reproduce encoders`)",
+    ),
     "a2d": ("collect.a2d_cli", "A2D rounds: collect, train, evaluate, learn the expert's reward"),
 }
 
@@ -32,9 +38,10 @@ def build_parser(command: str | None = None) -> OneLineParser:
     commands = parser.add_subparsers(
         dest="command", required=True, metavar="COMMAND", parser_class=OneLineParser
     )
-    for name, (module, help_text) in COMMANDS.items():
+    for name, (target, help_text) in COMMANDS.items():
         if command is None or name == command:
-            importlib.import_module(module).add_parser(commands)
+            module, _, function = target.partition(":")
+            getattr(importlib.import_module(module), function or "add_parser")(commands)
         else:
             commands.add_parser(name, help=help_text)
     return parser

@@ -5,19 +5,8 @@ from pomdp_datasets.cliutil import key_value, positive_int
 from pomdp_datasets.store import LocalStore
 
 
-def add_parser(subparsers) -> None:
-    """Register the first of ``plot``, ``reproduce`` that ``subparsers`` does not have yet.
-
-    Both commands live here and the umbrella table names this module for each, calling this once per
-    entry in table order (``plot`` first), either for real or after a help-only placeholder of the other.
-    """
-    if "plot" not in subparsers.choices:
-        _add_plot(subparsers)
-    elif "reproduce" not in subparsers.choices:
-        _add_reproduce(subparsers)
-
-
-def _add_plot(subparsers) -> None:
+def add_plot_parser(subparsers) -> None:
+    """Register ``pomdp plot``."""
     plot = subparsers.add_parser("plot", help="learning curves (PNG + CSV) of `pomdp train` run folders")
     plot.add_argument("runs", nargs="+", metavar="RUN_DIR", help="`pomdp train` output folders")
     plot.add_argument("--out", default="outputs/plots", help="folder for the PNGs and curves.csv")
@@ -25,7 +14,8 @@ def _add_plot(subparsers) -> None:
     plot.set_defaults(func=run_plot)
 
 
-def _add_reproduce(subparsers) -> None:
+def add_reproduce_parser(subparsers) -> None:
+    """Register ``pomdp reproduce``."""
     reproduce = subparsers.add_parser("reproduce", help="reproduce the study's experiments")
     experiments = reproduce.add_subparsers(dest="experiment", required=True, metavar="EXPERIMENT")
     encoders = experiments.add_parser("encoders", help="all four encoders on one DP dataset version")
