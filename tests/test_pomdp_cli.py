@@ -18,6 +18,6 @@ def test_each_command_builds_alone_and_has_help(command, capsys):
 
 
 def test_datasets_commands_do_not_import_torch():
-    code = "import sys; from pomdp_cli import build_parser; build_parser('datasets'); print('torch' in sys.modules)"
+    code = "import sys, pomdp_cli; pomdp_cli.build_parser('datasets'); print('torch' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"
