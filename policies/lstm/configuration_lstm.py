@@ -25,7 +25,8 @@ class LstmConfig(PomdpConfig):
     # Initial forget-gate bias. PyTorch starts it near 0 (the gate near 1/2), so a cue seen 8 steps
     # before the choice reaches it at ~1/256 of its strength and BC sits on the chance plateau for
     # hundreds of epochs; a bias of 4 (gate ~0.98) keeps most of it (Jozefowicz et al. 2015, Gers 2000).
-    lstm_forget_bias: float = 4.0
+    # None keeps PyTorch's own init (what results made before this field existed used).
+    lstm_forget_bias: float | None = 4.0
 
     per_step_targets: ClassVar[bool] = True
 

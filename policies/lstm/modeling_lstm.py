@@ -40,7 +40,8 @@ class LstmPolicy(PomdpPolicy):
         self.lstm = nn.LSTM(
             self.encoder.out_dim, config.lstm_hidden_dim, config.lstm_layers, batch_first=True
         )
-        init_forget_gate(self.lstm, config.lstm_forget_bias)
+        if config.lstm_forget_bias is not None:
+            init_forget_gate(self.lstm, config.lstm_forget_bias)
         self.head = MLPHead(config.lstm_hidden_dim, config.head_hidden_dim, NUM_ACTIONS)
         self._state: tuple[Tensor, Tensor] | None = None
 

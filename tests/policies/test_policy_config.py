@@ -94,3 +94,20 @@ def test_lerobot_plugin_loading_finds_the_policies():
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert result.stdout.split() == ["SinglePolicy", "FramestackPolicy", "LstmPolicy", "TransformerPolicy"]
+
+
+def test_lstm_forget_gate_starts_open_unless_asked_not_to(make_policy):
+    policy = make_policy("pomdp_lstm")
+    lstm, h = policy.lstm, policy.lstm.hidden_size
+    forget = lstm.bias_ih_l0[h : 2 * h] + lstm.bias_hh_l0[h : 2 * h]
+    torch.testing.assert_close(forget, torch.full((h,), 4.0))
+    default = make_policy("pomdp_lstm", lstm_forget_bias=None)
+    kept = default.lstm.bias_ih_l0[h : 2 * h]
+    assert 0 < kept.abs().max() <= 1 / h**0.5  # PyTorch's own uniform init
+    # Only the forget-gate biases differ: the init draws the same random numbers either way.
+    for (name, a), (_, b) in zip(policy.named_parameters(), default.named_parameters(), strict=True):
+        if "bias" in name and "lstm" in name:
+            torch.testing.assert_close(a[:h], b[:h], msg=name)
+            torch.testing.assert_close(a[2 * h :], b[2 * h :], msg=name)
+        else:
+            torch.testing.assert_close(a, b, msg=name)
