@@ -26,7 +26,9 @@ from pomdp_datasets.refs import check_name
 from pomdp_datasets.store import LocalStore
 from pomdp_datasets.v3_writer import V3Writer
 
-MAX_CHUNK = 256
+# Episodes per task sent to a worker: small enough that no worker idles long at the end waiting for
+# the last one, large enough that sending them costs nothing next to running them.
+MAX_CHUNK = 64
 
 
 @dataclass(frozen=True)

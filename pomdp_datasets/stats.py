@@ -27,12 +27,15 @@ def _squares(rows: np.ndarray) -> np.ndarray:
     return rows.astype(np.float64) ** 2
 
 
-def episode_stats(values: np.ndarray, lengths: np.ndarray) -> dict[str, np.ndarray]:
+def episode_stats(
+    values: np.ndarray, lengths: np.ndarray, varying: np.ndarray | None = None
+) -> dict[str, np.ndarray]:
     """Statistics of each episode's frames for one feature, all episodes at once.
 
     Args:
         values: (N, ...) values of N frames, episodes back to back.
         lengths: (E,) frames per episode, summing to N.
+        varying: ``varying_columns(as_rows(values))`` when the caller has it already.
 
     Returns:
         ``min``, ``max``, ``mean``, ``std`` as (E, D) float64 and ``count`` as (E, 1) int64 frame counts.
@@ -44,7 +47,7 @@ def episode_stats(values: np.ndarray, lengths: np.ndarray) -> dict[str, np.ndarr
     starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]) * rows_per_frame
     sizes = (lengths * rows_per_frame).reshape(-1, 1)
     # Most full-state dimensions (walls, floor) never change: reduce only the ones that do.
-    varying = _varying_columns(rows)
+    varying = varying_columns(rows) if varying is None else varying
     constant = rows[0].astype(np.float64)
     result = {name: np.repeat(constant[None, :], len(lengths), axis=0) for name in ("min", "max", "mean")}
     result["std"] = np.zeros((len(lengths), rows.shape[1]))
@@ -62,7 +65,7 @@ def episode_stats(values: np.ndarray, lengths: np.ndarray) -> dict[str, np.ndarr
     return result
 
 
-def _varying_columns(rows: np.ndarray) -> np.ndarray:
+def varying_columns(rows: np.ndarray) -> np.ndarray:
     """Indices of the columns whose value is not the same in every row."""
     return np.flatnonzero((rows != rows[0]).any(axis=0))
 
@@ -80,7 +83,8 @@ class DatasetStats:
         self._histogram: np.ndarray | None = None  # (D, 256) counts, uint8 features only
         self._kept: list[np.ndarray] = []  # raw rows of every other feature (small ones)
 
-    def update(self, values: np.ndarray) -> None:
+    def update(self, values: np.ndarray, varying: np.ndarray | None = None) -> None:
+        """Add a batch of frames; ``varying`` as in :func:`episode_stats`."""
         rows = as_rows(values)
         self._frames += values.shape[0]
         self._rows += rows.shape[0]
@@ -90,7 +94,8 @@ class DatasetStats:
             dims = rows.shape[1]
             counts = np.zeros((dims, 256), dtype=np.int64)
             counts[np.arange(dims), rows[0]] = rows.shape[0]
-            varying = _varying_columns(rows)
+            if varying is None:
+                varying = varying_columns(rows)
             if varying.size:
                 codes = rows[:, varying] + (256 * np.arange(varying.size, dtype=np.int32))
                 counts[varying] = np.bincount(codes.reshape(-1), minlength=256 * varying.size).reshape(

@@ -32,8 +32,9 @@ TASKS_PATH = "meta/tasks.parquet"
 CHUNKS_SIZE = 1000
 DATA_FILES_SIZE_IN_MB = 100
 # Episodes are buffered and written this many at a time (one Parquet row group each), so the bytes on
-# disk depend only on the episodes, never on how a caller happened to batch them.
-WRITE_BATCH_EPISODES = 1024
+# disk depend only on the episodes, never on how a caller happened to batch them. Small enough that the
+# last, partial batch (written when the collection has ended) takes little time.
+WRITE_BATCH_EPISODES = 256
 # meta/episodes: per-episode stats of every feature dimension, mostly repeated values. zstd over
 # dictionary pages keeps it at ~0.1 KB an episode (snappy: 2x that) for about the same time.
 EPISODES_PARQUET_OPTIONS = {"compression": "zstd"}
@@ -174,9 +175,11 @@ class V3Writer:
         ]
         table = pa.Table.from_arrays(columns, schema=self.arrow_schema)
         self._open_writer().write_table(table)
-        self._append_episode_rows(self._episode_table(batch, values))
+        # Most full-state dimensions never change; both kinds of statistics skip them.
+        varying = {key: stats.varying_columns(stats.as_rows(v)) for key, v in values.items()}
+        self._append_episode_rows(self._episode_table(batch, values, varying))
         for key, feature_values in values.items():
-            self._stats[key].update(feature_values)
+            self._stats[key].update(feature_values, varying[key])
         self._file_bytes += table.nbytes
         self.total_episodes += len(batch)
         self.total_frames += n
@@ -187,7 +190,7 @@ class V3Writer:
     def _task_index(self, task: str) -> int:
         return self._tasks.setdefault(task, len(self._tasks))
 
-    def _episode_table(self, batch: EpisodeBatch, values: dict) -> pa.Table:
+    def _episode_table(self, batch: EpisodeBatch, values: dict, varying: dict) -> pa.Table:
         chunk, file = self._data_file()
         lengths, episodes = batch.lengths, len(batch)
         ends = self.total_frames + np.cumsum(lengths)
@@ -201,7 +204,7 @@ class V3Writer:
             "dataset_to_index": pa.array(ends),
         }
         for key, feature_values in values.items():
-            for stat, array in stats.episode_stats(feature_values, lengths).items():
+            for stat, array in stats.episode_stats(feature_values, lengths, varying[key]).items():
                 offsets = pa.array(np.arange(0, array.size + 1, array.shape[1], dtype=np.int32))
                 columns[f"stats/{key}/{stat}"] = pa.ListArray.from_arrays(
                     offsets, pa.array(array.reshape(-1))
