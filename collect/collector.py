@@ -7,6 +7,7 @@ import multiprocessing as mp
 import subprocess
 import sys
 from collections.abc import Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from importlib import metadata
@@ -163,12 +164,27 @@ def episode_chunks(request: CollectRequest, seeds: Sequence[int]) -> Iterator[It
     Episodes always run in forked worker processes, even with one worker, and the caller only writes:
     writing then overlaps the episode loop on another core without sharing its GIL. The pool is
     started on entry, before the caller starts threads (a progress bar's monitor): forking a process
-    that has threads can deadlock the child.
+    that has threads can deadlock the child (so the bar is a :class:`QuietBar`).
     """
     size = max(1, min(MAX_CHUNK, len(seeds) // (request.workers * 8) or 1))
     chunks = [seeds[i : i + size] for i in range(0, len(seeds), size)]
-    with mp.get_context("fork").Pool(request.workers) as pool:
-        yield pool.imap(functools.partial(_run_chunk, request), chunks)
+    # Not multiprocessing.Pool: its worker-handler thread also waits on the result pipe, so while a large
+    # result is being read it spins, costing the caller ~7 us of CPU per frame. The executor's one
+    # manager thread waits on the pipe and reads it itself. With fork it starts every worker up front.
+    with ProcessPoolExecutor(request.workers, mp_context=mp.get_context("fork")) as pool:
+        results = pool.map(functools.partial(_run_chunk, request), chunks)
+        try:
+            yield results
+        except BaseException:
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+
+
+class QuietBar(tqdm):
+    """A tqdm bar without tqdm's monitor thread, which would outlive the bar and be running at the next
+    collection's fork (a forked child of a threaded process can deadlock)."""
+
+    monitor_interval = 0
 
 
 @contextlib.contextmanager
@@ -245,7 +261,7 @@ def collect(
         with (
             _interrupt_hint(request),
             episode_chunks(request, seeds) as chunks,
-            tqdm(total=len(seeds), unit="ep", desc=request.dataset_name, disable=not progress) as bar,
+            QuietBar(total=len(seeds), unit="ep", desc=request.dataset_name, disable=not progress) as bar,
         ):
             for chunk in chunks:
                 writer.add(chunk)
