@@ -4,6 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 DEMO_STORE := $(CURDIR)/.store
+DEMO_RUN := $(CURDIR)/outputs/demo/doorkey-lstm
 
 # lerobot 0.6.1 needs Python 3.12: take python3.12 from PATH, else a pyenv 3.12, else fail clearly.
 define find_python312
@@ -28,6 +29,11 @@ demo: install
 	$(VENV)/bin/pomdp datasets list --store $(DEMO_STORE)
 	$(VENV)/bin/pomdp datasets show memory-s11-dp-left_room --store $(DEMO_STORE)
 	$(VENV)/bin/pomdp datasets verify memory-s11-dp-left_room --store $(DEMO_STORE)
+	$(VENV)/bin/collect --env doorkey-8x8 --expert dp --episodes 200 --seed 0 --store $(DEMO_STORE)
+	rm -rf $(DEMO_RUN)
+	$(VENV)/bin/pomdp train --policy lstm --dataset doorkey-8x8-dp-default --epochs 30 --eval-every 0 \
+	  --out $(DEMO_RUN) --store $(DEMO_STORE)
+	$(VENV)/bin/pomdp eval --policy $(DEMO_RUN)/final --env doorkey-8x8 --episodes 100 --seed 0
 
 test: install
 	$(VENV)/bin/ruff check .

@@ -100,6 +100,8 @@ def main() -> None:
         "load_average": os.getloadavg(),
         "ratio_1_worker": best["collect_1"] / best["replay"],
         "ratio_2_workers": best["collect_2"] / best["replay"],
+        # What two fully busy cores could give at the measured CPU cost of a collected frame.
+        "cpu_bound_2_workers": 2 * cpu["replay"] / cpu["collect_2"],
         "targets": {"ratio_1_worker": 0.8, "ratio_2_workers": 1.7},
         "all_runs": rates,
     }
@@ -120,7 +122,9 @@ def main() -> None:
     lines += [
         "",
         f"CPU time per frame (all processes): replay {cpu['replay']:.1f} us, collection "
-        f"{cpu['collect_1']:.1f} us (1 process), {cpu['collect_2']:.1f} us (2 workers). "
+        f"{cpu['collect_1']:.1f} us (--workers 1), {cpu['collect_2']:.1f} us (--workers 2). With two cores "
+        f"fully busy at that cost, 2 workers could reach at most {report['cpu_bound_2_workers']:.2f}x the "
+        "replay rate. "
         f"Load average during the run: {', '.join(f'{x:.2f}' for x in os.getloadavg())}.",
     ]
     (RESULTS / "collect.md").write_text("\n".join(lines) + "\n")
