@@ -35,8 +35,9 @@ DATA_FILES_SIZE_IN_MB = 100
 # disk depend only on the episodes, never on how a caller happened to batch them. Small enough that the
 # last, partial batch (written when the collection has ended) takes little time.
 WRITE_BATCH_EPISODES = 256
-# meta/episodes: per-episode stats of every feature dimension, mostly repeated values. zstd over
-# dictionary pages keeps it at ~0.1 KB an episode (snappy: 2x that) for about the same time.
+# meta/episodes: per-episode stats of every feature dimension (~12 KB of float64 an episode on Memory
+# S11), mostly repeated values. zstd over dictionary pages stores ~0.15 KB an episode; snappy 0.24 KB
+# and no dictionary 0.5-0.9 KB, ~1-2 us a frame faster to write (measured, 2-core box).
 EPISODES_PARQUET_OPTIONS = {"compression": "zstd"}
 VIDEO_FILES_SIZE_IN_MB = 200
 
