@@ -11,8 +11,8 @@ A discriminator that wins outright gives the generator no signal, so it can be l
 and ``disc_updates_per_iter`` slow it, and ``disc_max_accuracy`` skips an iteration's updates while its
 accuracy on the fresh rollout (against as many expert pairs) is already above that threshold.
 
-The rollout, GAE and PPO update mirror ``policies/ppo/ppo.py`` (same ``(1 - done)`` frame-stack masking,
-same ``dones[t + 1]`` convention); env pieces and the agent are imported from there.
+The rollout mirrors ``policies/ppo/ppo.py`` (same ``(1 - done)`` frame-stack masking, same ``dones[t + 1]``
+convention); GAE, the PPO update, the env pieces and the agent are ppo.py's own.
 """
 
 import copy
@@ -32,7 +32,7 @@ from eval.rollout import eval_seeds, evaluate, rollout
 from policies.common.batch import VIEW_SHAPE
 from policies.common.blocks import StepEncoder
 from policies.ppo import ppo
-from policies.ppo.ppo import Agent, FrameStack, load_actor, make_vector_env
+from policies.ppo.ppo import Agent, FrameStack, gae, load_actor, make_vector_env, ppo_update
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.loader import EpisodeTensors
 from pomdp_datasets.schema import NUM_ACTIONS
@@ -41,7 +41,7 @@ from pomdp_datasets.store import LocalStore
 LOG_FIELDS = (
     "update", "env_steps", "episodes", "success_rate", "mean_return", "mean_length", "gail_reward",
     "disc_loss", "disc_accuracy", "disc_expert_prob", "disc_agent_prob", "disc_updated", "disc_skipped",
-    "policy_loss", "value_loss", "entropy", "approx_kl", "sps",
+    "policy_loss", "value_loss", "entropy", "approx_kl", "old_approx_kl", "clipfrac", "sps",
 )  # fmt: skip
 DISC_STATS = ("disc_loss", "disc_accuracy", "disc_expert_prob", "disc_agent_prob")
 REWARD_FORMS = ("gail", "logit")
@@ -195,43 +195,6 @@ def update_discriminator(disc, optimizer, expert, agent, args: Args, gen: torch.
 # Generator: PPO's update on the discriminator's reward.
 
 
-def ppo_update(agent: Agent, optimizer, args: Args, b: dict) -> dict:
-    """CleanRL's clipped-surrogate epochs over one rollout (``b``: flattened obs, actions, ...)."""
-    batch_size = b["actions"].shape[0]
-    for _epoch in range(args.update_epochs):
-        for mb in torch.randperm(batch_size).split(batch_size // args.num_minibatches):
-            _, newlogprob, entropy, newvalue = agent.get_action_and_value(
-                {key: value[mb] for key, value in b["obs"].items()}, b["actions"][mb]
-            )
-            logratio = newlogprob - b["logprobs"][mb]
-            ratio = logratio.exp()
-            with torch.no_grad():
-                approx_kl = ((ratio - 1) - logratio).mean()
-            adv = b["advantages"][mb]
-            if args.norm_adv:
-                adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-            clipped = torch.clamp(ratio, 1 - args.clip_coef, 1 + args.clip_coef)
-            pg_loss = torch.max(-adv * ratio, -adv * clipped).mean()
-            v_old, ret = b["values"][mb], b["returns"][mb]
-            v_clipped = v_old + torch.clamp(newvalue - v_old, -args.clip_coef, args.clip_coef)
-            v_loss = 0.5 * torch.max((newvalue - ret) ** 2, (v_clipped - ret) ** 2).mean()
-            if not args.clip_vloss:
-                v_loss = 0.5 * F.mse_loss(newvalue, ret)
-            loss = pg_loss - args.ent_coef * entropy.mean() + args.vf_coef * v_loss
-            optimizer.zero_grad()
-            loss.backward()
-            nn.utils.clip_grad_norm_(agent.parameters(), args.max_grad_norm)
-            optimizer.step()
-        if args.target_kl is not None and approx_kl > args.target_kl:
-            break
-    return {
-        "policy_loss": pg_loss.item(),
-        "value_loss": v_loss.item(),
-        "entropy": entropy.mean().item(),
-        "approx_kl": approx_kl.item(),
-    }
-
-
 # Evaluation: how often the greedy policy goes back west, toward the cue.
 
 
@@ -337,17 +300,8 @@ def main(args: Args) -> dict:
             skipped += disc_stats["updated"] == 0
         rewards = disc.reward(b_obs, b_actions, args.reward_clip, args.reward_form).view(t_len, n)
 
-        with torch.no_grad():  # GAE, as ppo.py
-            next_value = agent.get_value(next_obs)
-            advantages, lastgaelam = torch.zeros_like(rewards), 0
-            for t in reversed(range(t_len)):
-                nextnonterminal = 1.0 - (next_done if t == t_len - 1 else dones[t + 1])
-                nextvalues = next_value if t == t_len - 1 else values[t + 1]
-                delta = rewards[t] + args.gamma * nextvalues * nextnonterminal - values[t]
-                advantages[t] = lastgaelam = (
-                    delta + args.gamma * args.gae_lambda * nextnonterminal * lastgaelam
-                )
-            returns = advantages + values
+        with torch.no_grad():
+            advantages, returns = gae(rewards, values, dones, agent.get_value(next_obs), next_done, args)
         batch = {
             "obs": b_obs, "actions": b_actions, "logprobs": logprobs.flatten(),
             "advantages": advantages.flatten(), "returns": returns.flatten(), "values": values.flatten(),

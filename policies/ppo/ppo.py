@@ -233,6 +233,76 @@ class Agent(nn.Module):
         return action, dist.log_prob(action), dist.entropy(), value
 
 
+# Update.
+
+
+def gae(rewards: Tensor, values: Tensor, dones: Tensor, next_value: Tensor, next_done: Tensor, args) -> tuple:
+    """Generalized advantage estimates and returns of a (T, N) rollout (``args.gamma``, ``args.gae_lambda``).
+
+    ``dones[t]`` says the observation at step t began a new episode; ``next_*`` are the step after the last.
+    """
+    t_len = rewards.shape[0]
+    advantages = torch.zeros_like(rewards)
+    lastgaelam = 0
+    for t in reversed(range(t_len)):
+        nextnonterminal = 1.0 - (next_done if t == t_len - 1 else dones[t + 1])
+        nextvalues = next_value if t == t_len - 1 else values[t + 1]
+        delta = rewards[t] + args.gamma * nextvalues * nextnonterminal - values[t]
+        advantages[t] = lastgaelam = delta + args.gamma * args.gae_lambda * nextnonterminal * lastgaelam
+    return advantages, advantages + values
+
+
+def ppo_update(agent: Agent, optimizer, args, batch: dict) -> dict:
+    """CleanRL's clipped-surrogate epochs over one flattened rollout; returns the last minibatch's stats.
+
+    Args:
+        batch: ``obs`` (dict of (B, ...) tensors), ``actions``, ``logprobs``, ``advantages``, ``returns``,
+            ``values``: (B,) each.
+    """
+    batch_size = batch["actions"].shape[0]
+    clipfracs = []
+    for _epoch in range(args.update_epochs):
+        order = torch.randperm(batch_size)
+        for mb in order.split(batch_size // args.num_minibatches):
+            _, newlogprob, entropy, newvalue = agent.get_action_and_value(
+                {key: value[mb] for key, value in batch["obs"].items()}, batch["actions"][mb]
+            )
+            logratio = newlogprob - batch["logprobs"][mb]
+            ratio = logratio.exp()
+            with torch.no_grad():
+                old_approx_kl = (-logratio).mean()
+                approx_kl = ((ratio - 1) - logratio).mean()
+                clipfracs.append(((ratio - 1.0).abs() > args.clip_coef).float().mean().item())
+            mb_adv = batch["advantages"][mb]
+            if args.norm_adv:
+                mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
+            pg_loss = torch.max(
+                -mb_adv * ratio, -mb_adv * torch.clamp(ratio, 1 - args.clip_coef, 1 + args.clip_coef)
+            ).mean()
+            old_value, returns = batch["values"][mb], batch["returns"][mb]
+            if args.clip_vloss:
+                v_clipped = old_value + torch.clamp(newvalue - old_value, -args.clip_coef, args.clip_coef)
+                v_loss = 0.5 * torch.max((newvalue - returns) ** 2, (v_clipped - returns) ** 2).mean()
+            else:
+                v_loss = 0.5 * F.mse_loss(newvalue, returns)
+            entropy_loss = entropy.mean()
+            loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef
+            optimizer.zero_grad()
+            loss.backward()
+            nn.utils.clip_grad_norm_(agent.parameters(), args.max_grad_norm)
+            optimizer.step()
+        if args.target_kl is not None and approx_kl > args.target_kl:
+            break
+    return {
+        "policy_loss": pg_loss.item(),
+        "value_loss": v_loss.item(),
+        "entropy": entropy_loss.item(),
+        "approx_kl": approx_kl.item(),
+        "old_approx_kl": old_approx_kl.item(),
+        "clipfrac": float(np.mean(clipfracs)),
+    }
+
+
 # Loop.
 
 
@@ -259,7 +329,6 @@ def main(args: Args) -> dict:
 
     n, t_len, k = args.num_envs, args.num_steps, actor.config.n_obs_steps
     batch_size = n * t_len
-    minibatch_size = batch_size // args.num_minibatches
     num_updates = max(1, args.total_timesteps // batch_size)
     obs_buf = {
         "grid": torch.zeros(t_len, n, k, *VIEW_SHAPE, dtype=torch.uint8),
@@ -299,60 +368,15 @@ def main(args: Args) -> dict:
             next_done = torch.as_tensor(done, dtype=torch.float32)
             next_obs = stack.push(obs["image"], obs["direction"], next_done)
 
-        with torch.no_grad():  # GAE
-            next_value = agent.get_value(next_obs)
-            advantages = torch.zeros_like(rewards)
-            lastgaelam = 0
-            for t in reversed(range(t_len)):
-                nextnonterminal = 1.0 - (next_done if t == t_len - 1 else dones[t + 1])
-                nextvalues = next_value if t == t_len - 1 else values[t + 1]
-                delta = rewards[t] + args.gamma * nextvalues * nextnonterminal - values[t]
-                advantages[t] = lastgaelam = (
-                    delta + args.gamma * args.gae_lambda * nextnonterminal * lastgaelam
-                )
-            returns = advantages + values
-
+        with torch.no_grad():
+            advantages, returns = gae(rewards, values, dones, agent.get_value(next_obs), next_done, args)
         b_obs = {key: value.flatten(0, 1) for key, value in obs_buf.items()}
-        b_actions, b_logprobs = actions.flatten().long(), logprobs.flatten()
-        b_advantages, b_returns, b_values = advantages.flatten(), returns.flatten(), values.flatten()
-
-        clipfracs = []
-        for _epoch in range(args.update_epochs):
-            order = torch.randperm(batch_size)
-            for mb in order.split(minibatch_size):
-                _, newlogprob, entropy, newvalue = agent.get_action_and_value(
-                    {key: value[mb] for key, value in b_obs.items()}, b_actions[mb]
-                )
-                logratio = newlogprob - b_logprobs[mb]
-                ratio = logratio.exp()
-                with torch.no_grad():
-                    old_approx_kl = (-logratio).mean()
-                    approx_kl = ((ratio - 1) - logratio).mean()
-                    clipfracs.append(((ratio - 1.0).abs() > args.clip_coef).float().mean().item())
-                mb_adv = b_advantages[mb]
-                if args.norm_adv:
-                    mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
-                pg_loss = torch.max(
-                    -mb_adv * ratio, -mb_adv * torch.clamp(ratio, 1 - args.clip_coef, 1 + args.clip_coef)
-                ).mean()
-                if args.clip_vloss:
-                    v_clipped = b_values[mb] + torch.clamp(
-                        newvalue - b_values[mb], -args.clip_coef, args.clip_coef
-                    )
-                    v_loss = (
-                        0.5
-                        * torch.max((newvalue - b_returns[mb]) ** 2, (v_clipped - b_returns[mb]) ** 2).mean()
-                    )
-                else:
-                    v_loss = 0.5 * F.mse_loss(newvalue, b_returns[mb])
-                entropy_loss = entropy.mean()
-                loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef
-                optimizer.zero_grad()
-                loss.backward()
-                nn.utils.clip_grad_norm_(agent.parameters(), args.max_grad_norm)
-                optimizer.step()
-            if args.target_kl is not None and approx_kl > args.target_kl:
-                break
+        b_returns, b_values = returns.flatten(), values.flatten()
+        batch = {
+            "obs": b_obs, "actions": actions.flatten().long(), "logprobs": logprobs.flatten(),
+            "advantages": advantages.flatten(), "returns": b_returns, "values": b_values,
+        }  # fmt: skip
+        update_stats = ppo_update(agent, optimizer, args, batch)
 
         var_y = b_returns.var().item()
         explained_var = math.nan if var_y == 0 else 1 - (b_returns - b_values).var().item() / var_y
@@ -364,12 +388,7 @@ def main(args: Args) -> dict:
             "success_rate": float(np.mean([f[2] for f in finished])) if finished else None,
             "mean_return": float(np.mean(rets)) if finished else None,
             "mean_length": float(np.mean([f[1] for f in finished])) if finished else None,
-            "policy_loss": pg_loss.item(),
-            "value_loss": v_loss.item(),
-            "entropy": entropy_loss.item(),
-            "approx_kl": approx_kl.item(),
-            "old_approx_kl": old_approx_kl.item(),
-            "clipfrac": float(np.mean(clipfracs)),
+            **update_stats,
             "explained_variance": None if math.isnan(explained_var) else explained_var,
             "lr": optimizer.param_groups[0]["lr"],
             "sps": int(global_step / (time.time() - start_time)),
