@@ -16,10 +16,9 @@ from policies.train.data import load_training_data
 from pomdp_datasets import schema
 from pomdp_datasets.episode import Episode
 from pomdp_datasets.errors import BadInputError
-from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.store import LocalStore
-from pomdp_datasets.v3_writer import INFO_PATH, V3Writer
 from tests.fixtures.policies import TINY, TINY_EXTRA
+from tests.fixtures.publish import publish_episodes
 
 ENCODERS = ("single", "framestack", "lstm", "transformer")
 
@@ -213,40 +212,10 @@ def test_card_names_the_hub_dataset_repo(data_store):
 
 
 def publish(store: LocalStore, name: str, features: dict, episodes: list[Episode], edit=None) -> str:
-    """A hand-made version: ``features`` written by ``V3Writer``, then ``edit(info)`` on its info.json."""
-
-    def manifest(version: str) -> Manifest:
-        return Manifest(
-            name=name,
-            version=version,
-            parent=None,
-            env="memory-s11",
-            env_id="MiniGrid-MemoryS11-v0",
-            start="left_room",
-            expert="dp",
-            expert_params={},
-            seed=0,
-            episode_seeds=list(range(len(episodes))),
-            episodes=len(episodes),
-            frames=sum(len(ep) for ep in episodes),
-            success_rate=1.0,
-            mean_length=float(np.mean([len(ep) for ep in episodes])),
-            package_version="test",
-            git_commit=None,
-            created="now",
-            command=["test"],
-            lerobot_codebase_version=schema.CODEBASE_VERSION,
-        )
-
-    with store.staging() as staged:
-        writer = V3Writer(staged, features)
-        writer.add(episodes)
-        writer.finalize()
-        if edit is not None:
-            info = json.loads((staged / INFO_PATH).read_text())
-            edit(info["features"])
-            (staged / INFO_PATH).write_text(json.dumps(info, indent=4))
-        return store.publish(staged, manifest).ref
+    """A hand-made version: ``features`` written by ``V3Writer``, then ``edit(features)`` on its info.json."""
+    return publish_episodes(
+        store, episodes, name, features=features, start="left_room", edit_features=edit
+    ).ref
 
 
 def view_episodes(make_episode, view: int) -> list[Episode]:

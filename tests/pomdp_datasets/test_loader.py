@@ -10,7 +10,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from policies.common.batch import parse_batch
 from pomdp_datasets import schema, v3_writer
 from pomdp_datasets.loader import EpisodeTensors
-from pomdp_datasets.manifest import IntegrityError, Manifest
+from pomdp_datasets.manifest import IntegrityError
 from pomdp_datasets.sampling import (
     ACTION_IS_PAD,
     DIRECTION_IS_PAD,
@@ -19,6 +19,7 @@ from pomdp_datasets.sampling import (
     WindowSampler,
 )
 from pomdp_datasets.v3_writer import V3Writer
+from tests.fixtures.publish import publish_episodes
 
 LENGTHS = [5, 1, 9, 3, 7, 2]  # shorter and longer than a 5-frame window, and a single step
 GRID, DIRECTION, ACTION = schema.GRID, schema.DIRECTION, schema.ACTION
@@ -29,30 +30,6 @@ def write(root, episodes, **kwargs) -> None:
     for episode in episodes:
         writer.add([episode])
     writer.finalize()
-
-
-def manifest_for(version: str) -> Manifest:
-    return Manifest(
-        name="loader",
-        version=version,
-        parent=None,
-        env="memory-s11",
-        env_id="MiniGrid-MemoryS11-v0",
-        start="default",
-        expert="dp",
-        expert_params={},
-        seed=0,
-        episode_seeds=list(range(len(LENGTHS))),
-        episodes=len(LENGTHS),
-        frames=sum(LENGTHS),
-        success_rate=1.0,
-        mean_length=float(np.mean(LENGTHS)),
-        package_version="0",
-        git_commit=None,
-        created="now",
-        command=["test"],
-        lerobot_codebase_version="v3.0",
-    )
 
 
 @pytest.fixture
@@ -72,9 +49,7 @@ def folder(tmp_path, episodes, monkeypatch):
 
 @pytest.fixture
 def published(store, episodes):
-    with store.staging() as staged:
-        write(staged, episodes)
-        return store.publish(staged, manifest_for)
+    return publish_episodes(store, episodes, "loader")
 
 
 def test_loads_every_frame_into_flat_tensors(folder, episodes):

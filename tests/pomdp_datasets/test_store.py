@@ -11,41 +11,11 @@ from pomdp_datasets.errors import BadInputError, PomdpError
 from pomdp_datasets.manifest import Manifest, verify_folder
 from pomdp_datasets.store import STAGING, LocalStore
 from pomdp_datasets.v3_writer import V3Writer
-
-
-def manifest_for(name: str):
-    def make(version: str) -> Manifest:
-        return Manifest(
-            name=name,
-            version=version,
-            parent=None,
-            env="memory-s11",
-            env_id="MiniGrid-MemoryS11-v0",
-            start="default",
-            expert="dp",
-            expert_params={},
-            seed=0,
-            episode_seeds=[1],
-            episodes=1,
-            frames=3,
-            success_rate=1.0,
-            mean_length=3.0,
-            package_version="0",
-            git_commit=None,
-            created="now",
-            command=["test"],
-            lerobot_codebase_version="v3.0",
-        )
-
-    return make
+from tests.fixtures.publish import publish_episodes
 
 
 def publish(store: LocalStore, episode, name: str = "demo", version: str | None = None) -> Manifest:
-    with store.staging() as staged:
-        writer = V3Writer(staged, schema.episode_features(11, 11))
-        writer.add([episode])
-        writer.finalize()
-        return store.publish(staged, manifest_for(name), version=version)
+    return publish_episodes(store, [episode], name, version=version)
 
 
 def test_versions_are_allocated_in_order_and_resolve(store, make_episode):
