@@ -284,7 +284,8 @@ def run_study(
     return summary
 
 
-def _seed_stats(values: list[float]) -> dict:
+def seed_stats(values: list[float]) -> dict:
+    """Count, mean, population std, min and max of per-seed values (``{"n": 0}`` when empty)."""
     if not values:
         return {"n": 0}
     mean = sum(values) / len(values)
@@ -310,20 +311,20 @@ def summarize(
             row[f"to_{threshold:g}"] = {
                 "reached": len(reached),
                 "per_seed_epoch": [h[0] if h else None for h in hits],
-                "epochs": _seed_stats([h[0] for h in reached]),
-                "wall_time_s": _seed_stats([h[1] for h in reached]),
-                "train_time_s": _seed_stats([h[2] for h in reached]),
+                "epochs": seed_stats([h[0] for h in reached]),
+                "wall_time_s": seed_stats([h[1] for h in reached]),
+                "train_time_s": seed_stats([h[2] for h in reached]),
             }
-        row["final_success"] = _seed_stats([v for r in group if (v := final_value(r)) is not None])
-        row["final_loss"] = _seed_stats([r.records[-1]["loss"] for r in group])
-        row["best_success"] = _seed_stats(
+        row["final_success"] = seed_stats([v for r in group if (v := final_value(r)) is not None])
+        row["final_loss"] = seed_stats([r.records[-1]["loss"] for r in group])
+        row["best_success"] = seed_stats(
             [
                 max(x["eval_success_rate"] for x in r.records if x.get("eval_success_rate") is not None)
                 for r in group
             ]
         )
-        row["wall_time_s"] = _seed_stats([r.records[-1]["wall_time"] for r in group])
-        row["train_time_s"] = _seed_stats([r.records[-1]["train_time"] for r in group])
+        row["wall_time_s"] = seed_stats([r.records[-1]["wall_time"] for r in group])
+        row["train_time_s"] = seed_stats([r.records[-1]["train_time"] for r in group])
         encoders[encoder] = row
     return {
         "study": asdict(study),
@@ -418,60 +419,3 @@ def write_results(study: EncoderStudy, summary: dict, runs: list[Run]) -> None:
                 shutil.copyfile(source, target / name)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     (out / "table.md").write_text(render_table(summary))
-
-
-def cue_window(manifest: Manifest, store: LocalStore, stack: int = 5) -> dict:
-    """How far the Memory cue is behind the decision in the dataset's own episodes.
-
-    Replays each episode's actions; the cue counts as seen at a step when its cell is in the agent's
-    observed (unoccluded) view. The decision is the first step in the column east of the hallway's end,
-    between the two objects, where the agent turns toward one of them. A ``k``-frame stack holds the cue
-    at the decision only if ``k >= decision - last_seen + 1``.
-    """
-    import numpy as np
-
-    from collect.envs import make_env
-    from pomdp_datasets.loader import EpisodeTensors
-
-    tensors = EpisodeTensors.from_folder(store.path(manifest.ref))
-    env = make_env(manifest.env, manifest.start)
-    needed = []
-    for i, seed in enumerate(manifest.episode_seeds):
-        env.reset(seed=seed)
-        base = env.unwrapped
-        cue, decision_x = (1, base.height // 2 - 1), base.success_pos[0]
-        start, length = int(tensors.starts[i]), int(tensors.lengths[i])
-        last_seen = decision = None
-        for t in range(length):
-            _, vis = base.gen_obs_grid()
-            rel = base.relative_coords(*cue)
-            if rel is not None and vis[rel[0], rel[1]]:
-                last_seen = t
-            if decision is None and int(base.agent_pos[0]) == decision_x:
-                decision = t
-            env.step(int(tensors.action[start + t]))
-        if last_seen is not None and decision is not None:
-            needed.append(decision - last_seen + 1)
-    needed = np.array(needed)
-    share = float((needed <= stack).mean()) if len(needed) else float("nan")
-    low, high, median = int(needed.min()), int(needed.max()), float(np.median(needed))
-    text = (
-        f"Replaying the {len(needed)} dataset episodes: the cue was last in the (unoccluded) view "
-        f"{low - 1}-{high - 1} steps (median {median - 1:.0f}) before the decision step (between the "
-        f"two objects), so a stack needs at least {low} frames (median {median:.0f}) to see it there. "
-        f"A {stack}-frame stack holds the cue at the decision in {share:.0%} of them; in the others it "
-        "must guess the side, as single-state does (50%)."
-    )
-    return {
-        "cue_window": {
-            "frames_needed": _seed_stats([float(x) for x in needed]),
-            "stack": stack,
-            "share_stack_sees_cue": share,
-            "text": text,
-        }
-    }
-
-
-def task_analysis(task: str):
-    """The task's extra analysis for :func:`run_study` (Memory: :func:`cue_window`), or None."""
-    return cue_window if task.startswith("memory") else None

@@ -77,7 +77,8 @@ def run_reproduce(args) -> int:
     """Run ``pomdp reproduce encoders``; prints the table and where the results are."""
     import torch
 
-    from .reproduce import EncoderStudy, run_study, task_analysis
+    from .cue_window import task_analysis
+    from .reproduce import EncoderStudy, run_study
 
     torch.set_num_threads(1)
     study = EncoderStudy(

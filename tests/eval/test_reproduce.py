@@ -62,3 +62,15 @@ def test_parallel_jobs_train_the_same_runs(store, tmp_path):
         }
     assert logs[2] == logs[1]
     assert all(len(records) == 2 for records in logs[1].values())
+
+
+def test_cue_window_shows_why_a_5_frame_stack_fails_on_s11_but_not_s7(store):
+    from eval.cue_window import cue_window
+
+    shares = {}
+    for env in ("memory-s11", "memory-s7"):
+        made = collect(CollectRequest(env=env, start="left_room", episodes=40), store, progress=False)
+        window = cue_window(made, store)["cue_window"]
+        assert window["frames_needed"]["n"] == 40  # the cue is seen, and a decision made, in every episode
+        shares[env] = window["share_stack_sees_cue"]
+    assert shares["memory-s11"] == 0.0 and shares["memory-s7"] > 0.5

@@ -1,0 +1,67 @@
+"""Memory's cue window: how many frames before the choice the cue was last in view, per dataset episode.
+
+It is why a 5-frame stack cannot solve Memory S11 from the start room; ``reproduce encoders`` adds it to a
+Memory study's summary.
+"""
+
+from pomdp_datasets.manifest import Manifest
+from pomdp_datasets.store import LocalStore
+
+from .reproduce import seed_stats
+
+
+def cue_window(manifest: Manifest, store: LocalStore, stack: int = 5) -> dict:
+    """How far the Memory cue is behind the decision in the dataset's own episodes.
+
+    Replays each episode's actions; the cue counts as seen at a step when its cell is in the agent's
+    observed (unoccluded) view. The decision is the first step in the column east of the hallway's end,
+    between the two objects, where the agent turns toward one of them. A ``k``-frame stack holds the cue
+    at the decision only if ``k >= decision - last_seen + 1``.
+    """
+    import numpy as np
+
+    from collect.envs import make_env
+    from pomdp_datasets.loader import EpisodeTensors
+
+    tensors = EpisodeTensors.from_folder(store.path(manifest.ref))
+    env = make_env(manifest.env, manifest.start)
+    needed = []
+    for i, seed in enumerate(manifest.episode_seeds):
+        env.reset(seed=seed)
+        base = env.unwrapped
+        cue, decision_x = (1, base.height // 2 - 1), base.success_pos[0]
+        start, length = int(tensors.starts[i]), int(tensors.lengths[i])
+        last_seen = decision = None
+        for t in range(length):
+            _, vis = base.gen_obs_grid()
+            rel = base.relative_coords(*cue)
+            if rel is not None and vis[rel[0], rel[1]]:
+                last_seen = t
+            if decision is None and int(base.agent_pos[0]) == decision_x:
+                decision = t
+            env.step(int(tensors.action[start + t]))
+        if last_seen is not None and decision is not None:
+            needed.append(decision - last_seen + 1)
+    needed = np.array(needed)
+    share = float((needed <= stack).mean()) if len(needed) else float("nan")
+    low, high, median = int(needed.min()), int(needed.max()), float(np.median(needed))
+    text = (
+        f"Replaying the {len(needed)} dataset episodes: the cue was last in the (unoccluded) view "
+        f"{low - 1}-{high - 1} steps (median {median - 1:.0f}) before the decision step (between the "
+        f"two objects), so a stack needs at least {low} frames (median {median:.0f}) to see it there. "
+        f"A {stack}-frame stack holds the cue at the decision in {share:.0%} of them; in the others it "
+        "must guess the side, as single-state does (50%)."
+    )
+    return {
+        "cue_window": {
+            "frames_needed": seed_stats([float(x) for x in needed]),
+            "stack": stack,
+            "share_stack_sees_cue": share,
+            "text": text,
+        }
+    }
+
+
+def task_analysis(task: str):
+    """The task's extra analysis for :func:`run_study` (Memory: :func:`cue_window`), or None."""
+    return cue_window if task.startswith("memory") else None
