@@ -11,8 +11,8 @@ A discriminator that wins outright gives the generator no signal, so it can be l
 and ``disc_updates_per_iter`` slow it, and ``disc_max_accuracy`` skips an iteration's updates while its
 accuracy on the fresh rollout (against as many expert pairs) is already above that threshold.
 
-The rollout mirrors ``policies/ppo/ppo.py`` (same ``(1 - done)`` frame-stack masking, same ``dones[t + 1]``
-convention); GAE, the PPO update, the env pieces and the agent are ppo.py's own.
+The rollouts, GAE, the PPO update, the env pieces and the agent are ``policies/ppo/ppo.py``'s own; only
+the rewards differ (the discriminator's, not the env's).
 """
 
 import copy
@@ -29,10 +29,10 @@ from torch import Tensor, nn
 from collect.envs import TASKS
 from eval.metrics import EvalResult
 from eval.rollout import eval_seeds, evaluate, rollout
-from policies.common.batch import VIEW_SHAPE
 from policies.common.blocks import StepEncoder
 from policies.ppo import ppo
-from policies.ppo.ppo import Agent, FrameStack, gae, load_actor, make_vector_env, ppo_update
+from policies.ppo.ppo import Agent, Rollouts, load_actor, make_vector_env
+from policies.ppo.update import gae, ppo_update
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.loader import EpisodeTensors
 from pomdp_datasets.schema import NUM_ACTIONS
@@ -256,44 +256,15 @@ def main(args: Args) -> dict:
     optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
     n, t_len = args.num_envs, args.num_steps
     num_updates = max(1, args.total_timesteps // (n * t_len))
-    obs_buf = {
-        "grid": torch.zeros(t_len, n, k, *VIEW_SHAPE, dtype=torch.uint8),
-        "direction": torch.zeros(t_len, n, k, dtype=torch.long),
-        "valid": torch.zeros(t_len, n, k, dtype=torch.bool),
-    }
-    actions, logprobs, dones, values = (torch.zeros(t_len, n) for _ in range(4))
-
-    stack = FrameStack(n, k)
-    obs, _ = envs.reset(seed=[int(s) for s in rng.integers(0, 2**31, n)])
-    next_obs = stack.push(obs["image"], obs["direction"])
-    next_done = torch.zeros(n)
-    ep_return, ep_length = np.zeros(n), np.zeros(n, np.int64)
-    global_step, start_time, row, skipped = 0, time.time(), {}, 0
+    rollouts = Rollouts(envs, t_len, k, [int(s) for s in rng.integers(0, 2**31, n)])
+    start_time, row, skipped = time.time(), {}, 0
 
     for update in range(1, num_updates + 1):
         if args.anneal_lr:
             optimizer.param_groups[0]["lr"] = (1.0 - (update - 1.0) / num_updates) * args.learning_rate
-        finished = []  # (env return, length, success): logged only, never a reward
-        for step in range(t_len):
-            global_step += n
-            for key in obs_buf:
-                obs_buf[key][step] = next_obs[key]
-            dones[step] = next_done
-            with torch.no_grad():
-                action, logprob, _, value = agent.get_action_and_value(next_obs)
-            values[step], actions[step], logprobs[step] = value, action, logprob
-            obs, reward, terminated, truncated, _ = envs.step(action.numpy())
-            done = np.logical_or(terminated, truncated)
-            ep_return += reward
-            ep_length += 1
-            for i in np.flatnonzero(done):
-                finished.append((ep_return[i], int(ep_length[i]), bool(terminated[i] and reward[i] > 0)))
-            ep_return[done], ep_length[done] = 0.0, 0
-            next_done = torch.as_tensor(done, dtype=torch.float32)
-            next_obs = stack.push(obs["image"], obs["direction"], next_done)
-
-        b_obs = {key: value.flatten(0, 1) for key, value in obs_buf.items()}
-        b_actions = actions.flatten().long()
+        finished = rollouts.collect(agent)  # (env return, length, success): logged only, never a reward
+        b_obs = {key: value.flatten(0, 1) for key, value in rollouts.obs.items()}
+        b_actions = rollouts.actions.flatten().long()
         disc_stats = {"updated": 0}
         if (update - 1) % args.disc_every == 0:
             disc_stats = update_discriminator(disc, disc_opt, expert, (b_obs, b_actions), args, gen)
@@ -301,16 +272,15 @@ def main(args: Args) -> dict:
         rewards = disc.reward(b_obs, b_actions, args.reward_clip, args.reward_form).view(t_len, n)
 
         with torch.no_grad():
-            advantages, returns = gae(rewards, values, dones, agent.get_value(next_obs), next_done, args)
-        batch = {
-            "obs": b_obs, "actions": b_actions, "logprobs": logprobs.flatten(),
-            "advantages": advantages.flatten(), "returns": returns.flatten(), "values": values.flatten(),
-        }  # fmt: skip
-        ppo_stats = ppo_update(agent, optimizer, args, batch)
+            next_value = agent.get_value(rollouts.next_obs)
+            advantages, returns = gae(
+                rewards, rollouts.values, rollouts.dones, next_value, rollouts.next_done, args
+            )
+        ppo_stats = ppo_update(agent, optimizer, args, rollouts.batch(advantages, returns))
 
         row = {
             "update": update,
-            "env_steps": global_step,
+            "env_steps": rollouts.steps,
             "episodes": len(finished),
             "success_rate": float(np.mean([f[2] for f in finished])) if finished else None,
             "mean_return": float(np.mean([f[0] for f in finished])) if finished else None,
@@ -320,7 +290,7 @@ def main(args: Args) -> dict:
             "disc_updated": disc_stats["updated"],
             "disc_skipped": skipped,
             **ppo_stats,
-            "sps": int(global_step / (time.time() - start_time)),
+            "sps": int(rollouts.steps / (time.time() - start_time)),
         }
         if out is not None:
             jsonl.write(json.dumps(row) + "\n")
@@ -329,7 +299,7 @@ def main(args: Args) -> dict:
             sr = "-" if row["success_rate"] is None else f"{row['success_rate']:.2f}"
             acc = disc_stats.get("disc_accuracy")
             print(
-                f"update {update}/{num_updates} steps {global_step} success {sr} "
+                f"update {update}/{num_updates} steps {rollouts.steps} success {sr} "
                 f"disc_acc {'-' if acc is None else f'{acc:.2f}'} updated {disc_stats['updated']} "
                 f"reward {row['gail_reward']:.3f} sps {row['sps']}",
                 flush=True,

@@ -10,6 +10,8 @@ encoder features instead (CleanRL's Atari layout), for comparison.
 Vector envs reset in the same step (``AutoresetMode.SAME_STEP``): the observation returned with
 ``done`` is the next episode's first, so the frame stack is masked with ``(1 - done)`` before it is
 pushed, and GAE reads ``dones[t + 1]`` as CleanRL does. Truncation is treated as termination (as CleanRL).
+:class:`Rollouts` runs the envs; GAE and the clipped update are in :mod:`policies.ppo.update` (GAIL uses
+all three).
 """
 
 import json
@@ -22,7 +24,6 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import torch
-import torch.nn.functional as F
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from gymnasium.wrappers import FilterObservation
 from lerobot.policies.factory import make_policy_config
@@ -33,6 +34,7 @@ from collect.envs import TASKS, check_start, make_env, task_names
 from policies.common.batch import VIEW_SHAPE
 from policies.common.blocks import MLPHead, StepEncoder
 from policies.framestack import FramestackPolicy
+from policies.ppo.update import gae, ppo_update
 from pomdp_datasets.errors import BadInputError, bad_choice
 from pomdp_datasets.schema import ACTION, NUM_ACTIONS, episode_features
 
@@ -233,74 +235,73 @@ class Agent(nn.Module):
         return action, dist.log_prob(action), dist.entropy(), value
 
 
-# Update.
+# Rollouts.
 
 
-def gae(rewards: Tensor, values: Tensor, dones: Tensor, next_value: Tensor, next_done: Tensor, args) -> tuple:
-    """Generalized advantage estimates and returns of a (T, N) rollout (``args.gamma``, ``args.gae_lambda``).
+class Rollouts:
+    """The vector envs' running episodes, and the buffers of one rollout of ``t_len`` steps per env.
 
-    ``dones[t]`` says the observation at step t began a new episode; ``next_*`` are the step after the last.
+    Attributes:
+        obs: (T, N, k, ...) frame stacks the actions were chosen from (``grid``, ``direction``, ``valid``).
+        actions, logprobs, values, rewards: (T, N) per step; ``rewards`` are the env's.
+        dones: (T, N), 1 where the step's observation began a new episode.
+        next_obs, next_done: The stacks and done flags after the last step (for bootstrapping).
+        steps: Env steps taken so far, all envs together.
     """
-    t_len = rewards.shape[0]
-    advantages = torch.zeros_like(rewards)
-    lastgaelam = 0
-    for t in reversed(range(t_len)):
-        nextnonterminal = 1.0 - (next_done if t == t_len - 1 else dones[t + 1])
-        nextvalues = next_value if t == t_len - 1 else values[t + 1]
-        delta = rewards[t] + args.gamma * nextvalues * nextnonterminal - values[t]
-        advantages[t] = lastgaelam = delta + args.gamma * args.gae_lambda * nextnonterminal * lastgaelam
-    return advantages, advantages + values
 
+    def __init__(self, envs, t_len: int, k: int, seeds: list[int]):
+        n = envs.num_envs
+        self.envs, self.t_len, self.steps = envs, t_len, 0
+        self.obs = {
+            "grid": torch.zeros(t_len, n, k, *VIEW_SHAPE, dtype=torch.uint8),
+            "direction": torch.zeros(t_len, n, k, dtype=torch.long),
+            "valid": torch.zeros(t_len, n, k, dtype=torch.bool),
+        }
+        self.actions, self.logprobs, self.rewards, self.dones, self.values = (
+            torch.zeros(t_len, n) for _ in range(5)
+        )
+        self.stack = FrameStack(n, k)
+        obs, _ = envs.reset(seed=seeds)
+        self.next_obs = self.stack.push(obs["image"], obs["direction"])
+        self.next_done = torch.zeros(n)
+        self._return, self._length = np.zeros(n), np.zeros(n, np.int64)
 
-def ppo_update(agent: Agent, optimizer, args, batch: dict) -> dict:
-    """CleanRL's clipped-surrogate epochs over one flattened rollout; returns the last minibatch's stats.
-
-    Args:
-        batch: ``obs`` (dict of (B, ...) tensors), ``actions``, ``logprobs``, ``advantages``, ``returns``,
-            ``values``: (B,) each.
-    """
-    batch_size = batch["actions"].shape[0]
-    clipfracs = []
-    for _epoch in range(args.update_epochs):
-        order = torch.randperm(batch_size)
-        for mb in order.split(batch_size // args.num_minibatches):
-            _, newlogprob, entropy, newvalue = agent.get_action_and_value(
-                {key: value[mb] for key, value in batch["obs"].items()}, batch["actions"][mb]
-            )
-            logratio = newlogprob - batch["logprobs"][mb]
-            ratio = logratio.exp()
+    def collect(self, agent: Agent) -> list[tuple[float, int, bool]]:
+        """Step every env ``t_len`` times with ``agent``; returns (return, length, success) of each episode
+        that ended."""
+        n, finished = self.envs.num_envs, []
+        for step in range(self.t_len):
+            self.steps += n
+            for key in self.obs:
+                self.obs[key][step] = self.next_obs[key]
+            self.dones[step] = self.next_done
             with torch.no_grad():
-                old_approx_kl = (-logratio).mean()
-                approx_kl = ((ratio - 1) - logratio).mean()
-                clipfracs.append(((ratio - 1.0).abs() > args.clip_coef).float().mean().item())
-            mb_adv = batch["advantages"][mb]
-            if args.norm_adv:
-                mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
-            pg_loss = torch.max(
-                -mb_adv * ratio, -mb_adv * torch.clamp(ratio, 1 - args.clip_coef, 1 + args.clip_coef)
-            ).mean()
-            old_value, returns = batch["values"][mb], batch["returns"][mb]
-            if args.clip_vloss:
-                v_clipped = old_value + torch.clamp(newvalue - old_value, -args.clip_coef, args.clip_coef)
-                v_loss = 0.5 * torch.max((newvalue - returns) ** 2, (v_clipped - returns) ** 2).mean()
-            else:
-                v_loss = 0.5 * F.mse_loss(newvalue, returns)
-            entropy_loss = entropy.mean()
-            loss = pg_loss - args.ent_coef * entropy_loss + v_loss * args.vf_coef
-            optimizer.zero_grad()
-            loss.backward()
-            nn.utils.clip_grad_norm_(agent.parameters(), args.max_grad_norm)
-            optimizer.step()
-        if args.target_kl is not None and approx_kl > args.target_kl:
-            break
-    return {
-        "policy_loss": pg_loss.item(),
-        "value_loss": v_loss.item(),
-        "entropy": entropy_loss.item(),
-        "approx_kl": approx_kl.item(),
-        "old_approx_kl": old_approx_kl.item(),
-        "clipfrac": float(np.mean(clipfracs)),
-    }
+                action, logprob, _, value = agent.get_action_and_value(self.next_obs)
+            self.values[step], self.actions[step], self.logprobs[step] = value, action, logprob
+
+            obs, reward, terminated, truncated, _ = self.envs.step(action.numpy())
+            done = np.logical_or(terminated, truncated)
+            self._return += reward
+            self._length += 1
+            for i in np.flatnonzero(done):
+                success = bool(terminated[i] and reward[i] > 0)
+                finished.append((self._return[i], int(self._length[i]), success))
+            self._return[done], self._length[done] = 0.0, 0
+            self.rewards[step] = torch.as_tensor(reward, dtype=torch.float32)
+            self.next_done = torch.as_tensor(done, dtype=torch.float32)
+            self.next_obs = self.stack.push(obs["image"], obs["direction"], self.next_done)
+        return finished
+
+    def batch(self, advantages: Tensor, returns: Tensor) -> dict:
+        """The rollout flattened to (T * N, ...), as :func:`ppo_update` takes it."""
+        return {
+            "obs": {key: value.flatten(0, 1) for key, value in self.obs.items()},
+            "actions": self.actions.flatten().long(),
+            "logprobs": self.logprobs.flatten(),
+            "advantages": advantages.flatten(),
+            "returns": returns.flatten(),
+            "values": self.values.flatten(),
+        }
 
 
 # Loop.
@@ -330,60 +331,28 @@ def main(args: Args) -> dict:
     n, t_len, k = args.num_envs, args.num_steps, actor.config.n_obs_steps
     batch_size = n * t_len
     num_updates = max(1, args.total_timesteps // batch_size)
-    obs_buf = {
-        "grid": torch.zeros(t_len, n, k, *VIEW_SHAPE, dtype=torch.uint8),
-        "direction": torch.zeros(t_len, n, k, dtype=torch.long),
-        "valid": torch.zeros(t_len, n, k, dtype=torch.bool),
-    }
-    actions, logprobs, rewards, dones, values = (torch.zeros(t_len, n) for _ in range(5))
-
-    stack = FrameStack(n, k)
-    obs, _ = envs.reset(seed=[int(s) for s in rng.integers(0, 2**31, n)])
-    next_obs = stack.push(obs["image"], obs["direction"])
-    next_done = torch.zeros(n)
-    ep_return, ep_length = np.zeros(n), np.zeros(n, np.int64)
-    global_step, start_time, row = 0, time.time(), {}
+    rollouts = Rollouts(envs, t_len, k, [int(s) for s in rng.integers(0, 2**31, n)])
+    start_time, row = time.time(), {}
 
     for update in range(1, num_updates + 1):
         if args.anneal_lr:
             optimizer.param_groups[0]["lr"] = (1.0 - (update - 1.0) / num_updates) * args.learning_rate
-        finished = []  # (return, length, success) of the episodes that end in this rollout
-        for step in range(t_len):
-            global_step += n
-            for key in obs_buf:
-                obs_buf[key][step] = next_obs[key]
-            dones[step] = next_done
-            with torch.no_grad():
-                action, logprob, _, value = agent.get_action_and_value(next_obs)
-            values[step], actions[step], logprobs[step] = value, action, logprob
-
-            obs, reward, terminated, truncated, _ = envs.step(action.numpy())
-            done = np.logical_or(terminated, truncated)
-            ep_return += reward
-            ep_length += 1
-            for i in np.flatnonzero(done):
-                finished.append((ep_return[i], int(ep_length[i]), bool(terminated[i] and reward[i] > 0)))
-            ep_return[done], ep_length[done] = 0.0, 0
-            rewards[step] = torch.as_tensor(reward, dtype=torch.float32)
-            next_done = torch.as_tensor(done, dtype=torch.float32)
-            next_obs = stack.push(obs["image"], obs["direction"], next_done)
-
+        finished = rollouts.collect(agent)
         with torch.no_grad():
-            advantages, returns = gae(rewards, values, dones, agent.get_value(next_obs), next_done, args)
-        b_obs = {key: value.flatten(0, 1) for key, value in obs_buf.items()}
-        b_returns, b_values = returns.flatten(), values.flatten()
-        batch = {
-            "obs": b_obs, "actions": actions.flatten().long(), "logprobs": logprobs.flatten(),
-            "advantages": advantages.flatten(), "returns": b_returns, "values": b_values,
-        }  # fmt: skip
+            next_value = agent.get_value(rollouts.next_obs)
+            advantages, returns = gae(
+                rollouts.rewards, rollouts.values, rollouts.dones, next_value, rollouts.next_done, args
+            )
+        batch = rollouts.batch(advantages, returns)
         update_stats = ppo_update(agent, optimizer, args, batch)
 
+        b_returns, b_values = batch["returns"], batch["values"]
         var_y = b_returns.var().item()
         explained_var = math.nan if var_y == 0 else 1 - (b_returns - b_values).var().item() / var_y
         rets = [f[0] for f in finished]
         row = {
             "update": update,
-            "env_steps": global_step,
+            "env_steps": rollouts.steps,
             "episodes": len(finished),
             "success_rate": float(np.mean([f[2] for f in finished])) if finished else None,
             "mean_return": float(np.mean(rets)) if finished else None,
@@ -391,7 +360,7 @@ def main(args: Args) -> dict:
             **update_stats,
             "explained_variance": None if math.isnan(explained_var) else explained_var,
             "lr": optimizer.param_groups[0]["lr"],
-            "sps": int(global_step / (time.time() - start_time)),
+            "sps": int(rollouts.steps / (time.time() - start_time)),
         }
         if out is not None:
             jsonl.write(json.dumps(row) + "\n")
@@ -400,7 +369,7 @@ def main(args: Args) -> dict:
         if not args.quiet:
             sr = "-" if row["success_rate"] is None else f"{row['success_rate']:.2f}"
             print(
-                f"update {update}/{num_updates} steps {global_step} episodes {len(finished)} success {sr} "
+                f"update {update}/{num_updates} steps {rollouts.steps} episodes {len(finished)} success {sr} "
                 f"v_loss {row['value_loss']:.4f} kl {row['approx_kl']:.4f} sps {row['sps']}",
                 flush=True,
             )
