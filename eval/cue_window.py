@@ -52,11 +52,20 @@ def cue_window(manifest: Manifest, store: LocalStore, stack: int = 5) -> dict:
         f"A {stack}-frame stack holds the cue at the decision in {share:.0%} of them; in the others it "
         "must guess the side, as single-state does (50%)."
     )
+    # A stack of k frames holds the cue at the choice in share(k) of the episodes and guesses the rest, so
+    # no k-frame policy can beat share(k) + (1 - share(k)) / 2 there: success against k without training.
+    by_k = {k: float((needed <= k).mean()) for k in range(1, high + 2)} if len(needed) else {}
+    rows = [f"| {k} | {v:.0%} | {v + (1 - v) / 2:.0%} |" for k, v in by_k.items()]
+    text += (
+        "\n\n| stack k | episodes whose stack holds the cue at the choice | best success possible |\n"
+        "|---|---|---|\n" + "\n".join(rows)
+    )
     return {
         "cue_window": {
             "frames_needed": seed_stats([float(x) for x in needed]),
             "stack": stack,
             "share_stack_sees_cue": share,
+            "share_by_stack_size": by_k,
             "text": text,
         }
     }

@@ -73,4 +73,9 @@ def test_cue_window_shows_why_a_5_frame_stack_fails_on_s11_but_not_s7(store):
         window = cue_window(made, store)["cue_window"]
         assert window["frames_needed"]["n"] == 40  # the cue is seen, and a decision made, in every episode
         shares[env] = window["share_stack_sees_cue"]
+        by_k = window["share_by_stack_size"]
+        assert (
+            by_k[5] == shares[env] and list(by_k.values()) == sorted(by_k.values()) and by_k[max(by_k)] == 1
+        )
+        assert "| 5 |" in window["text"]
     assert shares["memory-s11"] == 0.0 and shares["memory-s7"] > 0.5
