@@ -15,6 +15,7 @@ import shlex
 import shutil
 import time
 from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -235,10 +236,12 @@ def train_all(configs: Sequence[TrainConfig], store: LocalStore, jobs: int, prog
             train(config, store, progress=progress, command=train_command(config))
         return
     work = functools.partial(_train_in_child, store_root=str(store.root))
-    with mp.get_context("spawn").Pool(min(jobs, len(configs))) as pool:
-        done = pool.imap_unordered(work, configs)
-        for _ in tqdm(done, total=len(configs), unit="run", desc="training runs", disable=not progress):
-            pass
+    with ProcessPoolExecutor(min(jobs, len(configs)), mp_context=mp.get_context("spawn")) as pool:
+        runs = [pool.submit(work, config) for config in configs]
+        for run in tqdm(
+            as_completed(runs), total=len(runs), unit="run", desc="training runs", disable=not progress
+        ):
+            run.result()  # a failed run stops the study with its error
 
 
 def run_study(
