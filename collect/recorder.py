@@ -58,12 +58,6 @@ class FullStateCallback:
         carried = base.carrying.encode() if base.carrying is not None else EMPTY_CARRY
         out[cells:] = (x, y, base.agent_dir, *carried)
 
-    def __call__(self, env: gym.Env, last_action: int | None) -> np.ndarray:
-        base = env if isinstance(env, MiniGridEnv) else env.unwrapped
-        out = np.empty(self.size(base), dtype=np.uint8)
-        self.write(base, last_action, out)
-        return out
-
 
 class EpisodeRecorder(gym.Wrapper):
     """Records every step of a MiniGrid env; ``pop_episode()`` returns the finished ``Episode``.
