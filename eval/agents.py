@@ -21,6 +21,7 @@ from lerobot.policies.factory import get_policy_class
 
 import policies  # noqa: F401  (registers the pomdp policy configs with LeRobot)
 from collect.experts import make_expert
+from policies.common.batch import env_step_batch
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.schema import ACTION, DIRECTION, ENV_STATE, FPS, GRID
 
@@ -204,11 +205,7 @@ class PolicyAgent:
     @torch.no_grad()
     def act(self, obs, envs, active) -> np.ndarray:
         b = obs["image"].shape[0]
-        batch = {
-            GRID: torch.from_numpy(obs["image"]).to(self._device),
-            DIRECTION: torch.as_tensor(obs["direction"], dtype=torch.int64).reshape(b, 1).to(self._device),
-            "timestamp": torch.full((b, 1), self._step / self.fps, dtype=torch.float32, device=self._device),
-        }
+        batch = env_step_batch(obs, self._step, self.fps, self._device)
         self._step += 1
         return self.policy.select_action(batch).reshape(b).cpu().numpy().astype(np.int64)
 

@@ -12,8 +12,9 @@ import torch
 
 from collect.experts.base import make_expert
 from collect.experts.learnable_env import Trajectory
+from policies.common.batch import env_step_batch
 from pomdp_datasets.errors import BadInputError
-from pomdp_datasets.schema import DIRECTION, FPS, GRID
+from pomdp_datasets.schema import FPS
 
 
 class LearnerRollouts:
@@ -96,11 +97,7 @@ class LearnerRollouts:
     @torch.no_grad()
     def act(self, obs, envs, active) -> np.ndarray:
         b = obs["image"].shape[0]
-        batch = {
-            GRID: torch.from_numpy(obs["image"]).to(self._device),
-            DIRECTION: torch.as_tensor(obs["direction"], dtype=torch.int64).reshape(b, 1).to(self._device),
-            "timestamp": torch.full((b, 1), self._step / self.fps, dtype=torch.float32, device=self._device),
-        }
+        batch = env_step_batch(obs, self._step, self.fps, self._device)
         self._step += 1
         logits = self.policy.select_action_logits(batch)  # (B, 7)
         if self.sample:

@@ -191,3 +191,16 @@ def parse_step(batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
     if grid.dim() != 4 or tuple(grid.shape[1:]) != VIEW_SHAPE:
         raise ValueError(f"select_action takes one step, {GRID} (B, 7, 7, 3); got {tuple(grid.shape)}")
     return grid.long(), _time_major(batch[DIRECTION], grid.shape[0], 1, DIRECTION)[:, 0].long()
+
+
+def env_step_batch(obs: dict, step: int, fps: float, device: torch.device | str) -> dict[str, Tensor]:
+    """The ``select_action`` batch of one step of B vector envs' observations (``image``, ``direction``).
+
+    ``timestamp`` is ``step / fps`` for every row: the envs run in lockstep from a common reset.
+    """
+    b = obs["image"].shape[0]
+    return {
+        GRID: torch.from_numpy(obs["image"]).to(device),
+        DIRECTION: torch.as_tensor(obs["direction"], dtype=torch.int64).reshape(b, 1).to(device),
+        TIMESTAMP: torch.full((b, 1), step / fps, dtype=torch.float32, device=device),
+    }
