@@ -263,8 +263,8 @@ def main(args: Args) -> dict:
         if args.anneal_lr:
             optimizer.param_groups[0]["lr"] = (1.0 - (update - 1.0) / num_updates) * args.learning_rate
         finished = rollouts.collect(agent)  # (env return, length, success): logged only, never a reward
-        b_obs = {key: value.flatten(0, 1) for key, value in rollouts.obs.items()}
-        b_actions = rollouts.actions.flatten().long()
+        batch = rollouts.flat()
+        b_obs, b_actions = batch["obs"], batch["actions"]
         disc_stats = {"updated": 0}
         if (update - 1) % args.disc_every == 0:
             disc_stats = update_discriminator(disc, disc_opt, expert, (b_obs, b_actions), args, gen)
@@ -276,7 +276,8 @@ def main(args: Args) -> dict:
             advantages, returns = gae(
                 rewards, rollouts.values, rollouts.dones, next_value, rollouts.next_done, args
             )
-        ppo_stats = ppo_update(agent, optimizer, args, rollouts.batch(advantages, returns))
+        batch.update(advantages=advantages.flatten(), returns=returns.flatten())
+        ppo_stats = ppo_update(agent, optimizer, args, batch)
 
         row = {
             "update": update,

@@ -292,14 +292,13 @@ class Rollouts:
             self.next_obs = self.stack.push(obs["image"], obs["direction"], self.next_done)
         return finished
 
-    def batch(self, advantages: Tensor, returns: Tensor) -> dict:
-        """The rollout flattened to (T * N, ...), as :func:`ppo_update` takes it."""
+    def flat(self) -> dict:
+        """The rollout flattened to (T * N, ...): ``obs``, ``actions``, ``logprobs``, ``values``; add
+        ``advantages`` and ``returns`` for :func:`~policies.ppo.update.ppo_update`."""
         return {
             "obs": {key: value.flatten(0, 1) for key, value in self.obs.items()},
             "actions": self.actions.flatten().long(),
             "logprobs": self.logprobs.flatten(),
-            "advantages": advantages.flatten(),
-            "returns": returns.flatten(),
             "values": self.values.flatten(),
         }
 
@@ -343,7 +342,7 @@ def main(args: Args) -> dict:
             advantages, returns = gae(
                 rollouts.rewards, rollouts.values, rollouts.dones, next_value, rollouts.next_done, args
             )
-        batch = rollouts.batch(advantages, returns)
+        batch = {**rollouts.flat(), "advantages": advantages.flatten(), "returns": returns.flatten()}
         update_stats = ppo_update(agent, optimizer, args, batch)
 
         b_returns, b_values = batch["returns"], batch["values"]
