@@ -20,16 +20,17 @@ from collect.envs import check_start, get_task, make_env
 from collect.experts import Expert, make_expert
 from collect.recorder import EpisodeRecorder
 from pomdp_datasets import schema
-from pomdp_datasets.episode import Episode, EpisodeBatch
+from pomdp_datasets.episode import EpisodeBatch
 from pomdp_datasets.errors import BadInputError, InterruptedByUser
 from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.refs import check_name
 from pomdp_datasets.store import LocalStore
 from pomdp_datasets.v3_writer import V3Writer
 
-# Episodes per task sent to a worker: small enough that no worker idles long at the end waiting for
-# the last one, large enough that sending them costs nothing next to running them.
+# Episodes per task sent to a worker: large enough that sending them costs nothing next to running them.
+# Tasks shrink towards the end (to MIN_CHUNK) so that the workers finish at about the same time.
 MAX_CHUNK = 64
+MIN_CHUNK = 4
 
 
 @dataclass(frozen=True)
@@ -127,13 +128,24 @@ def validate(request: CollectRequest) -> None:
     check_name(request.dataset_name)
 
 
+def chunk_bounds(episodes: int, workers: int) -> list[tuple[int, int]]:
+    """Contiguous ``(first, end)`` task bounds covering ``episodes``: guided scheduling, each task a
+    quarter of an even share of what is left, between ``MIN_CHUNK`` and ``MAX_CHUNK`` episodes."""
+    bounds, first = [], 0
+    while first < episodes:
+        size = min(MAX_CHUNK, max(MIN_CHUNK, -(-(episodes - first) // (4 * workers))))
+        bounds.append((first, min(episodes, first + size)))
+        first += size
+    return bounds
+
+
 def episode_seeds(seed: int, episodes: int) -> list[int]:
     """Reset seeds of a collection's episodes: distinct streams per root seed, prefix-stable in count."""
     return [int(s) for s in np.random.SeedSequence(seed).generate_state(episodes, dtype=np.uint32)]
 
 
-def run_episode(env: EpisodeRecorder, expert: Expert, seed: int) -> Episode:
-    """Reset to ``seed``, let the expert act until the episode ends, return the recording."""
+def run_episode(env: EpisodeRecorder, expert: Expert, seed: int) -> None:
+    """Reset to ``seed`` and let the expert act until the episode ends; ``env`` keeps the recording."""
     env.reset(seed=seed)
     base = env.unwrapped  # the property walks the wrapper chain: once per episode, not per step
     expert.reset(base)
@@ -141,7 +153,6 @@ def run_episode(env: EpisodeRecorder, expert: Expert, seed: int) -> Episode:
     while not done:
         _, _, terminated, truncated, _ = env.step(expert.act(base))
         done = terminated or truncated
-    return env.pop_episode()
 
 
 @functools.cache
@@ -154,7 +165,9 @@ def _run_chunk(request: CollectRequest, seeds: Sequence[int]) -> EpisodeBatch:
     env, expert = _worker_setup(
         request.env, request.start, request.expert, json.dumps(request.expert_params, sort_keys=True)
     )
-    return EpisodeBatch.from_episodes([run_episode(env, expert, seed) for seed in seeds])
+    for seed in seeds:
+        run_episode(env, expert, seed)
+    return env.pop_batch()
 
 
 @contextlib.contextmanager
@@ -166,8 +179,7 @@ def episode_chunks(request: CollectRequest, seeds: Sequence[int]) -> Iterator[It
     started on entry, before the caller starts threads (a progress bar's monitor): forking a process
     that has threads can deadlock the child (so the bar is a :class:`QuietBar`).
     """
-    size = max(1, min(MAX_CHUNK, len(seeds) // (request.workers * 8) or 1))
-    chunks = [seeds[i : i + size] for i in range(0, len(seeds), size)]
+    chunks = [seeds[first:end] for first, end in chunk_bounds(len(seeds), request.workers)]
     # Not multiprocessing.Pool: its worker-handler thread also waits on the result pipe, so while a large
     # result is being read it spins, costing the caller ~7 us of CPU per frame. The executor's one
     # manager thread waits on the pipe and reads it itself. With fork it starts every worker up front.
@@ -270,6 +282,7 @@ def collect(
                 bar.update(len(chunk))
         info = writer.finalize()
         expert_params = make_expert(request.expert, request.env, **request.expert_params).params()
+        git_commit = _git_commit()
 
         def make_manifest(version: str) -> Manifest:
             return Manifest(
@@ -288,7 +301,7 @@ def collect(
                 success_rate=successes / len(lengths),
                 mean_length=float(np.mean(lengths)),
                 package_version=package_version(),
-                git_commit=_git_commit(),
+                git_commit=git_commit,
                 created=datetime.now(UTC).isoformat(timespec="seconds"),
                 command=list(command if command is not None else sys.argv),
                 lerobot_codebase_version=schema.CODEBASE_VERSION,

@@ -1,4 +1,4 @@
-"""Record a MiniGrid env's steps as an ``Episode``: a ``gym.Wrapper`` plus a small step callback."""
+"""Record a MiniGrid env's steps: a ``gym.Wrapper`` that keeps episodes until they are popped as columns."""
 
 import itertools
 from typing import Any
@@ -9,10 +9,10 @@ from minigrid.core.actions import Actions
 from minigrid.core.constants import OBJECT_TO_IDX
 from minigrid.minigrid_env import MiniGridEnv
 
-from pomdp_datasets.episode import Episode
+from pomdp_datasets.episode import Episode, EpisodeBatch
 
-# Only these actions can change the grid (a key picked up or dropped, a door opened or unlocked);
-# after any other action the cached full-grid encoding is still exact.
+# Only these actions can change the grid or what the agent carries (a key picked up or dropped, a door
+# opened or unlocked); after any other action the last full-grid encoding is still exact.
 GRID_CHANGING_ACTIONS = frozenset({Actions.pickup, Actions.drop, Actions.toggle})
 EMPTY_CARRY = (0, 0, 0)
 EMPTY_CELL = (OBJECT_TO_IDX["empty"], 0, 0)
@@ -31,110 +31,121 @@ def encode_grid(grid) -> np.ndarray:
     return flat.reshape(grid.height, grid.width, 3).transpose(1, 0, 2)
 
 
-class FullStateCallback:
-    """Writes the full-state vector: the whole grid's encoding, then agent x, y, direction, carried object.
-
-    ``Grid.encode`` costs about as much as an env step, so the grid part is re-encoded only after an
-    action that can change the grid.
-    """
-
-    def __init__(self) -> None:
-        self._grid_code: np.ndarray | None = None
-
-    def reset(self, env: gym.Env) -> None:
-        self._grid_code = encode_grid(env.unwrapped.grid).reshape(-1)
-
-    def size(self, env: gym.Env) -> int:
-        base = env.unwrapped
-        return base.width * base.height * 3 + 6
-
-    def write(self, base: MiniGridEnv, last_action: int | None, out: np.ndarray) -> None:
-        """Write the state of ``base`` (the unwrapped env) into ``out``, after ``last_action``."""
-        if self._grid_code is None or last_action in GRID_CHANGING_ACTIONS:
-            self.reset(base)
-        cells = self._grid_code.shape[0]
-        out[:cells] = self._grid_code
-        x, y = base.agent_pos
-        carried = base.carrying.encode() if base.carrying is not None else EMPTY_CARRY
-        out[cells:] = (x, y, base.agent_dir, *carried)
-
-
 class EpisodeRecorder(gym.Wrapper):
-    """Records every step of a MiniGrid env; ``pop_episode()`` returns the finished ``Episode``.
+    """Records every step of a MiniGrid env, episode after episode, until ``pop_batch()`` returns them.
 
     A frame holds the observation the action was chosen from, the action, and the reward/done/success
     that followed (LeRobot's ``next.*`` convention); the observation after the last step is not stored.
-    Steps are written into arrays kept from episode to episode (grown when an episode outlasts them),
-    so a step costs a few array stores and an episode one copy per field.
+    The full state of a frame is the whole grid's encoding, then agent x, y, direction and the carried
+    object. The grid part is encoded at reset and again only after an action that can change the grid;
+    a step appends the agent's pose and which encoding holds, so a step costs a few list appends and the
+    columns are built once per batch.
     """
 
     def __init__(self, env: gym.Env):
         super().__init__(env)
-        self._full_state = FullStateCallback()
         self._base: MiniGridEnv = env.unwrapped
-        self._t = 0
-        self._buffers: dict[str, np.ndarray] = {}
         self._obs: dict[str, Any] | None = None
-        self._seed: int | None = None
-        self._mission = ""
+        self._clear()
 
-    def _allocate(self, capacity: int) -> None:
-        view = self.env.observation_space["image"].shape
-        old, self._buffers = (
-            self._buffers,
-            {
-                "grid": np.empty((capacity, *view), dtype=np.uint8),
-                "direction": np.empty(capacity, dtype=np.int64),
-                "env_state": np.empty((capacity + 1, self._full_state.size(self._base)), dtype=np.uint8),
-                "action": np.empty(capacity, dtype=np.int64),
-                "reward": np.empty(capacity, dtype=np.float32),
-                "done": np.empty(capacity, dtype=bool),
-                "success": np.empty(capacity, dtype=bool),
-            },
-        )
-        for name, values in old.items():  # a longer episode than the buffers: keep its steps so far
-            self._buffers[name][: len(values)] = values
+    def _clear(self) -> None:
+        self._seeds: list[int | None] = []
+        self._tasks: list[str] = []
+        self._lengths: list[int] = []
+        self._views: list[np.ndarray] = []
+        self._directions: list[int] = []
+        self._poses: list[tuple[int, int, int]] = []
+        self._actions: list[int] = []
+        self._rewards: list[float] = []
+        self._terminated: list[bool] = []
+        self._truncated: list[bool] = []
+        self._grid_codes: list[np.ndarray] = []  # one per grid version
+        self._carried: list[tuple[int, int, int]] = []
+        self._versions: list[int] = []  # per step: the grid version it was taken in
+        self._version = -1
+
+    def _encode_grid(self) -> None:
+        base = self._base
+        self._grid_codes.append(encode_grid(base.grid).reshape(-1))
+        self._carried.append(base.carrying.encode() if base.carrying is not None else EMPTY_CARRY)
+        self._version = len(self._grid_codes) - 1
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
-        width = self._full_state.size(self._base)
-        if not self._buffers or self._buffers["env_state"].shape[1] != width:
-            self._buffers = {}
-            self._allocate(max(1, self._base.max_steps))
-        self._t = 0
-        self._seed = seed
+        if self._lengths and self._lengths[-1] == 0:  # reset again before any step: forget that one
+            del self._seeds[-1], self._tasks[-1], self._lengths[-1]
+        self._seeds.append(seed)
+        self._tasks.append(obs["mission"])
+        self._lengths.append(0)
+        self._encode_grid()
         self._obs = obs
-        self._mission = obs["mission"]
-        self._full_state.reset(self._base)
-        self._full_state.write(self._base, None, self._buffers["env_state"][0])
         return obs, info
 
     def step(self, action):
-        if self._obs is None:
-            raise RuntimeError("call reset() before step()")
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        t, buffers = self._t, self._buffers
-        if t == len(buffers["action"]):
-            self._allocate(2 * len(buffers["action"]))
-            buffers = self._buffers
         last = self._obs
-        buffers["grid"][t] = last["image"]
-        buffers["direction"][t] = last["direction"]
-        buffers["action"][t] = action
-        buffers["reward"][t] = reward
-        buffers["done"][t] = terminated or truncated
-        buffers["success"][t] = terminated and reward > 0
-        self._full_state.write(self._base, int(action), buffers["env_state"][t + 1])
-        self._obs, self._t = obs, t + 1
+        if last is None:
+            raise RuntimeError("call reset() before step()")
+        base = self._base
+        x, y = base.agent_pos
+        self._poses.append((x, y, base.agent_dir))
+        self._versions.append(self._version)
+        self._views.append(last["image"])
+        self._directions.append(last["direction"])
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self._actions.append(action)
+        self._rewards.append(reward)
+        self._terminated.append(terminated)
+        self._truncated.append(truncated)
+        self._lengths[-1] += 1
+        if action in GRID_CHANGING_ACTIONS:
+            self._encode_grid()
+        self._obs = obs
         return obs, reward, terminated, truncated, info
 
-    def pop_episode(self) -> Episode:
-        """The steps recorded since the last reset, as an ``Episode`` (copies, not views)."""
-        if self._t == 0 or self._seed is None:
+    def pop_batch(self) -> EpisodeBatch:
+        """Every episode recorded since the last pop, in order, as one :class:`EpisodeBatch` (new arrays).
+
+        The episode in progress ends here: the next step needs a ``reset()`` first.
+
+        Raises:
+            RuntimeError: Nothing was recorded, or an episode was reset without a seed.
+        """
+        if self._lengths and self._lengths[-1] == 0:
+            del self._seeds[-1], self._tasks[-1], self._lengths[-1]
+        if not self._lengths or None in self._seeds:
             raise RuntimeError("no recorded steps: reset(seed=...) and step() first")
-        t, self._t = self._t, 0
-        return Episode(
-            seed=self._seed,
-            task=self._mission,
-            **{name: values[:t].copy() for name, values in self._buffers.items()},
+        versions = np.array(self._versions, dtype=np.intp)
+        grid_codes = np.stack(self._grid_codes)
+        cells = grid_codes.shape[1]
+        env_state = np.empty((len(versions), cells + 6), dtype=np.uint8)
+        env_state[:, :cells] = grid_codes[versions]
+        env_state[:, cells : cells + 3] = self._poses
+        env_state[:, cells + 3 :] = np.array(self._carried, dtype=np.uint8)[versions]
+        reward = np.array(self._rewards, dtype=np.float32)
+        terminated = np.array(self._terminated, dtype=bool)
+        batch = EpisodeBatch(
+            seeds=np.array(self._seeds, dtype=np.int64),
+            tasks=tuple(self._tasks),
+            lengths=np.array(self._lengths, dtype=np.int64),
+            grid=np.stack(self._views),
+            direction=np.array(self._directions, dtype=np.int64),
+            env_state=env_state,
+            action=np.array(self._actions, dtype=np.int64),
+            reward=reward,
+            done=terminated | np.array(self._truncated, dtype=bool),
+            success=terminated & (reward > 0),
         )
+        self._clear()
+        self._obs = None
+        return batch
+
+    def pop_episode(self) -> Episode:
+        """The one episode recorded since the last pop (see :meth:`pop_batch`).
+
+        Raises:
+            RuntimeError: Nothing was recorded, or more than one episode was.
+        """
+        batch = self.pop_batch()
+        if len(batch) != 1:
+            raise RuntimeError(f"{len(batch)} episodes were recorded since the last pop; use pop_batch()")
+        return batch.episodes()[0]

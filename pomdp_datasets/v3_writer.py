@@ -35,10 +35,12 @@ DATA_FILES_SIZE_IN_MB = 100
 # disk depend only on the episodes, never on how a caller happened to batch them. Small enough that the
 # last, partial batch (written when the collection has ended) takes little time.
 WRITE_BATCH_EPISODES = 256
-# meta/episodes: per-episode stats of every feature dimension (~12 KB of float64 an episode on Memory
-# S11), mostly repeated values. zstd over dictionary pages stores ~0.15 KB an episode; snappy 0.24 KB
-# and no dictionary 0.5-0.9 KB, ~1-2 us a frame faster to write (measured, 2-core box).
-EPISODES_PARQUET_OPTIONS = {"compression": "zstd"}
+# meta/episodes: per-episode stats of every feature dimension, ~12 KB of float64 an episode on Memory
+# S11, which makes it larger than the frames. Encoding them costs more than anything else the writer does:
+# zstd over dictionary pages stores ~0.15 KB an episode at ~3.6 us a collected frame, lz4 without
+# dictionaries ~0.5 KB at ~1.6 us (measured, 2-core box). Parquet's own min/max page statistics are of no
+# use to a reader of these files (none filters on them) and are not written.
+EPISODES_PARQUET_OPTIONS = {"compression": "lz4", "use_dictionary": False, "write_statistics": False}
 VIDEO_FILES_SIZE_IN_MB = 200
 
 
@@ -132,7 +134,7 @@ class V3Writer:
                 if len(self.features[f.name]["shape"]) == 1 and self.features[f.name]["shape"][0] == 1
             ]
             self._writer = pq.ParquetWriter(
-                path, self.arrow_schema, compression="zstd", use_dictionary=scalars
+                path, self.arrow_schema, compression="zstd", use_dictionary=scalars, write_statistics=False
             )
         return self._writer
 
@@ -241,7 +243,8 @@ class V3Writer:
             {"task_index": list(self._tasks.values())}, index=pd.Index(self._tasks, name="task")
         )
         tasks.to_parquet(self.root / TASKS_PATH)
-        self._write_json(STATS_PATH, {key: acc.result() for key, acc in self._stats.items()})
+        # Compact: json's C encoder (indent=None) is ~10x faster on these long lists.
+        self._write_json(STATS_PATH, {key: acc.result() for key, acc in self._stats.items()}, indent=None)
         info = {
             "codebase_version": schema.CODEBASE_VERSION,
             "fps": self.fps,
@@ -260,10 +263,10 @@ class V3Writer:
         self._write_json(INFO_PATH, info)
         return info
 
-    def _write_json(self, relative: str, content: dict) -> None:
+    def _write_json(self, relative: str, content: dict, indent: int | None = 4) -> None:
         path = self.root / relative
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(content, indent=4) + "\n")
+        path.write_text(json.dumps(content, indent=indent) + "\n")
 
 
 def column_to_numpy(column: pa.ChunkedArray, shape: Sequence[int]) -> np.ndarray:

@@ -128,3 +128,15 @@ def test_fast_grid_encoding_equals_minigrids(task):
         for action in (2, 3, 5, 1, 2, 2, 3, 5):  # pickups and toggles change DoorKey's grid
             env.step(action)
             np.testing.assert_array_equal(encode_grid(env.unwrapped.grid), env.unwrapped.grid.encode())
+
+
+@pytest.mark.parametrize("episodes, workers", [(1, 1), (10, 2), (4000, 2), (1001, 3)])
+def test_tasks_cover_every_episode_once_and_shrink_towards_the_end(episodes, workers):
+    from collect.collector import MAX_CHUNK, MIN_CHUNK, chunk_bounds
+
+    bounds = chunk_bounds(episodes, workers)
+    assert bounds[0][0] == 0 and bounds[-1][1] == episodes
+    assert all(end == first for (_, end), (first, _) in zip(bounds[:-1], bounds[1:], strict=True))
+    sizes = [end - first for first, end in bounds]
+    assert max(sizes) <= MAX_CHUNK and sizes == sorted(sizes, reverse=True)
+    assert all(size <= MIN_CHUNK for size in sizes[-workers:])  # no worker is left with a long last task

@@ -46,18 +46,47 @@ def test_recording_equals_a_plain_loop(task):
             np.testing.assert_array_equal(getattr(episode, name), np.array(values), err_msg=name)
 
 
-def test_an_episode_longer_than_the_buffers_keeps_every_step():
-    env = make_env("memory-s11")
+def test_a_batch_holds_each_episode_as_recorded_alone():
+    task = "doorkey-8x8"  # pickups and toggles: the grid part of the state changes within episodes
+    alone = EpisodeRecorder(make_env(task))
+    together = EpisodeRecorder(make_env(task))
+    expected = []
+    for seed in range(4):
+        for recorder in (alone, together):
+            recorder.reset(seed=seed)
+            for action in ACTIONS[: 5 + seed]:
+                recorder.step(action)
+        expected.append(alone.pop_episode())
+    together.reset(seed=99)  # reset again before any step: that episode is not kept
+    batch = together.pop_batch()
+    assert list(batch.seeds) == [0, 1, 2, 3] and list(batch.lengths) == [5, 6, 7, 8]
+    for got, want in zip(batch.episodes(), expected, strict=True):
+        for name in ("grid", "direction", "env_state", "action", "reward", "done", "success"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
+
+
+def test_a_long_episode_keeps_every_step():
+    env = make_env("memory-s11", max_steps=100)
     recorder = EpisodeRecorder(env)
-    env.unwrapped.max_steps = 3  # the buffers are sized from this at the first reset...
     recorder.reset(seed=0)
-    env.unwrapped.max_steps = 100  # ...then the episode runs past it
     for _ in range(20):
         recorder.step(0)  # turning left never ends the episode
     episode = recorder.pop_episode()
     assert len(episode) == 20
     np.testing.assert_array_equal(episode.direction, (episode.direction[0] - np.arange(20)) % 4)
     np.testing.assert_array_equal(episode.env_state[:, -4], episode.direction)
+
+
+def test_pop_needs_steps_and_ends_the_episode():
+    recorder = EpisodeRecorder(make_env("memory-s11"))
+    recorder.reset(seed=0)
+    with pytest.raises(RuntimeError, match="no recorded steps"):
+        recorder.pop_batch()
+    recorder.reset(seed=0)
+    recorder.step(2)
+    recorder.pop_batch()
+    with pytest.raises(RuntimeError, match="reset"):
+        recorder.step(2)
 
 
 def test_popped_episodes_do_not_share_memory():
