@@ -37,3 +37,16 @@ def test_episode_and_dataset_stats_match_numpy(shape, constant_share):
     assert result["count"] == [values.shape[0]]
     for name, q in stats.QUANTILES.items():
         np.testing.assert_allclose(result[name], np.quantile(everything, q, axis=0), err_msg=name)
+
+
+@pytest.mark.parametrize("columns", [3, 369], ids=["narrow", "wide"])
+def test_varying_columns_finds_columns_that_change_late_or_early(columns):
+    rng = np.random.default_rng(1)
+    rows = np.full((500, columns), 7, dtype=np.uint8)
+    late, early, everywhere = 0, columns // 2, columns - 1
+    rows[499, late] = 8  # changes only in the last row, past any sample of the first rows
+    rows[1, early] = 6
+    rows[:, everywhere] = rng.integers(0, 3, 500)
+    expected = np.flatnonzero((rows != rows[0]).any(axis=0))
+    np.testing.assert_array_equal(stats.varying_columns(rows), expected)
+    assert set(expected) == {late, early, everywhere}
