@@ -6,7 +6,8 @@ Targets: >= 0.8x the replay rate with one process, >= 1.7x it with ``--workers 2
 
 ``collect`` runs episodes in ``--workers`` forked processes and writes in the calling process, so
 ``--workers 1`` is one episode process with the writing beside it; the CPU time per frame (all processes)
-says what that costs in total.
+says what that costs in total. A last row runs the same episodes in the same two workers and drops them
+unwritten: what collection would reach if writing were free.
 
     python benchmarks/bench_collect.py [--env memory-s11] [--start left_room] [--episodes 4000]
 """
@@ -22,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
-from collect.collector import CollectRequest, collect
+from collect.collector import CollectRequest, collect, episode_chunks
 from collect.envs import make_env
 from pomdp_datasets.store import LocalStore
 
@@ -39,6 +40,15 @@ def timed_collect(request: CollectRequest, store: LocalStore) -> tuple[float, fl
     start, cpu = time.perf_counter(), cpu_seconds()
     manifest = collect(request, store, progress=False, command=["bench"])
     return time.perf_counter() - start, cpu_seconds() - cpu, manifest.frames, manifest.ref
+
+
+def timed_episodes(request: CollectRequest) -> tuple[float, float, int]:
+    """The collection's episodes alone: the same worker processes, every batch dropped unwritten."""
+    start, cpu, frames = time.perf_counter(), cpu_seconds(), 0
+    with episode_chunks(request, request.seeds()) as chunks:
+        for chunk in chunks:
+            frames += chunk.frames
+    return time.perf_counter() - start, cpu_seconds() - cpu, frames
 
 
 def replay(
@@ -70,8 +80,9 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=4000)
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
-    rates: dict[str, list[float]] = {"replay": [], "collect_1": [], "collect_2": []}
-    cpu_per_frame: dict[str, list[float]] = {"replay": [], "collect_1": [], "collect_2": []}
+    runs = ("replay", "collect_1", "collect_2", "episodes_2")
+    rates: dict[str, list[float]] = {run: [] for run in runs}
+    cpu_per_frame: dict[str, list[float]] = {run: [] for run in runs}
     with tempfile.TemporaryDirectory() as tmp:
         store = LocalStore(tmp)
         for _ in range(args.repeats):
@@ -82,6 +93,9 @@ def main() -> None:
                 seconds, cpu, frames, ref = timed_collect(request, store)
                 rates[f"collect_{workers}"].append(frames / seconds)
                 cpu_per_frame[f"collect_{workers}"].append(cpu / frames * 1e6)
+            seconds, cpu, frames = timed_episodes(request)
+            rates["episodes_2"].append(frames / seconds)
+            cpu_per_frame["episodes_2"].append(cpu / frames * 1e6)
             manifest = store.manifest(ref)
             seconds, cpu, frames = replay(
                 args.env, args.start, manifest.episode_seeds, episode_actions(store.path(ref))
@@ -100,6 +114,7 @@ def main() -> None:
         "load_average": os.getloadavg(),
         "ratio_1_worker": best["collect_1"] / best["replay"],
         "ratio_2_workers": best["collect_2"] / best["replay"],
+        "ratio_2_workers_nothing_written": best["episodes_2"] / best["replay"],
         # What two fully busy cores could give at the measured CPU cost of a collected frame.
         "cpu_bound_2_workers": 2 * cpu["replay"] / cpu["collect_2"],
         "targets": {"ratio_1_worker": 0.8, "ratio_2_workers": 1.7},
@@ -118,11 +133,14 @@ def main() -> None:
         "| >= 0.8x |",
         f"| DP collection, --workers 2 | {best['collect_2']:.0f} | {report['ratio_2_workers']:.2f}x "
         "| >= 1.7x |",
+        f"| DP episodes in 2 workers, nothing written | {best['episodes_2']:.0f} | "
+        f"{report['ratio_2_workers_nothing_written']:.2f}x | |",
     ]
     lines += [
         "",
         f"CPU time per frame (all processes): replay {cpu['replay']:.1f} us, collection "
-        f"{cpu['collect_1']:.1f} us (--workers 1), {cpu['collect_2']:.1f} us (--workers 2). With two cores "
+        f"{cpu['collect_1']:.1f} us (--workers 1), {cpu['collect_2']:.1f} us (--workers 2), of which "
+        f"{cpu['collect_2'] - cpu['episodes_2']:.1f} us writing. With two cores "
         f"fully busy at that cost, 2 workers could reach at most {report['cpu_bound_2_workers']:.2f}x the "
         "replay rate. "
         f"Load average during the run: {', '.join(f'{x:.2f}' for x in os.getloadavg())}.",
