@@ -39,7 +39,8 @@ class EpisodeRecorder(gym.Wrapper):
     The full state of a frame is the whole grid's encoding, then agent x, y, direction and the carried
     object. The grid part is encoded at reset and again only after an action that can change the grid;
     a step appends the agent's pose and which encoding holds, so a step costs a few list appends and the
-    columns are built once per batch.
+    columns are built once per batch. Views are kept by reference until then: the env must return a new
+    image array each step, as MiniGrid does.
     """
 
     def __init__(self, env: gym.Env):

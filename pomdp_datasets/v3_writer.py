@@ -127,7 +127,8 @@ class V3Writer:
             path = self.root / DATA_PATH.format(chunk_index=chunk, file_index=file)
             path.parent.mkdir(parents=True, exist_ok=True)
             # zstd, and dictionaries only for scalar columns: half snappy's size, and the
-            # (7, 7, 3) and full-state lists write ~40% faster without dictionary pages.
+            # (7, 7, 3) and full-state lists write ~40% faster without dictionary pages. No page
+            # statistics, as in meta/episodes.
             scalars = [
                 f.name
                 for f in self.arrow_schema
