@@ -174,65 +174,19 @@ def test_a2d_expert_on_a_learned_reward_sees_the_cue_and_succeeds(start, tmp_pat
 
 def test_collect_cli_runs_the_a2d_expert_with_defaults_and_json_params(tmp_path, capsys):
     store = tmp_path / "store"
-    assert (
-        collect_main(
-            [
-                "--env",
-                TASK,
-                "--expert",
-                "a2d",
-                "--start",
-                "aisle",
-                "--episodes",
-                "3",
-                "--store",
-                str(store),
-                "--quiet",
-            ]
+
+    def collect_a2d(*extra: str) -> int:
+        return collect_main(
+            ["--env", TASK, "--expert", "a2d", "--episodes", "3", "--store", str(store), *extra]
         )
-        == 0
-    )
+
+    assert collect_a2d("--start", "aisle", "--quiet") == 0
     assert capsys.readouterr().out.strip().endswith("memory-s11-a2d-aisle@r1")
     params = '{"look_steps": 4, "chooser": "fixed", "temperature": 0.5, "seed": 2}'
-    assert (
-        collect_main(
-            [
-                "--env",
-                TASK,
-                "--expert",
-                "a2d",
-                "--start",
-                "aisle",
-                "--episodes",
-                "3",
-                "--store",
-                str(store),
-                "--quiet",
-                "--expert-params",
-                params,
-            ]
-        )
-        == 0
-    )
+    assert collect_a2d("--start", "aisle", "--quiet", "--expert-params", params) == 0
     manifest = LocalStore(store).manifest("memory-s11-a2d-aisle@r2")
     assert manifest.expert_params["look_steps"] == 4 and manifest.expert_params["chooser"] == "fixed"
-    assert (
-        collect_main(
-            [
-                "--env",
-                TASK,
-                "--expert",
-                "a2d",
-                "--episodes",
-                "3",
-                "--store",
-                str(store),
-                "--expert-params",
-                '{"look_stepz": 4}',
-            ]
-        )
-        == 2
-    )
+    assert collect_a2d("--expert-params", '{"look_stepz": 4}') == 2
 
 
 # Rounds.
