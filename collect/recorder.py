@@ -71,10 +71,14 @@ class EpisodeRecorder(gym.Wrapper):
         self._carried.append(base.carrying.encode() if base.carrying is not None else EMPTY_CARRY)
         self._version = len(self._grid_codes) - 1
 
+    def _forget_stepless_episode(self) -> None:
+        """Drop the last episode if it was reset but never stepped (reset twice, or popped right away)."""
+        if self._lengths and self._lengths[-1] == 0:
+            del self._seeds[-1], self._tasks[-1], self._lengths[-1]
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
-        if self._lengths and self._lengths[-1] == 0:  # reset again before any step: forget that one
-            del self._seeds[-1], self._tasks[-1], self._lengths[-1]
+        self._forget_stepless_episode()
         self._seeds.append(seed)
         self._tasks.append(obs["mission"])
         self._lengths.append(0)
@@ -111,8 +115,7 @@ class EpisodeRecorder(gym.Wrapper):
         Raises:
             RuntimeError: Nothing was recorded, or an episode was reset without a seed.
         """
-        if self._lengths and self._lengths[-1] == 0:
-            del self._seeds[-1], self._tasks[-1], self._lengths[-1]
+        self._forget_stepless_episode()
         if not self._lengths or None in self._seeds:
             raise RuntimeError("no recorded steps: reset(seed=...) and step() first")
         versions = np.array(self._versions, dtype=np.intp)
