@@ -27,6 +27,7 @@ from pomdp_datasets.store import LocalStore
 from pomdp_datasets.v3_writer import INFO_PATH, column_to_numpy
 
 COLUMNS = (schema.GRID, schema.DIRECTION, schema.ACTION, "timestamp", "episode_index", "frame_index", "index")
+OPTIONAL_COLUMNS = (schema.ENV_STATE,)
 
 
 @dataclass(frozen=True)
@@ -43,6 +44,8 @@ class EpisodeTensors:
         starts: (E,) int64 index of each episode's first frame.
         lengths: (E,) int64 frames per episode.
         fps: The dataset's nominal frames per second.
+        environment_state: (N, S) uint8 privileged full states, or None for a dataset without them. Only
+            training reads them (belief targets); no policy input does.
     """
 
     grid: Tensor
@@ -54,6 +57,7 @@ class EpisodeTensors:
     starts: Tensor
     lengths: Tensor
     fps: int
+    environment_state: Tensor | None = None
 
     @property
     def num_frames(self) -> int:
@@ -75,7 +79,9 @@ class EpisodeTensors:
     def to(self, device: torch.device | str) -> "EpisodeTensors":
         """A copy on ``device`` (e.g. the GPU, so batches are gathered there)."""
         tensors = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "fps"}
-        return replace(self, **{name: tensor.to(device) for name, tensor in tensors.items()})
+        return replace(
+            self, **{name: None if tensor is None else tensor.to(device) for name, tensor in tensors.items()}
+        )
 
     @classmethod
     def from_folder(cls, folder: Path | str, verify: bool = True) -> "EpisodeTensors":
@@ -97,10 +103,12 @@ class EpisodeTensors:
         folder = Path(folder)
         info_bytes, data_bytes = _read_files(folder, verify)
         info = json.loads(info_bytes)
-        tables = [pq.read_table(pa.BufferReader(raw), columns=list(COLUMNS)) for raw in data_bytes]
-        table = pa.concat_tables(tables)
         features = info["features"]
-        arrays = {key: column_to_numpy(table.column(key), features[key]["shape"]) for key in COLUMNS}
+        columns = [*COLUMNS, *(key for key in OPTIONAL_COLUMNS if key in features)]
+        tables = [pq.read_table(pa.BufferReader(raw), columns=columns) for raw in data_bytes]
+        table = pa.concat_tables(tables)
+        arrays = {key: column_to_numpy(table.column(key), features[key]["shape"]) for key in columns}
+        state = arrays.get(schema.ENV_STATE)
         starts, lengths = _episode_bounds(arrays, int(info["total_frames"]), folder)
         return cls(
             grid=torch.from_numpy(arrays[schema.GRID].astype(np.uint8)),  # a copy: Arrow memory is read-only
@@ -112,6 +120,7 @@ class EpisodeTensors:
             starts=torch.from_numpy(starts),
             lengths=torch.from_numpy(lengths),
             fps=int(info["fps"]),
+            environment_state=None if state is None else torch.from_numpy(state.astype(np.uint8)),
         )
 
     @classmethod
@@ -131,6 +140,24 @@ class EpisodeTensors:
         """
         store = store if store is not None else LocalStore()
         return cls.from_folder(store.path(ref), verify=verify)
+
+
+def read_feature(folder: Path | str, key: str) -> np.ndarray:
+    """One feature of every frame of a dataset folder (any LeRobot v3 one), in ``index`` order: (N, *shape).
+
+    No manifest check: for a folder another tool wrote (lerobot-train's dataset root).
+
+    Raises:
+        PomdpError: If the folder is not a dataset or has no such feature.
+    """
+    folder = Path(folder)
+    info_bytes, data_bytes = _read_files(folder, verify=False)
+    features = json.loads(info_bytes)["features"]
+    if key not in features:
+        raise PomdpError(f"{folder} has no {key!r} feature; it has {sorted(features)}")
+    tables = [pq.read_table(pa.BufferReader(raw), columns=[key, "index"]) for raw in data_bytes]
+    table = pa.concat_tables(tables).sort_by("index")
+    return column_to_numpy(table.column(key), features[key]["shape"])
 
 
 def _read_files(folder: Path, verify: bool) -> tuple[bytes, list[bytes]]:
@@ -196,4 +223,4 @@ def _episode_bounds(arrays: dict[str, np.ndarray], total_frames: int, folder: Pa
     return starts.astype(np.int64), lengths.astype(np.int64)
 
 
-__all__ = ["EpisodeTensors"]
+__all__ = ["EpisodeTensors", "read_feature"]

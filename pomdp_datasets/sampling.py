@@ -10,6 +10,9 @@ Every batch follows the contract in ``policies/common/batch.py``; no Python runs
   step. Padded steps repeat the episode's last frame (what LeRobot's clamping gives for future deltas)
   and are flagged in ``observation.grid_is_pad`` and ``action_is_pad``.
 
+With ``state=True`` a batch also holds the privileged ``observation.environment_state`` of every supervised
+step (training's belief targets): of each window's last frame, (B, S), or of every episode step, (B, T, S).
+
 An epoch visits every item (frame, or episode) exactly once, in an order drawn from ``(seed, epoch)``
 alone, so any epoch can be reproduced on its own, on any device. Iterating a sampler runs its next epoch.
 
@@ -25,7 +28,7 @@ import torch
 from torch import Tensor
 
 from pomdp_datasets.loader import EpisodeTensors
-from pomdp_datasets.schema import ACTION, DIRECTION, GRID
+from pomdp_datasets.schema import ACTION, DIRECTION, ENV_STATE, GRID
 
 GRID_IS_PAD = f"{GRID}_is_pad"
 DIRECTION_IS_PAD = f"{DIRECTION}_is_pad"
@@ -50,16 +53,21 @@ class _EpochSampler:
     # batches do not depend on their neighbours (not for episodes padded to their batch's longest).
     block_batches = 1
 
-    def __init__(self, data: EpisodeTensors, batch_size: int, seed: int, shuffle: bool, drop_last: bool):
+    def __init__(
+        self, data: EpisodeTensors, batch_size: int, seed: int, shuffle: bool, drop_last: bool, state: bool
+    ):
         if batch_size < 1:
             raise ValueError(f"batch_size must be >= 1; got {batch_size!r}")
         if seed < 0:
             raise ValueError(f"seed must be >= 0; got {seed!r}")
+        if state and data.environment_state is None:
+            raise ValueError(f"state=True needs the dataset's {ENV_STATE}, which it does not have")
         self.data = data
         self.batch_size = batch_size
         self.seed = seed
         self.shuffle = shuffle
         self.drop_last = drop_last
+        self.state = state
         self.epoch = 0
 
     def __len__(self) -> int:
@@ -107,6 +115,7 @@ class WindowSampler(_EpochSampler):
         seed: Seed of the epochs' shuffles.
         shuffle: Visit frames in a random order per epoch (else in index order).
         drop_last: Drop each epoch's last, short batch.
+        state: Add the full state of each window's last frame.
     """
 
     block_batches = 16
@@ -119,10 +128,11 @@ class WindowSampler(_EpochSampler):
         seed: int = 0,
         shuffle: bool = True,
         drop_last: bool = False,
+        state: bool = False,
     ):
         if k < 1:
             raise ValueError(f"k must be >= 1; got {k!r}")
-        super().__init__(data, batch_size, seed, shuffle, drop_last)
+        super().__init__(data, batch_size, seed, shuffle, drop_last, state)
         self.k = k
         self.num_items = data.num_frames
         # Every frame's window, computed once: a batch is then plain gathers, no arithmetic per batch.
@@ -148,12 +158,14 @@ class WindowSampler(_EpochSampler):
             ``observation.grid`` (B, k, 7, 7, 3) uint8, ``observation.direction`` (B, k) int64,
             ``observation.grid_is_pad`` and ``observation.direction_is_pad`` (B, k) bool (True before the
             episode's first frame, whose content fills those steps), ``action`` (B, 1) int64 and
-            ``timestamp`` (B, 1) float32 of the last frame, ``index`` (B,) the frames themselves.
+            ``timestamp`` (B, 1) float32 of the last frame, ``index`` (B,) the frames themselves; with
+            ``state``, ``observation.environment_state`` (B, S) uint8 of the last frame.
         """
         b = items.shape[0]
         flat = self._window_index.index_select(0, items).view(-1)  # (B * k,)
         pad = self._window_pad.index_select(0, items)  # (B, k)
         data = self.data
+        state = {ENV_STATE: data.environment_state.index_select(0, items)} if self.state else {}
         return {
             GRID: self._grid_rows.index_select(0, flat).view(b, *self._window_shape),
             GRID_IS_PAD: pad,
@@ -162,6 +174,7 @@ class WindowSampler(_EpochSampler):
             ACTION: self._action.index_select(0, items),
             TIMESTAMP: self._timestamp.index_select(0, items),
             "index": items,
+            **state,
         }
 
 
@@ -174,6 +187,7 @@ class EpisodeSampler(_EpochSampler):
         seed: Seed of the epochs' shuffles.
         shuffle: Visit episodes in a random order per epoch (else in index order).
         drop_last: Drop each epoch's last, short batch.
+        state: Add the full state of every step.
     """
 
     def __init__(
@@ -183,8 +197,9 @@ class EpisodeSampler(_EpochSampler):
         seed: int = 0,
         shuffle: bool = True,
         drop_last: bool = False,
+        state: bool = False,
     ):
-        super().__init__(data, batch_size, seed, shuffle, drop_last)
+        super().__init__(data, batch_size, seed, shuffle, drop_last, state)
         self.num_items = data.num_episodes
         self._grid_rows = data.grid.view(data.num_frames, -1)
         self._view_shape = tuple(data.grid.shape[1:])
@@ -202,7 +217,8 @@ class EpisodeSampler(_EpochSampler):
             ``observation.grid`` (B, T, 7, 7, 3) uint8, ``observation.direction`` (B, T) int64, ``action``
             (B, T) int64, ``observation.grid_is_pad``, ``observation.direction_is_pad`` and
             ``action_is_pad`` (B, T) bool (True after the episode's last frame, whose content fills those
-            steps), ``timestamp`` (B, 1) float32 of each episode's last frame, ``episode_index`` (B,).
+            steps), ``timestamp`` (B, 1) float32 of each episode's last frame, ``episode_index`` (B,); with
+            ``state``, ``observation.environment_state`` (B, T, S) uint8, padded the same way.
         """
         data = self.data
         b = items.shape[0]
@@ -211,6 +227,7 @@ class EpisodeSampler(_EpochSampler):
         steps = self._steps[:, :t]  # (1, T)
         pad = steps > last  # (B, T)
         flat = (data.starts.index_select(0, items)[:, None] + torch.minimum(steps, last)).view(-1)
+        state = {ENV_STATE: data.environment_state.index_select(0, flat).view(b, t, -1)} if self.state else {}
         return {
             GRID: self._grid_rows.index_select(0, flat).view(b, t, *self._view_shape),
             GRID_IS_PAD: pad,
@@ -220,6 +237,7 @@ class EpisodeSampler(_EpochSampler):
             ACTION_IS_PAD: pad,
             TIMESTAMP: self._last_timestamp.index_select(0, items),
             "episode_index": items,
+            **state,
         }
 
 

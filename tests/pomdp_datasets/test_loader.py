@@ -1,5 +1,6 @@
 """The in-memory loader and its samplers: LeRobot's windows exactly, whole episodes, seeds, integrity."""
 
+import dataclasses
 import os
 
 import numpy as np
@@ -9,7 +10,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from policies.common.batch import parse_batch
 from pomdp_datasets import schema, v3_writer
-from pomdp_datasets.loader import EpisodeTensors
+from pomdp_datasets.loader import EpisodeTensors, read_feature
 from pomdp_datasets.manifest import IntegrityError
 from pomdp_datasets.sampling import (
     ACTION_IS_PAD,
@@ -62,6 +63,29 @@ def test_loads_every_frame_into_flat_tensors(folder, episodes):
     assert data.lengths.tolist() == LENGTHS
     assert data.starts.tolist() == np.cumsum([0, *LENGTHS[:-1]]).tolist()
     assert (data.num_frames, data.num_episodes, data.fps) == (sum(LENGTHS), len(LENGTHS), schema.FPS)
+    states = np.concatenate([ep.env_state for ep in episodes])
+    assert data.environment_state.dtype == torch.uint8
+    np.testing.assert_array_equal(data.environment_state.numpy(), states)
+    np.testing.assert_array_equal(read_feature(folder, schema.ENV_STATE), states)
+
+
+def test_samplers_add_the_full_state_of_each_target_only_when_asked(folder, episodes):
+    data = EpisodeTensors.from_folder(folder)
+    assert schema.ENV_STATE not in WindowSampler(data, k=5).batch(torch.arange(3))
+    assert schema.ENV_STATE not in EpisodeSampler(data).batch(torch.arange(3))
+    frames = torch.arange(data.num_frames)
+    windows = WindowSampler(data, k=5, state=True).batch(frames)
+    assert torch.equal(windows[schema.ENV_STATE], data.environment_state)  # each window's last frame
+    (batch,) = list(EpisodeSampler(data, batch_size=len(LENGTHS), shuffle=False, state=True))
+    for row, episode in enumerate(episodes):
+        n = len(episode)
+        np.testing.assert_array_equal(batch[schema.ENV_STATE][row, :n].numpy(), episode.env_state)
+        assert (batch[schema.ENV_STATE][row, n:] == batch[schema.ENV_STATE][row, n - 1]).all()
+    for parsed, shape in (
+        (parse_batch(windows, state=True), (len(frames), 1, 369)),
+        (parse_batch(batch, state=True), (len(LENGTHS), max(LENGTHS), 369)),
+    ):
+        assert parsed.target_state().shape == shape
 
 
 @pytest.mark.parametrize("k", [5, 3, 1], ids=["k5", "k3", "k1"])
@@ -203,3 +227,6 @@ def test_bad_sampler_arguments_are_value_errors(folder):
         WindowSampler(data, k=0)
     with pytest.raises(ValueError, match="batch_size must be >= 1; got 0"):
         EpisodeSampler(data, batch_size=0)
+    stateless = dataclasses.replace(data, environment_state=None)
+    with pytest.raises(ValueError, match="state=True needs the dataset's observation.environment_state"):
+        EpisodeSampler(stateless, state=True)
