@@ -2,7 +2,7 @@
 
 Both producers, ``lerobot-train`` (``LeRobotDataset`` with ``delta_timestamps`` from the config's
 ``*_delta_indices``) and ``pomdp train``'s fast loader, hand ``forward`` a dict with these keys (``B``
-batch, ``T`` time; other keys, ``observation.environment_state`` included, are ignored: it is privileged):
+batch, ``T`` time; other keys are ignored):
 
 - ``observation.grid`` uint8 (any int): ``(B, 7, 7, 3)`` one step, or ``(B, T, 7, 7, 3)``.
 - ``observation.direction`` int: ``(B,)``/``(B, 1)`` one step, or ``(B, T)``/``(B, T, 1)``.
@@ -13,6 +13,9 @@ batch, ``T`` time; other keys, ``observation.environment_state`` included, are i
 - ``action_is_pad`` bool ``(B, T)``, optional, with per-step targets.
 - ``timestamp`` float ``(B,)``/``(B, 1)``, optional, read by the transformer only: LeRobot's timestamp of
   each row's last non-pad step.
+- ``observation.environment_state`` (any int or float holding integers), optional and privileged: read
+  only by ``forward``'s belief loss, never to choose an action. ``(B, T, S)`` one full state per step, or
+  ``(B, S)`` the state of each row's last non-pad step (with a single target per row).
 
 Padding. A row's non-pad steps must be contiguous; padding may sit at the start (a lerobot-train window
 reaching before the episode start: LeRobot repeats the first frame there and flags it), at the end (whole
@@ -39,7 +42,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from pomdp_datasets.schema import ACTION, DIRECTION, GRID, GRID_CHANNELS, VIEW_SIZE
+from pomdp_datasets.schema import ACTION, DIRECTION, ENV_STATE, GRID, GRID_CHANNELS, VIEW_SIZE
 
 GRID_IS_PAD = f"{GRID}_is_pad"
 ACTION_IS_PAD = f"{ACTION}_is_pad"
@@ -59,6 +62,25 @@ class StepBatch:
     target: Tensor | None  # (B, T) long, or None without actions
     target_mask: Tensor | None  # (B, T) bool: steps that count in the loss
     last_only: bool  # the only target of each row is its last non-pad step
+    state: Tensor | None = (
+        None  # (B, T, S) long full states, or (B, 1, S): the last step's; None unless asked
+    )
+
+    def target_state(self) -> Tensor:
+        """The full state at each target: (B, T, S) with per-step targets, (B, 1, S) with ``last_only``.
+
+        Raises:
+            ValueError: If the batch holds no state, or one state per row for per-step targets.
+        """
+        if self.state is None:
+            raise ValueError(f"the belief loss needs {ENV_STATE} in the batch")
+        if self.last_only:
+            if self.state.shape[1] == 1:
+                return self.state
+            return gather_steps(self.state, (self.lengths - 1)[:, None])
+        if self.state.shape[1] != self.grid.shape[1]:
+            raise ValueError(f"per-step targets need {ENV_STATE} of every step, (B, T, S)")
+        return self.state
 
     @property
     def valid(self) -> Tensor:
@@ -95,13 +117,14 @@ def _time_major(x: Tensor, b: int, t: int, name: str) -> Tensor:
     return x.reshape(b, t)
 
 
-def parse_batch(batch: dict[str, Tensor], fps: float | None = None) -> StepBatch:
+def parse_batch(batch: dict[str, Tensor], fps: float | None = None, state: bool = False) -> StepBatch:
     """Parse a batch that follows the contract in this module's docstring.
 
     Args:
         batch: The batch; only the contract's keys are read.
         fps: Frames per second of the dataset, to read ``timestamp`` as an episode step index; None
             ignores ``timestamp`` (every row's first non-pad step is episode step 0).
+        state: Also read ``observation.environment_state`` (it must be there).
 
     Returns:
         The left-aligned :class:`StepBatch`.
@@ -175,7 +198,23 @@ def parse_batch(batch: dict[str, Tensor], fps: float | None = None) -> StepBatch
                 f"{TIMESTAMP} * fps is earlier than the number of steps before it: {timestamp.tolist()}"
             )
 
-    return StepBatch(grid, direction, lengths, first_step, shift, target, target_mask, last_only)
+    full_state = _parse_state(batch, b, t, align) if state else None
+    return StepBatch(grid, direction, lengths, first_step, shift, target, target_mask, last_only, full_state)
+
+
+def _parse_state(batch: dict[str, Tensor], b: int, t: int, align) -> Tensor:
+    """``observation.environment_state``: (B, T, S) aligned like the grid, or (B, 1, S) for the last step."""
+    if ENV_STATE not in batch:
+        raise ValueError(f"the belief loss needs {ENV_STATE} in the batch; got {sorted(batch)}")
+    state = torch.as_tensor(batch[ENV_STATE])
+    if state.is_floating_point():  # LeRobot's processors may hand integers over as floats
+        state = state.round()
+    state = state.long()
+    if state.dim() == 2 and state.shape[0] == b:
+        return state.unsqueeze(1)  # (B, S) -> (B, 1, S)
+    if state.dim() == 3 and tuple(state.shape[:2]) == (b, t):
+        return align(state)
+    raise ValueError(f"{ENV_STATE} must be (B, S) or (B, T, S) with B={b}, T={t}; got {tuple(state.shape)}")
 
 
 def parse_step(batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:

@@ -1,5 +1,6 @@
 """The fields and LeRobot hooks shared by every pomdp policy config."""
 
+import math
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -9,6 +10,7 @@ from lerobot.optim import AdamWConfig
 from pomdp_datasets.schema import ACTION, DIRECTION, GRID
 
 from .batch import VIEW_SHAPE
+from .belief import BeliefTarget
 
 
 def _identity_mapping() -> dict[str, NormalizationMode]:
@@ -38,6 +40,13 @@ class PomdpConfig(PreTrainedConfig):
     optimizer_weight_decay: float = 1e-4
     optimizer_grad_clip_norm: float = 10.0
 
+    # Belief (training only, see policies/common/belief.py). A weight > 0 adds the belief head's loss;
+    # the targets are found from the training data when training starts (``pomdp train``, or lerobot-train
+    # from the dataset folder) and saved here, so ``from_pretrained`` rebuilds the same head.
+    belief_weight: float = 0.0
+    belief_targets: list[BeliefTarget] | None = None
+    belief_hidden_dim: int = 0
+
     # Processors. LeRobot's field, kept so lerobot-train can override its processors; the grid and the
     # actions are categorical, so every feature type must stay IDENTITY.
     normalization_mapping: dict[str, NormalizationMode] = field(default_factory=_identity_mapping)
@@ -57,11 +66,32 @@ class PomdpConfig(PreTrainedConfig):
         )
         if self.optimizer_lr <= 0:
             raise ValueError(f"optimizer_lr must be > 0, got {self.optimizer_lr}")
+        self._check_belief()
         for kind, mode in self.normalization_mapping.items():
             if NormalizationMode(mode) is not NormalizationMode.IDENTITY:
                 raise ValueError(
                     f"normalization_mapping[{kind!r}] must be IDENTITY (nothing is normalized), got {mode}"
                 )
+
+    def _check_belief(self) -> None:
+        weight = self.belief_weight
+        if isinstance(weight, bool) or not isinstance(weight, int | float) or not math.isfinite(weight):
+            raise ValueError(f"belief_weight must be a number >= 0, got {weight!r}")
+        if weight < 0:
+            raise ValueError(f"belief_weight must be >= 0 (0 = plain behaviour cloning), got {weight!r}")
+        hidden = self.belief_hidden_dim
+        if not isinstance(hidden, int) or isinstance(hidden, bool) or hidden < 0:
+            raise ValueError(f"belief_hidden_dim must be an integer >= 0 (0 = linear), got {hidden!r}")
+        if self.belief_targets is not None:
+            targets = [t if isinstance(t, BeliefTarget) else BeliefTarget(**t) for t in self.belief_targets]
+            if not targets:
+                raise ValueError("belief_targets must name at least one entry, or be None")
+            self.belief_targets = targets
+
+    @property
+    def belief_active(self) -> bool:
+        """Whether training adds the belief loss."""
+        return self.belief_weight > 0
 
     def _check_positive(self, *names: str) -> None:
         for name in names:

@@ -1,9 +1,11 @@
 """The policy side shared by the four encoders: loss, action selection and the LeRobot hooks.
 
-A subclass builds its modules and implements three hooks: :meth:`PomdpPolicy.sequence_logits` (batched,
-causal, over a left-aligned :class:`StepBatch`), :meth:`PomdpPolicy.step_logits` (one step, advancing the
-per-episode state) and :meth:`PomdpPolicy.reset`. It may override :meth:`PomdpPolicy.last_logits` where
-the last step alone is cheaper than the whole sequence.
+A subclass builds its encoder, then calls :meth:`PomdpPolicy.build_heads` with its feature size, and
+implements three hooks: :meth:`PomdpPolicy.sequence_features` (batched, causal, over a left-aligned
+:class:`StepBatch`), :meth:`PomdpPolicy.step_features` (one step, advancing the per-episode state) and
+:meth:`PomdpPolicy.reset`. It may override :meth:`PomdpPolicy.last_features` where the last step alone is
+cheaper than the whole sequence. A step's features are its belief: the action head reads them, and so
+does the training-only belief head (:mod:`.belief`).
 """
 
 import abc
@@ -16,9 +18,12 @@ from lerobot.configs import PolicyFeature
 from lerobot.policies.pretrained import ActionSelectKwargs, PreTrainedPolicy
 from torch import Tensor, nn
 
-from pomdp_datasets.schema import DIRECTION, GRID
+from pomdp_datasets.loader import read_feature
+from pomdp_datasets.schema import DIRECTION, ENV_STATE, GRID, NUM_ACTIONS
 
-from .batch import StepBatch, parse_batch, parse_step
+from .batch import StepBatch, gather_steps, parse_batch, parse_step
+from .belief import BeliefHead, find_belief_targets
+from .blocks import MLPHead
 from .config import PomdpConfig
 
 
@@ -29,9 +34,18 @@ class PomdpPolicy(PreTrainedPolicy):
     name = "pomdp"
 
     def __init__(self, config: PomdpConfig, **kwargs: Any):
-        """Check the features; ``dataset_stats``/``dataset_meta`` from ``make_policy`` are unused."""
+        """Check the features; find the belief targets from ``dataset_meta`` where they are still needed.
+
+        ``make_policy`` (lerobot-train) passes ``dataset_meta``: with ``belief_weight > 0`` and no
+        ``belief_targets`` yet, they are found from that dataset's full states. ``dataset_stats`` is unused.
+
+        Raises:
+            ValueError: Features the policies cannot read, or a belief weight with no way to its targets.
+        """
         super().__init__(config)
         config.validate_features()
+        if config.belief_active and config.belief_targets is None:
+            config.belief_targets = _targets_from_meta(kwargs.get("dataset_meta"))
         # The full state is privileged: keep only the inputs the policy reads, so neither the processors
         # nor a saved config claim it. Shapes as tuples, as a saved config reloads them.
         inputs, outputs = config.input_features, config.output_features
@@ -40,21 +54,41 @@ class PomdpPolicy(PreTrainedPolicy):
         }
         config.output_features = {key: PolicyFeature(ft.type, tuple(ft.shape)) for key, ft in outputs.items()}
 
+    def build_heads(self, feature_dim: int) -> None:
+        """The action head, and the belief head where the config has targets; built after the encoder."""
+        config = self.config
+        self.head = MLPHead(feature_dim, config.head_hidden_dim, NUM_ACTIONS)
+        self.belief: BeliefHead | None = None
+        if config.belief_targets:
+            self.belief = BeliefHead(feature_dim, config.belief_targets, config.belief_hidden_dim)
+
     # Hooks.
 
     @abc.abstractmethod
-    def sequence_logits(self, steps: StepBatch) -> Tensor:
-        """Causal logits of every step: (B, T, 7). Padded steps (t >= lengths) may hold anything."""
+    def sequence_features(self, steps: StepBatch) -> Tensor:
+        """Causal features of every step: (B, T, F). Padded steps (t >= lengths) may hold anything."""
 
     @abc.abstractmethod
-    def step_logits(self, grid: Tensor, direction: Tensor) -> Tensor:
-        """Logits for the current step, (B, 7, 7, 3), (B,) -> (B, 7), advancing the episode state."""
+    def step_features(self, grid: Tensor, direction: Tensor) -> Tensor:
+        """Features of the current step, (B, 7, 7, 3), (B,) -> (B, F), advancing the episode state."""
+
+    def last_features(self, steps: StepBatch) -> Tensor:
+        """Features of each row's last non-pad step: (B, F)."""
+        return gather_steps(self.sequence_features(steps), (steps.lengths - 1)[:, None])[:, 0]
+
+    # Logits.
+
+    def sequence_logits(self, steps: StepBatch) -> Tensor:
+        """Causal logits of every step: (B, T, 7)."""
+        return self.head(self.sequence_features(steps))
 
     def last_logits(self, steps: StepBatch) -> Tensor:
         """Logits of each row's last non-pad step: (B, 7)."""
-        logits = self.sequence_logits(steps)  # (B, T, 7)
-        last = (steps.lengths - 1).view(-1, 1, 1).expand(-1, 1, logits.shape[-1])
-        return logits.gather(1, last).squeeze(1)
+        return self.head(self.last_features(steps))
+
+    def step_logits(self, grid: Tensor, direction: Tensor) -> Tensor:
+        """Logits for the current step: (B, 7), advancing the episode state."""
+        return self.head(self.step_features(grid, direction))
 
     def _fps(self) -> float | None:
         """Frames per second to read ``timestamp`` with; None where no step index is needed."""
@@ -67,27 +101,33 @@ class PomdpPolicy(PreTrainedPolicy):
         return self.parameters()
 
     def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict]:
-        """Cross-entropy behaviour-cloning loss.
+        """Cross-entropy behaviour-cloning loss, plus ``belief_weight`` times the belief loss.
 
         Args:
-            batch: A batch following :mod:`policies.common.batch`, with ``action``.
+            batch: A batch following :mod:`policies.common.batch`, with ``action`` (and, with a belief
+                weight, ``observation.environment_state``).
             reduction: ``"mean"`` over all counted steps, or ``"none"`` for one loss per row (the mean of
-                its counted steps), as lerobot-train's sample weighting asks.
+                its counted steps), as lerobot-train's sample weighting asks; the belief loss, a batch
+                mean, is added to every row.
 
         Returns:
-            The loss and ``{"ce_loss", "accuracy"}`` as floats.
+            The loss and ``{"ce_loss", "accuracy"}`` as floats; with the belief loss also ``belief_loss``,
+            ``belief_accuracy`` (over all targets) and ``belief_target_accuracy`` (target name -> accuracy,
+            a dict, which lerobot-train's scalar logging skips).
         """
         if reduction not in ("mean", "none"):
             raise ValueError(f"reduction must be 'mean' or 'none', got {reduction!r}")
-        steps = parse_batch(batch, fps=self._fps())
+        belief = self.belief is not None and self.config.belief_active
+        steps = parse_batch(batch, fps=self._fps(), state=belief)
         if steps.target is None:
             raise ValueError("forward needs 'action' in the batch")
         if steps.last_only:
-            logits = self.last_logits(steps).unsqueeze(1)  # (B, 1, 7)
+            features = self.last_features(steps).unsqueeze(1)  # (B, 1, F)
             target = steps.target.gather(1, (steps.lengths - 1)[:, None])  # (B, 1)
             mask = torch.ones_like(target, dtype=torch.bool)
         else:
-            logits, target, mask = self.sequence_logits(steps), steps.target, steps.target_mask
+            features, target, mask = self.sequence_features(steps), steps.target, steps.target_mask
+        logits = self.head(features)  # (B, T, F) -> (B, T, 7)
         ce = F.cross_entropy(logits.flatten(0, 1), target.flatten(), reduction="none").view_as(target)
         ce = ce * mask
         counted = mask.sum()
@@ -95,9 +135,14 @@ class PomdpPolicy(PreTrainedPolicy):
         with torch.no_grad():
             correct = ((logits.argmax(-1) == target) & mask).sum()
             info = {"ce_loss": loss.item(), "accuracy": (correct / counted.clamp(min=1)).item()}
+        extra = 0.0
+        if belief:
+            belief_loss, hits, seen = self.belief.loss(features, steps.target_state(), mask)
+            extra = self.config.belief_weight * belief_loss
+            info.update(_belief_info(belief_loss, hits, seen, self.belief.names))
         if reduction == "none":
-            return ce.sum(1) / mask.sum(1).clamp(min=1), info
-        return loss, info
+            return ce.sum(1) / mask.sum(1).clamp(min=1) + extra, info
+        return loss + extra, info
 
     @torch.no_grad()
     def predict_logits(self, batch: dict[str, Tensor]) -> Tensor:
@@ -124,9 +169,49 @@ class PomdpPolicy(PreTrainedPolicy):
         """
         return self.select_action_logits(batch).argmax(-1, keepdim=True)
 
+    @torch.no_grad()
+    def predict_belief(self, batch: dict[str, Tensor]) -> Tensor:
+        """The belief head's class probabilities at every step, in the batch's time layout: (B, T, K, C).
+
+        Class ``c`` of target ``k`` is ``config.belief_targets[k].classes[c]``. Needs no full state.
+
+        Raises:
+            ValueError: If the policy has no belief head.
+        """
+        if self.belief is None:
+            raise ValueError(f"{self.name} has no belief head (it was trained with belief_weight=0)")
+        steps = parse_batch(batch, fps=self._fps())
+        return steps.unalign(self.belief(self.sequence_features(steps)).softmax(-1))
+
     def _check_batch_size(self, state_batch_size: int | None, batch_size: int) -> None:
         if state_batch_size is not None and state_batch_size != batch_size:
             raise ValueError(
                 f"select_action got {batch_size} environments but the episode state holds "
                 f"{state_batch_size}; call reset() first"
             )
+
+
+def _belief_info(loss: Tensor, hits: Tensor, seen: Tensor, names: list[str]) -> dict:
+    """The belief part of ``forward``'s info: its loss, accuracy over all targets, and per target."""
+    accuracy = (hits / seen.clamp(min=1)).tolist()
+    return {
+        "belief_loss": loss.item(),
+        "belief_accuracy": (hits.sum() / seen.sum().clamp(min=1)).item(),
+        "belief_target_accuracy": dict(zip(names, accuracy, strict=True)),
+    }
+
+
+def _targets_from_meta(meta) -> list:
+    """The belief targets of the dataset ``make_policy`` was given (lerobot-train), from its full states.
+
+    Raises:
+        ValueError: Without a dataset, or with one that has no full state.
+    """
+    if meta is None or getattr(meta, "root", None) is None:
+        raise ValueError(
+            "belief_weight > 0 needs belief_targets: pomdp train and lerobot-train find them from the "
+            "dataset; give them (or a dataset) when building the policy by hand"
+        )
+    if ENV_STATE not in meta.features:
+        raise ValueError(f"belief_weight > 0 needs the dataset's {ENV_STATE}; {meta.root} has none")
+    return find_belief_targets(read_feature(meta.root, ENV_STATE))

@@ -6,9 +6,8 @@ import torch
 from torch import Tensor, nn
 
 from policies.common.batch import StepBatch
-from policies.common.blocks import MLPHead, StepEncoder
+from policies.common.blocks import StepEncoder
 from policies.common.policy import PomdpPolicy
-from pomdp_datasets.schema import NUM_ACTIONS
 
 from .configuration_lstm import LstmConfig
 
@@ -42,21 +41,21 @@ class LstmPolicy(PomdpPolicy):
         )
         if config.lstm_forget_bias is not None:
             init_forget_gate(self.lstm, config.lstm_forget_bias)
-        self.head = MLPHead(config.lstm_hidden_dim, config.head_hidden_dim, NUM_ACTIONS)
+        self.build_heads(config.lstm_hidden_dim)
         self._state: tuple[Tensor, Tensor] | None = None
 
-    def sequence_logits(self, steps: StepBatch) -> Tensor:
+    def sequence_features(self, steps: StepBatch) -> Tensor:
         # Rows are left-aligned, so starting from zero state is starting at the episode's first step,
         # and the end padding comes after every real step: no packing needed.
         features = self.norm(self.encoder(steps.grid, steps.direction))  # (B, T, 7, 7, 3) -> (B, T, D)
         hidden, _ = self.lstm(features)  # -> (B, T, H)
-        return self.head(hidden)  # -> (B, T, 7)
+        return hidden
 
-    def step_logits(self, grid: Tensor, direction: Tensor) -> Tensor:
+    def step_features(self, grid: Tensor, direction: Tensor) -> Tensor:
         self._check_batch_size(None if self._state is None else self._state[0].shape[1], grid.shape[0])
         features = self.norm(self.encoder(grid[:, None], direction[:, None]))  # (B, 1, D)
         hidden, self._state = self.lstm(features, self._state)
-        return self.head(hidden[:, 0])
+        return hidden[:, 0]
 
     def reset(self) -> None:
         """Back to zero state."""

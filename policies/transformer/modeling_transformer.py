@@ -6,9 +6,8 @@ import torch
 from torch import Tensor, nn
 
 from policies.common.batch import StepBatch
-from policies.common.blocks import MLPHead, StepEncoder
+from policies.common.blocks import StepEncoder
 from policies.common.policy import PomdpPolicy
-from pomdp_datasets.schema import NUM_ACTIONS
 
 from .attention import Block, KVCache, sinusoidal_table
 from .configuration_transformer import TransformerConfig
@@ -45,7 +44,7 @@ class TransformerPolicy(PomdpPolicy):
             for _ in range(config.n_layers)
         )
         self.norm = nn.LayerNorm(config.d_model)
-        self.head = MLPHead(config.d_model, config.head_hidden_dim, NUM_ACTIONS)
+        self.build_heads(config.d_model)
         self.reset()
 
     def _fps(self) -> float:
@@ -64,7 +63,7 @@ class TransformerPolicy(PomdpPolicy):
                 f"episode step {int(last.max())} is past max_len ({self.config.max_len}); raise max_len"
             )
 
-    def sequence_logits(self, steps: StepBatch) -> Tensor:
+    def sequence_features(self, steps: StepBatch) -> Tensor:
         b, t = steps.direction.shape
         self._check_positions(steps.first_step + steps.lengths - 1)
         position = steps.first_step[:, None] + torch.arange(t, device=steps.grid.device)  # (B, T)
@@ -72,9 +71,9 @@ class TransformerPolicy(PomdpPolicy):
         x = self._embed(steps.grid, steps.direction, position.clamp(max=self.config.max_len - 1))
         for block in self.blocks:
             x, _ = block(x)
-        return self.head(self.norm(x))  # (B, T, d_model) -> (B, T, 7)
+        return self.norm(x)  # (B, T, d_model)
 
-    def step_logits(self, grid: Tensor, direction: Tensor) -> Tensor:
+    def step_features(self, grid: Tensor, direction: Tensor) -> Tensor:
         cached = None if not self._cache else self._cache[0][0].shape[0]
         self._check_batch_size(cached, grid.shape[0])
         position = torch.full((grid.shape[0], 1), self._step, dtype=torch.long, device=grid.device)
@@ -85,7 +84,7 @@ class TransformerPolicy(PomdpPolicy):
             x, cache = block(x, self._cache[i] if self._cache else None)
             caches.append(cache)
         self._cache, self._step = caches, self._step + 1
-        return self.head(self.norm(x[:, 0]))
+        return self.norm(x[:, 0])
 
     def reset(self) -> None:
         """Forget the episode: empty cache, back to step 0."""

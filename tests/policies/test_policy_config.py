@@ -27,6 +27,12 @@ BAD = [
     ("pomdp_transformer", {"max_len": 16, "n_obs_steps": 32}, "max_len", "16"),
     ("pomdp_transformer", {"dropout": 1.0}, "dropout", "1.0"),
     ("pomdp_single", {"normalization_mapping": {"STATE": "MEAN_STD"}}, "normalization_mapping", "MEAN_STD"),
+    ("pomdp_lstm", {"belief_weight": -1.0}, "belief_weight", "-1.0"),
+    ("pomdp_lstm", {"belief_weight": float("nan")}, "belief_weight", "nan"),
+    ("pomdp_single", {"belief_hidden_dim": -1}, "belief_hidden_dim", "-1"),
+    ("pomdp_single", {"belief_targets": [{"index": 3, "name": "c", "classes": [5]}]}, "belief target", "[5]"),
+    ("pomdp_single", {"belief_targets": [{"index": -1, "name": "c", "classes": [5, 6]}]}, "index", "-1"),
+    ("pomdp_single", {"belief_targets": []}, "belief_targets", "None"),
 ]
 
 

@@ -1,0 +1,161 @@
+"""The belief head: targets found from real data, the loss it adds, saved with the policy, never acting."""
+
+import pytest
+import torch
+from lerobot.policies.factory import get_policy_class
+
+from collect.collector import CollectRequest, collect
+from policies.common.batch import parse_batch
+from policies.common.belief import BeliefHead, BeliefTarget, find_belief_targets
+from policies.train.data import load_training_data
+from pomdp_datasets.sampling import EpisodeSampler, WindowSampler
+from pomdp_datasets.schema import ACTION, ENV_STATE
+from tests.policies.synthetic import POLICY_IDS, POLICY_TYPES, random_episodes, step
+
+# A target on each of two entries of a 198-long (8x8) state, as random_episodes draws it (0..254).
+TARGETS = [
+    {"index": 45, "name": "cell(2,7).object", "classes": list(range(0, 255, 2))},
+    {"index": 196, "name": "carried.color", "classes": list(range(255))},
+]
+
+
+@pytest.fixture(scope="module")
+def memory_states(tmp_path_factory):
+    """The full states of 20 real DP episodes of Memory S11 from the start room."""
+    from pomdp_datasets.store import LocalStore
+
+    store = LocalStore(tmp_path_factory.mktemp("belief-store"))
+    collect(CollectRequest(env="memory-s11", start="left_room", episodes=20, seed=0), store, progress=False)
+    return load_training_data("memory-s11-dp-left_room@r1", store)
+
+
+def test_memory_targets_are_the_cue_the_choices_and_the_agent_pose(memory_states):
+    targets = find_belief_targets(memory_states.tensors.environment_state.numpy())
+    names = [t.name for t in targets]
+    # MemoryS11: the cue at (1, h//2 - 1), the choices at (hallway_end + 1, h//2 -/+ 2), key 5 or ball 6.
+    assert names == [
+        "cell(1,4).object",
+        "cell(9,3).object",
+        "cell(9,7).object",
+        "agent.x",
+        "agent.y",
+        "agent.direction",
+    ]
+    assert [t.classes for t in targets[:3]] == [[5, 6]] * 3
+    assert targets[0].index == 45 and targets[3].index == 11 * 11 * 3
+
+
+def test_head_predicts_each_targets_own_classes_only():
+    head = BeliefHead(16, [BeliefTarget(**t) for t in TARGETS])
+    logits = head(torch.randn(3, 16))  # (3, K, C)
+    assert logits.shape == (3, 2, 255)
+    assert torch.isinf(logits[:, 0, 128:]).all() and torch.isfinite(logits[:, 0, :128]).all()
+    state = torch.zeros(2, 198, dtype=torch.long)
+    state[:, 45] = torch.tensor([4, 5])  # class 2, then a value the target never had
+    state[:, 196] = torch.tensor([7, 254])
+    assert head.classes_of(state).tolist() == [[2, 7], [-100, 254]]
+
+
+@pytest.mark.parametrize("policy_type", POLICY_TYPES, ids=POLICY_IDS)
+def test_belief_loss_is_added_with_its_weight(make_policy, policy_type):
+    episodes = random_episodes(batch=3, steps=6)
+    plain = make_policy(policy_type, seed=1)
+    assert plain.belief is None and not any(k.startswith("belief.") for k in plain.state_dict())
+    policy = make_policy(policy_type, seed=1, belief_weight=0.5, belief_targets=TARGETS)
+    # The belief head is built last: every other weight is plain BC's, drawn from the same seed.
+    for key, value in plain.state_dict().items():
+        assert torch.equal(policy.state_dict()[key], value), key
+    per_step = (
+        {**episodes}
+        if policy.config.per_step_targets
+        else {**{k: v[:, -5:] for k, v in episodes.items() if k != ACTION}, ACTION: episodes[ACTION][:, -1:]}
+    )
+    loss, info = policy.forward(per_step)
+    base, base_info = plain.forward(per_step)
+    assert info["ce_loss"] == pytest.approx(base_info["ce_loss"], rel=1e-6)
+    assert set(info["belief_target_accuracy"]) == {"cell(2,7).object", "carried.color"}
+    assert 0 <= info["belief_accuracy"] <= 1
+    assert loss.item() == pytest.approx(info["ce_loss"] + 0.5 * info["belief_loss"], rel=1e-5)
+    # The belief loss alone trains the encoder too: its gradient reaches the first layer.
+    steps = parse_batch(per_step, fps=policy._fps(), state=True)
+    features = policy.last_features(steps)[:, None] if steps.last_only else policy.sequence_features(steps)
+    mask = torch.ones(features.shape[:2], dtype=torch.bool)
+    belief_loss, _, _ = policy.belief.loss(features, steps.target_state(), mask)
+    assert belief_loss.item() == pytest.approx(info["belief_loss"], rel=1e-5)
+    policy.zero_grad()
+    belief_loss.backward()
+    assert policy.encoder.tiles.table.weight.grad.abs().sum() > 0
+    rows, _ = policy.forward(per_step, reduction="none")
+    assert rows.shape == (3,)
+
+
+def test_belief_needs_the_full_state_in_the_batch(make_policy):
+    policy = make_policy("pomdp_lstm", belief_weight=1.0, belief_targets=TARGETS)
+    episodes = random_episodes(batch=2, steps=4)
+    del episodes[ENV_STATE]
+    with pytest.raises(ValueError, match="belief loss needs observation.environment_state"):
+        policy.forward(episodes)
+    # With weight 0 a saved head stays (for reloading) but adds nothing, and needs no state.
+    unweighted = make_policy("pomdp_lstm", belief_weight=0.0, belief_targets=TARGETS)
+    assert unweighted.belief is not None and "belief_loss" not in unweighted.forward(episodes)[1]
+
+
+def test_belief_weight_without_targets_or_dataset_is_refused(make_config):
+    config = make_config("pomdp_lstm", belief_weight=1.0)
+    with pytest.raises(ValueError, match="belief_weight > 0 needs belief_targets"):
+        get_policy_class("pomdp_lstm")(config)
+
+
+@pytest.mark.parametrize("policy_type", POLICY_TYPES, ids=POLICY_IDS)
+def test_save_load_rebuilds_the_same_belief_head(make_policy, policy_type, tmp_path):
+    policy = make_policy(policy_type, seed=2, belief_weight=1.0, belief_targets=TARGETS)
+    policy.save_pretrained(tmp_path)
+    loaded = get_policy_class(policy_type).from_pretrained(tmp_path)
+    assert loaded.config.belief_targets == [BeliefTarget(**t) for t in TARGETS]
+    assert loaded.config == policy.config
+    for key, value in policy.state_dict().items():
+        torch.testing.assert_close(loaded.state_dict()[key], value, rtol=0, atol=0, msg=key)
+    episodes = random_episodes(batch=2, steps=5)
+    torch.testing.assert_close(loaded.predict_belief(episodes), policy.eval().predict_belief(episodes))
+
+
+@pytest.mark.parametrize("policy_type", POLICY_TYPES, ids=POLICY_IDS)
+def test_actions_never_read_the_full_state(memory_states, policy_type, make_config):
+    """A policy trained a few steps with the belief loss on real data acts the same on the dataset's
+    episodes with the full state given, scrambled, or removed, batched and step by step."""
+    data = memory_states.tensors
+    targets = find_belief_targets(data.environment_state.numpy())
+    config = make_config(policy_type, belief_weight=2.0, belief_targets=[t.__dict__ for t in targets])
+    torch.manual_seed(0)
+    policy = get_policy_class(policy_type)(config)
+    optimizer = torch.optim.AdamW(policy.parameters(), lr=3e-3)
+    if config.per_step_targets:
+        sampler = EpisodeSampler(data, batch_size=8, state=True)
+    else:
+        sampler = WindowSampler(data, k=config.n_obs_steps, batch_size=64, state=True)
+    for batch in list(sampler)[:5]:
+        loss, _ = policy.forward(batch)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    policy.eval()
+    (episodes,) = list(EpisodeSampler(data, batch_size=data.num_episodes, shuffle=False, state=True))
+    with_state = policy.predict_logits(episodes)
+    scrambled = {**episodes, ENV_STATE: torch.randint_like(episodes[ENV_STATE], 0, 255)}
+    removed = {k: v for k, v in episodes.items() if k != ENV_STATE}
+    assert torch.equal(policy.predict_logits(scrambled), with_state)
+    assert torch.equal(policy.predict_logits(removed), with_state)
+    steps = episodes[ACTION].shape[1]
+
+    def act(observe) -> torch.Tensor:
+        policy.reset()
+        return torch.cat([policy.select_action(observe(t)) for t in range(steps)], 1)  # (B, T)
+
+    plain = act(lambda t: step(episodes, t))
+    noisy = act(lambda t: {**step(episodes, t), ENV_STATE: torch.randint(0, 255, (data.num_episodes, 369))})
+    valid = ~episodes["action_is_pad"]
+    assert torch.equal(plain, noisy)
+    assert torch.equal(plain[valid], with_state.argmax(-1)[valid])
+    assert parse_batch(episodes).state is None  # only the belief loss asks for it
+    probabilities = policy.predict_belief(removed)  # (B, T, K, C)
+    assert torch.allclose(probabilities.sum(-1), torch.ones(()))
