@@ -11,6 +11,8 @@ from .data import TrainingData
 METRIC_ROWS = (
     ("training loss (last epoch)", "loss", "{:.4f}"),
     ("training accuracy (last epoch)", "accuracy", "{:.1%}"),
+    ("belief loss (last epoch)", "belief_loss", "{:.4f}"),
+    ("belief accuracy, all targets (last epoch)", "belief_accuracy", "{:.1%}"),
     ("eval success rate", "eval_success_rate", "{:.1%}"),
     ("eval mean reward", "eval_mean_reward", "{:.4f}"),
     ("eval mean length", "eval_mean_length", "{:.2f} steps"),
@@ -29,6 +31,31 @@ def metrics_rows(metrics: dict) -> str:
         if metrics.get(key) is not None
     ]
     return "\n".join(rows) or "| (none recorded) | |"
+
+
+def belief_section(policy_config: dict, metrics: dict) -> str:
+    """The card's belief paragraph: the weight, and each target's training accuracy in the last epoch."""
+    weight = policy_config.get("belief_weight") or 0
+    targets = policy_config.get("belief_targets") or []
+    if not weight or not targets:
+        return "Trained by plain behaviour cloning (`belief_weight=0`): no belief head."
+    accuracy = metrics.get("belief_target_accuracy", {})
+    rows = [
+        f"| `{t['name']}` | {t['index']} | {', '.join(map(str, t['classes']))} | "
+        + (f"{accuracy[t['name']]:.1%} |" if t["name"] in accuracy else "— |")
+        for t in targets
+    ]
+    return "\n".join(
+        [
+            f"Trained with the belief loss, weight `belief_weight={weight:g}`: a training-only head decodes "
+            f"these {len(targets)} entries of `observation.environment_state` (the ones that vary in the "
+            "training data) from each step's features. Actions never read it or the full state.",
+            "",
+            "| target | entry | classes | training accuracy (last epoch) |",
+            "|---|---|---|---|",
+            *rows,
+        ]
+    )
 
 
 def render_model_card(
@@ -75,6 +102,7 @@ def render_model_card(
         wall_time=f"{metrics.get('wall_time', 0.0):.1f}",
         eval_seed_root=eval_seed_root,
         metrics_rows=metrics_rows(metrics),
+        belief_section=belief_section(policy_config, metrics),
         policy_config=json.dumps(policy_config, indent=2),
         train_config=json.dumps(run["train"], indent=2),
         policy_class=policy_class,

@@ -3,7 +3,7 @@
 from pomdp_datasets.cliutil import add_store_argument, key_value, positive_int
 from pomdp_datasets.store import LocalStore
 
-from .config import ENCODERS, TrainConfig
+from .config import DEFAULT_BELIEF_WEIGHT, ENCODERS, TrainConfig
 
 
 def add_parser(subparsers) -> None:
@@ -18,6 +18,13 @@ def add_parser(subparsers) -> None:
         "--batch-size", type=positive_int, default=None, help="windows (default 256) or episodes (default 32)"
     )
     parser.add_argument("--lr", type=float, default=None, help="AdamW learning rate (default: the preset)")
+    parser.add_argument(
+        "--belief-weight",
+        type=float,
+        default=None,
+        help="weight of the belief loss, decoding the privileged full state (default "
+        f"{DEFAULT_BELIEF_WEIGHT:g}; 0 = plain behaviour cloning)",
+    )
     parser.add_argument("--seed", type=positive_int, default=0, help="seed of weights and order (default 0)")
     parser.add_argument(
         "--out", default=None, help="run folder (default outputs/train/DATASET-VERSION-POLICY-sSEED)"
@@ -60,6 +67,7 @@ def run_train(args) -> int:
         epochs=args.epochs,
         batch_size=args.batch_size,
         lr=args.lr,
+        belief_weight=args.belief_weight,
         seed=args.seed,
         out=args.out,
         eval_every=args.eval_every,

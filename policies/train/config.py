@@ -10,6 +10,8 @@ DEFAULT_OUT_ROOT = Path("outputs/train")
 # Items per batch when none is given: windows for the frame-based encoders, whole episodes otherwise.
 DEFAULT_WINDOW_BATCH = 256
 DEFAULT_EPISODE_BATCH = 32
+# The belief loss's weight when a run sets none (measured in results/belief-memory-s11/); 0 = plain BC.
+DEFAULT_BELIEF_WEIGHT = 1.0
 # Fields a resumed run may change: they decide how long it runs and what it measures on the way, not
 # the weights of the epochs it shares with the first run.
 RESUMABLE_CHANGES = ("epochs", "eval_every", "eval_episodes", "eval_train_seeds", "save_every", "workers")
@@ -41,6 +43,9 @@ class TrainConfig:
     """Windows (single, framestack) or whole episodes (lstm, transformer) per step; None = 256 / 32."""
     lr: float | None = None
     """AdamW learning rate; None = the policy config's preset (``optimizer_lr``)."""
+    belief_weight: float | None = None
+    """Weight of the belief loss (decoding the full state's varying entries); 0 = plain BC; None =
+    ``policy_overrides["belief_weight"]`` if given, else :data:`DEFAULT_BELIEF_WEIGHT`."""
     seed: int = 0
     """Seeds the weights' initialization, the epochs' shuffles and the torch RNG."""
     out: str | None = None
@@ -70,6 +75,21 @@ class TrainConfig:
             _check_int("batch_size", self.batch_size, 1)
         if self.lr is not None and not self.lr > 0:
             raise BadInputError(f"bad lr {self.lr!r}; it must be > 0")
+        if self.belief_weight is not None and not 0 <= self.belief_weight < float("inf"):
+            raise BadInputError(f"bad belief_weight {self.belief_weight!r}; it must be >= 0 (0 = plain BC)")
+        for name, flag in (("lr", "optimizer_lr"), ("belief_weight", "belief_weight")):
+            given, override = getattr(self, name), self.policy_overrides.get(flag)
+            if given is not None and override is not None and given != override:
+                raise BadInputError(
+                    f"{name} {given!r} and policy override {flag}={override!r} disagree; give one of them"
+                )
+
+    @property
+    def resolved_belief_weight(self) -> float:
+        """The belief weight the run trains with."""
+        if self.belief_weight is not None:
+            return self.belief_weight
+        return self.policy_overrides.get("belief_weight", DEFAULT_BELIEF_WEIGHT)
 
     @property
     def policy_type(self) -> str:

@@ -13,6 +13,7 @@ from lerobot.policies.factory import make_policy_config
 from lerobot.utils.feature_utils import dataset_to_policy_features
 
 from policies.common.batch import VIEW_SHAPE
+from policies.common.belief import find_belief_targets
 from policies.common.config import PomdpConfig
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.loader import EpisodeTensors
@@ -105,13 +106,15 @@ def load_training_data(ref: str, store: LocalStore | None = None, device: str = 
 
 
 def build_policy_config(config: TrainConfig, data: TrainingData) -> PomdpConfig:
-    """The policy config of a run: the dataset's features, the run's overrides, its learning rate.
+    """The policy config of a run: the dataset's features, the run's overrides, its learning rate and
+    belief weight, and with a belief weight the belief targets found from the dataset's full states.
 
     Features are split as ``lerobot-train`` does (``make_policy``): the action outputs, every other
     feature in; the policy itself keeps only the view and the direction.
 
     Raises:
-        BadInputError: An unknown or invalid policy field, or features the policy refuses.
+        BadInputError: An unknown or invalid policy field, features the policy refuses, or a belief
+            weight on a dataset without full states (or one whose full state never varies).
     """
     features = dataset_to_policy_features(data.features)
     outputs = {key: ft for key, ft in features.items() if ft.type is FeatureType.ACTION}
@@ -121,6 +124,9 @@ def build_policy_config(config: TrainConfig, data: TrainingData) -> PomdpConfig:
     overrides = {"push_to_hub": False, **config.policy_overrides}
     if config.lr is not None:
         overrides["optimizer_lr"] = config.lr
+    overrides["belief_weight"] = config.resolved_belief_weight
+    if overrides["belief_weight"] and overrides.get("belief_targets") is None:
+        overrides["belief_targets"] = belief_targets(data)
     try:
         config_class = PreTrainedConfig.get_choice_class(config.policy_type)
         # A policy that reads timestamps must read them at the dataset's rate.
@@ -140,6 +146,27 @@ def build_policy_config(config: TrainConfig, data: TrainingData) -> PomdpConfig:
         raise BadInputError(f"{config.policy_type} cannot train on {data.manifest.ref}: {err}") from err
     check_episode_lengths(policy_config, data)
     return policy_config
+
+
+def belief_targets(data: TrainingData) -> list:
+    """The belief targets of a training version: every full-state entry that varies within it.
+
+    Raises:
+        BadInputError: If the version has no full state, or nothing in it varies.
+    """
+    state = data.tensors.environment_state
+    if state is None:
+        raise BadInputError(
+            f"{data.manifest.ref} has no observation.environment_state for the belief loss; train with "
+            "--belief-weight 0 (plain behaviour cloning)"
+        )
+    targets = find_belief_targets(state.cpu().numpy())
+    if not targets:
+        raise BadInputError(
+            f"nothing in {data.manifest.ref}'s full state varies, so there is no belief to learn; train "
+            "with --belief-weight 0 (plain behaviour cloning)"
+        )
+    return targets
 
 
 def check_episode_lengths(policy_config: PomdpConfig, data: TrainingData) -> None:
@@ -167,14 +194,19 @@ def resolved_batch_size(config: TrainConfig, policy_config: PomdpConfig) -> int:
 def make_sampler(
     policy_config: PomdpConfig, data: TrainingData, batch_size: int, seed: int
 ) -> WindowSampler | EpisodeSampler:
-    """Whole padded episodes for the sequence models (a target per step), else windows of ``n_obs_steps``."""
+    """Whole padded episodes for the sequence models (a target per step), else windows of ``n_obs_steps``;
+    with the full states of the supervised steps when the run trains the belief head."""
+    state = policy_config.belief_active
     if type(policy_config).per_step_targets:
-        return EpisodeSampler(data.tensors, batch_size=batch_size, seed=seed)
-    return WindowSampler(data.tensors, k=policy_config.n_obs_steps, batch_size=batch_size, seed=seed)
+        return EpisodeSampler(data.tensors, batch_size=batch_size, seed=seed, state=state)
+    return WindowSampler(
+        data.tensors, k=policy_config.n_obs_steps, batch_size=batch_size, seed=seed, state=state
+    )
 
 
 def describe_sampler(sampler: WindowSampler | EpisodeSampler) -> str:
     """One line for the run description: what a batch is."""
+    belief = ", with the full state of each target (belief loss)" if sampler.state else ""
     if isinstance(sampler, EpisodeSampler):
-        return f"whole episodes, padded at the end, {sampler.batch_size} per batch, a target per step"
-    return f"windows of the last {sampler.k} frames, {sampler.batch_size} per batch, one target each"
+        return f"whole episodes, padded at the end, {sampler.batch_size} per batch, a target per step{belief}"
+    return f"windows of the last {sampler.k} frames, {sampler.batch_size} per batch, one target each{belief}"

@@ -12,7 +12,7 @@ plain single-process loop: no ``Accelerator`` is made and nothing changes.
 
 import os
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -33,14 +33,40 @@ def batch_targets(batch: dict[str, Tensor]) -> int:
     return batch[ACTION].shape[0] if pad is None else int((~pad).sum())
 
 
+PER_TARGET = "belief_target_accuracy"  # forward's info: target name -> accuracy
+
+
 @dataclass
 class EpochStats:
-    """Sums of one epoch over every rank's slices: ``loss_sum`` and ``correct`` weighted by targets."""
+    """Sums of one epoch over every rank's slices: each of ``forward``'s metrics weighted by its batch's
+    supervised steps (``sums``: ``ce_loss``, ``accuracy``, and with the belief loss ``belief_loss``,
+    ``belief_accuracy`` and ``belief_target_accuracy/<target>``)."""
 
-    loss_sum: float = 0.0
-    correct: float = 0.0
+    sums: dict[str, float] = field(default_factory=dict)
     targets: int = 0
     samples: int = 0
+
+    def add(self, info: dict, weight: int) -> None:
+        """Add one batch's ``forward`` info, weighted by its supervised steps."""
+        for key, value in _flat(info).items():
+            self.sums[key] = self.sums.get(key, 0.0) + value * weight
+
+    def record(self) -> dict:
+        """The epoch's means: ``loss`` (behaviour cloning's cross-entropy), ``accuracy``, and the belief's."""
+        mean = {key: value / self.targets for key, value in self.sums.items()}
+        record = {"loss": mean.pop("ce_loss"), "accuracy": mean.pop("accuracy")}
+        per_target = {key.split("/", 1)[1]: mean.pop(key) for key in list(mean) if key.startswith(PER_TARGET)}
+        record.update(mean)
+        if per_target:
+            record[PER_TARGET] = per_target
+        return record
+
+
+def _flat(info: dict) -> dict[str, float]:
+    """``forward``'s info with the per-target dict spread into ``belief_target_accuracy/<name>`` keys."""
+    flat = {key: value for key, value in info.items() if key != PER_TARGET}
+    flat.update({f"{PER_TARGET}/{name}": value for name, value in info.get(PER_TARGET, {}).items()})
+    return flat
 
 
 def launched_processes() -> int:
@@ -169,8 +195,7 @@ def run_epoch(accelerator, model, optimizer, sampler, epoch: int, params, clip: 
     # Epochs start from a seed of their own, so a resumed run (at an epoch's start) draws the same dropout
     # masks on every rank as the run that was never stopped; the checkpoint keeps one rank's RNG only.
     torch.manual_seed(rank_seed(sampler.seed, epoch - 1, rank))
-    local = torch.zeros(2, dtype=torch.float64)  # loss_sum, correct of this rank's slices
-    stats = EpochStats()
+    stats = EpochStats()  # this rank's slices, until the reduction
     for shard in shard_batches(sampler, epoch - 1, rank, world):
         loss, info = model(shard.batch)
         optimizer.zero_grad(set_to_none=True)
@@ -180,10 +205,12 @@ def run_epoch(accelerator, model, optimizer, sampler, epoch: int, params, clip: 
         if clip:
             accelerator.clip_grad_norm_(params, clip)
         optimizer.step()
-        local += torch.tensor([info["ce_loss"], info["accuracy"]], dtype=torch.float64) * shard.weight
+        stats.add(info, shard.weight)
         stats.targets += shard.targets
         stats.samples += shard.samples
         bar.update(1)
+    keys = sorted(stats.sums)  # the same metrics on every rank: the same config and batch keys
+    local = torch.tensor([stats.sums[key] for key in keys], dtype=torch.float64)
     total = accelerator.reduce(local.to(accelerator.device), reduction="sum").tolist()
-    stats.loss_sum, stats.correct = total
+    stats.sums = dict(zip(keys, total, strict=True))
     return stats

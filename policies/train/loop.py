@@ -167,8 +167,7 @@ def _run_epoch(
     for batch in sampler.batches(epoch - 1):
         info = train_step(policy, optimizer, batch, params, clip)
         n = batch_targets(batch)
-        stats.loss_sum += info["ce_loss"] * n
-        stats.correct += info["accuracy"] * n
+        stats.add(info, n)
         stats.targets += n
         stats.samples += batch[ACTION].shape[0]
         bar.update(1)
@@ -238,7 +237,13 @@ def train(
     out = Path(config.out) if config.out else default
     policy_config = build_policy_config(config, data)
     batch_size = resolved_batch_size(config, policy_config)
-    config = replace(config, out=str(out), batch_size=batch_size, lr=policy_config.optimizer_lr)
+    config = replace(
+        config,
+        out=str(out),
+        batch_size=batch_size,
+        lr=policy_config.optimizer_lr,
+        belief_weight=policy_config.belief_weight,
+    )
     torch.manual_seed(config.seed)
     try:
         policy = get_policy_class(config.policy_type)(policy_config)
@@ -290,8 +295,7 @@ def train(
             record = {
                 "epoch": epoch,
                 "step": done.step,
-                "loss": stats.loss_sum / stats.targets,
-                "accuracy": stats.correct / stats.targets,
+                **stats.record(),
                 "samples": done.samples,
                 "frames": done.frames,
                 "samples_per_s": stats.samples / seconds,

@@ -6,12 +6,15 @@ from pathlib import Path
 
 JSONL = "log.jsonl"
 CSV = "log.csv"
-# The CSV's columns, in order; a row leaves a column empty where it has no value (no eval that epoch).
+# The CSV's columns, in order; a row leaves a column empty where it has no value (no eval that epoch, no
+# belief loss). The belief head's accuracy per target is in the JSONL only (``belief_target_accuracy``).
 COLUMNS = (
     "epoch",
     "step",
     "loss",
     "accuracy",
+    "belief_loss",
+    "belief_accuracy",
     "samples",
     "frames",
     "samples_per_s",

@@ -32,7 +32,10 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     torch.manual_seed(args.seed)
-    config = TrainConfig(policy="framestack", dataset=args.dataset, epochs=args.epochs, seed=args.seed)
+    # Plain behaviour cloning, as these runs were made (before the belief loss existed).
+    config = TrainConfig(
+        policy="framestack", dataset=args.dataset, epochs=args.epochs, seed=args.seed, belief_weight=0.0
+    )
     data = load_training_data(args.dataset, LocalStore(args.store) if args.store else None)
     policy_config = build_policy_config(config, data)
     policy = FramestackPolicy(policy_config).train()

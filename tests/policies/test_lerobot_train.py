@@ -10,7 +10,9 @@ import pytest
 import torch
 from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 
-from pomdp_datasets.schema import FPS, INDEX_COLUMNS, episode_features
+from policies.common.belief import find_belief_targets
+from pomdp_datasets.loader import read_feature
+from pomdp_datasets.schema import ENV_STATE, FPS, INDEX_COLUMNS, episode_features
 from tests.policies.synthetic import random_episodes, step
 
 
@@ -39,17 +41,14 @@ def write_tiny_dataset(root: Path) -> None:
     dataset.finalize()
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize(
-    "policy_type", ["pomdp_framestack", "pomdp_transformer"], ids=["framestack", "transformer"]
-)
-def test_lerobot_train_runs_offline(tmp_path, policy_type):
-    write_tiny_dataset(tmp_path / "dataset")
+def lerobot_train(tmp_path: Path, policy_type: str, *extra: str) -> tuple[Path, str]:
+    """Run lerobot-train for 2 steps on the tiny dataset; returns the checkpoint and the output."""
     output = tmp_path / "train"
     command = [
         str(Path(sys.executable).parent / "lerobot-train"),
         "--discover_packages_path=policies",
         f"--policy.type={policy_type}",
+        *extra,
         "--policy.feature_dim=16",
         "--policy.device=cpu",
         "--policy.push_to_hub=false",
@@ -65,11 +64,36 @@ def test_lerobot_train_runs_offline(tmp_path, policy_type):
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_LEROBOT_HOME": str(tmp_path / "home")}
     result = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
     assert result.returncode == 0, result.stderr[-3000:]
+    return output / "checkpoints" / "last" / "pretrained_model", result.stdout + result.stderr
 
-    checkpoint = output / "checkpoints" / "last" / "pretrained_model"
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "policy_type", ["pomdp_framestack", "pomdp_transformer"], ids=["framestack", "transformer"]
+)
+def test_lerobot_train_runs_offline(tmp_path, policy_type):
+    write_tiny_dataset(tmp_path / "dataset")
+    checkpoint, _ = lerobot_train(tmp_path, policy_type)
     policy = get_policy_class(policy_type).from_pretrained(checkpoint)
     assert sorted(policy.config.input_features) == ["observation.direction", "observation.grid"]
     preprocessor, postprocessor = make_pre_post_processors(policy.config, pretrained_path=str(checkpoint))
     episodes = random_episodes(batch=2, steps=1)
     action = postprocessor(policy.select_action(preprocessor(step(episodes, 0))))
     assert action.shape == (2, 1) and action.dtype == torch.int64
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("policy_type", ["pomdp_single", "pomdp_lstm"], ids=["single", "lstm"])
+def test_lerobot_train_adds_the_belief_loss(tmp_path, policy_type):
+    """--policy.belief_weight: the targets come from the dataset's full states, the loss is logged."""
+    write_tiny_dataset(tmp_path / "dataset")
+    checkpoint, output = lerobot_train(tmp_path, policy_type, "--policy.belief_weight=2.0", "--log_freq=1")
+    assert "belief_loss" in output and "belief_accuracy" in output
+    policy = get_policy_class(policy_type).from_pretrained(checkpoint)
+    assert policy.config.belief_weight == 2.0
+    states = read_feature(tmp_path / "dataset", ENV_STATE)
+    assert policy.config.belief_targets == find_belief_targets(states)  # random states: every entry varies
+    assert [t.index for t in policy.config.belief_targets] == list(range(198))
+    assert sorted(policy.config.input_features) == ["observation.direction", "observation.grid"]
+    episodes = random_episodes(batch=2, steps=3)
+    assert policy.predict_belief(episodes).shape[:3] == (2, 3, 198)

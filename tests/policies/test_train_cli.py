@@ -6,6 +6,7 @@ import pytest
 
 import pomdp_cli
 from collect.collector import CollectRequest, collect
+from policies.train.config import DEFAULT_BELIEF_WEIGHT
 from pomdp_datasets import schema
 from pomdp_datasets.store import LocalStore
 from tests.policies.test_train import publish
@@ -59,6 +60,15 @@ def test_tiny_run_writes_log_checkpoints_and_card(capsys, tmp_path, store, ref):
     card = (out / "final" / "README.md").read_text()
     assert card.startswith("---\nlibrary_name: lerobot\n") and ref in card
     assert store.manifest(ref).content_hash in card
+    # The belief loss is on by default: logged, saved with its targets, and on the card per target.
+    config = json.loads((out / "final" / "config.json").read_text())
+    assert config["belief_weight"] == DEFAULT_BELIEF_WEIGHT > 0
+    targets = [t["name"] for t in config["belief_targets"]]
+    assert targets[:3] == ["cell(1,4).object", "cell(9,3).object", "cell(9,7).object"]
+    assert all(set(r) >= {"belief_loss", "belief_accuracy", "belief_target_accuracy"} for r in records)
+    assert set(records[-1]["belief_target_accuracy"]) == set(targets)
+    assert csv_lines[0].startswith("epoch,step,loss,accuracy,belief_loss,belief_accuracy,")
+    assert "| `cell(1,4).object` | 45 | 5, 6 |" in card and "belief loss (last epoch)" in card
 
     code, stdout, stderr = pomdp(
         capsys,
@@ -72,6 +82,27 @@ def test_tiny_run_writes_log_checkpoints_and_card(capsys, tmp_path, store, ref):
     records = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
     assert [r["epoch"] for r in records] == [1, 2, 3]
     assert json.loads((out / "final" / "train_config.json").read_text())["final_metrics"]["epoch"] == 3
+
+
+def test_belief_weight_zero_is_plain_behaviour_cloning(capsys, tmp_path, ref):
+    out = tmp_path / "plain"
+    argv = ["--policy", "framestack", "--dataset", ref, "--epochs", "1", "--eval-every", "0"]
+    code, _, stderr = pomdp(
+        capsys, *argv, "--belief-weight", "0", "--out", str(out), "--quiet", *TINY_ARGS[:4]
+    )
+    assert code == 0, stderr
+    config = json.loads((out / "final" / "config.json").read_text())
+    assert config["belief_weight"] == 0 and config["belief_targets"] is None
+    record = json.loads((out / "log.jsonl").read_text().splitlines()[-1])
+    assert "belief_loss" not in record
+    assert "plain behaviour cloning (`belief_weight=0`)" in (out / "final" / "README.md").read_text()
+    code, _, err = pomdp(
+        capsys, *argv, "--belief-weight", "1", "--policy-arg", "belief_weight=2", "--out", str(tmp_path / "x")
+    )
+    assert code == 2 and "disagree" in one_line_error(err)
+    code, _, err = pomdp(capsys, *argv, "--belief-weight", "-1", "--out", str(tmp_path / "y"))
+    assert code == 2 and "bad belief_weight -1.0" in one_line_error(err)
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
 
 
 def test_default_out_folder(capsys, tmp_path, monkeypatch, ref):
