@@ -4,44 +4,41 @@ It is why a 5-frame stack cannot solve Memory S11 from the start room; ``reprodu
 Memory study's summary.
 """
 
+import numpy as np
+
+from pomdp_datasets.loader import EpisodeTensors
 from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.store import LocalStore
 
+from .replay import replay_episodes
 from .reproduce import seed_stats
+from .rollout import cue_cell
+
+
+def task_cue_cell(manifest: Manifest) -> tuple[int, int]:
+    """The cue cell of a Memory version's task."""
+    from collect.envs import make_env
+
+    return cue_cell(make_env(manifest.env, manifest.start).unwrapped)
 
 
 def cue_window(manifest: Manifest, store: LocalStore, stack: int = 5) -> dict:
     """How far the Memory cue is behind the decision in the dataset's own episodes.
 
-    Replays each episode's actions; the cue counts as seen at a step when its cell is in the agent's
-    observed (unoccluded) view. The decision is the first step in the column east of the hallway's end,
-    between the two objects, where the agent turns toward one of them. A ``k``-frame stack holds the cue
-    at the decision only if ``k >= decision - last_seen + 1``.
+    Replays each episode's actions (:mod:`.replay`); the cue counts as seen at a step when its cell is in
+    the agent's observed (unoccluded) view. The decision is the first step in the column east of the
+    hallway's end, between the two objects, where the agent turns toward one of them. A ``k``-frame stack
+    holds the cue at the decision only if ``k >= decision - last_seen + 1``, counting steps up to the
+    decision (a look after it does not help).
     """
-    import numpy as np
-
-    from collect.envs import make_env
-    from pomdp_datasets.loader import EpisodeTensors
-
     tensors = EpisodeTensors.from_folder(store.path(manifest.ref))
-    env = make_env(manifest.env, manifest.start)
     needed = []
-    for i, seed in enumerate(manifest.episode_seeds):
-        env.reset(seed=seed)
-        base = env.unwrapped
-        cue, decision_x = (1, base.height // 2 - 1), base.success_pos[0]
-        start, length = int(tensors.starts[i]), int(tensors.lengths[i])
-        last_seen = decision = None
-        for t in range(length):
-            _, vis = base.gen_obs_grid()
-            rel = base.relative_coords(*cue)
-            if rel is not None and vis[rel[0], rel[1]]:
-                last_seen = t
-            if decision is None and int(base.agent_pos[0]) == decision_x:
-                decision = t
-            env.step(int(tensors.action[start + t]))
-        if last_seen is not None and decision is not None:
-            needed.append(decision - last_seen + 1)
+    for replay in replay_episodes(manifest, tensors, [task_cue_cell(manifest)]):
+        if replay.decision is None:
+            continue
+        sightings = np.flatnonzero(replay.visible[: replay.decision + 1, 0])
+        if sightings.size:
+            needed.append(replay.decision - int(sightings[-1]) + 1)
     needed = np.array(needed)
     share = float((needed <= stack).mean()) if len(needed) else float("nan")
     low, high, median = int(needed.min()), int(needed.max()), float(np.median(needed))

@@ -11,7 +11,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
 
-from .curves import LOSS, SUCCESS, Curve, curves_for, group_runs, load_run, write_curves_csv  # noqa: E402
+from .curves import LOSS, SUCCESS, Curve, Run, curves_for, group_runs, load_run, write_curves_csv  # noqa: E402
 
 # Fixed colours, so an encoder looks the same in every figure.
 COLORS = {"single": "tab:gray", "framestack": "tab:orange", "lstm": "tab:blue", "transformer": "tab:green"}
@@ -83,3 +83,29 @@ def plot_runs(run_dirs: Sequence[Path | str], out: Path | str, title: str = "") 
     curves = curves_for(group_runs(load_run(folder) for folder in run_dirs))
     pngs = plot_curves(curves, out, title)
     return [*pngs, write_curves_csv(curves, Path(out) / CSV_NAME)]
+
+
+def plot_arms(arms: dict[str, Sequence[Run]], path: Path | str, title: str = "") -> Path:
+    """Held-out success against epochs and against training seconds, one line style per arm (the first
+    dashed, the second solid: e.g. plain BC and BC with the belief loss), a colour per encoder."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for (arm, runs), style in zip(arms.items(), ("--", "-", ":"), strict=False):
+        for curve in curves_for(group_runs(runs), metrics=(SUCCESS,)):
+            color = COLORS.get(curve.encoder)
+            for ax, xs in zip(axes, (curve.epochs, curve.train_time), strict=True):
+                ax.plot(xs, curve.mean, style, marker=".", color=color, label=f"{curve.encoder}, {arm}")
+                ax.fill_between(xs, curve.low, curve.high, color=color, alpha=0.12, linewidth=0)
+    for ax, x_axis in zip(axes, ("epoch", "train_time"), strict=True):
+        ax.set_xlabel(XLABELS[x_axis])
+        ax.set_ylabel("held-out success rate")
+        ax.set_ylim(-0.02, 1.02)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    names = " / ".join(
+        f"{arm} ({style})" for arm, style in zip(arms, ("dashed", "solid", "dotted"), strict=False)
+    )
+    fig.suptitle(f"{title}: {names}; mean over seeds, shaded min–max".strip(": "), fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

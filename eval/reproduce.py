@@ -61,6 +61,8 @@ class EncoderStudy:
         lr: AdamW learning rate of every encoder; None = the policies' preset (1e-3).
         episode_batch: Whole episodes per batch for ``lstm`` and ``transformer``; None = the trainer's 32.
         jobs: Training runs at once, each in its own process with one torch thread (1 = in this process).
+        belief_weight: Weight of the belief loss of every run; 0 (the default here) = the study's plain
+            behaviour cloning.
     """
 
     task: str
@@ -78,6 +80,7 @@ class EncoderStudy:
     lr: float | None = None
     episode_batch: int | None = None
     jobs: int = 1
+    belief_weight: float = 0.0
 
     def __post_init__(self) -> None:
         if self.task not in TASKS:
@@ -89,6 +92,8 @@ class EncoderStudy:
         for encoder in self.encoders:
             if encoder not in ENCODERS:
                 raise bad_choice("encoder", encoder, ENCODERS)
+        if not 0 <= self.belief_weight < float("inf"):
+            raise BadInputError(f"bad belief_weight {self.belief_weight!r}; it must be >= 0 (0 = plain BC)")
 
     def resolved(self) -> "EncoderStudy":
         """This study with every None filled from the task's defaults."""
@@ -149,10 +154,13 @@ def reproduce_command(study: EncoderStudy) -> list[str]:
     words = ["pomdp", "reproduce", "encoders", "--task", study.task, "--seeds", str(study.seeds)]
     if tuple(study.encoders) != ENCODERS:
         words += ["--encoders", *study.encoders]
-    for flag in ("episodes", "epochs", "eval_every", "eval_episodes", "collect_seed", "lr", "episode_batch"):
+    flags = ("episodes", "epochs", "eval_every", "eval_episodes", "collect_seed", "lr", "episode_batch")
+    for flag in flags:
         value = getattr(study, flag)
         if value is not None:
             words += [f"--{flag.replace('_', '-')}", str(value)]
+    if study.belief_weight:
+        words += ["--belief-weight", f"{study.belief_weight:g}"]
     for key, value in study.policy_args.items():
         words += ["--policy-arg", f"{key}={json.dumps(value)}"]
     return words + ["--out", study.out]
@@ -184,6 +192,7 @@ def train_config(study: EncoderStudy, dataset: str, encoder: str, seed: int) -> 
         workers=study.workers,
         policy_overrides=dict(study.policy_args),
         lr=study.lr,
+        belief_weight=study.belief_weight,
         batch_size=study.episode_batch if encoder in SEQUENCE_ENCODERS else None,
     )
 
@@ -196,6 +205,8 @@ def train_command(config: TrainConfig) -> list[str]:
     for flag, value in (("--lr", config.lr), ("--batch-size", config.batch_size)):
         if value is not None:
             words += [flag, str(value)]
+    if config.belief_weight is not None:
+        words += ["--belief-weight", f"{config.belief_weight:g}"]
     for key, value in config.policy_overrides.items():
         words += ["--policy-arg", f"{key}={json.dumps(value)}"]
     return words
@@ -345,6 +356,7 @@ def summarize(
         },
         "epoch": "single/framestack: every frame once (as a window's last frame), 256 per batch; "
         "lstm/transformer: every episode once (whole, padded, masked), 32 per batch",
+        "belief_weight": study.belief_weight,
         "spread": "mean ± population std over seeds; plots shade min–max",
         "encoders": encoders,
         "commands": commands,
@@ -352,13 +364,13 @@ def summarize(
     }
 
 
-def _pm(stats: dict, scale: float = 1.0, digits: int = 1) -> str:
+def plus_minus(stats: dict, scale: float = 1.0, digits: int = 1) -> str:
     if not stats.get("n"):
         return "—"
     return f"{stats['mean'] * scale:.{digits}f} ± {stats['std'] * scale:.{digits}f}"
 
 
-def _seconds(stats: dict) -> str:
+def seconds_cell(stats: dict) -> str:
     wall, trained = stats["wall_time_s"], stats["train_time_s"]
     return f"{wall['mean']:.0f} ({trained['mean']:.0f})" if wall.get("n") else "—"
 
@@ -371,7 +383,8 @@ def render_table(summary: dict) -> str:
         "",
         f"Dataset `{data['ref']}` (content hash `{data['content_hash']}`): {data['episodes']} DP episodes, "
         f"{data['frames']} frames, mean length {data['mean_length']:.2f}. {study['seeds']} seeds x "
-        f"{study['epochs']} epochs; held-out eval of {study['eval_episodes']} episodes every "
+        f"{study['epochs']} epochs, {_objective(study.get('belief_weight', 0.0))}; held-out eval of "
+        f"{study['eval_episodes']} episodes every "
         f"{study['eval_every']} epochs. Epoch: {summary['epoch']}. Spread: {summary['spread']}. "
         "Epochs / seconds to a threshold: mean over the seeds that reached it (k/n reached); seconds as "
         "`wall (train)`: wall clock with the evaluations, and the training steps alone.",
@@ -381,13 +394,17 @@ def render_table(summary: dict) -> str:
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, row in summary["encoders"].items():
-        cells = [name, _pm(row["final_success"], 100) + "%", _pm(row["best_success"], 100) + "%"]
+        cells = [
+            name,
+            plus_minus(row["final_success"], 100) + "%",
+            plus_minus(row["best_success"], 100) + "%",
+        ]
         for threshold in THRESHOLDS:
             hit = row[f"to_{threshold:g}"]
             n = len(row["seeds"])
-            cells.append(f"{_pm(hit['epochs'])} ({hit['reached']}/{n})")
-            cells.append(_seconds(hit))
-        cells += [_pm(row["final_loss"], 1, 4), _seconds(row)]
+            cells.append(f"{plus_minus(hit['epochs'])} ({hit['reached']}/{n})")
+            cells.append(seconds_cell(hit))
+        cells += [plus_minus(row["final_loss"], 1, 4), seconds_cell(row)]
         lines.append("| " + " | ".join(cells) + " |")
     if "cue_window" in summary:
         cue = summary["cue_window"]
@@ -404,6 +421,12 @@ def render_table(summary: dict) -> str:
         lines.append(shlex.join(summary["command"]))
     lines += [*summary["commands"], "```", ""]
     return "\n".join(lines)
+
+
+def _objective(belief_weight: float) -> str:
+    if not belief_weight:
+        return "plain behaviour cloning"
+    return f"behaviour cloning + belief loss (weight {belief_weight:g})"
 
 
 def write_results(study: EncoderStudy, summary: dict, runs: list[Run]) -> None:

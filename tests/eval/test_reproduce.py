@@ -79,3 +79,31 @@ def test_cue_window_shows_why_a_5_frame_stack_fails_on_s11_but_not_s7(store):
         )
         assert "| 5 |" in window["text"]
     assert shares["memory-s11"] == 0.0 and shares["memory-s7"] > 0.5
+
+
+def test_reproduce_belief_compares_the_arms_and_probes_the_heads(store, tmp_path):
+    out = tmp_path / "belief"
+    argv = ["reproduce", "belief", "--task", "memory-s11", "--encoders", "single", "lstm", "--seeds", "1"]
+    argv += ["--episodes", "8", "--epochs", "2", "--plain-epochs", "1", "--eval-every", "1"]
+    argv += ["--eval-episodes", "2", "--probe-episodes", "3", "--out", str(out)]
+    argv += ["--runs-root", str(tmp_path / "runs"), *TINY_ARGS]
+    assert main(argv) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    plain, belief = (summary["arms"][arm]["summary"] for arm in ("plain", "belief"))
+    assert plain["study"]["belief_weight"] == 0 and plain["study"]["epochs"] == 1
+    assert belief["study"]["belief_weight"] == 1.0 and belief["study"]["epochs"] == 2
+    assert plain["dataset"]["content_hash"] == belief["dataset"]["content_hash"]  # one version, both arms
+    for arm in ("plain", "belief"):
+        assert (out / arm / "table.md").is_file() and (out / arm / "runs" / "lstm-s0" / "log.jsonl").is_file()
+    plain_run = json.loads((tmp_path / "runs" / "plain" / "lstm-s0" / "final" / "config.json").read_text())
+    assert plain_run["belief_targets"] is None
+    probe = summary["probe"]["runs"]["lstm"][0]
+    assert probe["episodes"] == 3 and summary["probe"]["dataset"] == "memory-s11-dp-left_room-probe@r1"
+    cue = probe["targets"]["cell(1,4).object"]
+    assert cue["before_seen"]["steps"] == 0  # from the start room the cue is in the first view
+    assert cue["after_seen"]["steps"] == cue["all"]["steps"] == probe["steps"]
+    choice = probe["targets"]["cell(9,3).object"]
+    assert choice["before_seen"]["steps"] > 0 and choice["at_decision"]["steps"] == 3
+    table = (out / "table.md").read_text()
+    assert "| lstm | plain BC | 1 |" in table and "| lstm | belief (w=1) | 2 |" in table
+    assert "`cell(1,4).object`" in table and (out / "curves.png").is_file()

@@ -1,0 +1,71 @@
+"""Replay a dataset's episodes in their env: which full-grid cells the agent saw at each step.
+
+A cell counts as seen at a step when it is in the agent's observed view then (inside the 7x7 view and not
+occluded, MiniGrid's ``gen_obs_grid``), before that step's action. Every replayed view is checked against
+the stored one, so a replay that drifts from the data (another env version) is an error, not a wrong count.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pomdp_datasets.errors import PomdpError
+from pomdp_datasets.loader import EpisodeTensors
+from pomdp_datasets.manifest import Manifest
+
+
+@dataclass(frozen=True)
+class EpisodeReplay:
+    """What one replayed episode showed.
+
+    Attributes:
+        visible: (T, n_cells) bool: each asked cell in the observed view at each step.
+        decision: On Memory, the first step in the column between the two choice objects, where the agent
+            turns toward one of them; None elsewhere, or where the episode never gets there.
+    """
+
+    visible: np.ndarray
+    decision: int | None
+
+    @property
+    def seen(self) -> np.ndarray:
+        """(T, n_cells) bool: each cell seen at this step or before."""
+        return np.logical_or.accumulate(self.visible, axis=0)
+
+
+def replay_episodes(
+    manifest: Manifest, tensors: EpisodeTensors, cells: list[tuple[int, int]]
+) -> list[EpisodeReplay]:
+    """Replay every episode of a version from its reset seed with its stored actions.
+
+    Args:
+        manifest: The version's manifest (env, start, reset seeds).
+        tensors: Its frames.
+        cells: Full-grid ``(x, y)`` cells to track.
+
+    Raises:
+        PomdpError: If a replayed view differs from the stored one.
+    """
+    from collect.envs import make_env
+
+    env = make_env(manifest.env, manifest.start)
+    replays = []
+    for i, seed in enumerate(manifest.episode_seeds):
+        obs, _ = env.reset(seed=seed)
+        base = env.unwrapped
+        decision_x = getattr(base, "success_pos", (None,))[0]
+        start, length = int(tensors.starts[i]), int(tensors.lengths[i])
+        visible = np.zeros((length, len(cells)), dtype=bool)
+        decision = None
+        for t in range(length):
+            if not np.array_equal(obs["image"], tensors.grid[start + t].numpy()):
+                raise PomdpError(f"{manifest.ref}: replaying episode {i} (seed {seed}) differs at step {t}")
+            _, vis = base.gen_obs_grid()
+            for j, cell in enumerate(cells):
+                rel = base.relative_coords(*cell)
+                visible[t, j] = rel is not None and bool(vis[rel[0], rel[1]])
+            if decision is None and decision_x is not None and int(base.agent_pos[0]) == decision_x:
+                decision = t
+            obs, *_ = env.step(int(tensors.action[start + t]))
+        replays.append(EpisodeReplay(visible, decision))
+    return replays
