@@ -35,6 +35,12 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--batch-size", type=positive_int, default=None, help="BC batch size")
     parser.add_argument("--lr", type=float, default=None, help="BC learning rate")
     parser.add_argument(
+        "--belief-weight",
+        type=float,
+        default=None,
+        help="belief loss weight of each round's BC (default: pomdp train's; 0 = plain BC)",
+    )
+    parser.add_argument(
         "--policy-arg",
         type=key_value,
         action="append",
@@ -49,8 +55,8 @@ def add_parser(subparsers) -> None:
     parser.add_argument(
         "--key-top-share",
         type=float,
-        default=0.75,
-        help="share of episodes with the key on top (default 0.75; 0.5 = as the env draws)",
+        default=None,
+        help="ablation: share of episodes with the key on top, e.g. 0.75 (default: as the env draws them)",
     )
     parser.add_argument("--target", type=float, default=0.95, help="stop at this success on every start")
     add_store_argument(parser)
@@ -81,13 +87,14 @@ def run(args) -> int:
         epochs=args.epochs,
         batch_size=args.batch_size,
         lr=args.lr,
+        belief_weight=args.belief_weight,
         policy_overrides=dict(args.policy_arg),
         eval_starts=tuple(s for s in args.eval_starts.split(",") if s),
         eval_episodes=args.eval_episodes,
         update_episodes=args.update_episodes,
         update_temperature=args.update_temperature,
         target=args.target,
-        key_top_share=None if args.key_top_share == 0.5 else args.key_top_share,
+        key_top_share=args.key_top_share,
     )
     records = run_a2d(
         config, LocalStore(args.store), progress=not args.quiet, echo=print, command=["pomdp", *args.argv]

@@ -3,11 +3,14 @@
 Round ``k`` (``k = 0, 1, ...``):
 
 1. *collect* version ``r{k+1}`` of the dataset with the ``a2d`` expert on the learned reward ``R_k``
-   (``R_0``: all zero, so round 0's expert is the DP expert). Its manifest's ``parent`` is the previous
+   (``R_0``: all zero, so every look ties: at temperature 0 round 0's expert is the DP expert, at the
+   default temperature 1 it first looks at random, the exploration). Its manifest's ``parent`` is the previous
    version and ``extra["a2d"]`` names the round, the reward's sha256, and the policy that ``R_k`` was
    learned from (``adapted_to``: its folder, the version it was trained on, its success);
-2. *train* the learner by behaviour cloning on that version alone (``policies.train.train``);
-3. *evaluate* it with ``eval.rollout.evaluate`` on every evaluation start (greedy, held-out seeds);
+2. *train* the learner by behaviour cloning on that version alone (``policies.train.train``), with the
+   belief loss unless ``belief_weight=0``;
+3. *evaluate* it on every evaluation start (greedy), on seeds of the loop's own that ``pomdp eval`` never
+   uses (:mod:`pomdp_datasets.seeds`);
 4. *update* the reward: ``R_{k+1}`` = ``R_k`` moved toward the credits (``learnable_env``) of the learner's
    own episodes: its evaluation episodes (alone, greedy) and *handover* episodes, in which the round's
    expert looks (with its temperature) and the learner, having watched, acts from the handover on (A2D's
@@ -32,10 +35,10 @@ from collect.experts.a2d import DEFAULT_LOOK_STEPS, load_reward
 from collect.experts.learnable_env import DEFAULT_MEMORY_CAP, LearnedReward, Trajectory
 from collect.experts.mixture import LearnerRollouts
 from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.seeds import a2d_eval_seeds, a2d_update_seeds
 from pomdp_datasets.store import LocalStore
 
 ROUNDS_FILE = "rounds.jsonl"
-UPDATE_STREAM = 2  # SeedSequence([seed, 2, round]) seeds the update rollouts (eval uses [seed, 1])
 
 
 @dataclass(frozen=True)
@@ -82,6 +85,8 @@ class A2DConfig:
     """Training batch size (None: the trainer's default)."""
     lr: float | None = None
     """Learning rate (None: the policy's preset)."""
+    belief_weight: float | None = None
+    """Weight of each round's belief loss (None: ``pomdp train``'s default; 0: plain behaviour cloning)."""
     policy_overrides: dict = field(default_factory=dict)
     """Policy config fields, as ``pomdp train --policy-arg``."""
     eval_starts: tuple[str, ...] = ("default", "aisle")
@@ -98,13 +103,14 @@ class A2DConfig:
     """Look temperature of the expert in the update rollouts (None: the round's own)."""
     target: float = 0.95
     """Stop once every evaluation start's success rate reaches this."""
-    key_top_share: float | None = 0.75
+    key_top_share: float | None = None
     """Share of each round's episodes whose top choice object is the key (None: as the env draws, 1/2).
 
-    Not A2D: a data-collection choice that breaks the symmetry of the task for behaviour cloning. The
-    right turn is the XOR of two fair coins (the cue, the order of the choice objects), so on balanced
-    data no single input predicts it and gradient descent sits at chance; with the order skewed the cue
-    alone predicts the turn (3 times in 4 at 0.75), the learner learns to keep it, then the rest.
+    An ablation, not A2D: a data-collection choice that breaks the symmetry of the task for plain
+    behaviour cloning. The right turn is the XOR of two fair coins (the cue, the order of the choice
+    objects), so on balanced data no single input predicts it and plain BC sits at chance for a long
+    time; with the order skewed (0.75) the cue alone predicts the turn 3 times in 4 and plain BC learns
+    to keep it. The belief loss removes the need: it asks for the cue directly.
     """
 
     def __post_init__(self) -> None:
@@ -124,6 +130,8 @@ class A2DConfig:
             raise BadInputError(f"bad a2d update_beta {self.update_beta!r}; it must be in [0, 1]")
         if self.key_top_share is not None and not 0 < self.key_top_share < 1:
             raise BadInputError(f"bad a2d key_top_share {self.key_top_share!r}; it must be in (0, 1)")
+        if self.belief_weight is not None and not 0 <= self.belief_weight < float("inf"):
+            raise BadInputError(f"bad a2d belief_weight {self.belief_weight!r}; it must be >= 0")
         if self.update_episodes < 0:
             raise BadInputError(f"bad a2d update_episodes {self.update_episodes!r}; it must be >= 0")
 
@@ -155,11 +163,6 @@ def choose_seeds(task: str, start: str, seed: int, episodes: int, key_top_share:
             if len(chosen) == episodes:
                 return chosen
     raise RuntimeError(f"could not draw {episodes} episodes with key_top_share={key_top_share}")
-
-
-def _stream(seed: int, k: int, episodes: int) -> list[int]:
-    words = np.random.SeedSequence([seed, UPDATE_STREAM, k]).generate_state(episodes, dtype=np.uint32)
-    return [int(s) for s in words]
 
 
 def reward_summary(reward: LearnedReward) -> dict:
@@ -213,7 +216,8 @@ def update_reward(
         sample=config.update_sample,
         seed=config.seed * 1000 + k,
     )
-    records, _ = _rollouts(agent, config, config.start, _stream(config.seed, k, config.update_episodes))
+    seeds = a2d_update_seeds(config.seed, k, config.update_episodes)
+    records, _ = _rollouts(agent, config, config.start, seeds)
     new.update([*agent.trajectories(records, new.wrong_reward), *own])
     return new, {
         "episodes": len(records),
@@ -225,20 +229,21 @@ def update_reward(
 
 
 def evaluate_learner(
-    policy, config: A2DConfig, reward: LearnedReward, expert_params: dict
+    policy, config: A2DConfig, reward: LearnedReward, expert_params: dict, k: int
 ) -> tuple[dict, list[Trajectory]]:
-    """The learner alone, greedy, on every eval start, on ``pomdp eval``'s seeds (``eval_seeds(seed)``).
+    """Round ``k``'s learner alone, greedy, on every eval start, on the loop's own evaluation seeds
+    (:func:`pomdp_datasets.seeds.a2d_eval_seeds`: never ``pomdp eval``'s).
 
     Returns:
         Metrics per start, and the learner's trajectories from the collection start (if evaluated).
     """
     from eval.metrics import EvalResult
-    from eval.rollout import eval_seeds
 
     metrics, trajectories = {}, []
+    seeds = a2d_eval_seeds(config.seed, k, config.eval_episodes)
     for start in config.eval_starts:
         agent = LearnerRollouts(policy, config.env, expert_params, handover=False)
-        records, max_steps = _rollouts(agent, config, start, eval_seeds(config.seed, config.eval_episodes))
+        records, max_steps = _rollouts(agent, config, start, seeds)
         result = EvalResult.from_records(
             records, agent=agent.name, task=config.env, start=start, seed=config.seed, max_steps=max_steps
         )
@@ -349,6 +354,7 @@ def run_a2d(
                 epochs=config.epochs,
                 batch_size=config.batch_size,
                 lr=config.lr,
+                belief_weight=config.belief_weight,
                 seed=config.seed,
                 out=str(folder / "policy"),
                 eval_every=0,
@@ -361,7 +367,7 @@ def run_a2d(
         )
         trained = time.perf_counter()
         policy = load_policy(result.final)
-        metrics, own = evaluate_learner(policy, config, reward, expert_params)
+        metrics, own = evaluate_learner(policy, config, reward, expert_params, k)
         reward, update = update_reward(policy, config, reward, expert_params, k, own)
         eval_steps = sum(m["steps"] for m in metrics.values())
         steps = manifest.frames + eval_steps + update["steps"]

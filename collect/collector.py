@@ -24,6 +24,7 @@ from pomdp_datasets.episode import EpisodeBatch
 from pomdp_datasets.errors import BadInputError, InterruptedByUser
 from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.refs import check_name
+from pomdp_datasets.seeds import collection_seeds
 from pomdp_datasets.store import LocalStore
 from pomdp_datasets.v3_writer import V3Writer
 
@@ -140,8 +141,8 @@ def chunk_bounds(episodes: int, workers: int) -> list[tuple[int, int]]:
 
 
 def episode_seeds(seed: int, episodes: int) -> list[int]:
-    """Reset seeds of a collection's episodes: distinct streams per root seed, prefix-stable in count."""
-    return [int(s) for s in np.random.SeedSequence(seed).generate_state(episodes, dtype=np.uint32)]
+    """Reset seeds of a collection's episodes (:func:`pomdp_datasets.seeds.collection_seeds`)."""
+    return collection_seeds(seed, episodes)
 
 
 def run_episode(env: EpisodeRecorder, expert: Expert, seed: int) -> None:

@@ -33,11 +33,11 @@ from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv, Vecto
 from collect.envs import check_start, get_task, make_env
 from eval.metrics import EpisodeRecord, EvalResult, study_reward
 from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.seeds import eval_seeds
 
 if TYPE_CHECKING:
     from eval.agents import Agent
 
-EVAL_STREAM = 1  # SeedSequence([seed, EVAL_STREAM]) spawns eval seeds; collection uses SeedSequence(seed)
 ENVS_PER_WORKER = 16  # default batch size per worker process
 MAX_SEED = 2**32 - 1
 # Shard info keys, one value per env of the shard.
@@ -48,17 +48,7 @@ INFO_KEYS = ("length", "done", "success", "saw_cue", "wrong")
 Observer = Callable[[Sequence[gym.Env], np.ndarray], None]
 
 
-def eval_seeds(seed: int, episodes: int) -> list[int]:
-    """Reset seeds of an evaluation: ``SeedSequence([seed, 1])``'s first ``episodes`` uint32 words.
-
-    Prefix-stable in ``episodes``, and a stream apart from ``episode_seeds(seed, n)`` (collection), so
-    evaluating with the collection's root seed does not replay its episodes.
-    """
-    words = np.random.SeedSequence([seed, EVAL_STREAM]).generate_state(episodes, dtype=np.uint32)
-    return [int(s) for s in words]
-
-
-def _cue_cell(env) -> tuple[int, int]:
+def cue_cell(env) -> tuple[int, int]:
     """Where MiniGrid's MemoryEnv puts the cue object: west end of the start room, above the corridor."""
     return 1, env.height // 2 - 1
 
@@ -108,7 +98,7 @@ class EnvShard(gym.Env):
             # Visible = inside the view and not occluded: the view shows the cue's own encoding there
             # (an occluded cell encodes as unseen).
             u = self.envs[i].unwrapped
-            view = u.relative_coords(*_cue_cell(u))
+            view = u.relative_coords(*cue_cell(u))
             self._state["saw_cue"][i] = view is not None and np.array_equal(obs["image"][view], code)
 
     def _info(self) -> dict[str, np.ndarray]:
@@ -129,9 +119,9 @@ class EnvShard(gym.Env):
                 continue
             obs, _ = env.reset(seed=int(env_seed))
             if self.memory:
-                cue = env.unwrapped.grid.get(*_cue_cell(env.unwrapped))
+                cue = env.unwrapped.grid.get(*cue_cell(env.unwrapped))
                 if cue is None:
-                    raise RuntimeError(f"no cue object at {_cue_cell(env.unwrapped)} in {env.spec.id}")
+                    raise RuntimeError(f"no cue object at {cue_cell(env.unwrapped)} in {env.spec.id}")
                 self._cue_codes[i] = np.array(cue.encode(), np.uint8)
             self._observe(i, obs, acted_on=True)
         return self._obs(), self._info()

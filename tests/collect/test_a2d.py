@@ -20,6 +20,13 @@ from collect.experts.learnable_env import (
     memory_layout,
 )
 from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.seeds import (
+    EVAL_RESERVED,
+    a2d_eval_seeds,
+    a2d_update_seeds,
+    eval_seeds,
+    reserved_eval_seeds,
+)
 from pomdp_datasets.store import LocalStore
 
 TASK = "memory-s11"
@@ -204,9 +211,33 @@ def test_choose_seeds_skews_the_order_of_the_choice_objects():
     assert choose_seeds(TASK, "default", 0, 40, None) == episode_seeds(0, 40)
 
 
-def test_a2d_rounds_publish_versions_with_lineage(tmp_path):
-    store = LocalStore(tmp_path / "store")
-    config = A2DConfig(
+def test_the_loops_seeds_are_never_pomdp_evals(tmp_path, monkeypatch):
+    """Every episode the loop runs itself (evaluations, reward updates) is on a seed that ``pomdp eval``
+    does not use, with the run's own root seed or its default, 0."""
+    from collect import a2d_loop
+
+    used: list[int] = []
+    real = a2d_loop._rollouts
+
+    def recording(agent, config, start, seeds):
+        used.extend(seeds)
+        return real(agent, config, start, seeds)
+
+    monkeypatch.setattr(a2d_loop, "_rollouts", recording)
+    run_a2d(tiny_a2d(tmp_path, seed=3, rounds=2), LocalStore(tmp_path / "store"))
+    assert len(used) == 2 * (2 + 2)  # two rounds of 2 evaluation and 2 update episodes
+    for root in (3, 0):
+        assert not set(used) & set(eval_seeds(root, EVAL_RESERVED))
+    # By construction, not by luck: the streams skip the reserved seeds at every size.
+    reserved = set(eval_seeds(0, 50)) | {a2d_update_seeds(0, 0, 1, reserved=set())[0]}
+    assert a2d_update_seeds(0, 0, 5, reserved=reserved)[0] not in reserved
+    assert len(a2d_eval_seeds(0, 1, 300)) == 300 and not set(a2d_eval_seeds(0, 1, 300)) & reserved_eval_seeds(
+        0
+    )
+
+
+def tiny_a2d(tmp_path, **changes) -> A2DConfig:
+    settings = dict(
         env=TASK,
         start="aisle",
         out=str(tmp_path / "out"),
@@ -220,6 +251,12 @@ def test_a2d_rounds_publish_versions_with_lineage(tmp_path):
         update_episodes=2,
         target=1.1,
     )
+    return A2DConfig(**{**settings, **changes})
+
+
+def test_a2d_rounds_publish_versions_with_lineage(tmp_path):
+    store = LocalStore(tmp_path / "store")
+    config = tiny_a2d(tmp_path, belief_weight=2.0)
     records = run_a2d(config, store)
     assert [r["dataset"] for r in records] == ["memory-s11-a2d-aisle@r1", "memory-s11-a2d-aisle@r2"]
     first, second = (store.manifest(r["dataset"]) for r in records)
@@ -229,7 +266,10 @@ def test_a2d_rounds_publish_versions_with_lineage(tmp_path):
     assert (
         adapted["trained_on"] == "memory-s11-a2d-aisle@r1" and adapted["content_hash"] == first.content_hash
     )
-    assert (tmp_path / "out" / "round-0" / "policy" / "final" / "config.json").is_file()
+    policy_config = json.loads(
+        (tmp_path / "out" / "round-0" / "policy" / "final" / "config.json").read_text()
+    )
+    assert policy_config["belief_weight"] == 2.0 and policy_config["belief_targets"]
     assert adapted["policy"] == records[0]["policy"]
     assert (
         second.expert == "a2d"
