@@ -11,6 +11,10 @@ encoder at its default config and default batch size, times two loops over the s
   cross-entropy, backward, the same clipping and the same AdamW. Before timing, both losses are
   checked equal on one batch, so the two loops compute the same thing.
 
+A third loop times the belief loss: ``train_step`` of the same model with the belief head (the default
+``belief_weight``, its targets found from the dataset) on the same batches plus their full states, against
+ours without it. Target: belief <= 1.3x ours.
+
 Each loop trains its own copy of the same initial model. Timed in CPU time (``time.process_time``,
 one torch thread by default) in short blocks, interleaved, ``--repeats`` times; the median block counts,
 so that a busy machine disturbs the ratio little. Target: ours <= 1.2x plain.
@@ -25,6 +29,7 @@ import statistics
 import tempfile
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import torch
@@ -34,7 +39,7 @@ from torch.nn.utils import clip_grad_norm_
 
 from collect.collector import CollectRequest, collect
 from policies.train.allocator import keep_freed_memory
-from policies.train.config import ENCODERS, TrainConfig
+from policies.train.config import DEFAULT_BELIEF_WEIGHT, ENCODERS, TrainConfig
 from policies.train.data import build_policy_config, load_training_data, make_sampler, resolved_batch_size
 from policies.train.loop import train_step
 from pomdp_datasets.sampling import ACTION_IS_PAD, GRID_IS_PAD
@@ -43,6 +48,7 @@ from pomdp_datasets.store import LocalStore
 
 RESULTS = Path(__file__).parent / "results"
 TARGET = 1.2
+BELIEF_TARGET = 1.3
 
 
 def premade(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
@@ -85,10 +91,16 @@ def plain_loss(policy, encoder: str, x: dict[str, torch.Tensor]) -> torch.Tensor
 
 
 def make_loops(encoder: str, store: LocalStore, ref: str, steps: int) -> tuple[dict, dict]:
-    config = TrainConfig(policy=encoder, dataset=ref)
+    config = TrainConfig(policy=encoder, dataset=ref, belief_weight=0.0)
     data = load_training_data(ref, store)
     policy_config = build_policy_config(config, data)
     batch_size = resolved_batch_size(config, policy_config)
+    belief_config = build_policy_config(replace(config, belief_weight=DEFAULT_BELIEF_WEIGHT), data)
+    torch.manual_seed(0)
+    belief_policy = get_policy_class(config.policy_type)(belief_config).train()
+    belief_opt = belief_config.get_optimizer_preset().build(belief_policy.parameters())
+    belief_params = list(belief_policy.parameters())
+    belief_sampler = make_sampler(belief_config, data, batch_size, seed=0)
     torch.manual_seed(0)
     ours_policy = get_policy_class(config.policy_type)(policy_config).train()
     plain_policy = copy.deepcopy(ours_policy)
@@ -110,6 +122,13 @@ def make_loops(encoder: str, store: LocalStore, ref: str, steps: int) -> tuple[d
             n += 1
         return n
 
+    def belief() -> int:
+        n = 0
+        for _, batch in zip(range(steps), belief_sampler.batches(0), strict=False):
+            train_step(belief_policy, belief_opt, batch, belief_params, preset.grad_clip_norm)
+            n += 1
+        return n
+
     def plain() -> int:
         for x in ready:
             loss = plain_loss(plain_policy, encoder, x)
@@ -120,8 +139,13 @@ def make_loops(encoder: str, store: LocalStore, ref: str, steps: int) -> tuple[d
         return len(ready)
 
     shape = tuple(first[0][GRID].shape)
-    info = {"batch_size": batch_size, "batch_shape": list(shape), "sampler": type(sampler).__name__}
-    return {"ours": ours, "plain": plain}, info
+    info = {
+        "batch_size": batch_size,
+        "batch_shape": list(shape),
+        "sampler": type(sampler).__name__,
+        "belief_targets": len(belief_config.belief_targets),
+    }
+    return {"ours": ours, "plain": plain, "belief": belief}, info
 
 
 def median_step_ms(loops: dict[str, Callable[[], int]], repeats: int) -> dict[str, float]:
@@ -172,6 +196,9 @@ def main() -> None:
                     "ratio": ms["ours"] / ms["plain"],
                     "ours_samples_per_s": 1000 * items / ms["ours"],
                     "target": TARGET,
+                    "belief_ms": ms["belief"],
+                    "belief_ratio": ms["belief"] / ms["ours"],
+                    "belief_target": BELIEF_TARGET,
                 }
             )
 
@@ -194,16 +221,21 @@ def main() -> None:
         "Ours: `train_step` on sampler batches (gather, `policy.forward`, backward, clip, AdamW).",
         "Plain: the same batches pre-made as int64 tensors, a hand-written forward over the same modules,",
         "the same clipping and optimizer. Default configs and batch sizes. glibc malloc thresholds: "
-        + ("raised, as `pomdp train` does (both loops)." if tuned else "glibc's defaults (both loops)."),
+        + ("raised, as `pomdp train` does (all loops)." if tuned else "glibc's defaults (all loops)."),
+        f"Belief: ours with the belief loss (weight {DEFAULT_BELIEF_WEIGHT:g}; the head decodes the full",
+        "state's varying entries, `targets` of them), its batches carrying their full states.",
         "",
-        "| encoder | batch | ours ms/step | plain ms/step | ours / plain | target | ours samples/s |",
-        "|---|---|---|---|---|---|---|",
+        "| encoder | batch | ours ms/step | plain ms/step | ours / plain | target | ours samples/s "
+        "| belief ms/step (targets) | belief / ours | target |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         shape = "x".join(str(d) for d in row["batch_shape"][:2])
         lines.append(
             f"| {row['encoder']} | {shape} ({row['sampler']}) | {row['ours_ms']:.2f} | "
-            f"{row['plain_ms']:.2f} | {row['ratio']:.3f}x | <= {TARGET}x | {row['ours_samples_per_s']:.0f} |"
+            f"{row['plain_ms']:.2f} | {row['ratio']:.3f}x | <= {TARGET}x | {row['ours_samples_per_s']:.0f} | "
+            f"{row['belief_ms']:.2f} ({row['belief_targets']}) | {row['belief_ratio']:.3f}x | "
+            f"<= {BELIEF_TARGET}x |"
         )
     text = "\n".join(lines) + "\n"
     (RESULTS / f"train_step{suffix}.md").write_text(text)

@@ -18,7 +18,9 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--name", default=None, help="dataset name (default ENV-a2d-START)")
     parser.add_argument("--out", default="outputs/a2d", help="folder for rounds, rewards, policies")
     parser.add_argument("--rounds", type=positive_int, default=3, help="most rounds (default 3)")
-    parser.add_argument("--episodes", type=positive_int, default=2000, help="episodes per round")
+    parser.add_argument(
+        "--episodes", type=positive_int, default=1000, help="episodes per round (default 1000)"
+    )
     parser.add_argument("--seed", type=positive_int, default=0, help="root seed (default 0)")
     parser.add_argument("--workers", type=positive_int, default=1, help="collection processes")
     parser.add_argument("--look-steps", type=positive_int, default=12, help="look horizon (default 12)")
@@ -31,7 +33,7 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--wrong-reward", type=float, default=-1.0, help="reward of the wrong terminal")
     parser.add_argument("--initial-reward", default=None, help="reward table JSON to start from")
     parser.add_argument("--policy", default="lstm", help="learner encoder (default lstm)")
-    parser.add_argument("--epochs", type=positive_int, default=20, help="BC epochs per round")
+    parser.add_argument("--epochs", type=positive_int, default=10, help="BC epochs per round (default 10)")
     parser.add_argument("--batch-size", type=positive_int, default=None, help="BC batch size")
     parser.add_argument("--lr", type=float, default=None, help="BC learning rate")
     parser.add_argument(

@@ -55,8 +55,9 @@ class A2DConfig:
     """Folder for the round records, reward tables and trained policies."""
     rounds: int = 3
     """Most rounds (collect, train, evaluate, update)."""
-    episodes: int = 2000
-    """Episodes collected per round."""
+    episodes: int = 1000
+    """Episodes collected per round (1,000 and 10 epochs: with the belief loss a round's learner is at 100%
+    once the expert looks; results/a2d/)."""
     seed: int = 0
     """Root seed: round ``k`` collects with ``seed + k``; training, evaluation and updates derive theirs."""
     workers: int = 1
@@ -79,7 +80,7 @@ class A2DConfig:
     """A reward table (JSON file) to start from instead of all zero."""
     policy: str = "lstm"
     """Learner encoder."""
-    epochs: int = 20
+    epochs: int = 10
     """Behaviour-cloning epochs per round."""
     batch_size: int | None = None
     """Training batch size (None: the trainer's default)."""

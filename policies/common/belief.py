@@ -112,11 +112,12 @@ class BeliefHead(nn.Module):
         Returns:
             The loss (a scalar), and per target the correct predictions (K,) and counted steps (K,).
         """
-        logits = self.forward(features[mask])  # (N, K, C)
-        target = self.classes_of(state[mask])  # (N, K)
+        # Every step is decoded and the uncounted ones ignored: cheaper than gathering the counted ones.
+        logits = self.forward(features)  # (B, T, K, C)
+        target = self.classes_of(state).masked_fill(~mask[..., None], IGNORE)  # (B, T, K)
         counted = target != IGNORE
-        ce = F.cross_entropy(logits.flatten(0, 1), target.flatten(), ignore_index=IGNORE, reduction="sum")
+        ce = F.cross_entropy(logits.flatten(0, 2), target.flatten(), ignore_index=IGNORE, reduction="sum")
         loss = ce / counted.sum().clamp(min=1)
         with torch.no_grad():
-            correct = ((logits.argmax(-1) == target) & counted).sum(0)
-        return loss, correct, counted.sum(0)
+            correct = ((logits.argmax(-1) == target) & counted).sum((0, 1))
+        return loss, correct, counted.sum((0, 1))

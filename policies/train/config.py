@@ -10,8 +10,11 @@ DEFAULT_OUT_ROOT = Path("outputs/train")
 # Items per batch when none is given: windows for the frame-based encoders, whole episodes otherwise.
 DEFAULT_WINDOW_BATCH = 256
 DEFAULT_EPISODE_BATCH = 32
-# The belief loss's weight when a run sets none (measured in results/belief-memory-s11/); 0 = plain BC.
-DEFAULT_BELIEF_WEIGHT = 1.0
+# The belief loss's weight when a run sets none; 0 = plain BC. Measured (results/belief-memory-s11/): on
+# Memory S11 weights 1 / 2 / 5 took the LSTM to 95% in 15-20 / 15 / 15 epochs and the transformer in
+# 20-25 / 15-20 / 15; on DoorKey-8x8 weight 5 slowed the LSTM (0% at epoch 10) and the frame stack (92%
+# at the end), weight 2 much less (LSTM 89% at epoch 10, 100% from 15, as plain BC from 8).
+DEFAULT_BELIEF_WEIGHT = 2.0
 # Fields a resumed run may change: they decide how long it runs and what it measures on the way, not
 # the weights of the epochs it shares with the first run.
 RESUMABLE_CHANGES = ("epochs", "eval_every", "eval_episodes", "eval_train_seeds", "save_every", "workers")

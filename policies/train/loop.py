@@ -125,10 +125,12 @@ def check_resumable(saved: dict, run: dict, checkpoint: Path) -> None:
             f"not on {run['dataset']['ref']} ({run['dataset']['content_hash']}); use another --out"
         )
     skip = {*RESUMABLE_CHANGES, "out", "device", "dataset"}
+    # A run saved before a field existed trained with what that field's absence meant.
+    before = {"belief_weight": 0.0}
     differ = [
-        f"{key} {saved['train'].get(key)!r} -> {value!r}"
+        f"{key} {saved['train'].get(key, before.get(key))!r} -> {value!r}"
         for key, value in run["train"].items()
-        if key not in skip and saved["train"].get(key) != value
+        if key not in skip and saved["train"].get(key, before.get(key)) != value
     ]
     if differ:
         raise BadInputError(f"cannot resume {checkpoint} with other settings: {'; '.join(differ)}")

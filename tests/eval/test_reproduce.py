@@ -4,6 +4,7 @@ import json
 
 from collect.collector import CollectRequest, collect
 from eval.reproduce import EncoderStudy, dataset_request, find_dataset
+from policies.train.config import DEFAULT_BELIEF_WEIGHT
 from pomdp_cli import main
 
 TINY_ARGS = [
@@ -91,7 +92,7 @@ def test_reproduce_belief_compares_the_arms_and_probes_the_heads(store, tmp_path
     summary = json.loads((out / "summary.json").read_text())
     plain, belief = (summary["arms"][arm]["summary"] for arm in ("plain", "belief"))
     assert plain["study"]["belief_weight"] == 0 and plain["study"]["epochs"] == 1
-    assert belief["study"]["belief_weight"] == 1.0 and belief["study"]["epochs"] == 2
+    assert belief["study"]["belief_weight"] == DEFAULT_BELIEF_WEIGHT and belief["study"]["epochs"] == 2
     assert plain["dataset"]["content_hash"] == belief["dataset"]["content_hash"]  # one version, both arms
     for arm in ("plain", "belief"):
         assert (out / arm / "table.md").is_file() and (out / arm / "runs" / "lstm-s0" / "log.jsonl").is_file()
@@ -105,5 +106,7 @@ def test_reproduce_belief_compares_the_arms_and_probes_the_heads(store, tmp_path
     choice = probe["targets"]["cell(9,3).object"]
     assert choice["before_seen"]["steps"] > 0 and choice["at_decision"]["steps"] == 3
     table = (out / "table.md").read_text()
-    assert "| lstm | plain BC | 1 |" in table and "| lstm | belief (w=1) | 2 |" in table
+    assert (
+        "| lstm | plain BC | 1 |" in table and f"| lstm | belief (w={DEFAULT_BELIEF_WEIGHT:g}) | 2 |" in table
+    )
     assert "`cell(1,4).object`" in table and (out / "curves.png").is_file()

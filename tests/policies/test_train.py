@@ -1,6 +1,7 @@
 """``policies.train``: overfitting real DP data, reproducibility, bit-exact resume, refusals, the export."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from eval.rollout import evaluate
 from policies.train import TrainConfig, train
 from policies.train.checkpoint import STATE_FILE, latest_checkpoint
 from policies.train.data import load_training_data
+from policies.train.loop import check_resumable
 from pomdp_datasets import schema
 from pomdp_datasets.episode import Episode
 from pomdp_datasets.errors import BadInputError
@@ -51,15 +53,16 @@ MEMORY, DOORKEY, SMALL = "memory-s11-dp-left_room@r1", "doorkey-8x8-dp-default@r
 # Memory from the start room needs memory: at the split both choice objects are in view and the cue has
 # been out of view for 8+ steps, identically in every episode, so a policy without history (single) or
 # with 5 frames (framestack) is at chance there (~60% success on these seeds, measured). They overfit
-# DoorKey instead, where the view (carried key included) nearly always tells the expert's action. The
-# sequence models first sit on a plateau at loss ~ln(2)/11.6 (the choice step alone is wrong) for
-# ~150-400 epochs before they use the cue, depending on the seed (the tiny LSTM left it at epoch 275-390
-# on seeds 1, 3, 5, not within 400 on seeds 0, 2, 4); these seeds reach 100% success in these epochs.
+# DoorKey instead, where the view (carried key included) nearly always tells the expert's action: by plain
+# behaviour cloning here. Trained by plain BC, the sequence models first sit on a plateau at loss
+# ~ln(2)/11.6 (the choice step alone is wrong) for ~150-400 epochs before they use the cue (the tiny LSTM
+# left it at epoch 275-390 on seeds 1, 3, 5, not within 400 on seeds 0, 2, 4); with the belief loss
+# (weight 2) the tiny models fit every episode within 100 epochs (seeds 0 and 1 of both, measured).
 OVERFIT = {
-    "single": (DOORKEY, dict(epochs=120, batch_size=64, seed=0)),
-    "framestack": (DOORKEY, dict(epochs=120, batch_size=64, seed=0)),
-    "lstm": (MEMORY, dict(epochs=400, batch_size=8, seed=5)),
-    "transformer": (MEMORY, dict(epochs=230, batch_size=8, seed=0)),
+    "single": (DOORKEY, dict(epochs=120, batch_size=64, seed=0, belief_weight=0.0)),
+    "framestack": (DOORKEY, dict(epochs=120, batch_size=64, seed=0, belief_weight=0.0)),
+    "lstm": (MEMORY, dict(epochs=100, batch_size=8, seed=0, belief_weight=2.0)),
+    "transformer": (MEMORY, dict(epochs=100, batch_size=8, seed=0, belief_weight=2.0)),
 }
 
 
@@ -137,6 +140,8 @@ def test_resume_refuses_other_settings_or_data(data_store, tmp_path):
         train(quiet(**base, epochs=2), data_store, progress=False)
     with pytest.raises(BadInputError, match=r"lr 0\.001 -> 0\.01"):
         train(quiet(**base, epochs=2, lr=1e-2), data_store, resume=True, progress=False)
+    with pytest.raises(BadInputError, match=r"belief_weight 2\.0 -> 0\.0"):
+        train(quiet(**base, epochs=2, belief_weight=0.0), data_store, resume=True, progress=False)
     with pytest.raises(BadInputError, match="policy_overrides"):  # before any weight fails to load
         other = {**base, "policy_overrides": tiny("single", feature_dim=8)}
         train(quiet(**other, epochs=2), data_store, resume=True, progress=False)
@@ -149,6 +154,14 @@ def test_resume_refuses_other_settings_or_data(data_store, tmp_path):
             resume=True,
             progress=False,
         )
+
+
+def test_a_run_saved_before_the_belief_loss_resumes_as_plain_bc():
+    saved = {"dataset": {"content_hash": "h", "ref": "d@r1"}, "train": {"policy": "lstm", "epochs": 2}}
+    run = {"dataset": {"content_hash": "h", "ref": "d@r1"}, "train": {"policy": "lstm", "epochs": 4}}
+    check_resumable(saved, {**run, "train": {**run["train"], "belief_weight": 0.0}}, Path("c"))
+    with pytest.raises(BadInputError, match=r"belief_weight 0\.0 -> 1\.0"):
+        check_resumable(saved, {**run, "train": {**run["train"], "belief_weight": 1.0}}, Path("c"))
 
 
 def test_final_folder_loads_and_names_its_dataset(data_store, tmp_path):
