@@ -92,17 +92,20 @@ def belief_probe(policy: PomdpPolicy, manifest: Manifest, tensors: EpisodeTensor
     }
 
 
-def probe_rows(probe: dict) -> list[str]:
-    """Markdown rows: target, accuracy over all steps, before / after it was seen, at the decision."""
+def probe_rows(probes: list[dict]) -> list[str]:
+    """Markdown rows, the mean over several runs' probes of the same episodes: per target, the accuracy
+    over all steps, before and after it was seen, at the decision (steps counted), the majority guess."""
 
-    def cell(entry: dict | None) -> str:
-        if not entry or entry["accuracy"] is None:
+    def cell(key: str, name: str) -> str:
+        entries = [p["targets"][name].get(key) for p in probes]
+        values = [e["accuracy"] for e in entries if e and e["accuracy"] is not None]
+        if not values:
             return "—"
-        return f"{entry['accuracy']:.0%} ({entry['steps']})"
+        return f"{sum(values) / len(values):.0%} ({entries[0]['steps']})"
 
     rows = []
-    for name, row in probe["targets"].items():
+    for name, row in probes[0]["targets"].items():
         majority = "—" if row["majority"] is None else f"{row['majority']:.0%}"
-        cells = [cell(row.get(key)) for key in ("all", "before_seen", "after_seen", "at_decision")]
+        cells = [cell(key, name) for key in ("all", "before_seen", "after_seen", "at_decision")]
         rows.append(f"| `{name}` | {' | '.join(cells)} | {majority} |")
     return rows

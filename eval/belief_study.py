@@ -21,6 +21,7 @@ from pomdp_datasets.store import LocalStore
 
 from .agents import load_policy
 from .belief_probe import belief_probe, probe_rows
+from .cue_window import task_analysis
 from .curves import load_run
 from .plots import plot_arms
 from .reproduce import THRESHOLDS, EncoderStudy, find_dataset, plus_minus, run_study, seconds_cell
@@ -99,8 +100,12 @@ def run_belief_study(
         probes[encoder] = [
             belief_probe(load_policy(Path(run) / FINAL), probe_manifest, tensors) for run in row["runs"]
         ]
+    # Memory: the cue window, the bound of what a memoryless or 5-frame policy can reach on this data.
+    analysis = task_analysis(study.task)
+    bound = analysis(store.manifest(summaries["belief"]["dataset"]["ref"]), store) if analysis else None
     summary = {
         "study": {**asdict(study), "out": str(study.out)},
+        "bound": bound["cue_window"]["text"] if bound else None,
         "arms": {name: {"out": str(study.arm(name).out), "summary": summaries[name]} for name in ARMS},
         "probe": {"dataset": probe_manifest.ref, "content_hash": probe_manifest.content_hash, "runs": probes},
         "command": list(command),
@@ -157,7 +162,7 @@ def render_comparison(summary: dict) -> str:
     probe = summary["probe"]
     lines += [
         "",
-        f"## What the belief heads learned (held-out `{probe['dataset']}`, seed 0 of each encoder)",
+        f"## What the belief heads learned (held-out `{probe['dataset']}`, mean over the seeds)",
         "",
         "Accuracy of the belief head per target (steps counted): over every step, before the agent first "
         "saw the cell, from then on, and at the decision step (Memory); `majority` is the best constant "
@@ -170,8 +175,10 @@ def render_comparison(summary: dict) -> str:
             "",
             "| target | all steps | before seen | after seen | at the decision | majority |",
             "|---|---|---|---|---|---|",
-            *probe_rows(runs[0]),
+            *probe_rows(runs),
         ]
+    if summary.get("bound"):
+        lines += ["", "## What bounds the memoryless encoders", "", summary["bound"]]
     lines += ["", "## Commands", "", "```"]
     if summary.get("command"):
         lines.append(shlex.join(summary["command"]))
