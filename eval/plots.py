@@ -86,8 +86,8 @@ def plot_runs(run_dirs: Sequence[Path | str], out: Path | str, title: str = "") 
 
 
 def plot_arms(arms: dict[str, Sequence[Run]], path: Path | str, title: str = "") -> Path:
-    """Held-out success against epochs and against training seconds, one line style per arm (the first
-    dashed, the second solid: e.g. plain BC and BC with the belief loss), a colour per encoder."""
+    """Held-out success against epochs and against training seconds (log scales), one line style per arm
+    (the first dashed, the second solid: e.g. plain BC and BC with the belief loss), a colour per encoder."""
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     for (arm, runs), style in zip(arms.items(), ("--", "-", ":"), strict=False):
         for curve in curves_for(group_runs(runs), metrics=(SUCCESS,)):
@@ -96,7 +96,8 @@ def plot_arms(arms: dict[str, Sequence[Run]], path: Path | str, title: str = "")
                 ax.plot(xs, curve.mean, style, marker=".", color=color, label=f"{curve.encoder}, {arm}")
                 ax.fill_between(xs, curve.low, curve.high, color=color, alpha=0.12, linewidth=0)
     for ax, x_axis in zip(axes, ("epoch", "train_time"), strict=True):
-        ax.set_xlabel(XLABELS[x_axis])
+        ax.set_xscale("log")  # arms that differ tenfold in epochs and seconds, both legible
+        ax.set_xlabel(f"{XLABELS[x_axis]}, log scale")
         ax.set_ylabel("held-out success rate")
         ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)
