@@ -1,17 +1,20 @@
 #!/usr/bin/env bash
-# The A2D loop's variants: seed 1; balanced layouts (no symmetry breaking); the study's fixed chooser;
-# the 5-frame stack as the learner the expert adapts to. Same budget as the main run.
+# Ablations of the main run (seed 0, same budget): plain behaviour cloning instead of the belief loss;
+# the 5-frame stack as the learner the expert adapts to; the layouts skewed 3:1 (the first study's
+# hand-made symmetry breaking) on top of the belief loss. Records go to runs/.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 export OMP_NUM_THREADS=1
 STORE=${STORE:-outputs/a2d/store}
-common=(--env memory-s11 --start default --store "$STORE" --episodes 2000 --epochs 40
-        --eval-episodes 200 --update-episodes 500 --quiet)
-run() { local out=$1; shift; [ -f "$out/rounds.jsonl" ] || .venv/bin/pomdp a2d "${common[@]}" --out "$out" "$@"; }
-run outputs/a2d/lstm-seed1 --name memory-s11-a2d-default-seed1 --seed 1 --rounds 3
-run outputs/a2d/balanced --name memory-s11-a2d-default-balanced --key-top-share 0.5 --rounds 2
-run outputs/a2d/fixed --name memory-s11-a2d-default-fixed --chooser fixed --look-steps 8 --rounds 3
-run outputs/a2d/framestack --name memory-s11-a2d-default-framestack --policy framestack --rounds 3
-# The frame stack again, starting from the LSTM run's learned reward and exploring around it.
-run outputs/a2d/framestack-warm --name memory-s11-a2d-default-framestack-warm --policy framestack --rounds 3 \
-  --initial-reward results/a2d/reward-r2.json --temperatures 0.3,0.0 --update-temperature 0.3
+run() {
+  local name=$1
+  shift
+  local out=outputs/a2d/$name
+  [ -f "$out/rounds.jsonl" ] || .venv/bin/pomdp a2d --env memory-s11 --start default --seed 0 \
+    --name "memory-s11-a2d-default-$name" --out "$out" --store "$STORE" --quiet "$@"
+  mkdir -p "results/a2d/runs/$name"
+  cp "$out/rounds.jsonl" "$out/config.json" "results/a2d/runs/$name/"
+}
+run plain --belief-weight 0
+run framestack --policy framestack
+run skewed --key-top-share 0.75

@@ -1,8 +1,10 @@
 """Tables and curves of the A2D runs: ``python results/a2d/plot.py [RUNS_DIR] [OUT_DIR]``.
 
-Reads every ``RUNS_DIR/*/rounds.jsonl`` (``pomdp a2d`` runs) and ``RUNS_DIR/final/*/eval-*.json``
-(``pomdp eval --json`` of the encoders trained on the final dataset); writes ``rounds.csv``,
-``final.csv`` and ``curves.png`` (learner success vs. environment steps, per start) to OUT_DIR.
+Reads the records the run scripts keep in ``RUNS_DIR`` (default ``results/a2d/runs``): every
+``*/rounds.jsonl`` (``pomdp a2d`` runs, with ``wall.json`` where timed), every ``*/eval-*.json`` (``pomdp
+eval --json`` of a run's last learner) and ``*/*/eval-*.json`` (the encoders trained on a final dataset);
+writes ``rounds.csv``, ``final.csv`` and ``curves.png`` (learner success vs. environment steps, per start)
+to OUT_DIR (default ``results/a2d``).
 """
 
 import csv
@@ -34,6 +36,7 @@ def rounds(runs: Path) -> list[dict]:
                 + r["env_steps"]["eval"]
                 + r["env_steps"]["update"],
                 "env_steps_total": r["env_steps"]["total_so_far"],
+                **{f"seconds_{k}": v for k, v in r["seconds"].items()},
             }
             for start in STARTS:
                 m = r["eval"].get(start)
@@ -46,19 +49,27 @@ def rounds(runs: Path) -> list[dict]:
     return rows
 
 
+def trained_on(folder: Path) -> str:
+    """The dataset a kept policy was trained on: its train_config.json, or the run's last round."""
+    config = folder / "train_config.json"
+    if config.is_file():
+        return json.loads(config.read_text())["dataset"]["ref"]
+    return json.loads((folder / "rounds.jsonl").read_text().splitlines()[-1])["dataset"]
+
+
 def finals(runs: Path) -> list[dict]:
     rows = []
-    for folder in sorted(runs.glob("final*/*")):
+    folders = sorted({p.parent for p in [*runs.glob("*/eval-*.json"), *runs.glob("*/*/eval-*.json")]})
+    for folder in folders:
         for start in STARTS:
             path = folder / f"eval-{start}.json"
             if not path.is_file():
                 continue
             r = json.loads(path.read_text())
-            config = json.loads((folder / "final" / "train_config.json").read_text())
             rows.append(
                 {
-                    "policy": f"{folder.parent.name}/{folder.name}",
-                    "dataset": config["dataset"]["ref"],
+                    "policy": str(folder.relative_to(runs)),
+                    "dataset": trained_on(folder),
                     "start": start,
                     "episodes": r["episodes"],
                     "success": r["success_rate"],
@@ -70,6 +81,36 @@ def finals(runs: Path) -> list[dict]:
                     "env_steps": sum(e["length"] for e in r["records"]),
                 }
             )
+    return rows
+
+
+def summaries(runs: Path, per_round: list[dict]) -> list[dict]:
+    """One row per run: rounds, its last learner (the loop's evaluation and pomdp eval's), steps, time."""
+    rows = []
+    for name in dict.fromkeys(r["run"] for r in per_round):
+        mine = [r for r in per_round if r["run"] == name]
+        last = mine[-1]
+        reached = next(
+            (r["round"] + 1 for r in mine if all(r.get(f"{s}_success", 0) >= 0.95 for s in STARTS)), None
+        )
+        row = {
+            "run": name,
+            "rounds": len(mine),
+            "rounds_to_95_both": reached,
+            **{f"loop_{s}_success": last.get(f"{s}_success") for s in STARTS},
+            "env_steps_total": last["env_steps_total"],
+            "seconds_rounds": round(sum(v for r in mine for k, v in r.items() if k.startswith("seconds_")), 1),
+        }
+        wall = runs / name / "wall.json"
+        if wall.is_file():
+            row["wall_s"] = json.loads(wall.read_text())["wall_s"]
+        for start in STARTS:
+            path = runs / name / f"eval-{start}.json"
+            if path.is_file():
+                result = json.loads(path.read_text())
+                row[f"eval500_{start}_success"] = result["success_rate"]
+                row[f"eval500_{start}_ci_low"] = round(result["success_ci95"][0], 4)
+        rows.append(row)
     return rows
 
 
@@ -108,11 +149,12 @@ def plot(rows: list[dict], path: Path) -> None:
 
 
 def main() -> None:
-    runs = Path(sys.argv[1] if len(sys.argv) > 1 else "outputs/a2d")
+    runs = Path(sys.argv[1] if len(sys.argv) > 1 else "results/a2d/runs")
     out = Path(sys.argv[2] if len(sys.argv) > 2 else "results/a2d")
     out.mkdir(parents=True, exist_ok=True)
     per_round = rounds(runs)
     write_csv(per_round, out / "rounds.csv")
+    write_csv(summaries(runs, per_round), out / "runs.csv")
     write_csv(finals(runs), out / "final.csv")
     if per_round:
         plot(per_round, out / "curves.png")
