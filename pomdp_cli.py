@@ -14,19 +14,19 @@ from pomdp_datasets.cliutil import OneLineParser, run
 COMMANDS = {
     "collect": ("collect.cli", "collect expert demonstrations (same as `collect`)"),
     "datasets": ("pomdp_datasets.cli", "list, show, verify, diff, merge, push and pull dataset versions"),
-    "train": ("policies.train.cli", "behaviour-clone a policy on a dataset version"),
+    "train": ("methods.train_cli", "behaviour-clone a policy on a dataset version"),
     "eval": ("eval.cli", "evaluate a policy (or the dp/random agents) on seeded episodes"),
-    "ppo": ("policies.ppo.cli", "PPO fine-tuning of the frame-stack policy (or from scratch)"),
-    "gail": ("policies.gail.cli", "GAIL on BC-encoder history embeddings (no env reward)"),
+    "ppo": ("methods.ppo.cli", "PPO fine-tuning of the frame-stack policy (or from scratch)"),
+    "gail": ("methods.gail.cli", "GAIL on BC-encoder history embeddings (no env reward)"),
     "plot": (
-        "eval.reproduce_cli:add_plot_parser",
+        "methods.reproduce.cli:add_plot_parser",
         "learning curves (PNG + CSV) of `pomdp train` run folders",
     ),
     "reproduce": (
-        "eval.reproduce_cli:add_reproduce_parser",
+        "methods.reproduce.cli:add_reproduce_parser",
         "reproduce the study's experiments (`reproduce encoders`)",
     ),
-    "a2d": ("collect.a2d_cli", "A2D rounds: collect, train, evaluate, learn the expert's reward"),
+    "a2d": ("methods.a2d.cli", "A2D rounds: collect, train, evaluate, learn the expert's reward"),
 }
 
 

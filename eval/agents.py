@@ -7,26 +7,20 @@ returns one action per env: ``obs`` is the batch of MiniGrid observations (``ima
 (else None), ``active`` (B,) bool marks the envs still running (actions for the others are ignored).
 """
 
-import contextlib
-import io
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Protocol, runtime_checkable
 
 import gymnasium as gym
 import numpy as np
 import torch
-from lerobot.configs import PreTrainedConfig
-from lerobot.policies.factory import get_policy_class
 
-import policies  # noqa: F401  (registers the pomdp policy configs with LeRobot)
 from collect.experts import make_expert
 from policies.common.batch import env_step_batch
+from policies.loading import load_policy
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.schema import ACTION, DIRECTION, ENV_STATE, FPS, GRID
 
 BUILTIN_AGENTS = ("dp", "random")
-HUB_PREFIX = "hub:"
 
 
 @runtime_checkable
@@ -208,32 +202,6 @@ class PolicyAgent:
         batch = env_step_batch(obs, self._step, self.fps, self._device)
         self._step += 1
         return self.policy.select_action(batch).reshape(b).cpu().numpy().astype(np.int64)
-
-
-def load_policy(path: str | Path, device: str | None = None):
-    """Load a ``save_pretrained`` policy folder of any registered type (``policies`` included).
-
-    Raises:
-        BadInputError: A Hub reference (not supported yet), a missing folder, or one that holds no
-            loadable policy.
-    """
-    text = str(path)
-    if text.startswith(HUB_PREFIX):
-        raise BadInputError(f"hub policy references ({text!r}) are not supported yet; give a local folder")
-    folder = Path(path)
-    if not folder.is_dir():
-        raise BadInputError(f"no policy folder {text!r}")
-    if not (folder / "config.json").is_file():
-        raise BadInputError(f"{text!r} holds no config.json: not a save_pretrained policy folder")
-    try:
-        config = PreTrainedConfig.from_pretrained(folder)
-        if device is not None:
-            config.device = device
-        # from_pretrained prints "Loading weights from local directory" on stdout.
-        with contextlib.redirect_stdout(io.StringIO()):
-            return get_policy_class(config.type).from_pretrained(folder, config=config)
-    except (OSError, ValueError, KeyError, TypeError) as err:
-        raise BadInputError(f"cannot load the policy in {text!r}: {err}") from err
 
 
 def make_agent(spec: str, seed: int = 0, device: str | None = None) -> Agent:

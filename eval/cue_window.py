@@ -10,8 +10,8 @@ from pomdp_datasets.loader import EpisodeTensors
 from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.store import LocalStore
 
+from .curves import seed_stats
 from .replay import replay_episodes
-from .reproduce import seed_stats
 from .rollout import cue_cell
 
 

@@ -183,3 +183,12 @@ def final_value(run: Run, metric: str = SUCCESS) -> float | None:
     """The last logged value of ``metric`` (the last evaluation), or None."""
     values = [r[metric] for r in run.records if r.get(metric) is not None]
     return values[-1] if values else None
+
+
+def seed_stats(values: list[float]) -> dict:
+    """Count, mean, population std, min and max of per-seed values (``{"n": 0}`` when empty)."""
+    if not values:
+        return {"n": 0}
+    mean = sum(values) / len(values)
+    std = (sum((v - mean) ** 2 for v in values) / len(values)) ** 0.5
+    return {"n": len(values), "mean": mean, "std": std, "min": min(values), "max": max(values)}

@@ -6,7 +6,10 @@ All are uint32 words of a numpy ``SeedSequence``, prefix-stable in the count ask
 - evaluation: ``SeedSequence([seed, 1])``, what ``pomdp eval --seed SEED`` and training's held-out
   evaluations use;
 - A2D's reward-update rollouts: ``SeedSequence([seed, 2, round])``;
-- A2D's own evaluation of each round's learner: ``SeedSequence([seed, 3, round])``.
+- A2D's own evaluation of each round's learner: ``SeedSequence([seed, 3, round])``;
+- A2D's root seeds per round: :func:`a2d_round_seed` for the round's collection (whose episodes then
+  take ``collection_seeds`` of it) and :func:`a2d_mixture_seed` for the learner's sampled actions in the
+  reward-update rollouts.
 
 The two A2D streams are kept disjoint from ``pomdp eval``'s by construction: they skip every seed among
 the first :data:`EVAL_RESERVED` evaluation seeds of the run's root seed and of 0, ``pomdp eval``'s default
@@ -71,8 +74,20 @@ def a2d_eval_seeds(seed: int, round_: int, episodes: int, reserved: set[int] | N
     return _apart([seed, A2D_EVAL_STREAM, round_], episodes, reserved)
 
 
+def a2d_round_seed(seed: int, round_: int) -> int:
+    """The root seed of round ``round_``'s collection in an A2D run of root seed ``seed``."""
+    return seed + round_
+
+
+def a2d_mixture_seed(seed: int, round_: int) -> int:
+    """The seed of the learner's sampled actions in round ``round_``'s reward-update rollouts."""
+    return seed * 1000 + round_
+
+
 __all__ = [
     "EVAL_RESERVED",
+    "a2d_mixture_seed",
+    "a2d_round_seed",
     "a2d_eval_seeds",
     "a2d_update_seeds",
     "collection_seeds",

@@ -1,5 +1,7 @@
-"""The eval hook of a run: rollouts of the policy in the dataset's own env and start.
+"""The eval hook of a run: what training asks of an evaluator, and the isolation around each call.
 
+Training does not roll out envs itself: ``train(..., evaluator=...)`` takes any object with the two methods
+of :class:`PolicyEvaluator` (``eval.RolloutEvaluator`` runs the policy in the dataset's own env and start).
 Evaluations must not change training: they run in eval mode, on a fork of the global RNGs, and leave the
 policy's per-episode state cleared, so a run's weights are the same whatever its ``--eval-every``.
 """
@@ -7,13 +9,30 @@ policy's per-episode state cleared, so a run's weights are the same whatever its
 import contextlib
 import random
 from collections.abc import Iterator, Sequence
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 import torch
 
 from policies.common.policy import PomdpPolicy
-from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.manifest import Manifest
+from pomdp_datasets.seeds import eval_seeds
+
+
+@runtime_checkable
+class PolicyEvaluator(Protocol):
+    """What a run needs to evaluate its policy every ``eval_every`` epochs."""
+
+    def check(self, policy: PomdpPolicy, manifest: Manifest) -> None:
+        """Before the first epoch: raise ``BadInputError`` if ``policy`` cannot be evaluated on the
+        dataset's env and start (so a run never trains for hours to fail at its first evaluation)."""
+        ...
+
+    def evaluate(
+        self, policy: PomdpPolicy, manifest: Manifest, seeds: Sequence[int], workers: int
+    ) -> dict[str, float]:
+        """``success_rate``, ``mean_reward``, ``mean_length`` and ``episodes`` on the reset ``seeds``."""
+        ...
 
 
 def held_out_seeds(manifest: Manifest, episodes: int) -> list[int]:
@@ -23,30 +42,9 @@ def held_out_seeds(manifest: Manifest, episodes: int) -> list[int]:
     ``episodes`` seeds, the ones ``evaluate(..., seed=manifest.seed)`` uses; a chance collision with a
     training seed is skipped, never evaluated.
     """
-    from eval.rollout import eval_seeds
-
     seen = set(manifest.episode_seeds)
     candidates = eval_seeds(manifest.seed, episodes + len(seen))
     return [s for s in candidates if s not in seen][:episodes]
-
-
-def check_eval_fits(policy: PomdpPolicy, manifest: Manifest) -> None:
-    """A policy with a step limit (the transformer's ``max_len``) must cover the env's ``max_steps``.
-
-    Raises:
-        BadInputError: If an evaluation episode could run past it.
-    """
-    limit = getattr(policy.config, "max_len", None)
-    if limit is None:
-        return
-    from collect.envs import make_env
-
-    max_steps = int(make_env(manifest.env, manifest.start).unwrapped.max_steps)
-    if max_steps > limit:
-        raise BadInputError(
-            f"{manifest.env} episodes run up to {max_steps} steps, past {policy.config.type}'s "
-            f"max_len={limit}; set max_len={max_steps} or evaluate less (--eval-every 0)"
-        )
 
 
 @contextlib.contextmanager
@@ -65,20 +63,13 @@ def _isolated(policy: PomdpPolicy) -> Iterator[None]:
         policy.train(training)
 
 
-def evaluate_policy(
-    policy: PomdpPolicy, manifest: Manifest, seeds: Sequence[int], workers: int = 1
+def evaluate_isolated(
+    evaluator: PolicyEvaluator,
+    policy: PomdpPolicy,
+    manifest: Manifest,
+    seeds: Sequence[int],
+    workers: int = 1,
 ) -> dict[str, float]:
-    """Success rate, mean reward and mean length of the policy on ``seeds`` of the dataset's env/start."""
-    from eval.agents import PolicyAgent
-    from eval.rollout import evaluate
-
+    """``evaluator.evaluate`` without a trace on training (module docstring)."""
     with _isolated(policy):
-        result = evaluate(
-            PolicyAgent(policy), manifest.env, start=manifest.start, seeds=list(seeds), workers=workers
-        )
-    return {
-        "success_rate": result.success_rate,
-        "mean_reward": result.mean_reward,
-        "mean_length": result.mean_length,
-        "episodes": result.episodes,
-    }
+        return evaluator.evaluate(policy, manifest, list(seeds), workers)

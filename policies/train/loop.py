@@ -50,7 +50,7 @@ from .data import (
     resolved_batch_size,
 )
 from .distributed import EpochStats, batch_targets
-from .evaluation import check_eval_fits, evaluate_policy, held_out_seeds
+from .evaluation import PolicyEvaluator, evaluate_isolated, held_out_seeds
 from .training_log import JSONL, TrainingLog
 
 RUN_FILE = "train_config.json"
@@ -208,6 +208,7 @@ def train(
     resume: bool = False,
     progress: bool = True,
     command: Sequence[str] | None = None,
+    evaluator: PolicyEvaluator | None = None,
 ) -> TrainResult:
     """Train ``config.policy`` on ``config.dataset``; write logs, checkpoints and ``final/``.
 
@@ -218,6 +219,8 @@ def train(
             allowed).
         progress: Show a tqdm bar with the loss and samples/s.
         command: The command line to record; ``sys.argv`` when None.
+        evaluator: What evaluates the policy every ``config.eval_every`` epochs (``pomdp train`` passes
+            ``eval.RolloutEvaluator()``); required when ``eval_every > 0``.
 
     Returns:
         The :class:`TrainResult`.
@@ -227,6 +230,11 @@ def train(
             run (without ``resume``), or a resume that does not match its checkpoint.
         PomdpError: An unreadable checkpoint or a dataset that fails its integrity check.
     """
+    if config.eval_every and evaluator is None:
+        raise BadInputError(
+            f"eval_every={config.eval_every} needs an evaluator: pass evaluator=eval.RolloutEvaluator() "
+            "(what `pomdp train` does) or set eval_every=0"
+        )
     keep_freed_memory()
     accelerator = distributed.make_accelerator(config.device)
     if accelerator is not None:  # each rank on its own device: cpu, or cuda:LOCAL_RANK
@@ -253,7 +261,7 @@ def train(
         raise BadInputError(f"{config.policy_type} cannot train on {manifest.ref}: {err}") from err
     policy.to(config.device).train()
     if config.eval_every:
-        check_eval_fits(policy, manifest)
+        evaluator.check(policy, manifest)
     preset = policy_config.get_optimizer_preset()
     optimizer = preset.build(policy.get_optim_params())
     sampler = make_sampler(policy_config, data, batch_size, config.seed)
@@ -304,7 +312,7 @@ def train(
             }
             last = epoch == config.epochs
             if main and evaluating and (epoch % config.eval_every == 0 or last):
-                record.update(_evaluations(policy, data, eval_seeds, train_seeds, config.workers))
+                record.update(_evaluations(evaluator, policy, data, eval_seeds, train_seeds, config.workers))
             done = replace(done, wall_time=time.perf_counter() - started)
             record["wall_time"] = done.wall_time
             if not main:
@@ -341,12 +349,17 @@ def train(
 
 
 def _evaluations(
-    policy: PomdpPolicy, data: TrainingData, eval_seeds: list[int], train_seeds: list[int], workers: int
+    evaluator: PolicyEvaluator,
+    policy: PomdpPolicy,
+    data: TrainingData,
+    eval_seeds: list[int],
+    train_seeds: list[int],
+    workers: int,
 ) -> dict:
     """Eval metrics for the log: ``eval_*`` on held-out seeds, ``train_seeds_*`` on the dataset's own."""
     record = {}
     for prefix, seeds in (("eval", eval_seeds), ("train_seeds", train_seeds)):
         if seeds:
-            metrics = evaluate_policy(policy, data.manifest, seeds, workers)
+            metrics = evaluate_isolated(evaluator, policy, data.manifest, seeds, workers)
             record.update({f"{prefix}_{key}": value for key, value in metrics.items()})
     return record

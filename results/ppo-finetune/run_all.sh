@@ -19,4 +19,4 @@ for s in 7 11; do
   .venv/bin/pomdp ppo --init none --env memory-s$s --start midpoint --steps "$STEPS" --seeds 3 \
     --out "$OUT/memory-s$s-scratch" --quiet
 done
-.venv/bin/python eval/plots_ppo.py "$OUT" results/ppo-finetune
+.venv/bin/python methods/ppo/plots.py "$OUT" results/ppo-finetune

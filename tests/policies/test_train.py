@@ -11,6 +11,7 @@ from lerobot.policies.factory import get_policy_class
 from collect.collector import CollectRequest, collect
 from eval.agents import PolicyAgent
 from eval.rollout import evaluate
+from eval.training import RolloutEvaluator
 from policies.train import TrainConfig, train
 from policies.train.checkpoint import STATE_FILE, latest_checkpoint
 from policies.train.data import load_training_data
@@ -176,7 +177,10 @@ def test_final_folder_loads_and_names_its_dataset(data_store, tmp_path):
         policy_overrides=tiny("lstm"),
         out=str(tmp_path),
     )
-    result = train(config, data_store, progress=False)
+    with pytest.raises(BadInputError, match="eval_every=2 needs an evaluator"):
+        train(config, data_store, progress=False)
+    assert not (tmp_path / "log.jsonl").exists()
+    result = train(config, data_store, progress=False, evaluator=RolloutEvaluator())
     manifest = data_store.manifest(SMALL)
     loaded = get_policy_class("pomdp_lstm").from_pretrained(result.final)
     assert_same_weights(weights(loaded), weights(result.policy))

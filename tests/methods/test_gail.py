@@ -6,9 +6,9 @@ import pytest
 import torch
 
 from collect.collector import CollectRequest, collect
-from policies.gail import Args, Discriminator, main
-from policies.gail.gail import disc_loss, expert_stacks, update_discriminator
-from policies.ppo.ppo import fresh_actor
+from methods.gail import Args, Discriminator, main
+from methods.gail.gail import disc_loss, expert_stacks, update_discriminator
+from methods.ppo.ppo import fresh_actor
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.loader import EpisodeTensors
 from tests.fixtures.policies import TINY

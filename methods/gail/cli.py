@@ -4,7 +4,7 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
-from policies.ppo.seeds import summarize
+from methods.ppo.multi_seed import summarize
 from pomdp_datasets.cliutil import positive_int
 from pomdp_datasets.errors import BadInputError
 

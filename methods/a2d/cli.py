@@ -1,4 +1,4 @@
-"""``pomdp a2d``: parse, call :func:`collect.a2d_loop.run_a2d`, print one line per round and the final ref."""
+"""``pomdp a2d``: parse, call :func:`methods.a2d.loop.run_a2d`, print one line per round and the final ref."""
 
 from pomdp_datasets.cliutil import add_store_argument, key_value, positive_int
 from pomdp_datasets.store import LocalStore
@@ -67,7 +67,7 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
-    from collect.a2d_loop import A2DConfig, run_a2d
+    from methods.a2d.loop import A2DConfig, run_a2d
 
     config = A2DConfig(
         env=args.env,

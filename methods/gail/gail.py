@@ -1,8 +1,8 @@
 """GAIL on frame-stack histories, CleanRL style, importable: ``main(Args(...))``.
 
-The generator is PPO's :class:`~policies.ppo.ppo.Agent` started from a BC frame-stack policy (``init``);
+The generator is PPO's :class:`~methods.ppo.ppo.Agent` started from a BC frame-stack policy (``init``);
 it never sees the env's reward. Its reward is a discriminator's: a small MLP on the *embedding* of a
-history (the last ``n_obs_steps`` views, laid out as :class:`~policies.ppo.ppo.FrameStack` lays them out)
+history (the last ``n_obs_steps`` views, laid out as :class:`~methods.ppo.ppo.FrameStack` lays them out)
 by a frozen copy of the BC policy's encoder (``encoder_lr > 0`` tunes that copy slowly), plus the action
 taken. ``D`` is the probability that a (history, action) pair is the expert's; the reward is
 ``-log(1 - D)`` (clipped), as in Ho & Ermon (2016).
@@ -11,7 +11,7 @@ A discriminator that wins outright gives the generator no signal, so it can be l
 and ``disc_updates_per_iter`` slow it, and ``disc_max_accuracy`` skips an iteration's updates while its
 accuracy on the fresh rollout (against as many expert pairs) is already above that threshold.
 
-The rollouts, GAE, the PPO update, the env pieces and the agent are ``policies/ppo/ppo.py``'s own; only
+The rollouts, GAE, the PPO update, the env pieces and the agent are ``methods/ppo/ppo.py``'s own; only
 the rewards differ (the discriminator's, not the env's).
 """
 
@@ -27,12 +27,13 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from collect.envs import TASKS
+from eval.agents import PolicyAgent
 from eval.metrics import EvalResult
 from eval.rollout import eval_seeds, evaluate, rollout
+from methods.ppo import ppo
+from methods.ppo.ppo import Agent, Rollouts, load_actor, make_vector_env
+from methods.ppo.update import gae, ppo_update
 from policies.common.blocks import StepEncoder
-from policies.ppo import ppo
-from policies.ppo.ppo import Agent, Rollouts, load_actor, make_vector_env
-from policies.ppo.update import gae, ppo_update
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.loader import EpisodeTensors
 from pomdp_datasets.schema import NUM_ACTIONS
@@ -50,7 +51,7 @@ LEFT_MARGIN = 2  # cells west of the start x that count an episode as "exploring
 
 @dataclass
 class Args(ppo.Args):
-    """One GAIL run (one seed); PPO's fields as in :class:`policies.ppo.ppo.Args` (``init`` required)."""
+    """One GAIL run (one seed); PPO's fields as in :class:`methods.ppo.ppo.Args` (``init`` required)."""
 
     expert: str = "memory-s7-dp-midpoint"
     """Expert dataset ``NAME[@rN]`` (same task and start as ``env``/``start``)."""
@@ -214,8 +215,6 @@ def explore_left_share(agent, env: str, start: str, seeds: list[int], margin: in
 
 def evaluate_gail(actor, args: Args) -> dict:
     """Greedy success, reward and cue-seeing of ``eval.rollout.evaluate``, plus the explore-left share."""
-    from eval.agents import PolicyAgent
-
     agent = PolicyAgent(actor)
     ev: EvalResult = evaluate(agent, args.env, args.start, episodes=args.eval_episodes, seed=args.seed)
     keys = ("episodes", "success_rate", "mean_reward", "mean_length", "saw_cue_rate")

@@ -1,6 +1,6 @@
 """``reproduce belief``: the encoder study twice, plain behaviour cloning against BC with the belief loss.
 
-Both arms are :class:`~eval.reproduce.EncoderStudy` runs on the same dataset version, seeds and
+Both arms are :class:`~methods.reproduce.study.EncoderStudy` runs on the same dataset version, seeds and
 evaluations (``OUT/plain``, ``OUT/belief``, each with its own table, curves and logs); the plain arm may
 train longer, since it needs to. Then every belief run's head is probed on held-out DP episodes (a version
 collected from another root seed; :mod:`.belief_probe`), and ``OUT`` gets the comparison: ``table.md``,
@@ -14,17 +14,17 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from collect.collector import CollectRequest, collect
+from eval.belief_probe import belief_probe, probe_rows
+from eval.cue_window import task_analysis
+from eval.curves import load_run
+from eval.plots import plot_arms
+from policies.loading import load_policy
 from policies.train.checkpoint import FINAL
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.loader import EpisodeTensors
 from pomdp_datasets.store import LocalStore
 
-from .agents import load_policy
-from .belief_probe import belief_probe, probe_rows
-from .cue_window import task_analysis
-from .curves import load_run
-from .plots import plot_arms
-from .reproduce import THRESHOLDS, EncoderStudy, find_dataset, plus_minus, run_study, seconds_cell
+from .study import THRESHOLDS, EncoderStudy, find_dataset, plus_minus, run_study, seconds_cell
 
 ARMS = ("plain", "belief")
 PROBE_SEED_OFFSET = 1000  # the held-out probe version's root seed: the study's collection seed + this

@@ -1,9 +1,8 @@
 """``pomdp train``: parse, call :func:`policies.train.train`, print where the policy is."""
 
+from policies.train.config import DEFAULT_BELIEF_WEIGHT, ENCODERS, TrainConfig
 from pomdp_datasets.cliutil import add_store_argument, key_value, positive_int
 from pomdp_datasets.store import LocalStore
-
-from .config import DEFAULT_BELIEF_WEIGHT, ENCODERS, TrainConfig
 
 
 def add_parser(subparsers) -> None:
@@ -59,7 +58,8 @@ def add_parser(subparsers) -> None:
 
 def run_train(args) -> int:
     """Run ``pomdp train``; prints the final metrics, then the ``final/`` folder last."""
-    from .loop import train
+    from eval.training import RolloutEvaluator
+    from policies.train.loop import train
 
     config = TrainConfig(
         policy=args.policy,
@@ -84,6 +84,7 @@ def run_train(args) -> int:
         resume=args.resume,
         progress=not args.quiet,
         command=["pomdp", *args.argv],
+        evaluator=RolloutEvaluator(),
     )
     if not result.main_process:  # the other ranks of a multi-process run: the main one reports
         return 0

@@ -33,9 +33,13 @@ from collect.collector import CollectRequest, collect, episode_seeds
 from collect.envs import check_start, get_task, make_env
 from collect.experts.a2d import DEFAULT_LOOK_STEPS, load_reward
 from collect.experts.learnable_env import DEFAULT_MEMORY_CAP, LearnedReward, Trajectory
-from collect.experts.mixture import LearnerRollouts
+from eval.metrics import EvalResult
+from eval.rollout import rollout
+from methods.a2d.mixture import LearnerRollouts
+from policies.loading import load_policy
+from policies.train import TrainConfig, train
 from pomdp_datasets.errors import BadInputError
-from pomdp_datasets.seeds import a2d_eval_seeds, a2d_update_seeds
+from pomdp_datasets.seeds import a2d_eval_seeds, a2d_mixture_seed, a2d_round_seed, a2d_update_seeds
 from pomdp_datasets.store import LocalStore
 
 ROUNDS_FILE = "rounds.jsonl"
@@ -179,8 +183,6 @@ def reward_summary(reward: LearnedReward) -> dict:
 
 def _rollouts(agent: LearnerRollouts, config: A2DConfig, start: str, seeds: list[int]):
     """Run ``agent`` on ``seeds`` from ``start`` in this process, recording its trajectories."""
-    from eval.rollout import rollout
-
     probe = make_env(config.env, start)
     max_steps = int(probe.unwrapped.max_steps)
     agent.prepare(config.env, probe.observation_space, probe.action_space, max_steps, True)
@@ -215,7 +217,7 @@ def update_reward(
         handover=True,
         beta=config.update_beta,
         sample=config.update_sample,
-        seed=config.seed * 1000 + k,
+        seed=a2d_mixture_seed(config.seed, k),
     )
     seeds = a2d_update_seeds(config.seed, k, config.update_episodes)
     records, _ = _rollouts(agent, config, config.start, seeds)
@@ -238,8 +240,6 @@ def evaluate_learner(
     Returns:
         Metrics per start, and the learner's trajectories from the collection start (if evaluated).
     """
-    from eval.metrics import EvalResult
-
     metrics, trajectories = {}, []
     seeds = a2d_eval_seeds(config.seed, k, config.eval_episodes)
     for start in config.eval_starts:
@@ -294,9 +294,6 @@ def run_a2d(
     Raises:
         BadInputError: A bad configuration, or an ``out`` folder that already holds a run.
     """
-    from eval.agents import load_policy
-    from policies.train import TrainConfig, train
-
     out = Path(config.out)
     if (out / ROUNDS_FILE).exists():
         raise BadInputError(f"{out} already holds an a2d run ({ROUNDS_FILE}); pick another --out")
@@ -324,13 +321,15 @@ def run_a2d(
             "temperature": config.temperature(k),
             "seed": config.seed,
         }
-        seeds = choose_seeds(config.env, config.start, config.seed + k, config.episodes, config.key_top_share)
+        seeds = choose_seeds(
+            config.env, config.start, a2d_round_seed(config.seed, k), config.episodes, config.key_top_share
+        )
         request = CollectRequest(
             env=config.env,
             start=config.start,
             expert="a2d",
             episodes=config.episodes,
-            seed=config.seed + k,
+            seed=a2d_round_seed(config.seed, k),
             reset_seeds=tuple(seeds),
             name=config.dataset_name,
             workers=config.workers,

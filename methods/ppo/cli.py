@@ -6,8 +6,8 @@ from pathlib import Path
 from pomdp_datasets.cliutil import positive_int
 from pomdp_datasets.errors import BadInputError
 
+from .multi_seed import run_seeds
 from .ppo import CRITICS, Args
-from .seeds import run_seeds
 
 DEFAULT_OUT_ROOT = Path("outputs/ppo")
 

@@ -23,13 +23,23 @@ from tqdm import tqdm
 
 from collect.collector import CollectRequest, collect, episode_seeds
 from collect.experts import make_expert
+from eval.curves import (
+    Run,
+    curves_for,
+    final_value,
+    first_reaching,
+    group_runs,
+    load_run,
+    seed_stats,
+    write_curves_csv,
+)
+from eval.plots import plot_curves
+from eval.training import RolloutEvaluator
 from policies.train.config import ENCODERS, TrainConfig
+from policies.train.loop import train
 from pomdp_datasets.errors import BadInputError, bad_choice
 from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.store import LocalStore
-
-from .curves import Run, curves_for, final_value, first_reaching, group_runs, load_run, write_curves_csv
-from .plots import plot_curves
 
 # task -> the start the study used and the default sizes (what fits this 2-core box; see the README).
 TASKS = {
@@ -224,13 +234,16 @@ def _finished(config: TrainConfig, content_hash: str) -> bool:
     return saved["dataset"]["content_hash"] == content_hash and theirs == mine
 
 
+def train_with_eval(config: TrainConfig, store: LocalStore, progress: bool) -> None:
+    """One study run: ``pomdp train`` as its recorded command gives it, held-out evaluations included."""
+    train(config, store, progress=progress, command=train_command(config), evaluator=RolloutEvaluator())
+
+
 def _train_in_child(config: TrainConfig, store_root: str) -> str:
     import torch
 
-    from policies.train.loop import train
-
     torch.set_num_threads(1)
-    train(config, LocalStore(store_root), progress=False, command=train_command(config))
+    train_with_eval(config, LocalStore(store_root), progress=False)
     return config.out
 
 
@@ -240,11 +253,9 @@ def train_all(configs: Sequence[TrainConfig], store: LocalStore, jobs: int, prog
     The processes are spawned, not forked (torch's thread pools do not survive a fork), and each gets one
     torch thread, so ``jobs`` runs share the cores instead of contending for them.
     """
-    from policies.train.loop import train
-
     if jobs == 1 or len(configs) <= 1:
         for config in configs:
-            train(config, store, progress=progress, command=train_command(config))
+            train_with_eval(config, store, progress=progress)
         return
     work = functools.partial(_train_in_child, store_root=str(store.root))
     with ProcessPoolExecutor(min(jobs, len(configs)), mp_context=mp.get_context("spawn")) as pool:
@@ -296,15 +307,6 @@ def run_study(
         summary.update(extra_analysis(manifest, store))
     write_results(study, summary, runs)
     return summary
-
-
-def seed_stats(values: list[float]) -> dict:
-    """Count, mean, population std, min and max of per-seed values (``{"n": 0}`` when empty)."""
-    if not values:
-        return {"n": 0}
-    mean = sum(values) / len(values)
-    std = (sum((v - mean) ** 2 for v in values) / len(values)) ** 0.5
-    return {"n": len(values), "mean": mean, "std": std, "min": min(values), "max": max(values)}
 
 
 def summarize(

@@ -10,7 +10,7 @@ encoder features instead (CleanRL's Atari layout), for comparison.
 Vector envs reset in the same step (``AutoresetMode.SAME_STEP``): the observation returned with
 ``done`` is the next episode's first, so the frame stack is masked with ``(1 - done)`` before it is
 pushed, and GAE reads ``dones[t + 1]`` as CleanRL does. Truncation is treated as termination (as CleanRL).
-:class:`Rollouts` runs the envs; GAE and the clipped update are in :mod:`policies.ppo.update` (GAIL uses
+:class:`Rollouts` runs the envs; GAE and the clipped update are in :mod:`methods.ppo.update` (GAIL uses
 all three).
 """
 
@@ -31,10 +31,13 @@ from lerobot.utils.feature_utils import dataset_to_policy_features
 from torch import Tensor, nn
 
 from collect.envs import TASKS, check_start, make_env, task_names
+from eval.agents import PolicyAgent
+from eval.rollout import evaluate
+from methods.ppo.update import gae, ppo_update
 from policies.common.batch import VIEW_SHAPE
 from policies.common.blocks import MLPHead, StepEncoder
 from policies.framestack import FramestackPolicy
-from policies.ppo.update import gae, ppo_update
+from policies.loading import load_policy
 from pomdp_datasets.errors import BadInputError, bad_choice
 from pomdp_datasets.schema import ACTION, NUM_ACTIONS, episode_features
 
@@ -190,8 +193,6 @@ def load_actor(path: str) -> FramestackPolicy:
     Raises:
         BadInputError: A missing folder or a policy of another type.
     """
-    from eval.agents import load_policy
-
     actor = load_policy(path, device="cpu")
     if not isinstance(actor, FramestackPolicy):
         raise BadInputError(
@@ -294,7 +295,7 @@ class Rollouts:
 
     def flat(self) -> dict:
         """The rollout flattened to (T * N, ...): ``obs``, ``actions``, ``logprobs``, ``values``; add
-        ``advantages`` and ``returns`` for :func:`~policies.ppo.update.ppo_update`."""
+        ``advantages`` and ``returns`` for :func:`~methods.ppo.update.ppo_update`."""
         return {
             "obs": {key: value.flatten(0, 1) for key, value in self.obs.items()},
             "actions": self.actions.flatten().long(),
@@ -384,9 +385,6 @@ def main(args: Args) -> dict:
             critic["critic_encoder"] = agent.critic_encoder.state_dict()
         torch.save(critic, out / "critic.pt")
     if args.eval_episodes and args.env in TASKS:
-        from eval.agents import PolicyAgent
-        from eval.rollout import evaluate
-
         try:
             ev = evaluate(
                 PolicyAgent(actor), args.env, args.start, episodes=args.eval_episodes, seed=args.seed

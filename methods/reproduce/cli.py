@@ -91,7 +91,7 @@ def _add_study_arguments(parser, default_out: str) -> None:
 
 
 def _study_settings(args) -> dict:
-    """The :class:`~eval.reproduce.EncoderStudy` fields the command line gave."""
+    """The :class:`~methods.reproduce.study.EncoderStudy` fields the command line gave."""
     return dict(
         encoders=tuple(args.encoders),
         seeds=args.seeds,
@@ -112,7 +112,7 @@ def _study_settings(args) -> dict:
 
 def run_plot(args) -> int:
     """Run ``pomdp plot``; prints each written file."""
-    from .plots import plot_runs
+    from eval.plots import plot_runs
 
     for path in plot_runs(args.runs, args.out, args.title):
         print(path)
@@ -123,8 +123,9 @@ def run_reproduce(args) -> int:
     """Run ``pomdp reproduce encoders``; prints the table and where the results are."""
     import torch
 
-    from .cue_window import task_analysis
-    from .reproduce import EncoderStudy, run_study
+    from eval.cue_window import task_analysis
+
+    from .study import EncoderStudy, run_study
 
     torch.set_num_threads(1)
     study = EncoderStudy(task=args.task, belief_weight=args.belief_weight, **_study_settings(args))
@@ -144,7 +145,7 @@ def run_reproduce_belief(args) -> int:
     """Run ``pomdp reproduce belief``; prints where the comparison is."""
     import torch
 
-    from .belief_study import BeliefStudy, run_belief_study
+    from .belief import BeliefStudy, run_belief_study
 
     torch.set_num_threads(1)
     study = BeliefStudy(

@@ -1,4 +1,4 @@
-"""Curves and the table of a PPO study: ``python eval/plots_ppo.py RUNS_DIR OUT_DIR``.
+"""Curves and the table of a PPO study: ``python methods/ppo/plots.py RUNS_DIR OUT_DIR``.
 
 ``RUNS_DIR`` holds one folder per config (``pomdp ppo --out``), each with ``seed*/log.jsonl``. Writes
 ``curves.csv`` (per config and update: mean and std over seeds of success, return, value loss, explained
@@ -17,7 +17,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from policies.ppo.seeds import SMOOTH, pooled, read_log, summarize  # noqa: E402
+from methods.ppo.multi_seed import SMOOTH, pooled, read_log, summarize  # noqa: E402
 
 CURVE_KEYS = ("success_rate", "mean_return", "value_loss", "explained_variance", "entropy")
 RATES = ("success_rate", "mean_return")  # pooled over the episodes of the window; the rest plain means

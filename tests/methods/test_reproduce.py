@@ -3,7 +3,7 @@
 import json
 
 from collect.collector import CollectRequest, collect
-from eval.reproduce import EncoderStudy, dataset_request, find_dataset
+from methods.reproduce.study import EncoderStudy, dataset_request, find_dataset
 from policies.train.config import DEFAULT_BELIEF_WEIGHT
 from pomdp_cli import main
 

@@ -5,7 +5,6 @@ import json
 import numpy as np
 import pytest
 
-from collect.a2d_loop import A2DConfig, choose_seeds, run_a2d
 from collect.cli import main as collect_main
 from collect.collector import episode_seeds
 from collect.envs import make_env
@@ -19,6 +18,7 @@ from collect.experts.learnable_env import (
     decode_state,
     memory_layout,
 )
+from methods.a2d.loop import A2DConfig, choose_seeds, run_a2d
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.seeds import (
     EVAL_RESERVED,

@@ -9,8 +9,8 @@ import torch
 from lerobot.policies.factory import get_policy_class
 
 import pomdp_cli
-from policies.ppo import Agent, Args, FrameStack, main
-from policies.ppo.ppo import LOG_FIELDS, fresh_actor
+from methods.ppo import Agent, Args, FrameStack, main
+from methods.ppo.ppo import LOG_FIELDS, fresh_actor
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.schema import DIRECTION, GRID
 from tests.fixtures.policies import TINY

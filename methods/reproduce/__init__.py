@@ -1,0 +1,1 @@
+"""The study reproductions: ``pomdp reproduce encoders`` and ``pomdp reproduce belief``, and ``pomdp plot``."""
