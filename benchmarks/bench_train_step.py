@@ -38,10 +38,10 @@ from lerobot.policies.factory import get_policy_class
 from torch.nn.utils import clip_grad_norm_
 
 from collect.collector import CollectRequest, collect
-from policies.train.allocator import keep_freed_memory
 from policies.train.config import DEFAULT_BELIEF_WEIGHT, ENCODERS, TrainConfig
 from policies.train.data import build_policy_config, load_training_data, make_sampler, resolved_batch_size
 from policies.train.loop import train_step
+from pomdp_datasets.allocator import keep_freed_memory
 from pomdp_datasets.sampling import ACTION_IS_PAD, GRID_IS_PAD
 from pomdp_datasets.schema import ACTION, DIRECTION, GRID
 from pomdp_datasets.store import LocalStore
@@ -171,7 +171,7 @@ def main() -> None:
     parser.add_argument(
         "--default-malloc",
         action="store_true",
-        help="leave glibc's malloc thresholds alone (train() raises them; see policies/train/allocator.py)",
+        help="leave glibc's malloc thresholds alone (commands raise them: pomdp_datasets/allocator.py)",
     )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)

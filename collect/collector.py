@@ -3,14 +3,12 @@
 import contextlib
 import functools
 import json
-import multiprocessing as mp
 import subprocess
 import sys
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +20,8 @@ from collect.recorder import EpisodeRecorder
 from pomdp_datasets import schema
 from pomdp_datasets.episode import EpisodeBatch
 from pomdp_datasets.errors import BadInputError, InterruptedByUser
-from pomdp_datasets.manifest import Manifest
+from pomdp_datasets.manifest import Manifest, package_version
+from pomdp_datasets.processes import worker_context
 from pomdp_datasets.refs import check_name
 from pomdp_datasets.seeds import collection_seeds
 from pomdp_datasets.store import LocalStore
@@ -175,16 +174,17 @@ def _run_chunk(request: CollectRequest, seeds: Sequence[int]) -> EpisodeBatch:
 def episode_chunks(request: CollectRequest, seeds: Sequence[int]) -> Iterator[Iterator[EpisodeBatch]]:
     """Episodes for ``seeds``, in seed order, as chunks, run across ``request.workers`` processes.
 
-    Episodes always run in forked worker processes, even with one worker, and the caller only writes:
-    writing then overlaps the episode loop on another core without sharing its GIL. The pool is
-    started on entry, before the caller starts threads (a progress bar's monitor): forking a process
-    that has threads can deadlock the child (so the bar is a :class:`QuietBar`).
+    Episodes always run in worker processes, even with one worker, and the caller only writes: writing
+    then overlaps the episode loop on another core without sharing its GIL. The pool is started on
+    entry, before the caller starts threads (a progress bar's monitor, so the bar is a
+    :class:`QuietBar`), with :func:`~pomdp_datasets.processes.worker_context`: forked where this process
+    is single-threaded, from a fork server where it is not (after torch has started its threads).
     """
     chunks = [seeds[first:end] for first, end in chunk_bounds(len(seeds), request.workers)]
     # Not multiprocessing.Pool: its worker-handler thread also waits on the result pipe, so while a large
     # result is being read it spins, costing the caller ~7 us of CPU per frame. The executor's one
-    # manager thread waits on the pipe and reads it itself. With fork it starts every worker up front.
-    with ProcessPoolExecutor(request.workers, mp_context=mp.get_context("fork")) as pool:
+    # manager thread waits on the pipe and reads it itself. It starts every worker up front.
+    with ProcessPoolExecutor(request.workers, mp_context=worker_context()) as pool:
         results = pool.map(functools.partial(_run_chunk, request), chunks)
         try:
             yield results
@@ -194,8 +194,8 @@ def episode_chunks(request: CollectRequest, seeds: Sequence[int]) -> Iterator[It
 
 
 class QuietBar(tqdm):
-    """A tqdm bar without tqdm's monitor thread, which would outlive the bar and be running at the next
-    collection's fork (a forked child of a threaded process can deadlock)."""
+    """A tqdm bar without tqdm's monitor thread, which would outlive the bar and make the next
+    collection's process single-threaded no more (so its workers would start from a fork server)."""
 
     monitor_interval = 0
 
@@ -237,13 +237,6 @@ def _git_commit() -> str | None:
     except (OSError, subprocess.SubprocessError):
         return None
     return out.stdout.strip() or None
-
-
-def package_version() -> str:
-    try:
-        return metadata.version("pomdp-il")
-    except metadata.PackageNotFoundError:
-        return "0+unknown"
 
 
 def collect(

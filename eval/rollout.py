@@ -21,7 +21,6 @@ of ``collect.collector.episode_seeds`` (``SeedSequence(seed)``) for every root s
 
 import functools
 import math
-import warnings
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -33,6 +32,7 @@ from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv, Vecto
 from collect.envs import check_start, get_task, make_env
 from eval.metrics import EpisodeRecord, EvalResult, study_reward
 from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.processes import worker_context
 from pomdp_datasets.seeds import eval_seeds
 
 if TYPE_CHECKING:
@@ -154,21 +154,15 @@ def make_vector_env(
     """A vector env of ``workers`` shards holding at least ``batch_size`` envs in all.
 
     ``workers=1``: a ``SyncVectorEnv`` of one shard in this process (agents may read the envs' full
-    state). More: an ``AsyncVectorEnv``, one shard per forked process.
+    state). More: an ``AsyncVectorEnv``, one shard per worker process, started by the rule of
+    :func:`~pomdp_datasets.processes.worker_context` (forked only while this process is single-threaded).
     """
     size = math.ceil(batch_size / workers)
     fns = [functools.partial(EnvShard, task, start, size, j, render_mode) for j in range(workers)]
     if workers == 1:
         return SyncVectorEnv(fns, autoreset_mode=AutoresetMode.DISABLED)
-    # fork, as the collector and torch's DataLoader workers: no re-import of the caller's main module
-    # (spawn/forkserver would re-run an unguarded script, and import torch again in every worker). The
-    # children run only env code, never torch or the parent's other threads' locks, so Python 3.12's
-    # warning about forking a multi-threaded process (torch's thread pool) does not apply here.
-    with warnings.catch_warnings():
-        warnings.filterwarnings(
-            "ignore", message=r".*is multi-threaded, use of fork\(\)", category=DeprecationWarning
-        )
-        return AsyncVectorEnv(fns, context="fork", autoreset_mode=AutoresetMode.DISABLED)
+    context = worker_context().get_start_method()
+    return AsyncVectorEnv(fns, context=context, autoreset_mode=AutoresetMode.DISABLED)
 
 
 def _flat(x: np.ndarray, batch: int) -> np.ndarray:

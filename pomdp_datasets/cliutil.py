@@ -1,10 +1,12 @@
-"""What every command line of the project shares: one-line errors and exit codes."""
+"""What every command line of the project shares: its process setup, one-line errors and exit codes."""
 
 import argparse
 import json
+import logging
 import sys
 from collections.abc import Callable, Sequence
 
+from pomdp_datasets.allocator import keep_freed_memory
 from pomdp_datasets.errors import PomdpError
 
 
@@ -15,8 +17,20 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+def setup_process() -> None:
+    """What a command sets for its whole process, once, at its entry (never a library function).
+
+    glibc keeps freed training memory (:mod:`.allocator`), and lerobot's multi-line warning about
+    torchcodec not finding FFmpeg's libraries is silenced below ERROR (this project stores no video).
+    """
+    keep_freed_memory()
+    logging.getLogger("lerobot.utils.import_utils").setLevel(logging.ERROR)
+
+
 def run(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None, prog: str) -> int:
-    """Run a command's ``main``; a ``PomdpError`` becomes one line and its exit code, not a traceback."""
+    """Set up the process, then run a command's ``main``; a ``PomdpError`` becomes one line and its exit
+    code, not a traceback."""
+    setup_process()
     try:
         return main(argv)
     except SystemExit as exit_:  # argparse's own exits (errors, --help) keep their code

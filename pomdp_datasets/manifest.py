@@ -8,6 +8,7 @@ import hashlib
 import json
 import os
 from dataclasses import asdict, dataclass, field
+from importlib import metadata
 from pathlib import Path
 
 from pomdp_datasets.errors import PomdpError
@@ -63,6 +64,14 @@ class Manifest:
 
     def write(self, folder: Path) -> None:
         write_file_synced(Path(folder) / MANIFEST_FILE, self.to_json().encode())
+
+
+def package_version() -> str:
+    """This package's installed version, as manifests and training runs record it."""
+    try:
+        return metadata.version("pomdp-il")
+    except metadata.PackageNotFoundError:
+        return "0+unknown"
 
 
 def read_manifest(folder: Path) -> Manifest:

@@ -3,10 +3,15 @@
 import numpy as np
 import pytest
 
+from pomdp_datasets.allocator import keep_freed_memory
 from pomdp_datasets.episode import Episode
 from pomdp_datasets.store import STORE_ENV, LocalStore
 
 pytest_plugins = ["tests.fixtures.hub"]
+
+
+def pytest_configure(config):
+    keep_freed_memory()  # what every command's entry does (pomdp_datasets.cliutil.setup_process)
 
 
 @pytest.fixture(autouse=True)

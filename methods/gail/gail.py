@@ -1,6 +1,6 @@
 """GAIL on frame-stack histories, CleanRL style, importable: ``main(Args(...))``.
 
-The generator is PPO's :class:`~methods.ppo.ppo.Agent` started from a BC frame-stack policy (``init``);
+The generator is PPO's :class:`~methods.ppo.ppo.ActorCritic` started from a BC frame-stack policy (``init``);
 it never sees the env's reward. Its reward is a discriminator's: a small MLP on the *embedding* of a
 history (the last ``n_obs_steps`` views, laid out as :class:`~methods.ppo.ppo.FrameStack` lays them out)
 by a frozen copy of the BC policy's encoder (``encoder_lr > 0`` tunes that copy slowly), plus the action
@@ -31,7 +31,7 @@ from eval.agents import PolicyAgent
 from eval.metrics import EvalResult
 from eval.rollout import eval_seeds, evaluate, rollout
 from methods.ppo import ppo
-from methods.ppo.ppo import Agent, Rollouts, load_actor, make_vector_env
+from methods.ppo.ppo import ActorCritic, Rollouts, load_actor, make_training_envs, torch_threads
 from methods.ppo.update import gae, ppo_update
 from policies.common.blocks import StepEncoder
 from pomdp_datasets.errors import BadInputError
@@ -228,8 +228,15 @@ def evaluate_gail(actor, args: Args) -> dict:
 
 
 def main(args: Args) -> dict:
-    """Train one seed; returns its result (args, last logged row, greedy eval), also in ``result.json``."""
-    torch.set_num_threads(args.threads)
+    """Train one seed; returns its result (args, last logged row, greedy eval), also in ``result.json``.
+
+    It runs on ``args.threads`` torch threads and gives the process its own setting back after.
+    """
+    with torch_threads(args.threads):
+        return _train(args)
+
+
+def _train(args: Args) -> dict:
     torch.manual_seed(args.seed)
     rng, gen = np.random.default_rng(args.seed), torch.Generator().manual_seed(args.seed)
     out = Path(args.out) if args.out else None
@@ -250,8 +257,8 @@ def main(args: Args) -> dict:
         groups.append({"params": disc.encoder.parameters(), "lr": args.encoder_lr})
     disc_opt = torch.optim.Adam(groups)
 
-    envs = make_vector_env(args.env, args.start, args.num_envs)
-    agent = Agent(actor.train(), args.critic)
+    envs = make_training_envs(args.env, args.start, args.num_envs)
+    agent = ActorCritic(actor.train(), args.critic)
     optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
     n, t_len = args.num_envs, args.num_steps
     num_updates = max(1, args.total_timesteps // (n * t_len))

@@ -14,10 +14,12 @@ pushed, and GAE reads ``dones[t + 1]`` as CleanRL does. Truncation is treated as
 all three).
 """
 
+import contextlib
 import json
 import math
 import sys
 import time
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -126,7 +128,7 @@ class Args:
 # Env factory.
 
 
-def make_vector_env(env: str, start: str, num_envs: int) -> SyncVectorEnv:
+def make_training_envs(env: str, start: str, num_envs: int) -> SyncVectorEnv:
     """``num_envs`` copies of a task (or gymnasium id), auto-reset in the step that ends an episode."""
 
     def thunk() -> gym.Env:
@@ -161,7 +163,7 @@ class FrameStack:
         return {"grid": self.grid, "direction": self.direction, "valid": self.valid}
 
 
-# Agent.
+# Actor-critic.
 
 
 def layer_init(layer: nn.Linear, std: float = math.sqrt(2), bias: float = 0.0) -> nn.Linear:
@@ -201,7 +203,7 @@ def load_actor(path: str) -> FramestackPolicy:
     return actor
 
 
-class Agent(nn.Module):
+class ActorCritic(nn.Module):
     """The frame-stack actor plus a critic; every method takes stacks ``grid`` (B, K, 7, 7, 3) etc."""
 
     def __init__(self, actor: FramestackPolicy, critic: str = "separate"):
@@ -267,7 +269,7 @@ class Rollouts:
         self.next_done = torch.zeros(n)
         self._return, self._length = np.zeros(n), np.zeros(n, np.int64)
 
-    def collect(self, agent: Agent) -> list[tuple[float, int, bool]]:
+    def collect(self, agent: ActorCritic) -> list[tuple[float, int, bool]]:
         """Step every env ``t_len`` times with ``agent``; returns (return, length, success) of each episode
         that ended."""
         n, finished = self.envs.num_envs, []
@@ -307,9 +309,27 @@ class Rollouts:
 # Loop.
 
 
+@contextlib.contextmanager
+def torch_threads(threads: int) -> Iterator[None]:
+    """``torch.set_num_threads(threads)`` for the block; the process's own setting again after it."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
 def main(args: Args) -> dict:
-    """Train one seed; returns its result (args, last logged row, greedy eval), also in ``result.json``."""
-    torch.set_num_threads(args.threads)
+    """Train one seed; returns its result (args, last logged row, greedy eval), also in ``result.json``.
+
+    It runs on ``args.threads`` torch threads and gives the process its own setting back after.
+    """
+    with torch_threads(args.threads):
+        return _train(args)
+
+
+def _train(args: Args) -> dict:
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
     out = Path(args.out) if args.out else None
@@ -319,13 +339,13 @@ def main(args: Args) -> dict:
         jsonl, csv = (out / "log.jsonl").open("w"), (out / "log.csv").open("w")
         csv.write(",".join(LOG_FIELDS) + "\n")
 
-    envs = make_vector_env(args.env, args.start, args.num_envs)
+    envs = make_training_envs(args.env, args.start, args.num_envs)
     if envs.single_action_space.n != NUM_ACTIONS:
         raise BadInputError(
             f"{args.env} has {envs.single_action_space.n} actions; the policies have {NUM_ACTIONS}"
         )
     actor = load_actor(args.init) if args.init else fresh_actor(args.policy_overrides, args.seed)
-    agent = Agent(actor.train(), args.critic)
+    agent = ActorCritic(actor.train(), args.critic)
     optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
 
     n, t_len, k = args.num_envs, args.num_steps, actor.config.n_obs_steps

@@ -29,7 +29,7 @@ def ppo_update(agent: nn.Module, optimizer, args, batch: dict) -> dict:
     """CleanRL's clipped-surrogate epochs over one flattened rollout; returns the last minibatch's stats.
 
     Args:
-        agent: A :class:`methods.ppo.ppo.Agent` (``get_action_and_value(obs, action)``).
+        agent: A :class:`methods.ppo.ppo.ActorCritic` (``get_action_and_value(obs, action)``).
         batch: ``obs`` (dict of (B, ...) tensors), ``actions``, ``logprobs``, ``advantages``, ``returns``,
             ``values``: (B,) each.
     """

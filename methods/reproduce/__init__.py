@@ -1,1 +1,1 @@
-"""The study reproductions: ``pomdp reproduce encoders`` and ``pomdp reproduce belief``, and ``pomdp plot``."""
+"""The study reproductions (``pomdp reproduce encoders``, ``pomdp reproduce belief``) and ``pomdp plot``."""

@@ -24,11 +24,11 @@ from tqdm import tqdm
 
 from policies.common.policy import PomdpPolicy
 from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.manifest import package_version
 from pomdp_datasets.schema import ACTION
 from pomdp_datasets.store import LocalStore
 
 from . import distributed
-from .allocator import keep_freed_memory
 from .card import render_model_card
 from .checkpoint import (
     CHECKPOINTS,
@@ -78,13 +78,6 @@ class TrainResult:
     main_process: bool = True
 
 
-def _package_version() -> str:
-    try:
-        return metadata.version("pomdp-il")
-    except metadata.PackageNotFoundError:
-        return "0+unknown"
-
-
 def describe_run(
     config: TrainConfig, data: TrainingData, sampler_text: str, command: Sequence[str], processes: int = 1
 ) -> dict:
@@ -106,7 +99,7 @@ def describe_run(
         },
         "sampler": sampler_text,
         "eval_seed_root": manifest.seed,
-        "package_version": _package_version(),
+        "package_version": package_version(),
         "torch_version": torch.__version__,
         "lerobot_version": metadata.version("lerobot"),
         "command": list(command),
@@ -235,7 +228,6 @@ def train(
             f"eval_every={config.eval_every} needs an evaluator: pass evaluator=eval.RolloutEvaluator() "
             "(what `pomdp train` does) or set eval_every=0"
         )
-    keep_freed_memory()
     accelerator = distributed.make_accelerator(config.device)
     if accelerator is not None:  # each rank on its own device: cpu, or cuda:LOCAL_RANK
         config = replace(config, device=distributed.process_device(accelerator))

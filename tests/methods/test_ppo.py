@@ -9,7 +9,7 @@ import torch
 from lerobot.policies.factory import get_policy_class
 
 import pomdp_cli
-from methods.ppo import Agent, Args, FrameStack, main
+from methods.ppo import ActorCritic, Args, FrameStack, main
 from methods.ppo.ppo import LOG_FIELDS, fresh_actor
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.schema import DIRECTION, GRID
@@ -106,7 +106,7 @@ def _step(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
 def test_frame_stack_is_cleared_where_an_episode_ends_and_matches_select_action():
     torch.manual_seed(0)
     actor = fresh_actor(dict(TINY), seed=0).eval()
-    agent = Agent(actor)
+    agent = ActorCritic(actor)
     rng = np.random.default_rng(0)
     k, n = actor.config.n_obs_steps, 2
     stack = FrameStack(n, k)

@@ -5,7 +5,8 @@ embeds into a 12 MB tensor). By default glibc serves blocks past its mmap thresh
 ``mmap``s and trims the heap top once 128 KB of it is free, so each step page-faults its memory back in:
 measured here, 10 ms of system time in a 48 ms frame-stack step (CPU, one thread), gone with the settings
 below (the step then takes 38 ms). PyTorch's CPU docs suggest jemalloc/tcmalloc for the same reason; this
-needs no preload.
+needs no preload. It is process-wide, so only a command's entry (``cliutil.run``) calls it, never a
+library function.
 """
 
 import ctypes
