@@ -37,8 +37,9 @@ from eval.metrics import EvalResult
 from eval.rollout import rollout
 from methods.a2d.mixture import LearnerRollouts
 from policies.loading import load_policy
-from policies.train import TrainConfig, train
+from policies.train import TrainConfig, TrainResult, train
 from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.seeds import a2d_eval_seeds, a2d_mixture_seed, a2d_round_seed, a2d_update_seeds
 from pomdp_datasets.store import LocalStore
 
@@ -321,85 +322,22 @@ def run_a2d(
             "temperature": config.temperature(k),
             "seed": config.seed,
         }
-        seeds = choose_seeds(
-            config.env, config.start, a2d_round_seed(config.seed, k), config.episodes, config.key_top_share
-        )
-        request = CollectRequest(
-            env=config.env,
-            start=config.start,
-            expert="a2d",
-            episodes=config.episodes,
-            seed=a2d_round_seed(config.seed, k),
-            reset_seeds=tuple(seeds),
-            name=config.dataset_name,
-            workers=config.workers,
-            expert_params=expert_params,
-            parent=parent,
-            extra={
-                "a2d": {
-                    "round": k,
-                    "adapted_to": adapted_to,
-                    "reward_sha256": reward.fingerprint(),
-                    "reward_summary": reward_summary(reward),
-                    "key_top_share": config.key_top_share,
-                }
-            },
-        )
-        manifest = collect(request, store, progress=progress, command=[*command, f"(round {k})"])
+        round_command = [*command, f"(round {k})"]
+        request = _round_request(config, k, expert_params, reward, parent, adapted_to)
+        manifest = collect(request, store, progress=progress, command=round_command)
         collected = time.perf_counter()
-        result = train(
-            TrainConfig(
-                policy=config.policy,
-                dataset=manifest.ref,
-                epochs=config.epochs,
-                batch_size=config.batch_size,
-                lr=config.lr,
-                belief_weight=config.belief_weight,
-                seed=config.seed,
-                out=str(folder / "policy"),
-                eval_every=0,
-                save_every=0,
-                policy_overrides=dict(config.policy_overrides),
-            ),
-            store,
-            progress=progress,
-            command=[*command, f"(round {k})"],
-        )
+        result = _train_learner(config, store, manifest.ref, folder, progress, round_command)
         trained = time.perf_counter()
         policy = load_policy(result.final)
         metrics, own = evaluate_learner(policy, config, reward, expert_params, k)
         reward, update = update_reward(policy, config, reward, expert_params, k, own)
-        eval_steps = sum(m["steps"] for m in metrics.values())
-        steps = manifest.frames + eval_steps + update["steps"]
-        total_steps += steps
-        record = {
-            "round": k,
-            "dataset": manifest.ref,
-            "parent": manifest.parent,
-            "temperature": config.temperature(k),
-            "collected": {
-                "episodes": manifest.episodes,
-                "frames": manifest.frames,
-                "expert_success": manifest.success_rate,
-                "mean_length": manifest.mean_length,
-            },
-            "policy": str(result.final),
-            "train_loss": result.metrics.get("loss"),
-            "eval": metrics,
-            "update": update,
-            "reward_after": reward_summary(reward),
-            "env_steps": {
-                "collect": manifest.frames,
-                "eval": eval_steps,
-                "update": update["steps"],
-                "total_so_far": total_steps,
-            },
-            "seconds": {
-                "collect": round(collected - began, 1),
-                "train": round(trained - collected, 1),
-                "eval_update": round(time.perf_counter() - trained, 1),
-            },
+        seconds = {
+            "collect": round(collected - began, 1),
+            "train": round(trained - collected, 1),
+            "eval_update": round(time.perf_counter() - trained, 1),
         }
+        record = _round_record(config, k, manifest, result, metrics, update, reward, seconds, total_steps)
+        total_steps = record["env_steps"]["total_so_far"]
         records.append(record)
         with (out / ROUNDS_FILE).open("a") as f:
             f.write(json.dumps(record) + "\n")
@@ -417,3 +355,101 @@ def run_a2d(
         if all(m["success_rate"] >= config.target for m in metrics.values()):
             break
     return records
+
+
+def _round_request(
+    config: A2DConfig,
+    k: int,
+    expert_params: dict,
+    reward: LearnedReward,
+    parent: str | None,
+    adapted_to: dict | None,
+) -> CollectRequest:
+    """Round ``k``'s collection: the a2d expert on ``reward``, its provenance in ``extra["a2d"]``."""
+    seed = a2d_round_seed(config.seed, k)
+    seeds = choose_seeds(config.env, config.start, seed, config.episodes, config.key_top_share)
+    return CollectRequest(
+        env=config.env,
+        start=config.start,
+        expert="a2d",
+        episodes=config.episodes,
+        seed=seed,
+        reset_seeds=tuple(seeds),
+        name=config.dataset_name,
+        workers=config.workers,
+        expert_params=expert_params,
+        parent=parent,
+        extra={
+            "a2d": {
+                "round": k,
+                "adapted_to": adapted_to,
+                "reward_sha256": reward.fingerprint(),
+                "reward_summary": reward_summary(reward),
+                "key_top_share": config.key_top_share,
+            }
+        },
+    )
+
+
+def _train_learner(
+    config: A2DConfig, store: LocalStore, ref: str, folder: Path, progress: bool, command: Sequence[str]
+) -> TrainResult:
+    """Behaviour cloning of the round's learner on version ``ref`` alone (no evaluations on the way)."""
+    return train(
+        TrainConfig(
+            policy=config.policy,
+            dataset=ref,
+            epochs=config.epochs,
+            batch_size=config.batch_size,
+            lr=config.lr,
+            belief_weight=config.belief_weight,
+            seed=config.seed,
+            out=str(folder / "policy"),
+            eval_every=0,
+            save_every=0,
+            policy_overrides=dict(config.policy_overrides),
+        ),
+        store,
+        progress=progress,
+        command=command,
+    )
+
+
+def _round_record(
+    config: A2DConfig,
+    k: int,
+    manifest: Manifest,
+    result: TrainResult,
+    metrics: dict,
+    update: dict,
+    reward: LearnedReward,
+    seconds: dict,
+    steps_before: int,
+) -> dict:
+    """One line of ``rounds.jsonl``: what was collected, trained, evaluated and learned, steps and time."""
+    eval_steps = sum(m["steps"] for m in metrics.values())
+    steps = manifest.frames + eval_steps + update["steps"]
+    return {
+        "round": k,
+        "dataset": manifest.ref,
+        "parent": manifest.parent,
+        "temperature": config.temperature(k),
+        "collected": {
+            "episodes": manifest.episodes,
+            "frames": manifest.frames,
+            "expert_success": manifest.success_rate,
+            "mean_length": manifest.mean_length,
+        },
+        "policy": str(result.final),
+        "train_loss": result.metrics.get("loss"),
+        "eval": metrics,
+        "update": update,
+        "reward_after": reward_summary(reward),
+        "env_steps": {
+            "collect": manifest.frames,
+            "eval": eval_steps,
+            "update": update["steps"],
+            "total_so_far": steps_before + steps,
+        },
+        "seconds": seconds,
+    }

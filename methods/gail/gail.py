@@ -31,8 +31,18 @@ from eval.agents import PolicyAgent
 from eval.metrics import EvalResult
 from eval.rollout import eval_seeds, evaluate, rollout
 from methods.ppo import ppo
-from methods.ppo.ppo import ActorCritic, Rollouts, load_actor, make_training_envs, torch_threads
-from methods.ppo.update import gae, ppo_update
+from methods.ppo.ppo import (
+    ActorCritic,
+    Rollouts,
+    RunLog,
+    anneal_lr,
+    episode_stats,
+    load_actor,
+    make_training_envs,
+    returns_to_go,
+    torch_threads,
+)
+from methods.ppo.update import ppo_update
 from policies.common.blocks import StepEncoder
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.loader import EpisodeTensors
@@ -240,10 +250,7 @@ def _train(args: Args) -> dict:
     torch.manual_seed(args.seed)
     rng, gen = np.random.default_rng(args.seed), torch.Generator().manual_seed(args.seed)
     out = Path(args.out) if args.out else None
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "args.json").write_text(json.dumps(asdict(args), indent=2) + "\n")
-        jsonl = (out / "log.jsonl").open("w")
+    log = RunLog(out, args)
 
     actor = load_actor(args.init)
     k = actor.config.n_obs_steps
@@ -266,8 +273,7 @@ def _train(args: Args) -> dict:
     start_time, row, skipped = time.time(), {}, 0
 
     for update in range(1, num_updates + 1):
-        if args.anneal_lr:
-            optimizer.param_groups[0]["lr"] = (1.0 - (update - 1.0) / num_updates) * args.learning_rate
+        anneal_lr(optimizer, args, update, num_updates)
         finished = rollouts.collect(agent)  # (env return, length, success): logged only, never a reward
         batch = rollouts.flat()
         b_obs, b_actions = batch["obs"], batch["actions"]
@@ -277,21 +283,14 @@ def _train(args: Args) -> dict:
             skipped += disc_stats["updated"] == 0
         rewards = disc.reward(b_obs, b_actions, args.reward_clip, args.reward_form).view(t_len, n)
 
-        with torch.no_grad():
-            next_value = agent.get_value(rollouts.next_obs)
-            advantages, returns = gae(
-                rewards, rollouts.values, rollouts.dones, next_value, rollouts.next_done, args
-            )
-        batch.update(advantages=advantages.flatten(), returns=returns.flatten())
+        advantages, returns = returns_to_go(agent, rollouts, rewards, args)
+        batch.update(advantages=advantages, returns=returns)
         ppo_stats = ppo_update(agent, optimizer, args, batch)
 
         row = {
             "update": update,
             "env_steps": rollouts.steps,
-            "episodes": len(finished),
-            "success_rate": float(np.mean([f[2] for f in finished])) if finished else None,
-            "mean_return": float(np.mean([f[0] for f in finished])) if finished else None,
-            "mean_length": float(np.mean([f[1] for f in finished])) if finished else None,
+            **episode_stats(finished),
             "gail_reward": rewards.mean().item(),
             **{key: disc_stats.get(key) for key in DISC_STATS},  # None in an iteration without the disc
             "disc_updated": disc_stats["updated"],
@@ -299,9 +298,7 @@ def _train(args: Args) -> dict:
             **ppo_stats,
             "sps": int(rollouts.steps / (time.time() - start_time)),
         }
-        if out is not None:
-            jsonl.write(json.dumps(row) + "\n")
-            jsonl.flush()
+        log.write(row)
         if not args.quiet:
             sr = "-" if row["success_rate"] is None else f"{row['success_rate']:.2f}"
             acc = disc_stats.get("disc_accuracy")
@@ -317,7 +314,7 @@ def _train(args: Args) -> dict:
     result["disc_skipped"] = skipped
     actor.eval()
     if out is not None:
-        jsonl.close()
+        log.close()
         actor.save_pretrained(out / "policy")
         torch.save(disc.state_dict(), out / "discriminator.pt")
     if args.eval_episodes and args.env in TASKS:

@@ -19,7 +19,7 @@ import json
 import math
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -306,6 +306,65 @@ class Rollouts:
         }
 
 
+class RunLog:
+    """A run folder's ``args.json`` and per-update ``log.jsonl`` (and ``log.csv`` of ``csv_fields``);
+    nothing when ``out`` is None."""
+
+    def __init__(self, out: Path | None, args, csv_fields: Sequence[str] = ()):
+        self.out, self.csv_fields = out, tuple(csv_fields)
+        self._jsonl = self._csv = None
+        if out is None:
+            return
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "args.json").write_text(json.dumps(asdict(args), indent=2) + "\n")
+        self._jsonl = (out / "log.jsonl").open("w")
+        if self.csv_fields:
+            self._csv = (out / "log.csv").open("w")
+            self._csv.write(",".join(self.csv_fields) + "\n")
+
+    def write(self, row: dict) -> None:
+        if self._jsonl is not None:
+            self._jsonl.write(json.dumps(row) + "\n")
+            self._jsonl.flush()
+        if self._csv is not None:
+            fields = self.csv_fields
+            self._csv.write(",".join("" if row[f] is None else f"{row[f]:.6g}" for f in fields) + "\n")
+            self._csv.flush()
+
+    def close(self) -> None:
+        for f in (self._jsonl, self._csv):
+            if f is not None:
+                f.close()
+
+
+def anneal_lr(optimizer: torch.optim.Optimizer, args: Args, update: int, num_updates: int) -> None:
+    """CleanRL's linear learning-rate decay, where ``args.anneal_lr`` asks for it."""
+    if args.anneal_lr:
+        optimizer.param_groups[0]["lr"] = (1.0 - (update - 1.0) / num_updates) * args.learning_rate
+
+
+def returns_to_go(
+    agent: ActorCritic, rollouts: Rollouts, rewards: Tensor, args: Args
+) -> tuple[Tensor, Tensor]:
+    """GAE ``advantages`` and ``returns`` of the last rollout under ``rewards`` (T, N), flattened."""
+    with torch.no_grad():
+        next_value = agent.get_value(rollouts.next_obs)
+        advantages, returns = gae(
+            rewards, rollouts.values, rollouts.dones, next_value, rollouts.next_done, args
+        )
+    return advantages.flatten(), returns.flatten()
+
+
+def episode_stats(finished: Sequence[tuple[float, int, bool]]) -> dict:
+    """Count, success rate, mean env return and mean length of the episodes an update finished."""
+    return {
+        "episodes": len(finished),
+        "success_rate": float(np.mean([f[2] for f in finished])) if finished else None,
+        "mean_return": float(np.mean([f[0] for f in finished])) if finished else None,
+        "mean_length": float(np.mean([f[1] for f in finished])) if finished else None,
+    }
+
+
 # Loop.
 
 
@@ -333,12 +392,7 @@ def _train(args: Args) -> dict:
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
     out = Path(args.out) if args.out else None
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "args.json").write_text(json.dumps(asdict(args), indent=2) + "\n")
-        jsonl, csv = (out / "log.jsonl").open("w"), (out / "log.csv").open("w")
-        csv.write(",".join(LOG_FIELDS) + "\n")
-
+    log = RunLog(out, args, LOG_FIELDS)
     envs = make_training_envs(args.env, args.start, args.num_envs)
     if envs.single_action_space.n != NUM_ACTIONS:
         raise BadInputError(
@@ -349,43 +403,30 @@ def _train(args: Args) -> dict:
     optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
 
     n, t_len, k = args.num_envs, args.num_steps, actor.config.n_obs_steps
-    batch_size = n * t_len
-    num_updates = max(1, args.total_timesteps // batch_size)
+    num_updates = max(1, args.total_timesteps // (n * t_len))
     rollouts = Rollouts(envs, t_len, k, [int(s) for s in rng.integers(0, 2**31, n)])
     start_time, row = time.time(), {}
 
     for update in range(1, num_updates + 1):
-        if args.anneal_lr:
-            optimizer.param_groups[0]["lr"] = (1.0 - (update - 1.0) / num_updates) * args.learning_rate
+        anneal_lr(optimizer, args, update, num_updates)
         finished = rollouts.collect(agent)
-        with torch.no_grad():
-            next_value = agent.get_value(rollouts.next_obs)
-            advantages, returns = gae(
-                rollouts.rewards, rollouts.values, rollouts.dones, next_value, rollouts.next_done, args
-            )
-        batch = {**rollouts.flat(), "advantages": advantages.flatten(), "returns": returns.flatten()}
+        advantages, returns = returns_to_go(agent, rollouts, rollouts.rewards, args)
+        batch = {**rollouts.flat(), "advantages": advantages, "returns": returns}
         update_stats = ppo_update(agent, optimizer, args, batch)
 
         b_returns, b_values = batch["returns"], batch["values"]
         var_y = b_returns.var().item()
         explained_var = math.nan if var_y == 0 else 1 - (b_returns - b_values).var().item() / var_y
-        rets = [f[0] for f in finished]
         row = {
             "update": update,
             "env_steps": rollouts.steps,
-            "episodes": len(finished),
-            "success_rate": float(np.mean([f[2] for f in finished])) if finished else None,
-            "mean_return": float(np.mean(rets)) if finished else None,
-            "mean_length": float(np.mean([f[1] for f in finished])) if finished else None,
+            **episode_stats(finished),
             **update_stats,
             "explained_variance": None if math.isnan(explained_var) else explained_var,
             "lr": optimizer.param_groups[0]["lr"],
             "sps": int(rollouts.steps / (time.time() - start_time)),
         }
-        if out is not None:
-            jsonl.write(json.dumps(row) + "\n")
-            csv.write(",".join("" if row[f] is None else f"{row[f]:.6g}" for f in LOG_FIELDS) + "\n")
-            jsonl.flush(), csv.flush()
+        log.write(row)
         if not args.quiet:
             sr = "-" if row["success_rate"] is None else f"{row['success_rate']:.2f}"
             print(
@@ -398,7 +439,7 @@ def _train(args: Args) -> dict:
     result = {"args": asdict(args), "last": row, "wall_s": round(time.time() - start_time, 1), "eval": None}
     actor.eval()
     if out is not None:  # saved before the eval, so a failing eval keeps the trained weights
-        jsonl.close(), csv.close()
+        log.close()
         actor.save_pretrained(out / "policy")
         critic = {"value": agent.value.state_dict(), "critic": args.critic}
         if agent.critic_encoder is not None:

@@ -228,10 +228,57 @@ def train(
             f"eval_every={config.eval_every} needs an evaluator: pass evaluator=eval.RolloutEvaluator() "
             "(what `pomdp train` does) or set eval_every=0"
         )
+    setup = _set_up(config, store, sys.argv if command is None else command, evaluator)
+    # Every rank checks the folder and restores the checkpoint (same weights, moments and step) before
+    # the main process writes anything, so none sees a half-started run.
+    done = _open_run(setup.out, resume, setup.config.epochs, setup.run, setup.policy, setup.optimizer)
+    model, stepper = setup.policy, setup.optimizer  # what trains; the checkpoints save the unwrapped pair
+    accelerator = setup.accelerator
+    if accelerator is not None:
+        accelerator.wait_for_everyone()
+        model, stepper = accelerator.prepare(setup.policy, setup.optimizer)
+    log = None
+    if setup.main:
+        setup.out.mkdir(parents=True, exist_ok=True)
+        (setup.out / RUN_FILE).write_text(json.dumps(setup.run, indent=2) + "\n")
+        log = TrainingLog(setup.out)
+        log.start(done.epoch)
+    history = _train_epochs(setup, done, model, stepper, log, evaluator, progress)
+    metrics = dict(history[-1]) if history else {}
+    if setup.main:
+        _export(setup, metrics)
+    if accelerator is not None:
+        # DDP's wrapper goes while every rank is still there: freed after the process group is gone (at
+        # this function's return), it could hang a rank whose peer had already exited.
+        model, stepper = accelerator.free_memory(model, stepper)
+        accelerator.wait_for_everyone()  # every rank returns once final/ is written
+        accelerator.end_training()
+    return TrainResult(setup.out, setup.out / FINAL, list(history), metrics, setup.policy, setup.main)
+
+
+@dataclass
+class _Setup:
+    """A run before its first epoch: the resolved config, its data, policy, optimizer and sampler."""
+
+    config: TrainConfig
+    data: TrainingData
+    out: Path
+    policy: PomdpPolicy
+    optimizer: torch.optim.Optimizer
+    grad_clip_norm: float
+    sampler: object
+    run: dict
+    accelerator: object | None
+    main: bool
+
+
+def _set_up(
+    config: TrainConfig, store: LocalStore | None, command: Sequence[str], evaluator: PolicyEvaluator | None
+) -> _Setup:
+    """Load the data, resolve the config's defaults against it, build the policy and its optimizer."""
     accelerator = distributed.make_accelerator(config.device)
     if accelerator is not None:  # each rank on its own device: cpu, or cuda:LOCAL_RANK
         config = replace(config, device=distributed.process_device(accelerator))
-    main = accelerator is None or accelerator.is_main_process
     processes = 1 if accelerator is None else accelerator.num_processes
     data = load_training_data(config.dataset, store, config.device)
     manifest = data.manifest
@@ -257,36 +304,39 @@ def train(
     preset = policy_config.get_optimizer_preset()
     optimizer = preset.build(policy.get_optim_params())
     sampler = make_sampler(policy_config, data, batch_size, config.seed)
-    command = sys.argv if command is None else command
     run = describe_run(config, data, describe_sampler(sampler), command, processes)
+    main = accelerator is None or accelerator.is_main_process
+    return _Setup(
+        config, data, out, policy, optimizer, preset.grad_clip_norm, sampler, run, accelerator, main
+    )
 
-    # Every rank checks the folder and restores the checkpoint (same weights, moments and step) before
-    # the main process writes anything, so none sees a half-started run.
-    done = _open_run(out, resume, config.epochs, run, policy, optimizer)
-    model, stepper = policy, optimizer  # what trains; the checkpoints save the unwrapped pair
-    if accelerator is not None:
-        accelerator.wait_for_everyone()
-        model, stepper = accelerator.prepare(policy, optimizer)
-    history: list[dict] = []
-    if main:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / RUN_FILE).write_text(json.dumps(run, indent=2) + "\n")
-        log = TrainingLog(out)
-        log.start(done.epoch)
-        history = log.records
 
+def _train_epochs(
+    setup: _Setup,
+    done: Progress,
+    model,
+    stepper,
+    log: TrainingLog | None,
+    evaluator: PolicyEvaluator | None,
+    progress: bool,
+) -> list[dict]:
+    """The epochs after ``done``: train, log, evaluate and checkpoint; returns the log's records."""
+    config, manifest, sampler = setup.config, setup.data.manifest, setup.sampler
+    history: list[dict] = log.records if log is not None else []
     evaluating = config.eval_every > 0
     eval_seeds = held_out_seeds(manifest, config.eval_episodes) if evaluating else []
     on_train = evaluating and config.eval_train_seeds
     train_seeds = manifest.episode_seeds[: config.eval_episodes] if on_train else []
-    params = [p for p in policy.parameters() if p.requires_grad]
+    params = [p for p in setup.policy.parameters() if p.requires_grad]
     started = time.perf_counter() - done.wall_time
     total = config.epochs * len(sampler)
     desc = f"{config.policy} {manifest.ref}"
-    clip = preset.grad_clip_norm
-    with tqdm(total=total, initial=done.step, unit="step", desc=desc, disable=not (progress and main)) as bar:
+    show = progress and setup.main
+    with tqdm(total=total, initial=done.step, unit="step", desc=desc, disable=not show) as bar:
         for epoch in range(done.epoch + 1, config.epochs + 1):
-            stats, seconds = _run_epoch(model, stepper, sampler, epoch, params, clip, bar, accelerator)
+            stats, seconds = _run_epoch(
+                model, stepper, sampler, epoch, params, setup.grad_clip_norm, bar, setup.accelerator
+            )
             done = replace(
                 done,
                 epoch=epoch,
@@ -303,41 +353,37 @@ def train(
                 "samples_per_s": stats.samples / seconds,
             }
             last = epoch == config.epochs
-            if main and evaluating and (epoch % config.eval_every == 0 or last):
-                record.update(_evaluations(evaluator, policy, data, eval_seeds, train_seeds, config.workers))
+            if setup.main and evaluating and (epoch % config.eval_every == 0 or last):
+                record.update(
+                    _evaluations(evaluator, setup.policy, setup.data, eval_seeds, train_seeds, config.workers)
+                )
             done = replace(done, wall_time=time.perf_counter() - started)
             record["wall_time"] = done.wall_time
-            if not main:
+            if log is None:
                 history.append(record)
                 continue
             log.append(record)
             if last or (config.save_every and epoch % config.save_every == 0):
-                save_checkpoint(out, policy, optimizer, done, run)
+                save_checkpoint(setup.out, setup.policy, setup.optimizer, done, setup.run)
             bar.set_postfix(loss=f"{record['loss']:.4f}", acc=f"{record['accuracy']:.3f}", refresh=True)
+    return history
 
-    metrics = dict(history[-1]) if history else {}
+
+def _export(setup: _Setup, metrics: dict) -> None:
+    """``final/``: the ``save_pretrained`` folder, its model card and the run description."""
 
     def card(policy_config_json: dict) -> str:
         return render_model_card(
-            data=data,
-            policy_class=type(policy).__name__,
+            data=setup.data,
+            policy_class=type(setup.policy).__name__,
             policy_config=policy_config_json,
-            run=run,
+            run=setup.run,
             metrics=metrics,
-            load_path=str(out / FINAL),
-            eval_seed_root=manifest.seed,
+            load_path=str(setup.out / FINAL),
+            eval_seed_root=setup.data.manifest.seed,
         )
 
-    final = out / FINAL
-    if main:
-        export_final(out, policy, {**run, "final_metrics": metrics}, card)
-    if accelerator is not None:
-        # DDP's wrapper goes while every rank is still there: freed after the process group is gone (at
-        # this function's return), it could hang a rank whose peer had already exited.
-        model, stepper = accelerator.free_memory(model, stepper)
-        accelerator.wait_for_everyone()  # every rank returns once final/ is written
-        accelerator.end_training()
-    return TrainResult(out, final, list(history), metrics, policy, main)
+    export_final(setup.out, setup.policy, {**setup.run, "final_metrics": metrics}, card)
 
 
 def _evaluations(

@@ -214,7 +214,7 @@ def test_choose_seeds_skews_the_order_of_the_choice_objects():
 def test_the_loops_seeds_are_never_pomdp_evals(tmp_path, monkeypatch):
     """Every episode the loop runs itself (evaluations, reward updates) is on a seed that ``pomdp eval``
     does not use, with the run's own root seed or its default, 0."""
-    from collect import a2d_loop
+    from methods.a2d import loop as a2d_loop
 
     used: list[int] = []
     real = a2d_loop._rollouts
