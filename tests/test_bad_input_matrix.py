@@ -10,6 +10,7 @@ from tests.fixtures.hub import fast_hub_retries
 
 DEAD_HUB = "http://127.0.0.1:9"  # the discard port: nothing listens, connections are refused
 M = ["--env", "memory-s11"]
+A2D_OUT = ["--out", "{store}/a2d-run", "--store", "{store}"]  # inside the store: its snapshot sees any write
 
 # (command, arguments, exit code, texts the one error line must contain)
 CASES = {
@@ -82,6 +83,16 @@ CASES = {
         ["/nonexistent/policy"],
     ),
     "eval-hub-policy": ("pomdp", ["eval", "--policy", "hub:org/model", *M], 2, ["hub:org/model"]),
+    # A run config is checked whole before any work: these would otherwise collect a round first.
+    "a2d-unknown-policy": ("pomdp", ["a2d", "--policy", "nope", *A2D_OUT], 2, ["'nope'", "lstm"]),
+    "a2d-unknown-policy-field": ("pomdp", ["a2d", "--policy-arg", "nope=1", *A2D_OUT], 2, ["nope"]),
+    "a2d-bad-policy-value": (
+        "pomdp",
+        ["a2d", "--policy", "transformer", "--policy-arg", "dropout=2", *A2D_OUT],
+        2,
+        ["dropout"],
+    ),
+    "a2d-negative-seed": ("pomdp", ["a2d", "--seed=-1", *A2D_OUT], 2, ["-1"]),
 }
 
 
@@ -104,6 +115,7 @@ def test_bad_input(case, demo_store, capsys):
     command, args, code, texts = CASES[case]
     before = snapshot(demo_store.root)
     main = collect_main if command == "collect" else pomdp_main
+    args = [arg.replace("{store}", str(demo_store.root)) for arg in args]
     with fast_hub_retries():
         assert main([*args, "--quiet"] if command == "collect" else args) == code
     out, err = capsys.readouterr()

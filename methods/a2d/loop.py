@@ -38,6 +38,7 @@ from eval.rollout import rollout
 from methods.a2d.mixture import LearnerRollouts
 from policies.loading import load_policy
 from policies.train import TrainConfig, TrainResult, train
+from policies.train.data import check_policy_options
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.seeds import a2d_eval_seeds, a2d_mixture_seed, a2d_round_seed, a2d_update_seeds
@@ -140,6 +141,10 @@ class A2DConfig:
             raise BadInputError(f"bad a2d belief_weight {self.belief_weight!r}; it must be >= 0")
         if self.update_episodes < 0:
             raise BadInputError(f"bad a2d update_episodes {self.update_episodes!r}; it must be >= 0")
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or not 0 <= self.seed < 2**32:
+            raise BadInputError(f"bad a2d seed {self.seed!r}; it must be a whole number in [0, 2^32)")
+        # The learner's settings fail here, before a round collects anything.
+        check_policy_options(self.learner_config("validation@r1", "validation"))
 
     @property
     def dataset_name(self) -> str:
@@ -147,6 +152,22 @@ class A2DConfig:
 
     def temperature(self, k: int) -> float:
         return float(self.temperatures[min(k, len(self.temperatures) - 1)])
+
+    def learner_config(self, dataset: str, out: str) -> TrainConfig:
+        """Behaviour cloning of a round's learner on ``dataset`` alone, no evaluations on the way."""
+        return TrainConfig(
+            policy=self.policy,
+            dataset=dataset,
+            epochs=self.epochs,
+            batch_size=self.batch_size,
+            lr=self.lr,
+            belief_weight=self.belief_weight,
+            seed=self.seed,
+            out=out,
+            eval_every=0,
+            save_every=0,
+            policy_overrides=dict(self.policy_overrides),
+        )
 
 
 def choose_seeds(task: str, start: str, seed: int, episodes: int, key_top_share: float | None) -> list[int]:
@@ -394,25 +415,9 @@ def _round_request(
 def _train_learner(
     config: A2DConfig, store: LocalStore, ref: str, folder: Path, progress: bool, command: Sequence[str]
 ) -> TrainResult:
-    """Behaviour cloning of the round's learner on version ``ref`` alone (no evaluations on the way)."""
-    return train(
-        TrainConfig(
-            policy=config.policy,
-            dataset=ref,
-            epochs=config.epochs,
-            batch_size=config.batch_size,
-            lr=config.lr,
-            belief_weight=config.belief_weight,
-            seed=config.seed,
-            out=str(folder / "policy"),
-            eval_every=0,
-            save_every=0,
-            policy_overrides=dict(config.policy_overrides),
-        ),
-        store,
-        progress=progress,
-        command=command,
-    )
+    """Behaviour cloning of the round's learner on version ``ref`` (:meth:`A2DConfig.learner_config`)."""
+    learner = config.learner_config(ref, str(folder / "policy"))
+    return train(learner, store, progress=progress, command=command)
 
 
 def _round_record(

@@ -105,6 +105,21 @@ def load_training_data(ref: str, store: LocalStore | None = None, device: str = 
     return TrainingData(manifest, folder, parsed.name if parsed.hub else None, features, tensors)
 
 
+def check_policy_options(config: TrainConfig) -> None:
+    """The run's policy fields (``policy_overrides``, ``lr``), checked before any data is read or made.
+
+    Raises:
+        BadInputError: An unknown policy field or a value its config refuses.
+    """
+    overrides = {"push_to_hub": False, "device": config.device, **config.policy_overrides}
+    if config.lr is not None:
+        overrides["optimizer_lr"] = config.lr
+    try:
+        make_policy_config(config.policy_type, **overrides)
+    except (TypeError, ValueError) as err:
+        raise BadInputError(f"bad policy option for {config.policy_type}: {err}") from err
+
+
 def build_policy_config(config: TrainConfig, data: TrainingData) -> PomdpConfig:
     """The policy config of a run: the dataset's features, the run's overrides, its learning rate and
     belief weight, and with a belief weight the belief targets found from the dataset's full states.
