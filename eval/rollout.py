@@ -31,7 +31,7 @@ from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv, Vecto
 
 from collect.envs import check_start, get_task, make_env
 from eval.metrics import EpisodeRecord, EvalResult, study_reward
-from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.errors import BadInputError, check_whole
 from pomdp_datasets.processes import worker_context
 from pomdp_datasets.seeds import eval_seeds
 
@@ -256,8 +256,7 @@ def _max_steps(task: str, start: str) -> int:
 def _check_count(name: str, value: int | None, allow_none: bool = False) -> None:
     if value is None and allow_none:
         return
-    if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-        raise BadInputError(f"bad {name} {value!r}; it must be a whole number >= 1")
+    check_whole(name, value, 1)
 
 
 def resolve_seeds(episodes: int, seed: int, seeds: Sequence[int] | None) -> list[int]:

@@ -30,6 +30,16 @@ def bad_choice(what: str, value: object, choices: Iterable[object]) -> BadInputE
     return BadInputError(f"unknown {what} {value!r}; valid choices: {listed}")
 
 
+def check_whole(name: str, value: object, low: int = 0) -> None:
+    """``value`` must be an int (not a bool) >= ``low``.
+
+    Raises:
+        BadInputError: ``bad NAME VALUE; it must be a whole number >= LOW``.
+    """
+    if not isinstance(value, int) or isinstance(value, bool) or value < low:
+        raise BadInputError(f"bad {name} {value!r}; it must be a whole number >= {low}")
+
+
 class InterruptedByUser(PomdpError):
     """The user stopped the command (Ctrl-C); nothing half-done was kept (exit code 130)."""
 

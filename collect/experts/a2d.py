@@ -27,7 +27,7 @@ from collect.envs.registry import get_task
 from collect.experts.dp import DPExpert
 from collect.experts.learnable_env import DEFAULT_MEMORY_CAP, CueTracker, LearnedReward, memory_layout
 from collect.experts.look_planner import STOP, LookPlanner
-from pomdp_datasets.errors import BadInputError, bad_choice
+from pomdp_datasets.errors import BadInputError, bad_choice, check_whole
 
 DEFAULT_LOOK_STEPS = 12
 CHOOSERS = ("stop", "fixed")
@@ -57,8 +57,7 @@ def load_reward(reward: dict | str | None, width: int, memory_cap: int) -> Learn
 
 
 def _whole(name: str, value: object, low: int) -> None:
-    if not isinstance(value, int) or isinstance(value, bool) or value < low:
-        raise BadInputError(f"bad a2d {name} {value!r}; it must be a whole number >= {low}")
+    check_whole(f"a2d {name}", value, low)
 
 
 class A2DExpert:

@@ -24,150 +24,27 @@ environment step it takes (collection, evaluation, update rollouts) is counted i
 import json
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
 from collect.collector import CollectRequest, collect, episode_seeds
-from collect.envs import check_start, get_task, make_env
-from collect.experts.a2d import DEFAULT_LOOK_STEPS, load_reward
-from collect.experts.learnable_env import DEFAULT_MEMORY_CAP, LearnedReward, Trajectory
+from collect.envs import get_task, make_env
+from collect.experts.a2d import load_reward
+from collect.experts.learnable_env import LearnedReward, Trajectory
 from eval.metrics import EvalResult
 from eval.rollout import rollout
+from methods.a2d.config import A2DConfig
 from methods.a2d.mixture import LearnerRollouts
 from policies.loading import load_policy
-from policies.train import TrainConfig, TrainResult, train
-from policies.train.data import check_policy_options
+from policies.train import TrainResult, train
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.seeds import a2d_eval_seeds, a2d_mixture_seed, a2d_round_seed, a2d_update_seeds
 from pomdp_datasets.store import LocalStore
 
 ROUNDS_FILE = "rounds.jsonl"
-
-
-@dataclass(frozen=True)
-class A2DConfig:
-    """One A2D run (see the module docstring)."""
-
-    env: str = "memory-s11"
-    """Task name (a Memory task)."""
-    start: str = "default"
-    """Start the datasets are collected from."""
-    name: str | None = None
-    """Dataset name; ``{env}-a2d-{start}`` when None."""
-    out: str = "outputs/a2d"
-    """Folder for the round records, reward tables and trained policies."""
-    rounds: int = 3
-    """Most rounds (collect, train, evaluate, update)."""
-    episodes: int = 1000
-    """Episodes collected per round (1,000 and 10 epochs: with the belief loss a round's learner is at 100%
-    once the expert looks; results/a2d/)."""
-    seed: int = 0
-    """Root seed: round ``k`` collects with ``seed + k``; training, evaluation and updates derive theirs."""
-    workers: int = 1
-    """Collection processes."""
-    look_steps: int = DEFAULT_LOOK_STEPS
-    """The expert's look horizon."""
-    chooser: str = "stop"
-    """The expert's chooser: ``stop`` or ``fixed``."""
-    temperatures: tuple[float, ...] = (1.0, 0.0)
-    """Look temperature of round k's expert (the last one repeats)."""
-    memory_cap: int = DEFAULT_MEMORY_CAP
-    """Cap of the cue's age in the information state."""
-    gamma: float = 0.95
-    """Discount of the reward's backward credit."""
-    alpha: float = 1.0
-    """Step size of the reward update."""
-    wrong_reward: float = -1.0
-    """Reward of the wrong terminal in the learnable env."""
-    initial_reward: str | None = None
-    """A reward table (JSON file) to start from instead of all zero."""
-    policy: str = "lstm"
-    """Learner encoder."""
-    epochs: int = 10
-    """Behaviour-cloning epochs per round."""
-    batch_size: int | None = None
-    """Training batch size (None: the trainer's default)."""
-    lr: float | None = None
-    """Learning rate (None: the policy's preset)."""
-    belief_weight: float | None = None
-    """Weight of each round's belief loss (None: ``pomdp train``'s default; 0: plain behaviour cloning)."""
-    policy_overrides: dict = field(default_factory=dict)
-    """Policy config fields, as ``pomdp train --policy-arg``."""
-    eval_starts: tuple[str, ...] = ("default", "aisle")
-    """Starts the learner is evaluated from (greedy) each round."""
-    eval_episodes: int = 200
-    """Episodes per evaluation start."""
-    update_episodes: int = 500
-    """Handover episodes per round for the reward update."""
-    update_beta: float = 0.0
-    """Per-step chance that the expert acts after the handover in the update rollouts."""
-    update_sample: bool = True
-    """Sample the learner's actions in the update rollouts (else greedy)."""
-    update_temperature: float | None = None
-    """Look temperature of the expert in the update rollouts (None: the round's own)."""
-    target: float = 0.95
-    """Stop once every evaluation start's success rate reaches this."""
-    key_top_share: float | None = None
-    """Share of each round's episodes whose top choice object is the key (None: as the env draws, 1/2).
-
-    An ablation, not A2D: a data-collection choice that breaks the symmetry of the task for plain
-    behaviour cloning. The right turn is the XOR of two fair coins (the cue, the order of the choice
-    objects), so on balanced data no single input predicts it and plain BC sits at chance for a long
-    time; with the order skewed (0.75) the cue alone predicts the turn 3 times in 4 and plain BC learns
-    to keep it. The belief loss removes the need: it asks for the cue directly.
-    """
-
-    def __post_init__(self) -> None:
-        spec = get_task(self.env)
-        if spec.family != "memory":
-            raise BadInputError(f"a2d runs on Memory tasks, not {self.env!r}")
-        check_start(self.env, self.start)
-        for start in self.eval_starts:
-            check_start(self.env, start)
-        for key in ("rounds", "episodes", "workers", "eval_episodes", "epochs", "memory_cap"):
-            value = getattr(self, key)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise BadInputError(f"bad a2d {key} {value!r}; it must be a whole number >= 1")
-        if not self.temperatures or any(t < 0 for t in self.temperatures):
-            raise BadInputError(f"bad a2d temperatures {self.temperatures!r}; give one or more values >= 0")
-        if not 0 <= self.update_beta <= 1:
-            raise BadInputError(f"bad a2d update_beta {self.update_beta!r}; it must be in [0, 1]")
-        if self.key_top_share is not None and not 0 < self.key_top_share < 1:
-            raise BadInputError(f"bad a2d key_top_share {self.key_top_share!r}; it must be in (0, 1)")
-        if self.belief_weight is not None and not 0 <= self.belief_weight < float("inf"):
-            raise BadInputError(f"bad a2d belief_weight {self.belief_weight!r}; it must be >= 0")
-        if self.update_episodes < 0:
-            raise BadInputError(f"bad a2d update_episodes {self.update_episodes!r}; it must be >= 0")
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or not 0 <= self.seed < 2**32:
-            raise BadInputError(f"bad a2d seed {self.seed!r}; it must be a whole number in [0, 2^32)")
-        # The learner's settings fail here, before a round collects anything.
-        check_policy_options(self.learner_config("validation@r1", "validation"))
-
-    @property
-    def dataset_name(self) -> str:
-        return self.name or f"{self.env}-a2d-{self.start}"
-
-    def temperature(self, k: int) -> float:
-        return float(self.temperatures[min(k, len(self.temperatures) - 1)])
-
-    def learner_config(self, dataset: str, out: str) -> TrainConfig:
-        """Behaviour cloning of a round's learner on ``dataset`` alone, no evaluations on the way."""
-        return TrainConfig(
-            policy=self.policy,
-            dataset=dataset,
-            epochs=self.epochs,
-            batch_size=self.batch_size,
-            lr=self.lr,
-            belief_weight=self.belief_weight,
-            seed=self.seed,
-            out=out,
-            eval_every=0,
-            save_every=0,
-            policy_overrides=dict(self.policy_overrides),
-        )
 
 
 def choose_seeds(task: str, start: str, seed: int, episodes: int, key_top_share: float | None) -> list[int]:

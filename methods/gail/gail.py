@@ -20,6 +20,7 @@ import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -44,7 +45,7 @@ from methods.ppo.ppo import (
 )
 from methods.ppo.update import ppo_update
 from policies.common.blocks import StepEncoder
-from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.errors import BadInputError, check_whole
 from pomdp_datasets.loader import EpisodeTensors
 from pomdp_datasets.schema import NUM_ACTIONS
 from pomdp_datasets.store import LocalStore
@@ -63,8 +64,12 @@ LEFT_MARGIN = 2  # cells west of the start x that count an episode as "exploring
 class Args(ppo.Args):
     """One GAIL run (one seed); PPO's fields as in :class:`methods.ppo.ppo.Args` (``init`` required)."""
 
-    expert: str = "memory-s7-dp-midpoint"
-    """Expert dataset ``NAME[@rN]`` (same task and start as ``env``/``start``)."""
+    CHOICES: ClassVar[dict] = {**ppo.Args.CHOICES, "reward_form": REWARD_FORMS}
+
+    total_timesteps: int = 100_000
+    """Env steps over all envs."""
+    expert: str | None = None
+    """Expert dataset ``NAME[@rN]`` (same task and start as ``env``/``start``); None: ``ENV-dp-START``."""
     store: str | None = None
     """Local store root holding ``expert``; None = the default store (``$POMDP_STORE``)."""
     disc_hidden_dim: int = 64
@@ -92,12 +97,12 @@ class Args(ppo.Args):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.expert is None:
+            self.expert = f"{self.env}-dp-{self.start}"
         if self.init is None:
             raise BadInputError("GAIL needs --init: the BC frame-stack policy whose encoder embeds histories")
         for name, least in (("disc_updates_per_iter", 0), ("disc_every", 1), ("disc_batch_size", 1)):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < least:
-                raise BadInputError(f"bad {name} {value!r}; it must be a whole number >= {least}")
+            check_whole(name, getattr(self, name), least)
         if self.reward_form not in REWARD_FORMS:
             raise BadInputError(f"unknown reward_form {self.reward_form!r}; valid: {', '.join(REWARD_FORMS)}")
         if self.disc_max_accuracy is not None and not 0.0 < self.disc_max_accuracy <= 1.0:

@@ -22,6 +22,7 @@ import time
 from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -40,7 +41,7 @@ from policies.common.batch import VIEW_SHAPE
 from policies.common.blocks import MLPHead, StepEncoder
 from policies.framestack import FramestackPolicy
 from policies.loading import load_policy
-from pomdp_datasets.errors import BadInputError, bad_choice
+from pomdp_datasets.errors import BadInputError, bad_choice, check_whole
 from pomdp_datasets.schema import ACTION, NUM_ACTIONS, episode_features
 
 CRITICS = ("separate", "shared")
@@ -53,6 +54,8 @@ LOG_FIELDS = (
 @dataclass
 class Args:
     """One PPO run (one seed)."""
+
+    CHOICES: ClassVar[dict] = {"critic": CRITICS}
 
     env: str = "memory-s7"
     """Task name (``memory-s7``, ``memory-s11``...) or a registered gymnasium id with MiniGrid's obs dict."""
@@ -95,7 +98,7 @@ class Args:
     target_kl: float | None = None
     """Stop an update's epochs once approx KL passes this; None = never."""
     critic: str = "separate"
-    """``separate`` (own encoder) or ``shared`` (value head on the actor's encoder features)."""
+    """The critic: ``separate`` (its own encoder) or ``shared`` (a value head on the actor's features)."""
     policy_overrides: dict = field(default_factory=dict)
     """FramestackConfig fields of a fresh actor (and of a separate critic), e.g. ``{"feature_dim": 32}``."""
     eval_episodes: int = 100
@@ -115,9 +118,7 @@ class Args:
         if self.critic not in CRITICS:
             raise BadInputError(f"unknown critic {self.critic!r}; valid choices: {', '.join(CRITICS)}")
         for name in ("total_timesteps", "num_envs", "num_steps", "num_minibatches", "update_epochs"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise BadInputError(f"bad {name} {value!r}; it must be a whole number >= 1")
+            check_whole(name, getattr(self, name), 1)
         if (self.num_envs * self.num_steps) % self.num_minibatches:
             raise BadInputError(
                 f"num_envs * num_steps ({self.num_envs * self.num_steps}) must divide into "

@@ -2,8 +2,9 @@
 
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import ClassVar
 
-from pomdp_datasets.errors import BadInputError, bad_choice
+from pomdp_datasets.errors import BadInputError, bad_choice, check_whole
 
 ENCODERS = ("single", "framestack", "lstm", "transformer")
 DEFAULT_OUT_ROOT = Path("outputs/train")
@@ -36,46 +37,48 @@ def policy_type(encoder: str) -> str:
 class TrainConfig:
     """One behaviour-cloning run of an encoder on a dataset version."""
 
+    CHOICES: ClassVar[dict] = {"policy": ENCODERS}
+
     policy: str
-    """Encoder: ``single``, ``framestack``, ``lstm`` or ``transformer``."""
+    """Encoder to train."""
     dataset: str
-    """Dataset reference as given: ``NAME@rN``, ``NAME`` (latest) or ``hub:ORG/REPO@rN``."""
+    """Dataset version: NAME@rN, NAME (the latest) or hub:ORG/REPO@rN (pulled and verified first)."""
     epochs: int = 20
-    """Passes over the dataset (every window, or every episode, once each)."""
+    """Passes over the data (every window, or every episode, once each)."""
     batch_size: int | None = None
-    """Windows (single, framestack) or whole episodes (lstm, transformer) per step; None = 256 / 32."""
+    """Windows (single, framestack) or whole episodes (lstm, transformer) per step; None: 256 / 32."""
     lr: float | None = None
-    """AdamW learning rate; None = the policy config's preset (``optimizer_lr``)."""
+    """AdamW learning rate; None: the policy's preset (optimizer_lr)."""
     belief_weight: float | None = None
-    """Weight of the belief loss (decoding the full state's varying entries); 0 = plain BC; None =
-    ``policy_overrides["belief_weight"]`` if given, else :data:`DEFAULT_BELIEF_WEIGHT`."""
+    """Weight of the belief loss, which decodes the privileged full state; 0: plain behaviour cloning;
+    None: the policy field belief_weight if given, else 2."""
     seed: int = 0
     """Seeds the weights' initialization, the epochs' shuffles and the torch RNG."""
     out: str | None = None
-    """Output folder; None = ``outputs/train/<dataset>-<version>-<policy>-s<seed>``."""
+    """Run folder; None: outputs/train/DATASET-VERSION-POLICY-sSEED."""
     eval_every: int = 5
-    """Evaluate every this many epochs and after the last one; 0 = never."""
+    """Evaluate every this many epochs and after the last one; 0: never."""
     eval_episodes: int = 50
     """Episodes per evaluation, on seeds distinct from the dataset's."""
     eval_train_seeds: bool = False
     """Also evaluate on the dataset's own episode seeds (the first ``eval_episodes`` of them)."""
     save_every: int = 5
-    """Checkpoint every this many epochs (and always after the last one); 0 = last only."""
+    """Checkpoint every this many epochs (and always after the last one); 0: the last only."""
     workers: int = 1
     """Env processes for the evaluations."""
     device: str = "cpu"
     """Torch device of the weights and the in-memory dataset."""
     policy_overrides: dict = field(default_factory=dict)
-    """Policy config fields to set, e.g. ``{"n_obs_steps": 3, "feature_dim": 64}``."""
+    """Policy config fields to set, e.g. feature_dim=64."""
 
     def __post_init__(self) -> None:
         self.policy = policy_type(self.policy).removeprefix("pomdp_")
         for name, low in (("epochs", 1), ("eval_every", 0), ("eval_episodes", 1), ("save_every", 0)):
-            _check_int(name, getattr(self, name), low)
-        _check_int("seed", self.seed, 0)
-        _check_int("workers", self.workers, 1)
+            check_whole(name, getattr(self, name), low)
+        check_whole("seed", self.seed, 0)
+        check_whole("workers", self.workers, 1)
         if self.batch_size is not None:
-            _check_int("batch_size", self.batch_size, 1)
+            check_whole("batch_size", self.batch_size, 1)
         if self.lr is not None and not self.lr > 0:
             raise BadInputError(f"bad lr {self.lr!r}; it must be > 0")
         if self.belief_weight is not None and not 0 <= self.belief_weight < float("inf"):
@@ -108,11 +111,6 @@ class TrainConfig:
         """Inverse of :meth:`to_dict`; unknown keys are ignored."""
         known = set(cls.__dataclass_fields__)
         return cls(**{key: value for key, value in data.items() if key in known})
-
-
-def _check_int(name: str, value: object, low: int) -> None:
-    if not isinstance(value, int) or isinstance(value, bool) or value < low:
-        raise BadInputError(f"bad {name} {value!r}; it must be a whole number >= {low}")
 
 
 def default_out(dataset_name: str, version: str, encoder: str, seed: int) -> Path:

@@ -18,7 +18,8 @@ from collect.experts.learnable_env import (
     decode_state,
     memory_layout,
 )
-from methods.a2d.loop import A2DConfig, choose_seeds, run_a2d
+from methods.a2d.config import A2DConfig
+from methods.a2d.loop import choose_seeds, run_a2d
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.seeds import (
     EVAL_RESERVED,

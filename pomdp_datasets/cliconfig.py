@@ -1,0 +1,141 @@
+"""Command-line options generated from a run config dataclass, so that each default, choice and help text
+is written once: on the field.
+
+A field ``batch_size: int | None = None`` and an attribute docstring below it becomes
+``--batch-size N`` with that help and ``(default: None)``; ``bool`` fields become ``--flag`` (default
+False) or ``--flag/--no-flag``; ``tuple[...]`` fields take a comma list; ``dict`` fields take repeatable
+``KEY=VALUE``; a class attribute ``CHOICES = {"field": (...)}`` gives a field its choices. The command
+may rename a flag (``flags={"total_timesteps": "--steps"}``). Values are parsed here; ranges are the
+config's own ``__post_init__`` business, so a bad value fails when the config is built, before any work.
+
+Why a generator of our own and not draccus (which lerobot brings): our flags are argparse subcommands of
+one ``pomdp`` command with one-line errors, and several keep their established short names (``--lr``,
+``--steps``, ``--policy-arg``); draccus would replace the parser and spell every field ``--field_name``.
+"""
+
+import argparse
+import ast
+import dataclasses
+import inspect
+import textwrap
+import types
+import typing
+from collections.abc import Mapping, Sequence
+from functools import cache
+
+from pomdp_datasets.cliutil import key_value, positive_int
+
+
+@cache
+def field_docs(cls: type) -> dict[str, str]:
+    """The attribute docstrings of a dataclass and its bases: field name -> first paragraph, one line."""
+    docs: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        if not dataclasses.is_dataclass(klass):
+            continue
+        try:
+            source = textwrap.dedent(inspect.getsource(klass))
+        except (OSError, TypeError):
+            continue
+        body = ast.parse(source).body[0].body
+        for node, after in zip(body, body[1:], strict=False):
+            is_doc = isinstance(after, ast.Expr) and isinstance(getattr(after, "value", None), ast.Constant)
+            if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and is_doc:
+                text = str(after.value.value).strip().split("\n\n")[0]
+                docs[node.target.id] = " ".join(text.split())
+    return docs
+
+
+def _comma_list(item: type):
+    def parse(text: str) -> tuple:
+        try:
+            return tuple(item(v) for v in text.split(",") if v.strip())
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"invalid comma list {text!r}") from None
+
+    parse.__name__ = f"comma list of {item.__name__}"
+    return parse
+
+
+def _number(kind: type):
+    if kind is int:
+        return positive_int
+    if kind is float:
+
+        def parse(text: str) -> float:
+            try:
+                return float(text)
+            except ValueError:
+                raise argparse.ArgumentTypeError(f"invalid number {text!r}") from None
+
+        return parse
+    return kind
+
+
+def _strip_optional(hint) -> tuple[object, bool]:
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        if len(args) == 1:
+            return args[0], True
+    return hint, False
+
+
+def add_config_arguments(
+    parser: argparse.ArgumentParser,
+    cls: type,
+    *,
+    flags: Mapping[str, str] | None = None,
+    skip: Sequence[str] = (),
+    required: Sequence[str] = (),
+) -> None:
+    """Add one option per field of dataclass ``cls`` (module docstring); ``skip`` leaves fields out."""
+    flags = dict(flags or {})
+    docs, hints = field_docs(cls), typing.get_type_hints(cls)
+    choices = getattr(cls, "CHOICES", {})
+    for f in dataclasses.fields(cls):
+        if f.name in skip or not f.init:
+            continue
+        flag = flags.get(f.name, "--" + f.name.replace("_", "-"))
+        hint, _ = _strip_optional(hints[f.name])
+        has_default = f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING
+        default = f.default if f.default is not dataclasses.MISSING else None
+        notes = []  # shown after the field's docstring: its choices, its default
+        kwargs: dict = {"dest": f.name}
+        origin = typing.get_origin(hint)
+        if hint is bool:
+            kwargs["action"] = argparse.BooleanOptionalAction if default else "store_true"
+            kwargs["default"] = bool(default)
+        elif origin is dict or hint is dict:
+            kwargs.update(type=key_value, action="append", default=[], metavar="KEY=VALUE")
+            notes.append("repeatable")
+        elif origin is tuple:
+            item = typing.get_args(hint)[0]
+            kwargs.update(type=_comma_list(_number(item)), metavar="A,B,...", default=default)
+            notes.append(f"default {','.join(str(v) for v in default)}" if default else "default none")
+        else:
+            kwargs.update(type=_number(hint), default=default)
+            notes.append(f"default {default}")
+        if f.name in choices:
+            kwargs["choices"] = tuple(choices[f.name])
+            notes.insert(0, f"one of {', '.join(map(str, choices[f.name]))}")
+        if f.name in required or not has_default:
+            kwargs["required"] = True
+            kwargs.pop("default", None)
+            notes = [n for n in notes if not n.startswith("default")] + ["required"]
+        text = docs.get(f.name, "").replace("``", "").rstrip(".")
+        kwargs["help"] = (f"{text} ({'; '.join(notes)})" if notes else text).replace("%", "%%")
+        parser.add_argument(flag, **kwargs)
+
+
+def config_from_args(cls: type, args: argparse.Namespace, **given):
+    """Build ``cls`` from the parsed options of :func:`add_config_arguments` (``given`` wins)."""
+    values = {}
+    for f in dataclasses.fields(cls):
+        if f.name in given or not f.init or not hasattr(args, f.name):
+            continue
+        value = getattr(args, f.name)
+        hint, _ = _strip_optional(typing.get_type_hints(cls)[f.name])
+        if typing.get_origin(hint) is dict or hint is dict:
+            value = dict(value)
+        values[f.name] = value
+    return cls(**values, **given)
