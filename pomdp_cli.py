@@ -10,7 +10,8 @@ from collections.abc import Sequence
 
 from pomdp_datasets.cliutil import OneLineParser, run
 
-# command -> ("module" with ``add_parser(subparsers)``, or "module:function" naming another, one-line help)
+# command -> ("module" with ``add_parser(subparsers, help_text)``, or "module:function" naming another, and
+# its one-line help: the only copy, shown by ``pomdp --help`` whether or not the command's module is loaded)
 COMMANDS = {
     "collect": ("collect.cli", "collect expert demonstrations (same as `collect`)"),
     "datasets": ("pomdp_datasets.cli", "list, show, verify, diff, merge, push and pull dataset versions"),
@@ -24,7 +25,7 @@ COMMANDS = {
     ),
     "reproduce": (
         "methods.reproduce.cli:add_reproduce_parser",
-        "reproduce the study's experiments (`reproduce encoders`)",
+        "reproduce the studies behind results/ (`reproduce encoders`, `reproduce belief`)",
     ),
     "a2d": ("methods.a2d.cli", "A2D rounds: collect, train, evaluate, learn the expert's reward"),
 }
@@ -41,7 +42,7 @@ def build_parser(command: str | None = None) -> OneLineParser:
     for name, (target, help_text) in COMMANDS.items():
         if command is None or name == command:
             module, _, function = target.partition(":")
-            getattr(importlib.import_module(module), function or "add_parser")(commands)
+            getattr(importlib.import_module(module), function or "add_parser")(commands, help_text)
         else:
             commands.add_parser(name, help=help_text)
     return parser

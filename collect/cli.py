@@ -56,9 +56,9 @@ def json_object(text: str) -> dict:
     return value
 
 
-def add_parser(subparsers) -> None:
+def add_parser(subparsers, help_text: str) -> None:
     """Register ``pomdp collect``, the same command as ``collect``."""
-    parser = subparsers.add_parser("collect", help="collect expert demonstrations (same as `collect`)")
+    parser = subparsers.add_parser("collect", help=help_text)
     add_arguments(parser)
     parser.set_defaults(func=lambda args: run_collect(args, ["pomdp", *args.argv]))
 

@@ -36,9 +36,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def add_parser(subparsers) -> None:
+def add_parser(subparsers, help_text: str) -> None:
     """Add ``eval`` to the umbrella command's subparsers."""
-    parser = subparsers.add_parser("eval", help="evaluate a policy, the dp expert or a random agent")
+    parser = subparsers.add_parser("eval", help=help_text)
     add_arguments(parser)
     parser.set_defaults(func=run_eval)
 

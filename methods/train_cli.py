@@ -6,11 +6,9 @@ from pomdp_datasets.cliutil import add_store_argument
 from pomdp_datasets.store import LocalStore
 
 
-def add_parser(subparsers) -> None:
+def add_parser(subparsers, help_text: str) -> None:
     """Register ``train`` on the umbrella ``pomdp`` command's subparsers."""
-    parser = subparsers.add_parser(
-        "train", help="behaviour cloning of an encoder on a dataset version (fast in-memory loader)"
-    )
+    parser = subparsers.add_parser("train", help=help_text)
     add_config_arguments(parser, TrainConfig, flags={"policy_overrides": "--policy-arg"})
     parser.add_argument(
         "--resume", action="store_true", help="continue from the run folder's last checkpoint"

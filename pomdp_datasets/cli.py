@@ -11,8 +11,8 @@ from pomdp_datasets.merge import merge_shards
 from pomdp_datasets.store import LocalStore
 
 
-def add_parser(subparsers) -> None:
-    parser = subparsers.add_parser("datasets", help="list, show and verify dataset versions")
+def add_parser(subparsers, help_text: str) -> None:
+    parser = subparsers.add_parser("datasets", help=help_text)
     commands = parser.add_subparsers(dest="datasets_command", required=True, metavar="COMMAND")
 
     listing = commands.add_parser("list", help="datasets and versions in the store, or in a Hub repo")

@@ -6,11 +6,9 @@ from pomdp_datasets.cliutil import add_store_argument
 from pomdp_datasets.store import LocalStore
 
 
-def add_parser(subparsers) -> None:
+def add_parser(subparsers, help_text: str) -> None:
     """Add ``a2d`` to the umbrella command's subparsers."""
-    parser = subparsers.add_parser(
-        "a2d", help="A2D rounds: collect with the adapted expert, train, evaluate, learn the reward"
-    )
+    parser = subparsers.add_parser("a2d", help=help_text)
     add_config_arguments(parser, A2DConfig, flags={"policy_overrides": "--policy-arg"})
     add_store_argument(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bars")

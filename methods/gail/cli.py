@@ -26,8 +26,8 @@ FLAGS = {
 PER_SEED = ("seed", "out", "threads")  # set per seed by the command
 
 
-def add_parser(subparsers) -> None:
-    parser = subparsers.add_parser("gail", help="GAIL on BC-encoder history embeddings (no env reward)")
+def add_parser(subparsers, help_text: str) -> None:
+    parser = subparsers.add_parser("gail", help=help_text)
     add_config_arguments(parser, Args, flags=FLAGS, skip=PER_SEED, required=("init",))
     parser.add_argument("--seeds", type=positive_int, default=3, help="seeds 0..N-1 (default 3)")
     parser.add_argument("--out", default=None, help="output folder (default outputs/gail/ENV-START-INIT)")

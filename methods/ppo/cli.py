@@ -19,8 +19,8 @@ FLAGS = {"total_timesteps": "--steps", "learning_rate": "--lr", "policy_override
 PER_SEED = ("seed", "out", "threads")  # set per seed by the command
 
 
-def add_parser(subparsers) -> None:
-    parser = subparsers.add_parser("ppo", help="PPO fine-tuning of the frame-stack policy (or from scratch)")
+def add_parser(subparsers, help_text: str) -> None:
+    parser = subparsers.add_parser("ppo", help=help_text)
     add_config_arguments(parser, Args, flags=FLAGS, skip=PER_SEED, required=("init",))
     parser.add_argument("--seeds", type=positive_int, default=3, help="seeds FIRST..FIRST+N-1 (default 3)")
     parser.add_argument("--first-seed", type=positive_int, default=0, help="first seed (default 0)")

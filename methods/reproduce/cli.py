@@ -5,18 +5,18 @@ from pomdp_datasets.cliutil import key_value, positive_int
 from pomdp_datasets.store import LocalStore
 
 
-def add_plot_parser(subparsers) -> None:
+def add_plot_parser(subparsers, help_text: str) -> None:
     """Register ``pomdp plot``."""
-    plot = subparsers.add_parser("plot", help="learning curves (PNG + CSV) of `pomdp train` run folders")
+    plot = subparsers.add_parser("plot", help=help_text)
     plot.add_argument("runs", nargs="+", metavar="RUN_DIR", help="`pomdp train` output folders")
     plot.add_argument("--out", default="outputs/plots", help="folder for the PNGs and curves.csv")
     plot.add_argument("--title", default="", help="figure title")
     plot.set_defaults(func=run_plot)
 
 
-def add_reproduce_parser(subparsers) -> None:
+def add_reproduce_parser(subparsers, help_text: str) -> None:
     """Register ``pomdp reproduce`` (``encoders``, ``belief``)."""
-    reproduce = subparsers.add_parser("reproduce", help="reproduce the study's experiments")
+    reproduce = subparsers.add_parser("reproduce", help=help_text)
     experiments = reproduce.add_subparsers(dest="experiment", required=True, metavar="EXPERIMENT")
     encoders = experiments.add_parser("encoders", help="all four encoders on one DP dataset version")
     _add_study_arguments(encoders, "results/encoders-TASK")
