@@ -54,6 +54,18 @@ class Manifest:
     def ref(self) -> str:
         return f"{self.name}@{self.version}"
 
+    def identity(self) -> dict:
+        """What a run records of the version it used: ref, content hash, env, start and counts."""
+        return {
+            "ref": self.ref,
+            "content_hash": self.content_hash,
+            "env": self.env,
+            "env_id": self.env_id,
+            "start": self.start,
+            "episodes": self.episodes,
+            "frames": self.frames,
+        }
+
     def to_json(self) -> str:
         return json.dumps(asdict(self), indent=2, sort_keys=False) + "\n"
 

@@ -345,13 +345,7 @@ def summarize(
     return {
         "study": asdict(study),
         "dataset": {
-            "ref": manifest.ref,
-            "content_hash": manifest.content_hash,
-            "env": manifest.env,
-            "env_id": manifest.env_id,
-            "start": manifest.start,
-            "episodes": manifest.episodes,
-            "frames": manifest.frames,
+            **manifest.identity(),
             "mean_length": manifest.mean_length,
             "expert_success_rate": manifest.success_rate,
             "reused": reused,
