@@ -3,10 +3,10 @@
 import argparse
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 
 from pomdp_datasets.cliutil import OneLineParser, positive_int, run
 from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.paths import check_output_file
 
 GIF_EPISODES = 3
 
@@ -43,11 +43,6 @@ def add_parser(subparsers, help_text: str) -> None:
     parser.set_defaults(func=run_eval)
 
 
-def _check_output(option: str, path: str | None) -> None:
-    if path is not None and not Path(path).resolve().parent.is_dir():
-        raise BadInputError(f"bad {option} {path!r}: its folder does not exist")
-
-
 def run_eval(args) -> int:
     from collect.envs import check_start
     from eval.agents import make_agent
@@ -59,8 +54,8 @@ def run_eval(args) -> int:
     resolve_seeds(args.episodes, args.seed, None)
     if args.gif_episodes < 1:
         raise BadInputError(f"bad --gif-episodes {args.gif_episodes!r}; it must be a whole number >= 1")
-    _check_output("--json", args.json)
-    _check_output("--gif", args.gif)
+    check_output_file("--json", args.json)
+    check_output_file("--gif", args.gif)
     agent = make_agent(args.policy, seed=args.seed, device=args.device)
     result = evaluate(
         agent,

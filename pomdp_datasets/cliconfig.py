@@ -127,11 +127,12 @@ def add_config_arguments(
         parser.add_argument(flag, **kwargs)
 
 
-def config_from_args(cls: type, args: argparse.Namespace, **given):
-    """Build ``cls`` from the parsed options of :func:`add_config_arguments` (``given`` wins)."""
+def config_from_args(cls: type, args: argparse.Namespace, *, skip: Sequence[str] = (), **given):
+    """Build ``cls`` from the parsed options of :func:`add_config_arguments` (the same ``skip``; ``given``
+    wins)."""
     values = {}
     for f in dataclasses.fields(cls):
-        if f.name in given or not f.init or not hasattr(args, f.name):
+        if f.name in given or f.name in skip or not f.init or not hasattr(args, f.name):
             continue
         value = getattr(args, f.name)
         hint, _ = _strip_optional(typing.get_type_hints(cls)[f.name])

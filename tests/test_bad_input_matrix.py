@@ -10,7 +10,8 @@ from tests.fixtures.hub import fast_hub_retries
 
 DEAD_HUB = "http://127.0.0.1:9"  # the discard port: nothing listens, connections are refused
 M = ["--env", "memory-s11"]
-A2D_OUT = ["--out", "{store}/a2d-run", "--store", "{store}"]  # inside the store: its snapshot sees any write
+A2D_OUT = ["--out", "{store}/a2d-run", "--store", "{store}"]
+A_FILE = "{store}/demo/r1/manifest.json"  # a file that exists: not a folder to write into  # inside the store: its snapshot sees any write
 
 # (command, arguments, exit code, texts the one error line must contain)
 CASES = {
@@ -93,6 +94,26 @@ CASES = {
         ["dropout"],
     ),
     "a2d-negative-seed": ("pomdp", ["a2d", "--seed=-1", *A2D_OUT], 2, ["-1"]),
+    "a2d-out-is-a-file": ("pomdp", ["a2d", "--out", A_FILE, "--store", "{store}"], 2, ["is a file"]),
+    "train-out-is-a-file": (
+        "pomdp",
+        ["train", "--policy", "lstm", "--dataset", "demo", "--out", A_FILE],
+        2,
+        ["out", "is a file"],
+    ),
+    "train-seed-past-torch": (
+        "pomdp",
+        ["train", "--policy", "lstm", "--dataset", "demo", "--seed", str(2**64)],
+        2,
+        [str(2**64), "2^63"],
+    ),
+    "eval-json-in-a-file": (
+        "pomdp",
+        ["eval", "--policy", "random", *M, "--json", A_FILE + "/result.json"],
+        2,
+        ["--json", "folder does not exist"],
+    ),
+    "ppo-out-is-a-file": ("pomdp", ["ppo", "--init", "none", "--out", A_FILE], 2, ["--out", "is a file"]),
 }
 
 

@@ -8,6 +8,7 @@ from collect.experts.a2d import DEFAULT_LOOK_STEPS
 from collect.experts.learnable_env import DEFAULT_MEMORY_CAP
 from policies.train.config import ENCODERS, TrainConfig
 from pomdp_datasets.errors import BadInputError, check_whole
+from pomdp_datasets.paths import check_output_folder
 
 
 @dataclass(frozen=True)
@@ -106,6 +107,7 @@ class A2DConfig:
             raise BadInputError(f"bad a2d update_episodes {self.update_episodes!r}; it must be >= 0")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or not 0 <= self.seed < 2**32:
             raise BadInputError(f"bad a2d seed {self.seed!r}; it must be a whole number in [0, 2^32)")
+        check_output_folder("out", self.out)
         # The learner's settings fail here, before a round collects anything.
         from policies.train.data import check_policy_options  # torch: only once a config is built
 

@@ -12,6 +12,7 @@ from methods.ppo.multi_seed import summarize
 from pomdp_datasets.cliconfig import add_config_arguments, config_from_args
 from pomdp_datasets.cliutil import positive_int
 from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.paths import check_output_folder
 
 from .gail import Args, main
 
@@ -37,8 +38,9 @@ def add_parser(subparsers, help_text: str) -> None:
 def run_gail(args) -> int:
     if not Path(args.init).is_dir():
         raise BadInputError(f"--init {args.init!r} is not a folder; give a frame-stack policy folder")
-    base = config_from_args(Args, args)
+    base = config_from_args(Args, args, skip=PER_SEED)
     out = Path(args.out) if args.out else DEFAULT_OUT_ROOT / f"{args.env}-{args.start}-{Path(args.init).name}"
+    check_output_folder("--out", out)
     evals = {}
     for seed in range(args.seeds):
         result = main(replace(base, seed=seed, out=str(out / f"seed{seed}")))

@@ -10,6 +10,7 @@ from pathlib import Path
 from pomdp_datasets.cliconfig import add_config_arguments, config_from_args
 from pomdp_datasets.cliutil import positive_int
 from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.paths import check_output_folder
 
 from .multi_seed import run_seeds
 from .ppo import Args
@@ -32,9 +33,10 @@ def run_ppo(args) -> int:
     init = None if args.init.lower() == "none" else args.init
     if init is not None and not Path(init).is_dir():
         raise BadInputError(f"--init {init!r} is not a folder; give a frame-stack policy folder or 'none'")
-    ppo_args = config_from_args(Args, args, init=init)
+    ppo_args = config_from_args(Args, args, skip=PER_SEED, init=init)
     name = "scratch" if init is None else Path(init).name
     out = Path(args.out) if args.out else DEFAULT_OUT_ROOT / f"{args.env}-{args.start}-{name}"
+    check_output_folder("--out", out)
     summary = run_seeds(ppo_args, args.seeds, out, first_seed=args.first_seed)
     print(json.dumps({key: value["mean"] for key, value in summary["aggregate"].items()}, indent=2))
     print(f"wrote {out / 'summary.json'}")

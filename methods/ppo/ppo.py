@@ -42,6 +42,7 @@ from policies.common.blocks import MLPHead, StepEncoder
 from policies.framestack import FramestackPolicy
 from policies.loading import load_policy
 from pomdp_datasets.errors import BadInputError, bad_choice, check_whole
+from pomdp_datasets.paths import check_output_folder
 from pomdp_datasets.schema import ACTION, NUM_ACTIONS, episode_features
 
 CRITICS = ("separate", "shared")
@@ -119,6 +120,8 @@ class Args:
             raise BadInputError(f"unknown critic {self.critic!r}; valid choices: {', '.join(CRITICS)}")
         for name in ("total_timesteps", "num_envs", "num_steps", "num_minibatches", "update_epochs"):
             check_whole(name, getattr(self, name), 1)
+        check_whole("seed", self.seed, 0)
+        check_output_folder("out", self.out)
         if (self.num_envs * self.num_steps) % self.num_minibatches:
             raise BadInputError(
                 f"num_envs * num_steps ({self.num_envs * self.num_steps}) must divide into "

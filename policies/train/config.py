@@ -5,6 +5,7 @@ from pathlib import Path
 from typing import ClassVar
 
 from pomdp_datasets.errors import BadInputError, bad_choice, check_whole
+from pomdp_datasets.paths import check_output_folder
 
 ENCODERS = ("single", "framestack", "lstm", "transformer")
 DEFAULT_OUT_ROOT = Path("outputs/train")
@@ -76,6 +77,9 @@ class TrainConfig:
         for name, low in (("epochs", 1), ("eval_every", 0), ("eval_episodes", 1), ("save_every", 0)):
             check_whole(name, getattr(self, name), low)
         check_whole("seed", self.seed, 0)
+        if self.seed >= 2**63:
+            raise BadInputError(f"bad seed {self.seed!r}; it must be below 2^63 (torch's seed range)")
+        check_output_folder("out", self.out)
         check_whole("workers", self.workers, 1)
         if self.batch_size is not None:
             check_whole("batch_size", self.batch_size, 1)
