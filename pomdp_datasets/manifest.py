@@ -8,6 +8,7 @@ import hashlib
 import json
 import os
 from dataclasses import asdict, dataclass, field
+from importlib import metadata
 from pathlib import Path
 
 from pomdp_datasets.errors import PomdpError
@@ -53,6 +54,18 @@ class Manifest:
     def ref(self) -> str:
         return f"{self.name}@{self.version}"
 
+    def identity(self) -> dict:
+        """What a run records of the version it used: ref, content hash, env, start and counts."""
+        return {
+            "ref": self.ref,
+            "content_hash": self.content_hash,
+            "env": self.env,
+            "env_id": self.env_id,
+            "start": self.start,
+            "episodes": self.episodes,
+            "frames": self.frames,
+        }
+
     def to_json(self) -> str:
         return json.dumps(asdict(self), indent=2, sort_keys=False) + "\n"
 
@@ -63,6 +76,14 @@ class Manifest:
 
     def write(self, folder: Path) -> None:
         write_file_synced(Path(folder) / MANIFEST_FILE, self.to_json().encode())
+
+
+def package_version() -> str:
+    """This package's installed version, as manifests and training runs record it."""
+    try:
+        return metadata.version("pomdp-il")
+    except metadata.PackageNotFoundError:
+        return "0+unknown"
 
 
 def read_manifest(folder: Path) -> Manifest:

@@ -24,124 +24,27 @@ environment step it takes (collection, evaluation, update rollouts) is counted i
 import json
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
 from collect.collector import CollectRequest, collect, episode_seeds
-from collect.envs import check_start, get_task, make_env
-from collect.experts.a2d import DEFAULT_LOOK_STEPS, load_reward
-from collect.experts.learnable_env import DEFAULT_MEMORY_CAP, LearnedReward, Trajectory
-from collect.experts.mixture import LearnerRollouts
+from collect.envs import get_task, make_env
+from collect.experts.a2d import load_reward
+from collect.experts.learnable_env import LearnedReward, Trajectory
+from eval.metrics import EvalResult
+from eval.rollout import rollout
+from methods.a2d.config import A2DConfig
+from methods.a2d.mixture import LearnerRollouts
+from policies.loading import load_policy
+from policies.train import TrainResult, train
 from pomdp_datasets.errors import BadInputError
-from pomdp_datasets.seeds import a2d_eval_seeds, a2d_update_seeds
+from pomdp_datasets.manifest import Manifest
+from pomdp_datasets.seeds import a2d_eval_seeds, a2d_mixture_seed, a2d_round_seed, a2d_update_seeds
 from pomdp_datasets.store import LocalStore
 
 ROUNDS_FILE = "rounds.jsonl"
-
-
-@dataclass(frozen=True)
-class A2DConfig:
-    """One A2D run (see the module docstring)."""
-
-    env: str = "memory-s11"
-    """Task name (a Memory task)."""
-    start: str = "default"
-    """Start the datasets are collected from."""
-    name: str | None = None
-    """Dataset name; ``{env}-a2d-{start}`` when None."""
-    out: str = "outputs/a2d"
-    """Folder for the round records, reward tables and trained policies."""
-    rounds: int = 3
-    """Most rounds (collect, train, evaluate, update)."""
-    episodes: int = 1000
-    """Episodes collected per round (1,000 and 10 epochs: with the belief loss a round's learner is at 100%
-    once the expert looks; results/a2d/)."""
-    seed: int = 0
-    """Root seed: round ``k`` collects with ``seed + k``; training, evaluation and updates derive theirs."""
-    workers: int = 1
-    """Collection processes."""
-    look_steps: int = DEFAULT_LOOK_STEPS
-    """The expert's look horizon."""
-    chooser: str = "stop"
-    """The expert's chooser: ``stop`` or ``fixed``."""
-    temperatures: tuple[float, ...] = (1.0, 0.0)
-    """Look temperature of round k's expert (the last one repeats)."""
-    memory_cap: int = DEFAULT_MEMORY_CAP
-    """Cap of the cue's age in the information state."""
-    gamma: float = 0.95
-    """Discount of the reward's backward credit."""
-    alpha: float = 1.0
-    """Step size of the reward update."""
-    wrong_reward: float = -1.0
-    """Reward of the wrong terminal in the learnable env."""
-    initial_reward: str | None = None
-    """A reward table (JSON file) to start from instead of all zero."""
-    policy: str = "lstm"
-    """Learner encoder."""
-    epochs: int = 10
-    """Behaviour-cloning epochs per round."""
-    batch_size: int | None = None
-    """Training batch size (None: the trainer's default)."""
-    lr: float | None = None
-    """Learning rate (None: the policy's preset)."""
-    belief_weight: float | None = None
-    """Weight of each round's belief loss (None: ``pomdp train``'s default; 0: plain behaviour cloning)."""
-    policy_overrides: dict = field(default_factory=dict)
-    """Policy config fields, as ``pomdp train --policy-arg``."""
-    eval_starts: tuple[str, ...] = ("default", "aisle")
-    """Starts the learner is evaluated from (greedy) each round."""
-    eval_episodes: int = 200
-    """Episodes per evaluation start."""
-    update_episodes: int = 500
-    """Handover episodes per round for the reward update."""
-    update_beta: float = 0.0
-    """Per-step chance that the expert acts after the handover in the update rollouts."""
-    update_sample: bool = True
-    """Sample the learner's actions in the update rollouts (else greedy)."""
-    update_temperature: float | None = None
-    """Look temperature of the expert in the update rollouts (None: the round's own)."""
-    target: float = 0.95
-    """Stop once every evaluation start's success rate reaches this."""
-    key_top_share: float | None = None
-    """Share of each round's episodes whose top choice object is the key (None: as the env draws, 1/2).
-
-    An ablation, not A2D: a data-collection choice that breaks the symmetry of the task for plain
-    behaviour cloning. The right turn is the XOR of two fair coins (the cue, the order of the choice
-    objects), so on balanced data no single input predicts it and plain BC sits at chance for a long
-    time; with the order skewed (0.75) the cue alone predicts the turn 3 times in 4 and plain BC learns
-    to keep it. The belief loss removes the need: it asks for the cue directly.
-    """
-
-    def __post_init__(self) -> None:
-        spec = get_task(self.env)
-        if spec.family != "memory":
-            raise BadInputError(f"a2d runs on Memory tasks, not {self.env!r}")
-        check_start(self.env, self.start)
-        for start in self.eval_starts:
-            check_start(self.env, start)
-        for key in ("rounds", "episodes", "workers", "eval_episodes", "epochs", "memory_cap"):
-            value = getattr(self, key)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise BadInputError(f"bad a2d {key} {value!r}; it must be a whole number >= 1")
-        if not self.temperatures or any(t < 0 for t in self.temperatures):
-            raise BadInputError(f"bad a2d temperatures {self.temperatures!r}; give one or more values >= 0")
-        if not 0 <= self.update_beta <= 1:
-            raise BadInputError(f"bad a2d update_beta {self.update_beta!r}; it must be in [0, 1]")
-        if self.key_top_share is not None and not 0 < self.key_top_share < 1:
-            raise BadInputError(f"bad a2d key_top_share {self.key_top_share!r}; it must be in (0, 1)")
-        if self.belief_weight is not None and not 0 <= self.belief_weight < float("inf"):
-            raise BadInputError(f"bad a2d belief_weight {self.belief_weight!r}; it must be >= 0")
-        if self.update_episodes < 0:
-            raise BadInputError(f"bad a2d update_episodes {self.update_episodes!r}; it must be >= 0")
-
-    @property
-    def dataset_name(self) -> str:
-        return self.name or f"{self.env}-a2d-{self.start}"
-
-    def temperature(self, k: int) -> float:
-        return float(self.temperatures[min(k, len(self.temperatures) - 1)])
 
 
 def choose_seeds(task: str, start: str, seed: int, episodes: int, key_top_share: float | None) -> list[int]:
@@ -179,8 +82,6 @@ def reward_summary(reward: LearnedReward) -> dict:
 
 def _rollouts(agent: LearnerRollouts, config: A2DConfig, start: str, seeds: list[int]):
     """Run ``agent`` on ``seeds`` from ``start`` in this process, recording its trajectories."""
-    from eval.rollout import rollout
-
     probe = make_env(config.env, start)
     max_steps = int(probe.unwrapped.max_steps)
     agent.prepare(config.env, probe.observation_space, probe.action_space, max_steps, True)
@@ -215,7 +116,7 @@ def update_reward(
         handover=True,
         beta=config.update_beta,
         sample=config.update_sample,
-        seed=config.seed * 1000 + k,
+        seed=a2d_mixture_seed(config.seed, k),
     )
     seeds = a2d_update_seeds(config.seed, k, config.update_episodes)
     records, _ = _rollouts(agent, config, config.start, seeds)
@@ -238,8 +139,6 @@ def evaluate_learner(
     Returns:
         Metrics per start, and the learner's trajectories from the collection start (if evaluated).
     """
-    from eval.metrics import EvalResult
-
     metrics, trajectories = {}, []
     seeds = a2d_eval_seeds(config.seed, k, config.eval_episodes)
     for start in config.eval_starts:
@@ -294,9 +193,6 @@ def run_a2d(
     Raises:
         BadInputError: A bad configuration, or an ``out`` folder that already holds a run.
     """
-    from eval.agents import load_policy
-    from policies.train import TrainConfig, train
-
     out = Path(config.out)
     if (out / ROUNDS_FILE).exists():
         raise BadInputError(f"{out} already holds an a2d run ({ROUNDS_FILE}); pick another --out")
@@ -324,83 +220,22 @@ def run_a2d(
             "temperature": config.temperature(k),
             "seed": config.seed,
         }
-        seeds = choose_seeds(config.env, config.start, config.seed + k, config.episodes, config.key_top_share)
-        request = CollectRequest(
-            env=config.env,
-            start=config.start,
-            expert="a2d",
-            episodes=config.episodes,
-            seed=config.seed + k,
-            reset_seeds=tuple(seeds),
-            name=config.dataset_name,
-            workers=config.workers,
-            expert_params=expert_params,
-            parent=parent,
-            extra={
-                "a2d": {
-                    "round": k,
-                    "adapted_to": adapted_to,
-                    "reward_sha256": reward.fingerprint(),
-                    "reward_summary": reward_summary(reward),
-                    "key_top_share": config.key_top_share,
-                }
-            },
-        )
-        manifest = collect(request, store, progress=progress, command=[*command, f"(round {k})"])
+        round_command = [*command, f"(round {k})"]
+        request = _round_request(config, k, expert_params, reward, parent, adapted_to)
+        manifest = collect(request, store, progress=progress, command=round_command)
         collected = time.perf_counter()
-        result = train(
-            TrainConfig(
-                policy=config.policy,
-                dataset=manifest.ref,
-                epochs=config.epochs,
-                batch_size=config.batch_size,
-                lr=config.lr,
-                belief_weight=config.belief_weight,
-                seed=config.seed,
-                out=str(folder / "policy"),
-                eval_every=0,
-                save_every=0,
-                policy_overrides=dict(config.policy_overrides),
-            ),
-            store,
-            progress=progress,
-            command=[*command, f"(round {k})"],
-        )
+        result = _train_learner(config, store, manifest.ref, folder, progress, round_command)
         trained = time.perf_counter()
         policy = load_policy(result.final)
         metrics, own = evaluate_learner(policy, config, reward, expert_params, k)
         reward, update = update_reward(policy, config, reward, expert_params, k, own)
-        eval_steps = sum(m["steps"] for m in metrics.values())
-        steps = manifest.frames + eval_steps + update["steps"]
-        total_steps += steps
-        record = {
-            "round": k,
-            "dataset": manifest.ref,
-            "parent": manifest.parent,
-            "temperature": config.temperature(k),
-            "collected": {
-                "episodes": manifest.episodes,
-                "frames": manifest.frames,
-                "expert_success": manifest.success_rate,
-                "mean_length": manifest.mean_length,
-            },
-            "policy": str(result.final),
-            "train_loss": result.metrics.get("loss"),
-            "eval": metrics,
-            "update": update,
-            "reward_after": reward_summary(reward),
-            "env_steps": {
-                "collect": manifest.frames,
-                "eval": eval_steps,
-                "update": update["steps"],
-                "total_so_far": total_steps,
-            },
-            "seconds": {
-                "collect": round(collected - began, 1),
-                "train": round(trained - collected, 1),
-                "eval_update": round(time.perf_counter() - trained, 1),
-            },
+        seconds = {
+            "collect": round(collected - began, 1),
+            "train": round(trained - collected, 1),
+            "eval_update": round(time.perf_counter() - trained, 1),
         }
+        record = _round_record(config, k, manifest, result, metrics, update, reward, seconds, total_steps)
+        total_steps = record["env_steps"]["total_so_far"]
         records.append(record)
         with (out / ROUNDS_FILE).open("a") as f:
             f.write(json.dumps(record) + "\n")
@@ -418,3 +253,85 @@ def run_a2d(
         if all(m["success_rate"] >= config.target for m in metrics.values()):
             break
     return records
+
+
+def _round_request(
+    config: A2DConfig,
+    k: int,
+    expert_params: dict,
+    reward: LearnedReward,
+    parent: str | None,
+    adapted_to: dict | None,
+) -> CollectRequest:
+    """Round ``k``'s collection: the a2d expert on ``reward``, its provenance in ``extra["a2d"]``."""
+    seed = a2d_round_seed(config.seed, k)
+    seeds = choose_seeds(config.env, config.start, seed, config.episodes, config.key_top_share)
+    return CollectRequest(
+        env=config.env,
+        start=config.start,
+        expert="a2d",
+        episodes=config.episodes,
+        seed=seed,
+        reset_seeds=tuple(seeds),
+        name=config.dataset_name,
+        workers=config.workers,
+        expert_params=expert_params,
+        parent=parent,
+        extra={
+            "a2d": {
+                "round": k,
+                "adapted_to": adapted_to,
+                "reward_sha256": reward.fingerprint(),
+                "reward_summary": reward_summary(reward),
+                "key_top_share": config.key_top_share,
+            }
+        },
+    )
+
+
+def _train_learner(
+    config: A2DConfig, store: LocalStore, ref: str, folder: Path, progress: bool, command: Sequence[str]
+) -> TrainResult:
+    """Behaviour cloning of the round's learner on version ``ref`` (:meth:`A2DConfig.learner_config`)."""
+    learner = config.learner_config(ref, str(folder / "policy"))
+    return train(learner, store, progress=progress, command=command)
+
+
+def _round_record(
+    config: A2DConfig,
+    k: int,
+    manifest: Manifest,
+    result: TrainResult,
+    metrics: dict,
+    update: dict,
+    reward: LearnedReward,
+    seconds: dict,
+    steps_before: int,
+) -> dict:
+    """One line of ``rounds.jsonl``: what was collected, trained, evaluated and learned, steps and time."""
+    eval_steps = sum(m["steps"] for m in metrics.values())
+    steps = manifest.frames + eval_steps + update["steps"]
+    return {
+        "round": k,
+        "dataset": manifest.ref,
+        "parent": manifest.parent,
+        "temperature": config.temperature(k),
+        "collected": {
+            "episodes": manifest.episodes,
+            "frames": manifest.frames,
+            "expert_success": manifest.success_rate,
+            "mean_length": manifest.mean_length,
+        },
+        "policy": str(result.final),
+        "train_loss": result.metrics.get("loss"),
+        "eval": metrics,
+        "update": update,
+        "reward_after": reward_summary(reward),
+        "env_steps": {
+            "collect": manifest.frames,
+            "eval": eval_steps,
+            "update": update["steps"],
+            "total_so_far": steps_before + steps,
+        },
+        "seconds": seconds,
+    }

@@ -5,7 +5,6 @@ import json
 import numpy as np
 import pytest
 
-from collect.a2d_loop import A2DConfig, choose_seeds, run_a2d
 from collect.cli import main as collect_main
 from collect.collector import episode_seeds
 from collect.envs import make_env
@@ -19,6 +18,8 @@ from collect.experts.learnable_env import (
     decode_state,
     memory_layout,
 )
+from methods.a2d.config import A2DConfig
+from methods.a2d.loop import choose_seeds, run_a2d
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.seeds import (
     EVAL_RESERVED,
@@ -214,7 +215,7 @@ def test_choose_seeds_skews_the_order_of_the_choice_objects():
 def test_the_loops_seeds_are_never_pomdp_evals(tmp_path, monkeypatch):
     """Every episode the loop runs itself (evaluations, reward updates) is on a seed that ``pomdp eval``
     does not use, with the run's own root seed or its default, 0."""
-    from collect import a2d_loop
+    from methods.a2d import loop as a2d_loop
 
     used: list[int] = []
     real = a2d_loop._rollouts

@@ -1,8 +1,8 @@
 """GAIL on frame-stack histories, CleanRL style, importable: ``main(Args(...))``.
 
-The generator is PPO's :class:`~policies.ppo.ppo.Agent` started from a BC frame-stack policy (``init``);
+The generator is PPO's :class:`~methods.ppo.ppo.ActorCritic` started from a BC frame-stack policy (``init``);
 it never sees the env's reward. Its reward is a discriminator's: a small MLP on the *embedding* of a
-history (the last ``n_obs_steps`` views, laid out as :class:`~policies.ppo.ppo.FrameStack` lays them out)
+history (the last ``n_obs_steps`` views, laid out as :class:`~methods.ppo.ppo.FrameStack` lays them out)
 by a frozen copy of the BC policy's encoder (``encoder_lr > 0`` tunes that copy slowly), plus the action
 taken. ``D`` is the probability that a (history, action) pair is the expert's; the reward is
 ``-log(1 - D)`` (clipped), as in Ho & Ermon (2016).
@@ -11,7 +11,7 @@ A discriminator that wins outright gives the generator no signal, so it can be l
 and ``disc_updates_per_iter`` slow it, and ``disc_max_accuracy`` skips an iteration's updates while its
 accuracy on the fresh rollout (against as many expert pairs) is already above that threshold.
 
-The rollouts, GAE, the PPO update, the env pieces and the agent are ``policies/ppo/ppo.py``'s own; only
+The rollouts, GAE, the PPO update, the env pieces and the agent are ``methods/ppo/ppo.py``'s own; only
 the rewards differ (the discriminator's, not the env's).
 """
 
@@ -20,6 +20,7 @@ import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -27,13 +28,24 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from collect.envs import TASKS
+from eval.agents import PolicyAgent
 from eval.metrics import EvalResult
 from eval.rollout import eval_seeds, evaluate, rollout
+from methods.ppo import ppo
+from methods.ppo.ppo import (
+    ActorCritic,
+    Rollouts,
+    RunLog,
+    anneal_lr,
+    episode_stats,
+    load_actor,
+    make_training_envs,
+    returns_to_go,
+    torch_threads,
+)
+from methods.ppo.update import ppo_update
 from policies.common.blocks import StepEncoder
-from policies.ppo import ppo
-from policies.ppo.ppo import Agent, Rollouts, load_actor, make_vector_env
-from policies.ppo.update import gae, ppo_update
-from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.errors import BadInputError, check_whole
 from pomdp_datasets.loader import EpisodeTensors
 from pomdp_datasets.schema import NUM_ACTIONS
 from pomdp_datasets.store import LocalStore
@@ -50,10 +62,14 @@ LEFT_MARGIN = 2  # cells west of the start x that count an episode as "exploring
 
 @dataclass
 class Args(ppo.Args):
-    """One GAIL run (one seed); PPO's fields as in :class:`policies.ppo.ppo.Args` (``init`` required)."""
+    """One GAIL run (one seed); PPO's fields as in :class:`methods.ppo.ppo.Args` (``init`` required)."""
 
-    expert: str = "memory-s7-dp-midpoint"
-    """Expert dataset ``NAME[@rN]`` (same task and start as ``env``/``start``)."""
+    CHOICES: ClassVar[dict] = {**ppo.Args.CHOICES, "reward_form": REWARD_FORMS}
+
+    total_timesteps: int = 100_000
+    """Env steps over all envs."""
+    expert: str | None = None
+    """Expert dataset ``NAME[@rN]`` (same task and start as ``env``/``start``); None: ``ENV-dp-START``."""
     store: str | None = None
     """Local store root holding ``expert``; None = the default store (``$POMDP_STORE``)."""
     disc_hidden_dim: int = 64
@@ -81,12 +97,12 @@ class Args(ppo.Args):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.expert is None:
+            self.expert = f"{self.env}-dp-{self.start}"
         if self.init is None:
             raise BadInputError("GAIL needs --init: the BC frame-stack policy whose encoder embeds histories")
         for name, least in (("disc_updates_per_iter", 0), ("disc_every", 1), ("disc_batch_size", 1)):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < least:
-                raise BadInputError(f"bad {name} {value!r}; it must be a whole number >= {least}")
+            check_whole(name, getattr(self, name), least)
         if self.reward_form not in REWARD_FORMS:
             raise BadInputError(f"unknown reward_form {self.reward_form!r}; valid: {', '.join(REWARD_FORMS)}")
         if self.disc_max_accuracy is not None and not 0.0 < self.disc_max_accuracy <= 1.0:
@@ -214,8 +230,6 @@ def explore_left_share(agent, env: str, start: str, seeds: list[int], margin: in
 
 def evaluate_gail(actor, args: Args) -> dict:
     """Greedy success, reward and cue-seeing of ``eval.rollout.evaluate``, plus the explore-left share."""
-    from eval.agents import PolicyAgent
-
     agent = PolicyAgent(actor)
     ev: EvalResult = evaluate(agent, args.env, args.start, episodes=args.eval_episodes, seed=args.seed)
     keys = ("episodes", "success_rate", "mean_reward", "mean_length", "saw_cue_rate")
@@ -229,15 +243,19 @@ def evaluate_gail(actor, args: Args) -> dict:
 
 
 def main(args: Args) -> dict:
-    """Train one seed; returns its result (args, last logged row, greedy eval), also in ``result.json``."""
-    torch.set_num_threads(args.threads)
+    """Train one seed; returns its result (args, last logged row, greedy eval), also in ``result.json``.
+
+    It runs on ``args.threads`` torch threads and gives the process its own setting back after.
+    """
+    with torch_threads(args.threads):
+        return _train(args)
+
+
+def _train(args: Args) -> dict:
     torch.manual_seed(args.seed)
     rng, gen = np.random.default_rng(args.seed), torch.Generator().manual_seed(args.seed)
     out = Path(args.out) if args.out else None
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "args.json").write_text(json.dumps(asdict(args), indent=2) + "\n")
-        jsonl = (out / "log.jsonl").open("w")
+    log = RunLog(out, args)
 
     actor = load_actor(args.init)
     k = actor.config.n_obs_steps
@@ -251,8 +269,8 @@ def main(args: Args) -> dict:
         groups.append({"params": disc.encoder.parameters(), "lr": args.encoder_lr})
     disc_opt = torch.optim.Adam(groups)
 
-    envs = make_vector_env(args.env, args.start, args.num_envs)
-    agent = Agent(actor.train(), args.critic)
+    envs = make_training_envs(args.env, args.start, args.num_envs)
+    agent = ActorCritic(actor.train(), args.critic)
     optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
     n, t_len = args.num_envs, args.num_steps
     num_updates = max(1, args.total_timesteps // (n * t_len))
@@ -260,8 +278,7 @@ def main(args: Args) -> dict:
     start_time, row, skipped = time.time(), {}, 0
 
     for update in range(1, num_updates + 1):
-        if args.anneal_lr:
-            optimizer.param_groups[0]["lr"] = (1.0 - (update - 1.0) / num_updates) * args.learning_rate
+        anneal_lr(optimizer, args, update, num_updates)
         finished = rollouts.collect(agent)  # (env return, length, success): logged only, never a reward
         batch = rollouts.flat()
         b_obs, b_actions = batch["obs"], batch["actions"]
@@ -271,21 +288,14 @@ def main(args: Args) -> dict:
             skipped += disc_stats["updated"] == 0
         rewards = disc.reward(b_obs, b_actions, args.reward_clip, args.reward_form).view(t_len, n)
 
-        with torch.no_grad():
-            next_value = agent.get_value(rollouts.next_obs)
-            advantages, returns = gae(
-                rewards, rollouts.values, rollouts.dones, next_value, rollouts.next_done, args
-            )
-        batch.update(advantages=advantages.flatten(), returns=returns.flatten())
+        advantages, returns = returns_to_go(agent, rollouts, rewards, args)
+        batch.update(advantages=advantages, returns=returns)
         ppo_stats = ppo_update(agent, optimizer, args, batch)
 
         row = {
             "update": update,
             "env_steps": rollouts.steps,
-            "episodes": len(finished),
-            "success_rate": float(np.mean([f[2] for f in finished])) if finished else None,
-            "mean_return": float(np.mean([f[0] for f in finished])) if finished else None,
-            "mean_length": float(np.mean([f[1] for f in finished])) if finished else None,
+            **episode_stats(finished),
             "gail_reward": rewards.mean().item(),
             **{key: disc_stats.get(key) for key in DISC_STATS},  # None in an iteration without the disc
             "disc_updated": disc_stats["updated"],
@@ -293,9 +303,7 @@ def main(args: Args) -> dict:
             **ppo_stats,
             "sps": int(rollouts.steps / (time.time() - start_time)),
         }
-        if out is not None:
-            jsonl.write(json.dumps(row) + "\n")
-            jsonl.flush()
+        log.write(row)
         if not args.quiet:
             sr = "-" if row["success_rate"] is None else f"{row['success_rate']:.2f}"
             acc = disc_stats.get("disc_accuracy")
@@ -311,7 +319,7 @@ def main(args: Args) -> dict:
     result["disc_skipped"] = skipped
     actor.eval()
     if out is not None:
-        jsonl.close()
+        log.close()
         actor.save_pretrained(out / "policy")
         torch.save(disc.state_dict(), out / "discriminator.pt")
     if args.eval_episodes and args.env in TASKS:

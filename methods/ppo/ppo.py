@@ -10,16 +10,19 @@ encoder features instead (CleanRL's Atari layout), for comparison.
 Vector envs reset in the same step (``AutoresetMode.SAME_STEP``): the observation returned with
 ``done`` is the next episode's first, so the frame stack is masked with ``(1 - done)`` before it is
 pushed, and GAE reads ``dones[t + 1]`` as CleanRL does. Truncation is treated as termination (as CleanRL).
-:class:`Rollouts` runs the envs; GAE and the clipped update are in :mod:`policies.ppo.update` (GAIL uses
+:class:`Rollouts` runs the envs; GAE and the clipped update are in :mod:`methods.ppo.update` (GAIL uses
 all three).
 """
 
+import contextlib
 import json
 import math
 import sys
 import time
+from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -31,11 +34,15 @@ from lerobot.utils.feature_utils import dataset_to_policy_features
 from torch import Tensor, nn
 
 from collect.envs import TASKS, check_start, make_env, task_names
+from eval.agents import PolicyAgent
+from eval.rollout import evaluate
+from methods.ppo.update import gae, ppo_update
 from policies.common.batch import VIEW_SHAPE
 from policies.common.blocks import MLPHead, StepEncoder
 from policies.framestack import FramestackPolicy
-from policies.ppo.update import gae, ppo_update
-from pomdp_datasets.errors import BadInputError, bad_choice
+from policies.loading import load_policy
+from pomdp_datasets.errors import BadInputError, bad_choice, check_whole
+from pomdp_datasets.paths import check_output_folder
 from pomdp_datasets.schema import ACTION, NUM_ACTIONS, episode_features
 
 CRITICS = ("separate", "shared")
@@ -48,6 +55,8 @@ LOG_FIELDS = (
 @dataclass
 class Args:
     """One PPO run (one seed)."""
+
+    CHOICES: ClassVar[dict] = {"critic": CRITICS}
 
     env: str = "memory-s7"
     """Task name (``memory-s7``, ``memory-s11``...) or a registered gymnasium id with MiniGrid's obs dict."""
@@ -90,7 +99,7 @@ class Args:
     target_kl: float | None = None
     """Stop an update's epochs once approx KL passes this; None = never."""
     critic: str = "separate"
-    """``separate`` (own encoder) or ``shared`` (value head on the actor's encoder features)."""
+    """The critic: ``separate`` (its own encoder) or ``shared`` (a value head on the actor's features)."""
     policy_overrides: dict = field(default_factory=dict)
     """FramestackConfig fields of a fresh actor (and of a separate critic), e.g. ``{"feature_dim": 32}``."""
     eval_episodes: int = 100
@@ -110,9 +119,9 @@ class Args:
         if self.critic not in CRITICS:
             raise BadInputError(f"unknown critic {self.critic!r}; valid choices: {', '.join(CRITICS)}")
         for name in ("total_timesteps", "num_envs", "num_steps", "num_minibatches", "update_epochs"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise BadInputError(f"bad {name} {value!r}; it must be a whole number >= 1")
+            check_whole(name, getattr(self, name), 1)
+        check_whole("seed", self.seed, 0)
+        check_output_folder("out", self.out)
         if (self.num_envs * self.num_steps) % self.num_minibatches:
             raise BadInputError(
                 f"num_envs * num_steps ({self.num_envs * self.num_steps}) must divide into "
@@ -123,7 +132,7 @@ class Args:
 # Env factory.
 
 
-def make_vector_env(env: str, start: str, num_envs: int) -> SyncVectorEnv:
+def make_training_envs(env: str, start: str, num_envs: int) -> SyncVectorEnv:
     """``num_envs`` copies of a task (or gymnasium id), auto-reset in the step that ends an episode."""
 
     def thunk() -> gym.Env:
@@ -158,7 +167,7 @@ class FrameStack:
         return {"grid": self.grid, "direction": self.direction, "valid": self.valid}
 
 
-# Agent.
+# Actor-critic.
 
 
 def layer_init(layer: nn.Linear, std: float = math.sqrt(2), bias: float = 0.0) -> nn.Linear:
@@ -190,8 +199,6 @@ def load_actor(path: str) -> FramestackPolicy:
     Raises:
         BadInputError: A missing folder or a policy of another type.
     """
-    from eval.agents import load_policy
-
     actor = load_policy(path, device="cpu")
     if not isinstance(actor, FramestackPolicy):
         raise BadInputError(
@@ -200,7 +207,7 @@ def load_actor(path: str) -> FramestackPolicy:
     return actor
 
 
-class Agent(nn.Module):
+class ActorCritic(nn.Module):
     """The frame-stack actor plus a critic; every method takes stacks ``grid`` (B, K, 7, 7, 3) etc."""
 
     def __init__(self, actor: FramestackPolicy, critic: str = "separate"):
@@ -266,7 +273,7 @@ class Rollouts:
         self.next_done = torch.zeros(n)
         self._return, self._length = np.zeros(n), np.zeros(n, np.int64)
 
-    def collect(self, agent: Agent) -> list[tuple[float, int, bool]]:
+    def collect(self, agent: ActorCritic) -> list[tuple[float, int, bool]]:
         """Step every env ``t_len`` times with ``agent``; returns (return, length, success) of each episode
         that ended."""
         n, finished = self.envs.num_envs, []
@@ -294,7 +301,7 @@ class Rollouts:
 
     def flat(self) -> dict:
         """The rollout flattened to (T * N, ...): ``obs``, ``actions``, ``logprobs``, ``values``; add
-        ``advantages`` and ``returns`` for :func:`~policies.ppo.update.ppo_update`."""
+        ``advantages`` and ``returns`` for :func:`~methods.ppo.update.ppo_update`."""
         return {
             "obs": {key: value.flatten(0, 1) for key, value in self.obs.items()},
             "actions": self.actions.flatten().long(),
@@ -303,68 +310,127 @@ class Rollouts:
         }
 
 
+class RunLog:
+    """A run folder's ``args.json`` and per-update ``log.jsonl`` (and ``log.csv`` of ``csv_fields``);
+    nothing when ``out`` is None."""
+
+    def __init__(self, out: Path | None, args, csv_fields: Sequence[str] = ()):
+        self.out, self.csv_fields = out, tuple(csv_fields)
+        self._jsonl = self._csv = None
+        if out is None:
+            return
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "args.json").write_text(json.dumps(asdict(args), indent=2) + "\n")
+        self._jsonl = (out / "log.jsonl").open("w")
+        if self.csv_fields:
+            self._csv = (out / "log.csv").open("w")
+            self._csv.write(",".join(self.csv_fields) + "\n")
+
+    def write(self, row: dict) -> None:
+        if self._jsonl is not None:
+            self._jsonl.write(json.dumps(row) + "\n")
+            self._jsonl.flush()
+        if self._csv is not None:
+            fields = self.csv_fields
+            self._csv.write(",".join("" if row[f] is None else f"{row[f]:.6g}" for f in fields) + "\n")
+            self._csv.flush()
+
+    def close(self) -> None:
+        for f in (self._jsonl, self._csv):
+            if f is not None:
+                f.close()
+
+
+def anneal_lr(optimizer: torch.optim.Optimizer, args: Args, update: int, num_updates: int) -> None:
+    """CleanRL's linear learning-rate decay, where ``args.anneal_lr`` asks for it."""
+    if args.anneal_lr:
+        optimizer.param_groups[0]["lr"] = (1.0 - (update - 1.0) / num_updates) * args.learning_rate
+
+
+def returns_to_go(
+    agent: ActorCritic, rollouts: Rollouts, rewards: Tensor, args: Args
+) -> tuple[Tensor, Tensor]:
+    """GAE ``advantages`` and ``returns`` of the last rollout under ``rewards`` (T, N), flattened."""
+    with torch.no_grad():
+        next_value = agent.get_value(rollouts.next_obs)
+        advantages, returns = gae(
+            rewards, rollouts.values, rollouts.dones, next_value, rollouts.next_done, args
+        )
+    return advantages.flatten(), returns.flatten()
+
+
+def episode_stats(finished: Sequence[tuple[float, int, bool]]) -> dict:
+    """Count, success rate, mean env return and mean length of the episodes an update finished."""
+    return {
+        "episodes": len(finished),
+        "success_rate": float(np.mean([f[2] for f in finished])) if finished else None,
+        "mean_return": float(np.mean([f[0] for f in finished])) if finished else None,
+        "mean_length": float(np.mean([f[1] for f in finished])) if finished else None,
+    }
+
+
 # Loop.
 
 
+@contextlib.contextmanager
+def torch_threads(threads: int) -> Iterator[None]:
+    """``torch.set_num_threads(threads)`` for the block; the process's own setting again after it."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
 def main(args: Args) -> dict:
-    """Train one seed; returns its result (args, last logged row, greedy eval), also in ``result.json``."""
-    torch.set_num_threads(args.threads)
+    """Train one seed; returns its result (args, last logged row, greedy eval), also in ``result.json``.
+
+    It runs on ``args.threads`` torch threads and gives the process its own setting back after.
+    """
+    with torch_threads(args.threads):
+        return _train(args)
+
+
+def _train(args: Args) -> dict:
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
     out = Path(args.out) if args.out else None
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "args.json").write_text(json.dumps(asdict(args), indent=2) + "\n")
-        jsonl, csv = (out / "log.jsonl").open("w"), (out / "log.csv").open("w")
-        csv.write(",".join(LOG_FIELDS) + "\n")
-
-    envs = make_vector_env(args.env, args.start, args.num_envs)
+    log = RunLog(out, args, LOG_FIELDS)
+    envs = make_training_envs(args.env, args.start, args.num_envs)
     if envs.single_action_space.n != NUM_ACTIONS:
         raise BadInputError(
             f"{args.env} has {envs.single_action_space.n} actions; the policies have {NUM_ACTIONS}"
         )
     actor = load_actor(args.init) if args.init else fresh_actor(args.policy_overrides, args.seed)
-    agent = Agent(actor.train(), args.critic)
+    agent = ActorCritic(actor.train(), args.critic)
     optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
 
     n, t_len, k = args.num_envs, args.num_steps, actor.config.n_obs_steps
-    batch_size = n * t_len
-    num_updates = max(1, args.total_timesteps // batch_size)
+    num_updates = max(1, args.total_timesteps // (n * t_len))
     rollouts = Rollouts(envs, t_len, k, [int(s) for s in rng.integers(0, 2**31, n)])
     start_time, row = time.time(), {}
 
     for update in range(1, num_updates + 1):
-        if args.anneal_lr:
-            optimizer.param_groups[0]["lr"] = (1.0 - (update - 1.0) / num_updates) * args.learning_rate
+        anneal_lr(optimizer, args, update, num_updates)
         finished = rollouts.collect(agent)
-        with torch.no_grad():
-            next_value = agent.get_value(rollouts.next_obs)
-            advantages, returns = gae(
-                rollouts.rewards, rollouts.values, rollouts.dones, next_value, rollouts.next_done, args
-            )
-        batch = {**rollouts.flat(), "advantages": advantages.flatten(), "returns": returns.flatten()}
+        advantages, returns = returns_to_go(agent, rollouts, rollouts.rewards, args)
+        batch = {**rollouts.flat(), "advantages": advantages, "returns": returns}
         update_stats = ppo_update(agent, optimizer, args, batch)
 
         b_returns, b_values = batch["returns"], batch["values"]
         var_y = b_returns.var().item()
         explained_var = math.nan if var_y == 0 else 1 - (b_returns - b_values).var().item() / var_y
-        rets = [f[0] for f in finished]
         row = {
             "update": update,
             "env_steps": rollouts.steps,
-            "episodes": len(finished),
-            "success_rate": float(np.mean([f[2] for f in finished])) if finished else None,
-            "mean_return": float(np.mean(rets)) if finished else None,
-            "mean_length": float(np.mean([f[1] for f in finished])) if finished else None,
+            **episode_stats(finished),
             **update_stats,
             "explained_variance": None if math.isnan(explained_var) else explained_var,
             "lr": optimizer.param_groups[0]["lr"],
             "sps": int(rollouts.steps / (time.time() - start_time)),
         }
-        if out is not None:
-            jsonl.write(json.dumps(row) + "\n")
-            csv.write(",".join("" if row[f] is None else f"{row[f]:.6g}" for f in LOG_FIELDS) + "\n")
-            jsonl.flush(), csv.flush()
+        log.write(row)
         if not args.quiet:
             sr = "-" if row["success_rate"] is None else f"{row['success_rate']:.2f}"
             print(
@@ -377,16 +443,13 @@ def main(args: Args) -> dict:
     result = {"args": asdict(args), "last": row, "wall_s": round(time.time() - start_time, 1), "eval": None}
     actor.eval()
     if out is not None:  # saved before the eval, so a failing eval keeps the trained weights
-        jsonl.close(), csv.close()
+        log.close()
         actor.save_pretrained(out / "policy")
         critic = {"value": agent.value.state_dict(), "critic": args.critic}
         if agent.critic_encoder is not None:
             critic["critic_encoder"] = agent.critic_encoder.state_dict()
         torch.save(critic, out / "critic.pt")
     if args.eval_episodes and args.env in TASKS:
-        from eval.agents import PolicyAgent
-        from eval.rollout import evaluate
-
         try:
             ev = evaluate(
                 PolicyAgent(actor), args.env, args.start, episodes=args.eval_episodes, seed=args.seed

@@ -1,0 +1,52 @@
+"""``pomdp gail``: GAIL from a BC frame-stack policy on expert histories, over several seeds.
+
+The options are :class:`~methods.gail.gail.Args`'s fields (generated: one default per field); ``--seeds``
+and ``--out`` (the root of the seeds' folders) are the command's own.
+"""
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+from methods.ppo.multi_seed import summarize
+from pomdp_datasets.cliconfig import add_config_arguments, config_from_args
+from pomdp_datasets.cliutil import positive_int
+from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.paths import check_output_folder
+
+from .gail import Args, main
+
+DEFAULT_OUT_ROOT = Path("outputs/gail")
+FLAGS = {
+    "total_timesteps": "--steps",
+    "learning_rate": "--lr",
+    "disc_updates_per_iter": "--disc-updates",
+    "reward_form": "--reward",
+    "policy_overrides": "--policy-arg",
+}
+PER_SEED = ("seed", "out", "threads")  # set per seed by the command
+
+
+def add_parser(subparsers, help_text: str) -> None:
+    parser = subparsers.add_parser("gail", help=help_text)
+    add_config_arguments(parser, Args, flags=FLAGS, skip=PER_SEED, required=("init",))
+    parser.add_argument("--seeds", type=positive_int, default=3, help="seeds 0..N-1 (default 3)")
+    parser.add_argument("--out", default=None, help="output folder (default outputs/gail/ENV-START-INIT)")
+    parser.set_defaults(func=run_gail)
+
+
+def run_gail(args) -> int:
+    if not Path(args.init).is_dir():
+        raise BadInputError(f"--init {args.init!r} is not a folder; give a frame-stack policy folder")
+    base = config_from_args(Args, args, skip=PER_SEED)
+    out = Path(args.out) if args.out else DEFAULT_OUT_ROOT / f"{args.env}-{args.start}-{Path(args.init).name}"
+    check_output_folder("--out", out)
+    evals = {}
+    for seed in range(args.seeds):
+        result = main(replace(base, seed=seed, out=str(out / f"seed{seed}")))
+        evals[f"seed{seed}"] = result["eval"] | {"disc_skipped": result["disc_skipped"]}
+    summary = summarize(out) | {"gail_eval": evals}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(json.dumps(evals, indent=2))
+    print(f"wrote {out / 'summary.json'}")
+    return 0

@@ -1,0 +1,5 @@
+"""PPO fine-tuning of the frame-stack policy (CleanRL style): ``main(Args(...))``, ``pomdp ppo``."""
+
+from .ppo import ActorCritic, Args, FrameStack, main
+
+__all__ = ["ActorCritic", "Args", "FrameStack", "main"]

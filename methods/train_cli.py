@@ -1,0 +1,44 @@
+"""``pomdp train``: parse, call :func:`policies.train.train`, print where the policy is."""
+
+from policies.train.config import TrainConfig
+from pomdp_datasets.cliconfig import add_config_arguments, config_from_args
+from pomdp_datasets.cliutil import add_store_argument
+from pomdp_datasets.store import LocalStore
+
+
+def add_parser(subparsers, help_text: str) -> None:
+    """Register ``train`` on the umbrella ``pomdp`` command's subparsers."""
+    parser = subparsers.add_parser("train", help=help_text)
+    add_config_arguments(parser, TrainConfig, flags={"policy_overrides": "--policy-arg"})
+    parser.add_argument(
+        "--resume", action="store_true", help="continue from the run folder's last checkpoint"
+    )
+    add_store_argument(parser)
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(func=run_train)
+
+
+def run_train(args) -> int:
+    """Run ``pomdp train``; prints the final metrics, then the ``final/`` folder last."""
+    from eval.training import RolloutEvaluator
+    from policies.train.loop import train
+
+    config = config_from_args(TrainConfig, args)
+    result = train(
+        config,
+        LocalStore(args.store),
+        resume=args.resume,
+        progress=not args.quiet,
+        command=["pomdp", *args.argv],
+        evaluator=RolloutEvaluator(),
+    )
+    if not result.main_process:  # the other ranks of a multi-process run: the main one reports
+        return 0
+    metrics = result.metrics
+    line = f"epoch {metrics.get('epoch')}: loss {metrics.get('loss', float('nan')):.4f}"
+    line += f", accuracy {metrics.get('accuracy', float('nan')):.1%}"
+    if "eval_success_rate" in metrics:
+        line += f", eval success {metrics['eval_success_rate']:.1%} ({metrics['eval_episodes']} episodes)"
+    print(line)
+    print(result.final)
+    return 0
