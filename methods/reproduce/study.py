@@ -37,6 +37,7 @@ from eval.plots import plot_curves
 from eval.training import RolloutEvaluator
 from policies.train.config import ENCODERS, TrainConfig
 from policies.train.loop import train
+from pomdp_datasets.cliutil import setup_process
 from pomdp_datasets.errors import BadInputError, bad_choice
 from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.store import LocalStore
@@ -240,8 +241,10 @@ def train_with_eval(config: TrainConfig, store: LocalStore, progress: bool) -> N
 
 
 def _train_in_child(config: TrainConfig, store_root: str) -> str:
+    """A spawned worker's entry: set up its own process as a command would, then one run."""
     import torch
 
+    setup_process()
     torch.set_num_threads(1)
     train_with_eval(config, LocalStore(store_root), progress=False)
     return config.out
