@@ -10,8 +10,8 @@ from tests.fixtures.hub import fast_hub_retries
 
 DEAD_HUB = "http://127.0.0.1:9"  # the discard port: nothing listens, connections are refused
 M = ["--env", "memory-s11"]
-A2D_OUT = ["--out", "{store}/a2d-run", "--store", "{store}"]
-A_FILE = "{store}/demo/r1/manifest.json"  # a file that exists: not a folder to write into  # inside the store: its snapshot sees any write
+A2D_OUT = ["--out", "{store}/a2d-run", "--store", "{store}"]  # inside the store: its snapshot sees any write
+A_FILE = "{store}/demo/r1/manifest.json"  # a file that exists: not a folder to write into
 
 # (command, arguments, exit code, texts the one error line must contain)
 CASES = {
