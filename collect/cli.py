@@ -6,35 +6,20 @@ import sys
 from collections.abc import Sequence
 
 from collect.collector import CollectRequest, collect
-from pomdp_datasets.cliutil import OneLineParser, add_store_argument, positive_int, run
+from pomdp_datasets.cliconfig import add_config_arguments, config_from_args
+from pomdp_datasets.cliutil import OneLineParser, add_store_argument, run
 from pomdp_datasets.store import LocalStore
 
 
 def add_arguments(parser: OneLineParser) -> None:
-    parser.add_argument("--env", required=True, help="task, e.g. memory-s11 or doorkey-8x8")
-    parser.add_argument("--expert", default="dp", help="expert: dp (default)")
-    parser.add_argument("--start", default="default", help="named start: default, left_room, aisle, midpoint")
-    parser.add_argument(
-        "--episodes", type=positive_int, default=100, help="episodes to collect (default 100)"
+    """The options: :class:`~collect.collector.CollectRequest`'s fields (generated), the store, --quiet."""
+    add_config_arguments(
+        parser,
+        CollectRequest,
+        skip=("parent", "extra", "reset_seeds"),
+        parsers={"shard": (shard_arg, "I/N"), "expert_params": (json_object, "JSON")},
     )
-    parser.add_argument("--seed", type=positive_int, default=0, help="root seed (default 0)")
-    parser.add_argument("--name", default=None, help="dataset name (default ENV-EXPERT-START)")
-    parser.add_argument("--workers", type=positive_int, default=1, help="parallel processes (default 1)")
     add_store_argument(parser)
-    parser.add_argument(
-        "--shard",
-        type=shard_arg,
-        default=None,
-        metavar="I/N",
-        help="collect only block I of N of the episodes (merge with `pomdp datasets merge`)",
-    )
-    parser.add_argument(
-        "--expert-params",
-        type=json_object,
-        default={},
-        metavar="JSON",
-        help="the expert's parameters as a JSON object, e.g. '{\"look_steps\": 6}' (default {})",
-    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -64,17 +49,7 @@ def add_parser(subparsers, help_text: str) -> None:
 
 
 def run_collect(args, argv: Sequence[str]) -> int:
-    request = CollectRequest(
-        env=args.env,
-        start=args.start,
-        expert=args.expert,
-        episodes=args.episodes,
-        seed=args.seed,
-        name=args.name,
-        workers=args.workers,
-        shard=args.shard,
-        expert_params=args.expert_params,
-    )
+    request = config_from_args(CollectRequest, args, skip=("parent", "extra", "reset_seeds"))
     manifest = collect(request, LocalStore(args.store), progress=not args.quiet, command=list(argv))
     print(
         f"{manifest.episodes} episodes, {manifest.frames} frames, success {manifest.success_rate:.1%}, "

@@ -4,36 +4,17 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from pomdp_datasets.cliutil import OneLineParser, positive_int, run
-from pomdp_datasets.errors import BadInputError
-from pomdp_datasets.paths import check_output_file
+from pomdp_datasets.cliconfig import add_config_arguments, config_from_args
+from pomdp_datasets.cliutil import OneLineParser, run
 
-GIF_EPISODES = 3
+FILES = {"json": (str, "FILE"), "gif": (str, "FILE")}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--policy", required=True, help="a save_pretrained policy folder, or dp (the expert) or random"
-    )
-    parser.add_argument("--env", required=True, help="task, e.g. memory-s11 or doorkey-8x8")
-    parser.add_argument("--start", default="default", help="named start: default, left_room, aisle, midpoint")
-    parser.add_argument("--episodes", type=positive_int, default=100, help="episodes (default 100)")
-    parser.add_argument(
-        "--seed", type=positive_int, default=0, help="root seed of the eval seeds (default 0)"
-    )
-    parser.add_argument("--workers", type=positive_int, default=1, help="env processes (default 1)")
-    parser.add_argument(
-        "--batch-size", type=positive_int, default=None, help="envs stepped together (default 16 per worker)"
-    )
-    parser.add_argument("--device", default=None, help="torch device of the policy (default: its config's)")
-    parser.add_argument("--json", default=None, metavar="FILE", help="write the full result as JSON")
-    parser.add_argument("--gif", default=None, metavar="FILE", help="render the first episodes as a GIF")
-    parser.add_argument(
-        "--gif-episodes",
-        type=positive_int,
-        default=GIF_EPISODES,
-        help=f"episodes in the GIF (default {GIF_EPISODES})",
-    )
+    """The options: :class:`~eval.config.EvalConfig`'s fields (generated)."""
+    from eval.config import EvalConfig
+
+    add_config_arguments(parser, EvalConfig, parsers=FILES)
 
 
 def add_parser(subparsers, help_text: str) -> None:
@@ -44,37 +25,31 @@ def add_parser(subparsers, help_text: str) -> None:
 
 
 def run_eval(args) -> int:
-    from collect.envs import check_start
     from eval.agents import make_agent
+    from eval.config import EvalConfig
     from eval.render import render_gif
-    from eval.rollout import eval_seeds, evaluate, resolve_seeds
+    from eval.rollout import eval_seeds, evaluate
 
-    # Bad input fails here, before a policy is loaded.
-    check_start(args.env, args.start)
-    resolve_seeds(args.episodes, args.seed, None)
-    if args.gif_episodes < 1:
-        raise BadInputError(f"bad --gif-episodes {args.gif_episodes!r}; it must be a whole number >= 1")
-    check_output_file("--json", args.json)
-    check_output_file("--gif", args.gif)
-    agent = make_agent(args.policy, seed=args.seed, device=args.device)
+    config = config_from_args(EvalConfig, args)  # bad input fails here, before a policy is loaded
+    agent = make_agent(config.policy, seed=config.seed, device=config.device)
     result = evaluate(
         agent,
-        args.env,
-        args.start,
-        episodes=args.episodes,
-        seed=args.seed,
-        workers=args.workers,
-        batch_size=args.batch_size,
+        config.env,
+        config.start,
+        episodes=config.episodes,
+        seed=config.seed,
+        workers=config.workers,
+        batch_size=config.batch_size,
     )
     width = max(len(label) for label, _ in result.summary_rows())
     for label, value in result.summary_rows():
         print(f"{label:<{width}}  {value}")
-    if args.json:
-        result.write_json(args.json)
-        print(f"wrote {args.json}")
-    if args.gif:
-        render_gif(agent, args.env, args.start, eval_seeds(args.seed, args.gif_episodes), args.gif)
-        print(f"wrote {args.gif}")
+    if config.json:
+        result.write_json(config.json)
+        print(f"wrote {config.json}")
+    if config.gif:
+        render_gif(agent, config.env, config.start, eval_seeds(config.seed, config.gif_episodes), config.gif)
+        print(f"wrote {config.gif}")
     return 0
 
 

@@ -17,22 +17,45 @@ import argparse
 import ast
 import dataclasses
 import inspect
+import json
 import textwrap
 import types
 import typing
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from functools import cache
 
 from pomdp_datasets.cliutil import key_value, positive_int
 
 
+def _attributes_section(doc: str) -> dict[str, str]:
+    """``name: text`` entries of a Google-style ``Attributes:`` section, each joined into one line."""
+    entries: dict[str, str] = {}
+    lines = doc.split("\n")
+    if "Attributes:" not in [line.strip() for line in lines]:
+        return entries
+    start = [line.strip() for line in lines].index("Attributes:") + 1
+    current = None
+    for line in lines[start:]:
+        if not line.strip():
+            break
+        head, sep, text = line.strip().partition(": ")
+        if sep and line.startswith(" " * 4) and not line.startswith(" " * 8) and head.isidentifier():
+            current = head
+            entries[current] = text
+        elif current is not None:
+            entries[current] += " " + line.strip()
+    return entries
+
+
 @cache
 def field_docs(cls: type) -> dict[str, str]:
-    """The attribute docstrings of a dataclass and its bases: field name -> first paragraph, one line."""
+    """Each field's help: its attribute docstring (first paragraph), else its entry in the class
+    docstring's ``Attributes:`` section; over the dataclass and its bases, one line each."""
     docs: dict[str, str] = {}
     for klass in reversed(cls.__mro__):
         if not dataclasses.is_dataclass(klass):
             continue
+        docs.update(_attributes_section(inspect.cleandoc(klass.__doc__ or "")))
         try:
             source = textwrap.dedent(inspect.getsource(klass))
         except (OSError, TypeError):
@@ -87,9 +110,11 @@ def add_config_arguments(
     flags: Mapping[str, str] | None = None,
     skip: Sequence[str] = (),
     required: Sequence[str] = (),
+    parsers: Mapping[str, tuple[Callable[[str], object], str]] | None = None,
 ) -> None:
-    """Add one option per field of dataclass ``cls`` (module docstring); ``skip`` leaves fields out."""
-    flags = dict(flags or {})
+    """Add one option per field of dataclass ``cls`` (module docstring); ``skip`` leaves fields out;
+    ``parsers`` gives a field its own ``(parse, METAVAR)`` (e.g. ``--shard I/N``)."""
+    flags, parsers = dict(flags or {}), dict(parsers or {})
     docs, hints = field_docs(cls), typing.get_type_hints(cls)
     choices = getattr(cls, "CHOICES", {})
     for f in dataclasses.fields(cls):
@@ -102,7 +127,12 @@ def add_config_arguments(
         notes = []  # shown after the field's docstring: its choices, its default
         kwargs: dict = {"dest": f.name}
         origin = typing.get_origin(hint)
-        if hint is bool:
+        if f.name in parsers:
+            parse, metavar = parsers[f.name]
+            default = f.default_factory() if f.default_factory is not dataclasses.MISSING else default
+            kwargs.update(type=parse, metavar=metavar, default=default)
+            notes.append(f"default {json.dumps(default) if isinstance(default, dict) else default}")
+        elif hint is bool:
             kwargs["action"] = argparse.BooleanOptionalAction if default else "store_true"
             kwargs["default"] = bool(default)
         elif origin is dict or hint is dict:

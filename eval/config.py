@@ -1,0 +1,48 @@
+"""What a ``pomdp eval`` run is: the :class:`EvalConfig` (the CLI is generated from its fields)."""
+
+from dataclasses import dataclass
+
+from collect.envs import check_start
+from pomdp_datasets.errors import check_whole
+from pomdp_datasets.paths import check_output_file
+
+from .rollout import resolve_seeds
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """One evaluation: an agent on seeded episodes of a task from a start. Checked whole when built,
+    before a policy is loaded."""
+
+    policy: str
+    """A save_pretrained policy folder, or dp (the expert) or random."""
+    env: str
+    """Task, e.g. memory-s11 or doorkey-8x8."""
+    start: str = "default"
+    """Named start: default, left_room, aisle, midpoint."""
+    episodes: int = 100
+    """Episodes to evaluate."""
+    seed: int = 0
+    """Root seed of the episodes' reset seeds (and of the random agent)."""
+    workers: int = 1
+    """Env processes."""
+    batch_size: int | None = None
+    """Envs stepped together; None: 16 per worker."""
+    device: str | None = None
+    """Torch device of the policy; None: its config's."""
+    json: str | None = None
+    """Write the full result as JSON to this file."""
+    gif: str | None = None
+    """Render the first episodes as a GIF to this file."""
+    gif_episodes: int = 3
+    """Episodes in the GIF."""
+
+    def __post_init__(self) -> None:
+        check_start(self.env, self.start)
+        resolve_seeds(self.episodes, self.seed, None)
+        check_whole("--workers", self.workers, 1)
+        if self.batch_size is not None:
+            check_whole("--batch-size", self.batch_size, 1)
+        check_whole("--gif-episodes", self.gif_episodes, 1)
+        check_output_file("--json", self.json)
+        check_output_file("--gif", self.gif)
