@@ -3,8 +3,10 @@
 Forking a process that runs other threads (torch's intra-op pool, a progress bar's monitor, a pool's
 manager) can deadlock the child on a lock one of them held, and Python 3.12 warns about it. So a worker
 pool forks when the calling process is single-threaded (cheap: nothing is imported again) and otherwise
-starts its workers from a fork server, a clean single-threaded process started once (safe at any time;
-the first start and each worker's imports cost about a second).
+starts its workers from a fork server, a clean single-threaded process started once per process (safe at
+any time). In practice numpy's and pyarrow's own thread pools are running once they are imported, so the
+commands' workers come from the fork server: its start (it imports the main module once) made a
+3,000-episode `collect --workers 2` 1-3 s slower here, with the same bytes.
 """
 
 import multiprocessing as mp
