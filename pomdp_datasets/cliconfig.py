@@ -21,7 +21,7 @@ import json
 import textwrap
 import types
 import typing
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from functools import cache
 
 from pomdp_datasets.cliutil import key_value, positive_int
@@ -110,10 +110,11 @@ def add_config_arguments(
     flags: Mapping[str, str] | None = None,
     skip: Sequence[str] = (),
     required: Sequence[str] = (),
-    parsers: Mapping[str, tuple[Callable[[str], object], str]] | None = None,
+    parsers: Mapping[str, tuple] | None = None,
 ) -> None:
     """Add one option per field of dataclass ``cls`` (module docstring); ``skip`` leaves fields out;
-    ``parsers`` gives a field its own ``(parse, METAVAR)`` (e.g. ``--shard I/N``)."""
+    ``parsers`` gives a field its own ``(parse, METAVAR)`` (e.g. ``--shard I/N``), or ``(parse, METAVAR,
+    "+")`` for a tuple field given as several values (``--encoders lstm transformer``)."""
     flags, parsers = dict(flags or {}), dict(parsers or {})
     docs, hints = field_docs(cls), typing.get_type_hints(cls)
     choices = getattr(cls, "CHOICES", {})
@@ -128,10 +129,13 @@ def add_config_arguments(
         kwargs: dict = {"dest": f.name}
         origin = typing.get_origin(hint)
         if f.name in parsers:
-            parse, metavar = parsers[f.name]
+            parse, metavar, *nargs = parsers[f.name]
             default = f.default_factory() if f.default_factory is not dataclasses.MISSING else default
             kwargs.update(type=parse, metavar=metavar, default=default)
-            notes.append(f"default {json.dumps(default) if isinstance(default, dict) else default}")
+            if nargs:
+                kwargs["nargs"] = nargs[0]
+            shown = " ".join(map(str, default)) if isinstance(default, tuple | list) else default
+            notes.append(f"default {json.dumps(default) if isinstance(default, dict) else shown}")
         elif hint is bool:
             kwargs["action"] = argparse.BooleanOptionalAction if default else "store_true"
             kwargs["default"] = bool(default)
@@ -168,5 +172,7 @@ def config_from_args(cls: type, args: argparse.Namespace, *, skip: Sequence[str]
         hint, _ = _strip_optional(typing.get_type_hints(cls)[f.name])
         if typing.get_origin(hint) is dict or hint is dict:
             value = dict(value)
+        elif typing.get_origin(hint) is tuple and isinstance(value, list):
+            value = tuple(value)
         values[f.name] = value
     return cls(**values, **given)

@@ -20,6 +20,7 @@ from eval.curves import load_run
 from eval.plots import plot_arms
 from policies.loading import load_policy
 from policies.train.checkpoint import FINAL
+from policies.train.config import DEFAULT_BELIEF_WEIGHT
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.loader import EpisodeTensors
 from pomdp_datasets.store import LocalStore
@@ -43,7 +44,7 @@ class BeliefStudy:
     """
 
     task: str
-    belief_weight: float = 1.0
+    belief_weight: float = DEFAULT_BELIEF_WEIGHT
     plain_epochs: int | None = None
     probe_episodes: int = 200
     base: dict = field(default_factory=dict)

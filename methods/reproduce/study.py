@@ -18,6 +18,7 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import ClassVar
 
 from tqdm import tqdm
 
@@ -67,7 +68,7 @@ class EncoderStudy:
         out: Results folder; None = ``results/encoders-<task>``.
         runs_root: Where the run folders (checkpoints included) go; None = ``outputs/reproduce/<out name>``.
         encoders: The encoders to train, in order.
-        policy_args: Policy config overrides for every encoder (e.g. ``{"feature_dim": 16}`` in tests).
+        policy_args: Policy config overrides for every encoder, e.g. feature_dim=16.
         workers: Env processes for the evaluations.
         lr: AdamW learning rate of every encoder; None = the policies' preset (1e-3).
         episode_batch: Whole episodes per batch for ``lstm`` and ``transformer``; None = the trainer's 32.
@@ -75,6 +76,8 @@ class EncoderStudy:
         belief_weight: Weight of the belief loss of every run; 0 (the default here) = the study's plain
             behaviour cloning.
     """
+
+    CHOICES: ClassVar[dict] = {"task": tuple(TASKS), "encoders": ENCODERS}
 
     task: str
     seeds: int = 3
