@@ -64,4 +64,8 @@ def key_value(text: str) -> tuple[str, object]:
 
 def add_store_argument(parser: argparse.ArgumentParser) -> None:
     """The ``--store`` option every command that reads or writes the local store takes."""
-    parser.add_argument("--store", default=None, help="store folder (default $POMDP_STORE or ~/.local/share)")
+    parser.add_argument(
+        "--store",
+        default=None,
+        help="store folder (default $POMDP_STORE, else ~/.local/share/pomdp-il/datasets)",
+    )

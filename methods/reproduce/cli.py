@@ -3,6 +3,7 @@
 from dataclasses import asdict
 
 from pomdp_datasets.cliconfig import add_config_arguments, config_from_args
+from pomdp_datasets.cliutil import add_store_argument
 from pomdp_datasets.store import LocalStore
 
 
@@ -44,7 +45,7 @@ BELIEF_OWN = ("belief_weight", "out")  # set by the belief study itself, per arm
 
 
 def _add_run_options(parser) -> None:
-    parser.add_argument("--store", default=None, help="store folder (default $POMDP_STORE)")
+    add_store_argument(parser)
     parser.add_argument("--progress", action="store_true", help="show progress bars")
 
 
