@@ -5,7 +5,7 @@ import functools
 import json
 import subprocess
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -255,7 +255,6 @@ def collect(
     """
     validate(request)
     store.check_writable()
-    spec = get_task(request.env)
     probe = make_env(request.env, request.start)
     probe.reset(seed=0)
     features = schema.episode_features(probe.unwrapped.width, probe.unwrapped.height)
@@ -275,31 +274,41 @@ def collect(
                 successes += int(chunk.succeeded.sum())
                 bar.update(len(chunk))
         info = writer.finalize()
-        expert_params = make_expert(request.expert, request.env, **request.expert_params).params()
-        git_commit = _git_commit()
+        counts = {"info": info, "lengths": lengths, "successes": successes}
+        return store.publish(staged, _manifest_maker(request, seeds, counts, command))
 
-        def make_manifest(version: str) -> Manifest:
-            return Manifest(
-                name=request.dataset_name,
-                version=version,
-                parent=request.parent,
-                env=request.env,
-                env_id=spec.env_id,
-                start=request.start,
-                expert=request.expert,
-                expert_params=expert_params,
-                seed=request.seed,
-                episode_seeds=seeds,
-                episodes=info["total_episodes"],
-                frames=info["total_frames"],
-                success_rate=successes / len(lengths),
-                mean_length=float(np.mean(lengths)),
-                package_version=package_version(),
-                git_commit=git_commit,
-                created=datetime.now(UTC).isoformat(timespec="seconds"),
-                command=list(command if command is not None else sys.argv),
-                lerobot_codebase_version=schema.CODEBASE_VERSION,
-                extra=_extra(request),
-            )
 
-        return store.publish(staged, make_manifest)
+def _manifest_maker(
+    request: CollectRequest, seeds: list[int], counts: dict, command: Sequence[str] | None
+) -> Callable[[str], Manifest]:
+    """The manifest of the collected version, given the version the store assigns it."""
+    spec = get_task(request.env)
+    expert_params = make_expert(request.expert, request.env, **request.expert_params).params()
+    git_commit = _git_commit()
+    info, lengths = counts["info"], counts["lengths"]
+
+    def make_manifest(version: str) -> Manifest:
+        return Manifest(
+            name=request.dataset_name,
+            version=version,
+            parent=request.parent,
+            env=request.env,
+            env_id=spec.env_id,
+            start=request.start,
+            expert=request.expert,
+            expert_params=expert_params,
+            seed=request.seed,
+            episode_seeds=seeds,
+            episodes=info["total_episodes"],
+            frames=info["total_frames"],
+            success_rate=counts["successes"] / len(lengths),
+            mean_length=float(np.mean(lengths)),
+            package_version=package_version(),
+            git_commit=git_commit,
+            created=datetime.now(UTC).isoformat(timespec="seconds"),
+            command=list(command if command is not None else sys.argv),
+            lerobot_codebase_version=schema.CODEBASE_VERSION,
+            extra=_extra(request),
+        )
+
+    return make_manifest
