@@ -194,8 +194,8 @@ def episode_chunks(request: CollectRequest, seeds: Sequence[int]) -> Iterator[It
 
 
 class QuietBar(tqdm):
-    """A tqdm bar without tqdm's monitor thread, which would outlive the bar and make the next
-    collection's process single-threaded no more (so its workers would start from a fork server)."""
+    """A tqdm bar without tqdm's monitor thread, which would outlive the bar and keep the process
+    multi-threaded at the next collection (whose workers would then start from a fork server)."""
 
     monitor_interval = 0
 
@@ -274,18 +274,21 @@ def collect(
                 successes += int(chunk.succeeded.sum())
                 bar.update(len(chunk))
         info = writer.finalize()
-        counts = {"info": info, "lengths": lengths, "successes": successes}
-        return store.publish(staged, _manifest_maker(request, seeds, counts, command))
+        return store.publish(staged, _manifest_maker(request, seeds, info, lengths, successes, command))
 
 
 def _manifest_maker(
-    request: CollectRequest, seeds: list[int], counts: dict, command: Sequence[str] | None
+    request: CollectRequest,
+    seeds: list[int],
+    info: dict,
+    lengths: list[int],
+    successes: int,
+    command: Sequence[str] | None,
 ) -> Callable[[str], Manifest]:
     """The manifest of the collected version, given the version the store assigns it."""
     spec = get_task(request.env)
     expert_params = make_expert(request.expert, request.env, **request.expert_params).params()
     git_commit = _git_commit()
-    info, lengths = counts["info"], counts["lengths"]
 
     def make_manifest(version: str) -> Manifest:
         return Manifest(
@@ -301,7 +304,7 @@ def _manifest_maker(
             episode_seeds=seeds,
             episodes=info["total_episodes"],
             frames=info["total_frames"],
-            success_rate=counts["successes"] / len(lengths),
+            success_rate=successes / len(lengths),
             mean_length=float(np.mean(lengths)),
             package_version=package_version(),
             git_commit=git_commit,
