@@ -3,6 +3,7 @@
 import contextlib
 import functools
 import json
+import os
 import subprocess
 import sys
 from collections.abc import Callable, Iterator, Sequence
@@ -18,10 +19,11 @@ from collect.envs import check_start, get_task, make_env
 from collect.experts import Expert, make_expert
 from collect.recorder import EpisodeRecorder
 from pomdp_datasets import schema
+from pomdp_datasets.cliutil import Terminated
 from pomdp_datasets.episode import EpisodeBatch
 from pomdp_datasets.errors import BadInputError, InterruptedByUser
 from pomdp_datasets.manifest import Manifest, package_version
-from pomdp_datasets.processes import worker_context
+from pomdp_datasets.processes import watch_parent, worker_context
 from pomdp_datasets.refs import check_name
 from pomdp_datasets.seeds import collection_seeds
 from pomdp_datasets.store import LocalStore
@@ -184,7 +186,9 @@ def episode_chunks(request: CollectRequest, seeds: Sequence[int]) -> Iterator[It
     # Not multiprocessing.Pool: its worker-handler thread also waits on the result pipe, so while a large
     # result is being read it spins, costing the caller ~7 us of CPU per frame. The executor's one
     # manager thread waits on the pipe and reads it itself. It starts every worker up front.
-    with ProcessPoolExecutor(request.workers, mp_context=worker_context()) as pool:
+    with ProcessPoolExecutor(
+        request.workers, mp_context=worker_context(), initializer=watch_parent, initargs=(os.getpid(),)
+    ) as pool:
         results = pool.map(functools.partial(_run_chunk, request), chunks)
         try:
             yield results
@@ -204,9 +208,10 @@ class QuietBar(tqdm):
 def _interrupt_hint(request: CollectRequest) -> Iterator[None]:
     try:
         yield
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as err:
+        how = "terminated" if isinstance(err, Terminated) else "interrupted"
         raise InterruptedByUser(
-            f"interrupted; nothing was stored for {request.dataset_name}. Run the same command again to "
+            f"{how}; nothing was stored for {request.dataset_name}. Run the same command again to "
             f"collect it: seed {request.seed} gives the same episodes and the same content hash"
         ) from None
 

@@ -32,7 +32,7 @@ from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv, Vecto
 from collect.envs import check_start, get_task, make_env
 from eval.metrics import EpisodeRecord, EvalResult, study_reward
 from pomdp_datasets.errors import BadInputError, check_whole
-from pomdp_datasets.processes import worker_context
+from pomdp_datasets.processes import WatchedCall, worker_context
 from pomdp_datasets.seeds import eval_seeds
 
 if TYPE_CHECKING:
@@ -162,7 +162,8 @@ def make_vector_env(
     if workers == 1:
         return SyncVectorEnv(fns, autoreset_mode=AutoresetMode.DISABLED)
     context = worker_context().get_start_method()
-    return AsyncVectorEnv(fns, context=context, autoreset_mode=AutoresetMode.DISABLED)
+    watched = [WatchedCall(fn) for fn in fns]
+    return AsyncVectorEnv(watched, context=context, autoreset_mode=AutoresetMode.DISABLED)
 
 
 def _flat(x: np.ndarray, batch: int) -> np.ndarray:

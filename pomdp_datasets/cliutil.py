@@ -1,13 +1,28 @@
 """What every command line of the project shares: its process setup, one-line errors and exit codes."""
 
 import argparse
+import contextlib
 import json
 import logging
+import signal
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 
 from pomdp_datasets.allocator import keep_freed_memory
-from pomdp_datasets.errors import PomdpError
+from pomdp_datasets.errors import InterruptedByUser, PomdpError
+
+# Exit codes of a command stopped by a signal (128 + its number, as a shell reports a killed process).
+INTERRUPTED_EXIT = 128 + signal.SIGINT
+TERMINATED_EXIT = 128 + signal.SIGTERM
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (what schedulers and ``kill`` send), raised where Ctrl-C's ``KeyboardInterrupt`` would be,
+    so that the same clean stop runs: workers stopped, staging removed, nothing half-written kept."""
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -27,20 +42,35 @@ def setup_process() -> None:
     logging.getLogger("lerobot.utils.import_utils").setLevel(logging.ERROR)
 
 
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """While inside: SIGTERM raises :class:`Terminated` in the main thread; the old handler after."""
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def run(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None, prog: str) -> int:
     """Set up the process, then run a command's ``main``; a ``PomdpError`` becomes one line and its exit
-    code, not a traceback."""
+    code, not a traceback. Ctrl-C exits 130 and SIGTERM 143, after the same clean stop."""
     setup_process()
     try:
-        return main(argv)
+        with sigterm_as_interrupt():
+            return main(argv)
     except SystemExit as exit_:  # argparse's own exits (errors, --help) keep their code
         return exit_.code if isinstance(exit_.code, int) else 1
+    except InterruptedByUser as err:  # a command's own account of what an interrupt left behind
+        print(f"{prog}: error: {err}", file=sys.stderr)
+        return TERMINATED_EXIT if isinstance(err.__context__, Terminated) else INTERRUPTED_EXIT
     except PomdpError as err:
         print(f"{prog}: error: {err}", file=sys.stderr)
         return err.exit_code
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as err:
+        terminated = isinstance(err, Terminated)
+        print(f"{prog}: {'terminated' if terminated else 'interrupted'}", file=sys.stderr)
+        return TERMINATED_EXIT if terminated else INTERRUPTED_EXIT
 
 
 def positive_int(text: str) -> int:

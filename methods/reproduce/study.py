@@ -11,6 +11,7 @@ An epoch is the trainer's: every frame once (as the last frame of a window) for 
 import functools
 import json
 import multiprocessing as mp
+import os
 import shlex
 import shutil
 import time
@@ -41,6 +42,7 @@ from policies.train.loop import train
 from pomdp_datasets.cliutil import setup_process
 from pomdp_datasets.errors import BadInputError, bad_choice
 from pomdp_datasets.manifest import Manifest
+from pomdp_datasets.processes import watch_parent
 from pomdp_datasets.store import LocalStore
 
 # task -> the start the study used and the default sizes (what fits this 2-core box; see the README).
@@ -264,7 +266,12 @@ def train_all(configs: Sequence[TrainConfig], store: LocalStore, jobs: int, prog
             train_with_eval(config, store, progress=progress)
         return
     work = functools.partial(_train_in_child, store_root=str(store.root))
-    with ProcessPoolExecutor(min(jobs, len(configs)), mp_context=mp.get_context("spawn")) as pool:
+    with ProcessPoolExecutor(
+        min(jobs, len(configs)),
+        mp_context=mp.get_context("spawn"),
+        initializer=watch_parent,
+        initargs=(os.getpid(),),
+    ) as pool:
         runs = [pool.submit(work, config) for config in configs]
         for run in tqdm(
             as_completed(runs), total=len(runs), unit="run", desc="training runs", disable=not progress
