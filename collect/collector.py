@@ -24,7 +24,7 @@ from pomdp_datasets.episode import EpisodeBatch
 from pomdp_datasets.errors import BadInputError, InterruptedByUser
 from pomdp_datasets.manifest import Manifest, package_version
 from pomdp_datasets.processes import watch_parent, worker_context
-from pomdp_datasets.refs import check_name
+from pomdp_datasets.refs import check_name, check_shard_name
 from pomdp_datasets.seeds import collection_seeds
 from pomdp_datasets.store import LocalStore
 from pomdp_datasets.v3_writer import V3Writer
@@ -127,7 +127,7 @@ def validate(request: CollectRequest) -> None:
                 f"bad --shard {index}/{count}; use I/N with 0 <= I < N and N <= --episodes "
                 f"({request.episodes})"
             )
-    check_name(request.dataset_name)
+    check_shard_name(check_name(request.dataset_name), request.shard)
 
 
 def chunk_bounds(episodes: int, workers: int) -> list[tuple[int, int]]:

@@ -11,6 +11,8 @@ VERSION_PATTERN = re.compile(r"^r([1-9][0-9]*)$")
 REPO_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*/[A-Za-z0-9][A-Za-z0-9._-]*$")
 HUB_PREFIX = "hub:"
 REF_FORMS = "NAME@rN, NAME (latest) or hub:ORG/REPO@rN"
+# What ``collect --shard I/N`` appends to a dataset name; no other dataset may end in it.
+SHARD_SUFFIX = re.compile(r"\.shard-([0-9]+)-of-([0-9]+)$")
 
 
 @dataclass(frozen=True)
@@ -58,6 +60,44 @@ def check_name(name: str) -> str:
         raise BadInputError(
             f"bad dataset name {name!r}; names use lowercase letters, digits, '.', '_' and '-', "
             "and start with a letter or digit"
+        )
+    return name
+
+
+def shard_name(base: str, index: int, count: int) -> str:
+    """The name of shard ``index`` of ``count`` of the collection ``base``: ``BASE.shard-I-of-N``."""
+    return f"{base}.shard-{index}-of-{count}"
+
+
+def split_shard_name(name: str) -> tuple[str, tuple[int, int] | None]:
+    """``(base, (index, count))`` for a name of the shard form, else ``(name, None)``."""
+    match = SHARD_SUFFIX.search(name)
+    if match is None:
+        return name, None
+    return name[: match.start()], (int(match.group(1)), int(match.group(2)))
+
+
+def check_shard_name(name: str, shard: tuple[int, int] | None = None) -> str:
+    """Return ``name`` unless it takes the shard form ``.shard-I-of-N`` without being that shard's name.
+
+    Shard names are reserved for shards, so that a dataset under such a name is always what
+    ``collect --shard I/N`` made and ``pomdp datasets merge`` can join.
+
+    Args:
+        name: The dataset name about to be published.
+        shard: ``(index, count)`` when the version is that shard of a collection; None otherwise.
+
+    Raises:
+        BadInputError: If ``name`` (or, for a shard, its base name) ends in ``.shard-I-of-N`` although the
+            version is not that shard.
+    """
+    base, found = split_shard_name(name)
+    own = shard is not None and found == tuple(shard)
+    chosen = base if own else name  # the part a user chose: a shard's base name, else the whole name
+    if split_shard_name(chosen)[1] is not None:
+        raise BadInputError(
+            f"dataset name {chosen!r} is reserved: names ending in .shard-I-of-N belong to the shards "
+            "collect --shard I/N makes; choose another name"
         )
     return name
 
