@@ -41,6 +41,7 @@ def add_parser(subparsers, help_text: str) -> None:
     merge = commands.add_parser("merge", help="join the shards of one collection (collect --shard I/N)")
     merge.add_argument("refs", nargs="+", help="every shard version, e.g. NAME.shard-0-of-2@r1 ...")
     merge.add_argument("--name", default=None, help="merged dataset name (default: the shards' base name)")
+    merge.add_argument("--quiet", action="store_true", help="no progress bar")
     add_store_argument(merge)
     merge.set_defaults(func=merge_datasets)
 
@@ -222,7 +223,13 @@ def diff_datasets(args) -> int:
 
 
 def merge_datasets(args) -> int:
-    manifest = merge_shards(LocalStore(args.store), args.refs, args.name, command=["pomdp", *args.argv])
+    manifest = merge_shards(
+        LocalStore(args.store),
+        args.refs,
+        args.name,
+        command=["pomdp", *args.argv],
+        progress=not args.quiet,
+    )
     print(
         f"{manifest.episodes} episodes, {manifest.frames} frames from {len(args.refs)} shards, "
         f"{manifest.content_hash}"

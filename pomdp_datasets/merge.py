@@ -2,73 +2,230 @@
 
 The shards' episodes are re-written in order through the same writer, so the merged version's files,
 and so its content hash, equal those of the same collection run in one process.
+
+Merging trusts nothing it can check: the shards must be the complete set 0..N-1 of one collection (the
+same task, start, expert and parameters, root seed, episode total, shard count, base name and code), and
+each shard must hold exactly its block of the collection's episodes and reset seeds. Anything else is
+refused before a byte is written.
 """
 
 import json
 import sys
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 
 import numpy as np
+from tqdm import tqdm
 
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.manifest import Manifest
+from pomdp_datasets.refs import check_name, check_shard_name, shard_name
+from pomdp_datasets.seeds import collection_seeds
 from pomdp_datasets.store import LocalStore
 from pomdp_datasets.v3_reader import read_episodes
 from pomdp_datasets.v3_writer import INFO_PATH, V3Writer
 
-MUST_AGREE = ("env", "env_id", "start", "expert", "expert_params", "seed", "lerobot_codebase_version")
+# Manifest fields every shard of one collection shares.
+MUST_AGREE = (
+    "env",
+    "env_id",
+    "start",
+    "expert",
+    "expert_params",
+    "seed",
+    "package_version",
+    "lerobot_codebase_version",
+)
+# Fields of a shard's ``extra["shard"]`` (written by collect) every shard of one collection shares.
+SHARD_MUST_AGREE = ("base_name", "episodes_total", "count")
+SHOWN_CHARS = 60  # a value longer than this is cut in a message, which stays one line
+
+
+@dataclass(frozen=True)
+class Shard:
+    """One shard version about to be merged.
+
+    Attributes:
+        ref: The ref it was given as.
+        manifest: Its manifest; ``extra["shard"]`` says which shard it is.
+    """
+
+    ref: str
+    manifest: Manifest
+
+    @property
+    def info(self) -> dict:
+        """What collect recorded of the shard: index, count, base_name, episodes_total, first_episode."""
+        return self.manifest.extra["shard"]
+
+    @property
+    def index(self) -> int:
+        """I of ``collect --shard I/N``."""
+        return self.info["index"]
+
+
+class NoMonitorBar(tqdm):
+    """A tqdm bar without tqdm's monitor thread, which would outlive the bar (and make the process
+    multi-threaded for the next collection's workers)."""
+
+    monitor_interval = 0
+
+
+def shard_bounds(episodes: int, index: int, count: int) -> tuple[int, int]:
+    """First and end episode of shard ``index`` of ``count``: the blocks ``collect --shard`` runs."""
+    return index * episodes // count, (index + 1) * episodes // count
 
 
 def merge_shards(
-    store: LocalStore, refs: list[str], name: str | None = None, command: list[str] | None = None
+    store: LocalStore,
+    refs: list[str],
+    name: str | None = None,
+    command: list[str] | None = None,
+    progress: bool = False,
 ) -> Manifest:
     """Publish the shards ``refs`` (all N of one collection, any order) as the next version of one dataset.
 
     Args:
         store: The store holding the shards; the merged version goes there too.
         refs: The shard versions.
-        name: The merged dataset's name; the shards' base name when None.
+        name: The merged dataset's name; the shards' base name when None. It may not take the shard
+            form ``.shard-I-of-N``.
         command: Recorded in the manifest.
+        progress: Show a tqdm bar over the merged episodes.
 
     Returns:
         The merged manifest.
 
     Raises:
-        BadInputError: If a ref is not a shard, the shards disagree on what was collected, or some
-            shard is missing or given twice.
+        BadInputError: If the name is bad or reserved for shards, a ref is not a shard, the shards come
+            from different collections, or some shard is missing, given twice or not the block of
+            episodes its index says; nothing is written then.
     """
-    manifests = [store.manifest(ref) for ref in refs]
-    for ref, manifest in zip(refs, manifests, strict=True):
-        if "shard" not in manifest.extra:
-            raise BadInputError(f"{ref} is not a shard (collect it with --shard I/N)")
-    first = manifests[0]
-    for field in MUST_AGREE:
-        values = {repr(getattr(m, field)) for m in manifests}
-        if len(values) > 1:
-            raise BadInputError(f"the shards disagree on {field}: {', '.join(sorted(values))}")
-    count = first.extra["shard"]["count"]
-    indices = sorted(m.extra["shard"]["index"] for m in manifests)
-    if indices != list(range(count)):
-        raise BadInputError(f"need shards 0..{count - 1} of {count} once each; got {indices}")
-    ordered = sorted(zip(manifests, refs, strict=True), key=lambda pair: pair[0].extra["shard"]["index"])
-    merged_name = name or first.extra["shard"]["base_name"]
+    if name is not None:
+        check_shard_name(check_name(name))  # the arguments before any shard is read
+    shards = check_shards(store, refs)
+    merged_name = name or check_shard_name(check_name(shards[0].info["base_name"]))
+    store.check_writable()
+    return _write_merged(store, shards, merged_name, command, progress)
+
+
+def check_shards(store: LocalStore, refs: list[str]) -> list[Shard]:
+    """The shards ``refs`` in index order, once checked to be the complete set of one collection.
+
+    Raises:
+        BadInputError: Naming the ref that is not a shard, the field and the two values two shards
+            disagree on, the index given twice, the indexes missing, or the shard whose episodes are not
+            its block of the collection.
+    """
+    shards = [Shard(ref, store.manifest(ref)) for ref in refs]
+    for shard in shards:
+        if "shard" not in shard.manifest.extra:
+            raise BadInputError(f"{shard.ref} is not a shard (collect it with --shard I/N)")
+    _check_one_collection(shards)
+    ordered = _check_complete(shards)
+    _check_seed_blocks(ordered)
+    return ordered
+
+
+def _check_one_collection(shards: list[Shard]) -> None:
+    first = shards[0]
+    for other in shards[1:]:
+        pairs = [(f, getattr(first.manifest, f), getattr(other.manifest, f)) for f in MUST_AGREE]
+        pairs += [(f, first.info.get(f), other.info.get(f)) for f in SHARD_MUST_AGREE]
+        if first.manifest.git_commit and other.manifest.git_commit:
+            pairs.append(("git_commit", first.manifest.git_commit, other.manifest.git_commit))
+        for field, mine, theirs in pairs:
+            if mine != theirs:
+                raise BadInputError(
+                    f"{first.ref} and {other.ref} are not shards of one collection: "
+                    f"{_difference(field, mine, theirs)}"
+                )
+
+
+def _difference(field: str, mine, theirs) -> str:
+    """``field A vs B`` in one short line; for two dicts, only their first differing key."""
+    if isinstance(mine, dict) and isinstance(theirs, dict):
+        key = next(k for k in sorted(set(mine) | set(theirs), key=str) if mine.get(k) != theirs.get(k))
+        field, mine, theirs = f"{field}[{key!r}]", mine.get(key), theirs.get(key)
+    return f"{field} {_short(mine)} vs {_short(theirs)}"
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= SHOWN_CHARS else text[: SHOWN_CHARS - 3] + "..."
+
+
+def _check_complete(shards: list[Shard]) -> list[Shard]:
+    """The shards in index order, each of 0..N-1 exactly once."""
+    count, base = shards[0].info["count"], shards[0].info["base_name"]
+    by_index: dict[int, Shard] = {}
+    for shard in shards:
+        if shard.index in by_index:
+            raise BadInputError(
+                f"shard {shard.index} of {count} is given twice: {by_index[shard.index].ref} and {shard.ref}"
+            )
+        by_index[shard.index] = shard
+    missing = [i for i in range(count) if i not in by_index]
+    if missing:
+        listed = ", ".join(map(str, missing))
+        raise BadInputError(
+            f"missing shard {listed} of {count} (first: {shard_name(base, missing[0], count)}); "
+            f"merge needs each of 0..{count - 1} once"
+        )
+    return [by_index[i] for i in range(count)]
+
+
+def _check_seed_blocks(ordered: list[Shard]) -> None:
+    """Each shard holds its block of the collection's episodes; its reset seeds, their block of the root
+    seed's stream, for all shards or (a collection given explicit reset seeds, which manifests do not
+    record) for none."""
+    first = ordered[0].manifest
+    total, count = ordered[0].info["episodes_total"], ordered[0].info["count"]
+    stream = collection_seeds(first.seed, total)
+    from_stream: list[Shard] = []
+    for shard in ordered:
+        start, end = shard_bounds(total, shard.index, count)
+        first_episode, episodes = shard.info.get("first_episode"), shard.manifest.episodes
+        seeds = len(shard.manifest.episode_seeds)
+        if (first_episode, episodes, seeds) != (start, end - start, end - start):
+            raise BadInputError(
+                f"{shard.ref} is not shard {shard.index} of {count} of {total} episodes, episodes "
+                f"{start}..{end - 1}: its manifest says first_episode {first_episode}, {episodes} episodes, "
+                f"{seeds} seeds"
+            )
+        if shard.manifest.episode_seeds == stream[start:end]:
+            from_stream.append(shard)
+    if from_stream and len(from_stream) < len(ordered):
+        odd = next(s for s in ordered if s not in from_stream)
+        raise BadInputError(
+            f"{odd.ref}'s episode seeds are not its block of seed {first.seed}'s stream, while "
+            f"{from_stream[0].ref}'s are: the shards were not collected with the same reset seeds"
+        )
+
+
+def _write_merged(
+    store: LocalStore, ordered: list[Shard], name: str, command: list[str] | None, progress: bool
+) -> Manifest:
+    """Re-write the checked shards' episodes in order and publish them as the next version of ``name``."""
     seeds: list[int] = []
     lengths: list[int] = []
     successes = 0
+    total = ordered[0].info["episodes_total"]
     with store.staging() as staged:
-        info = json.loads((store.path(ordered[0][1]) / INFO_PATH).read_text())
+        info = json.loads((store.path(ordered[0].ref) / INFO_PATH).read_text())
         writer = V3Writer(staged, info["features"], fps=info["fps"], robot_type=info["robot_type"])
-        for manifest, ref in ordered:
-            episodes = read_episodes(store.path(ref), manifest.episode_seeds)
-            writer.add(episodes)
-            seeds.extend(manifest.episode_seeds)
-            lengths.extend(len(ep) for ep in episodes)
-            successes += sum(ep.succeeded for ep in episodes)
+        with NoMonitorBar(total=total, unit="ep", desc=name, disable=not progress) as bar:
+            for shard in ordered:
+                episodes = read_episodes(store.path(shard.ref), shard.manifest.episode_seeds)
+                writer.add(episodes)
+                seeds.extend(shard.manifest.episode_seeds)
+                lengths.extend(len(ep) for ep in episodes)
+                successes += sum(ep.succeeded for ep in episodes)
+                bar.update(len(episodes))
         info = writer.finalize()
         merged = replace(
-            first,
-            name=merged_name,
+            ordered[0].manifest,
+            name=name,
             parent=None,
             episode_seeds=seeds,
             episodes=info["total_episodes"],
@@ -77,6 +234,6 @@ def merge_shards(
             mean_length=float(np.mean(lengths)),
             created=datetime.now(UTC).isoformat(timespec="seconds"),
             command=list(command if command is not None else sys.argv),
-            extra={"merged_from": [m.ref for m, _ in ordered]},
+            extra={"merged_from": [shard.manifest.ref for shard in ordered]},
         )
         return store.publish(staged, lambda version: replace(merged, version=version))
