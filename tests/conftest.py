@@ -6,12 +6,14 @@ import pytest
 from pomdp_datasets.allocator import keep_freed_memory
 from pomdp_datasets.episode import Episode
 from pomdp_datasets.store import STORE_ENV, LocalStore
+from tests.fixtures.leftovers import become_subreaper
 
-pytest_plugins = ["tests.fixtures.hub"]
+pytest_plugins = ["tests.fixtures.hub", "tests.fixtures.leftovers"]
 
 
 def pytest_configure(config):
     keep_freed_memory()  # what every command's entry does (pomdp_datasets.cliutil.setup_process)
+    become_subreaper()  # orphans of a test come back to this process, where the leftover check sees them
 
 
 @pytest.fixture(autouse=True)
