@@ -22,6 +22,7 @@ from pomdp_datasets import schema
 from pomdp_datasets.cliutil import Terminated
 from pomdp_datasets.episode import EpisodeBatch
 from pomdp_datasets.errors import BadInputError, InterruptedByUser
+from pomdp_datasets.limits import check_episodes, check_seed, check_workers
 from pomdp_datasets.manifest import Manifest, package_version
 from pomdp_datasets.processes import watch_parent, worker_context
 from pomdp_datasets.refs import check_name, check_shard_name
@@ -110,16 +111,13 @@ def validate(request: CollectRequest) -> None:
     get_task(request.env)
     check_start(request.env, request.start)
     make_expert(request.expert, request.env, **request.expert_params)
-    if request.episodes < 1:
-        raise BadInputError(f"bad --episodes {request.episodes!r}; it must be a whole number >= 1")
+    check_episodes("--episodes", request.episodes)
     if request.reset_seeds is not None and len(request.reset_seeds) != request.episodes:
         raise BadInputError(
             f"{len(request.reset_seeds)} reset seeds for {request.episodes} episodes; give one per episode"
         )
-    if request.workers < 1:
-        raise BadInputError(f"bad --workers {request.workers!r}; it must be a whole number >= 1")
-    if request.seed < 0:
-        raise BadInputError(f"bad --seed {request.seed!r}; it must be a whole number >= 0")
+    check_workers("--workers", request.workers)
+    check_seed("--seed", request.seed)
     if request.shard is not None:
         index, count = request.shard
         if not (1 <= count <= request.episodes and 0 <= index < count):

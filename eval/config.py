@@ -4,6 +4,7 @@ from dataclasses import dataclass
 
 from collect.envs import check_start
 from pomdp_datasets.errors import check_whole
+from pomdp_datasets.limits import check_workers
 from pomdp_datasets.paths import check_output_file
 
 from .rollout import resolve_seeds
@@ -40,7 +41,7 @@ class EvalConfig:
     def __post_init__(self) -> None:
         check_start(self.env, self.start)
         resolve_seeds(self.episodes, self.seed, None)
-        check_whole("--workers", self.workers, 1)
+        check_workers("--workers", self.workers)
         if self.batch_size is not None:
             check_whole("--batch-size", self.batch_size, 1)
         check_whole("--gif-episodes", self.gif_episodes, 1)

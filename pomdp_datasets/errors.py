@@ -30,14 +30,18 @@ def bad_choice(what: str, value: object, choices: Iterable[object]) -> BadInputE
     return BadInputError(f"unknown {what} {value!r}; valid choices: {listed}")
 
 
-def check_whole(name: str, value: object, low: int = 0) -> None:
-    """``value`` must be an int (not a bool) >= ``low``.
+def check_whole(name: str, value: object, low: int = 0, high: int | None = None) -> None:
+    """``value`` must be an int (not a bool) >= ``low`` (and <= ``high`` where given).
 
     Raises:
-        BadInputError: ``bad NAME VALUE; it must be a whole number >= LOW``.
+        BadInputError: ``bad NAME VALUE; it must be a whole number >= LOW`` (or ``in LOW..HIGH``).
     """
-    if not isinstance(value, int) or isinstance(value, bool) or value < low:
-        raise BadInputError(f"bad {name} {value!r}; it must be a whole number >= {low}")
+    is_int = isinstance(value, int) and not isinstance(value, bool)
+    if high is None:
+        if not is_int or value < low:
+            raise BadInputError(f"bad {name} {value!r}; it must be a whole number >= {low}")
+    elif not is_int or not low <= value <= high:
+        raise BadInputError(f"bad {name} {value!r}; it must be a whole number in {low}..{high:,}")
 
 
 class InterruptedByUser(PomdpError):

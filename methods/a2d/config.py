@@ -8,6 +8,7 @@ from collect.experts.a2d import DEFAULT_LOOK_STEPS
 from collect.experts.learnable_env import DEFAULT_MEMORY_CAP
 from policies.train.config import ENCODERS, TrainConfig
 from pomdp_datasets.errors import BadInputError, check_whole
+from pomdp_datasets.limits import check_episodes, check_workers
 from pomdp_datasets.paths import check_output_folder
 
 
@@ -93,8 +94,11 @@ class A2DConfig:
         check_start(self.env, self.start)
         for start in self.eval_starts:
             check_start(self.env, start)
-        for key in ("rounds", "episodes", "workers", "eval_episodes", "epochs", "memory_cap"):
+        for key in ("rounds", "epochs", "memory_cap"):
             check_whole(f"a2d {key}", getattr(self, key), 1)
+        check_episodes("a2d episodes", self.episodes)
+        check_episodes("a2d eval_episodes", self.eval_episodes)
+        check_workers("a2d workers", self.workers)
         if not self.temperatures or any(t < 0 for t in self.temperatures):
             raise BadInputError(f"bad a2d temperatures {self.temperatures!r}; give one or more values >= 0")
         if not 0 <= self.update_beta <= 1:
