@@ -114,6 +114,27 @@ CASES = {
         ["--json", "folder does not exist"],
     ),
     "ppo-out-is-a-file": ("pomdp", ["ppo", "--init", "none", "--out", A_FILE], 2, ["--out", "is a file"]),
+    # merge provenance
+    "merge-name-is-a-shard-name": (
+        "pomdp",
+        ["datasets", "merge", "demo@r1", "--name", "demo.shard-0-of-2"],
+        2,
+        ["'demo.shard-0-of-2'", "reserved"],
+    ),
+    "merge-bad-name": ("pomdp", ["datasets", "merge", "demo@r1", "--name", "Bad Name"], 2, ["'Bad Name'"]),
+    "merge-unknown-shard": ("pomdp", ["datasets", "merge", "demo.shard-1-of-2@r1"], 2, ["demo.shard-1-of-2"]),
+    "collect-name-is-a-shard-name": (
+        "collect",
+        [*M, "--name", "demo.shard-0-of-2"],
+        2,
+        ["'demo.shard-0-of-2'", "reserved"],
+    ),
+    "collect-shard-of-a-shard-name": (
+        "collect",
+        [*M, "--shard", "1/2", "--name", "demo.shard-0-of-2"],
+        2,
+        ["'demo.shard-0-of-2'", "reserved"],
+    ),
 }
 
 

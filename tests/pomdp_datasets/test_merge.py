@@ -7,6 +7,7 @@ import threading
 
 import pytest
 
+from collect import collector
 from collect.cli import main as collect_main
 from collect.collector import CollectRequest, collect
 from pomdp_cli import main as pomdp_main
@@ -19,6 +20,13 @@ from pomdp_datasets.store import LocalStore
 BASE = ["--env", "doorkey-8x8", "--episodes", "11", "--seed", "4", "--quiet"]
 # The collection the refusal tests start from: two shards of 4 Memory-S7 episodes.
 MIX = {"env": "memory-s7", "episodes": 4, "seed": 1, "name": "mix"}
+# Every collection here records this commit: others commit to the working tree while the tests run.
+COMMIT = "0" * 40
+
+
+@pytest.fixture(autouse=True)
+def fixed_commit(monkeypatch):
+    monkeypatch.setattr(collector, "_git_commit", lambda: COMMIT)
 
 
 def collected(capsys, *extra: str) -> str:
@@ -63,9 +71,13 @@ def mixed(tmp_path_factory) -> tuple[LocalStore, dict[str, str]]:
     """
     store = LocalStore(tmp_path_factory.mktemp("mixed"))
 
-    def shard(index: int, count: int = 2, **changes) -> str:
+    def shard(index: int, count: int = 2, commit: str = COMMIT, version: str | None = None, **changes) -> str:
         request = CollectRequest(**{**MIX, **changes}, shard=(index, count))
-        return collect(request, store, progress=False).ref
+        with pytest.MonkeyPatch.context() as patch:
+            patch.setattr(collector, "_git_commit", lambda: commit)
+            if version is not None:
+                patch.setattr(collector, "package_version", lambda: version)
+            return collect(request, store, progress=False).ref
 
     refs = {"0": shard(0), "1": shard(1)}
     refs |= {
@@ -78,6 +90,8 @@ def mixed(tmp_path_factory) -> tuple[LocalStore, dict[str, str]]:
         "count": shard(1, count=3),
         "base_name": shard(1, name="other"),
         "reset_seeds": shard(1, reset_seeds=(11, 12, 13, 14)),
+        "git_commit": shard(1, commit="1" * 40),
+        "package_version": shard(1, version="0.0.1"),
         "whole": collect(CollectRequest(**MIX), store, progress=False).ref,
         "copy_of_0": copy_version(store, refs["0"], "r90"),
         "misplaced": copy_version(store, refs["1"], "r91", first_episode=0),
@@ -99,6 +113,8 @@ REFUSALS = {
     "expert_params": (["expert_params", "expert"], ["expert_params['look_steps'] 2 vs"]),
     "count": (["0", "count"], ["count 2 vs 3", "mix.shard-1-of-3@r1"]),
     "base_name": (["0", "base_name"], ["base_name 'mix' vs 'other'", "other.shard-1-of-2@r1"]),
+    "git_commit": (["0", "git_commit"], ["git_commit '000", "vs '111"]),
+    "package_version": (["0", "package_version"], ["package_version", "vs '0.0.1'"]),
     "reset_seeds": (["0", "reset_seeds"], ["not its block of seed 1's stream", "mix.shard-0-of-2@r1's are"]),
     "missing": (["1"], ["missing shard 0 of 2", "mix.shard-0-of-2"]),
     "missing-of-many": (["count"], ["missing shard 0, 2 of 3"]),
@@ -199,8 +215,10 @@ def tqdm_monitors() -> list[threading.Thread]:
     return [t for t in threading.enumerate() if type(t).__name__ == "TMonitor"]
 
 
-def test_merge_shows_progress_unless_quiet(capsys, store):
-    refs = [collect(CollectRequest(**MIX, shard=(i, 2)), store, progress=False).ref for i in (1, 0)]
+def test_merge_shows_progress_unless_quiet(capsys, store, monkeypatch):
+    refs = [collect(CollectRequest(**MIX, shard=(1, 2)), store, progress=False).ref]
+    monkeypatch.setattr(collector, "_git_commit", lambda: None)  # one unknown commit is no mismatch
+    refs.append(collect(CollectRequest(**MIX, shard=(0, 2)), store, progress=False).ref)
     monitors = tqdm_monitors()
     assert pomdp_main(["datasets", "merge", *refs, "--name", "loud"]) == 0
     out, err = capsys.readouterr()
