@@ -37,6 +37,7 @@ each row's last non-pad step (lerobot-train's frame stack: ``observation_delta_i
 give ``(B, 1)`` when a batch goes through the preprocessor.
 """
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -133,73 +134,100 @@ def parse_batch(batch: dict[str, Tensor], fps: float | None = None, state: bool 
         ValueError: On a shape outside the contract, a row with no observation, or padding that is not
             contiguous.
     """
-    grid = torch.as_tensor(batch[GRID])
+    grid = _parse_grid(batch[GRID])
+    b, t = grid.shape[:2]
+    device = grid.device
+    direction = _time_major(batch[DIRECTION], b, t, DIRECTION)
+    pad = batch.get(GRID_IS_PAD)
+    pad = _time_major(pad, b, t, GRID_IS_PAD).bool() if pad is not None else None
+    shift, lengths = _row_spans(pad, b, t, device)
+    align = _aligner(shift)
+    grid, direction = align(grid.long()), align(direction.long())
+    target, target_mask, last_only = None, None, False
+    if ACTION in batch:
+        target, target_mask, last_only = _parse_targets(batch, lengths, t, align, device)
+    first_step = _first_step(batch, fps, lengths, device)
+    full_state = _parse_state(batch, b, t, align) if state else None
+    return StepBatch(grid, direction, lengths, first_step, shift, target, target_mask, last_only, full_state)
+
+
+def _parse_grid(grid: Tensor) -> Tensor:
+    """``observation.grid`` as (B, T, 7, 7, 3)."""
+    grid = torch.as_tensor(grid)
     if grid.dim() == 4:
         grid = grid.unsqueeze(1)  # (B, 7, 7, 3) -> (B, 1, 7, 7, 3)
     if grid.dim() != 5 or tuple(grid.shape[2:]) != VIEW_SHAPE:
         raise ValueError(f"{GRID} must be (B, 7, 7, 3) or (B, T, 7, 7, 3); got {tuple(grid.shape)}")
-    b, t = grid.shape[:2]
-    direction = _time_major(batch[DIRECTION], b, t, DIRECTION)
-    pad = batch.get(GRID_IS_PAD)
-    pad = _time_major(pad, b, t, GRID_IS_PAD).bool() if pad is not None else None
+    return grid
 
-    device = grid.device
-    steps = torch.arange(t, device=device)
+
+def _row_spans(pad: Tensor | None, b: int, t: int, device: torch.device) -> tuple[Tensor, Tensor]:
+    """Each row's leading pad steps (``shift``) and non-pad steps (``lengths``), both (B,), from ``pad``
+    (B, T) bool or None (no padding)."""
     if pad is None:
         shift = torch.zeros(b, dtype=torch.long, device=device)
-        lengths = torch.full((b,), t, dtype=torch.long, device=device)
-    else:
-        valid = ~pad
-        lengths = valid.sum(1)
-        if not bool((lengths > 0).all()):
-            raise ValueError(f"every row needs at least one non-pad step; got lengths {lengths.tolist()}")
-        shift = valid.int().argmax(1)  # first non-pad step
-        contiguous = (steps[None, :] >= shift[:, None]) & (steps[None, :] < (shift + lengths)[:, None])
-        if not torch.equal(contiguous, valid):
-            raise ValueError(
-                f"{GRID_IS_PAD} must pad only before and after a row's steps; got {pad.tolist()}"
-            )
+        return shift, torch.full((b,), t, dtype=torch.long, device=device)
+    steps = torch.arange(t, device=device)
+    valid = ~pad
+    lengths = valid.sum(1)
+    if not bool((lengths > 0).all()):
+        raise ValueError(f"every row needs at least one non-pad step; got lengths {lengths.tolist()}")
+    shift = valid.int().argmax(1)  # first non-pad step
+    contiguous = (steps[None, :] >= shift[:, None]) & (steps[None, :] < (shift + lengths)[:, None])
+    if not torch.equal(contiguous, valid):
+        raise ValueError(f"{GRID_IS_PAD} must pad only before and after a row's steps; got {pad.tolist()}")
+    return shift, lengths
 
-    aligned = bool(shift.any())
 
-    def align(x: Tensor) -> Tensor:
-        return _roll_rows(x, shift) if aligned else x
+def _aligner(shift: Tensor) -> Callable[[Tensor], Tensor]:
+    """Left-aligns a (B, T, ...) tensor's rows by ``shift``; the identity when no row is shifted."""
+    if not bool(shift.any()):
+        return lambda x: x
+    return lambda x: _roll_rows(x, shift)
 
-    grid, direction = align(grid.long()), align(direction.long())
 
-    target, target_mask, last_only = None, None, False
-    if ACTION in batch:
-        action = torch.as_tensor(batch[ACTION]).to(device)
-        if action.dim() == 3 and action.shape[-1] == 1:
-            action = action.squeeze(-1)  # (B, T, 1) -> (B, T)
-        if action.dim() == 1:
-            action = action.unsqueeze(1)  # (B,) -> (B, 1)
-        if action.dim() != 2 or action.shape[0] != b or action.shape[1] not in (1, t):
-            raise ValueError(f"{ACTION} must be (B,), (B, 1), (B, T) or (B, T, 1); got {tuple(action.shape)}")
-        valid = steps[None, :] < lengths[:, None]
-        if action.shape[1] == t and t > 1:
-            target = align(action.long())
-            action_pad = batch.get(ACTION_IS_PAD)
-            target_mask = valid
-            if action_pad is not None:
-                target_mask = valid & ~align(_time_major(action_pad, b, t, ACTION_IS_PAD).bool().to(device))
-        else:
-            last = (lengths - 1)[:, None]
-            target = torch.zeros(b, t, dtype=torch.long, device=device).scatter(1, last, action.long())
-            target_mask = steps[None, :] == last
-            last_only = True
+def _parse_targets(
+    batch: dict[str, Tensor], lengths: Tensor, t: int, align: Callable[[Tensor], Tensor], device: torch.device
+) -> tuple[Tensor, Tensor, bool]:
+    """``target`` (B, T), ``target_mask`` (B, T) and ``last_only`` of the batch's ``action``."""
+    b = lengths.shape[0]
+    action = _action_columns(batch[ACTION], b, t, device)
+    steps = torch.arange(t, device=device)
+    valid = steps[None, :] < lengths[:, None]
+    if action.shape[1] == t and t > 1:
+        action_pad = batch.get(ACTION_IS_PAD)
+        target_mask = valid
+        if action_pad is not None:
+            target_mask = valid & ~align(_time_major(action_pad, b, t, ACTION_IS_PAD).bool().to(device))
+        return align(action.long()), target_mask, False
+    last = (lengths - 1)[:, None]
+    target = torch.zeros(b, t, dtype=torch.long, device=device).scatter(1, last, action.long())
+    return target, steps[None, :] == last, True
 
-    first_step = torch.zeros(b, dtype=torch.long, device=device)
-    if fps is not None and TIMESTAMP in batch:
-        timestamp = torch.as_tensor(batch[TIMESTAMP]).to(device).reshape(b)
-        first_step = torch.round(timestamp.double() * fps).long() - (lengths - 1)
-        if not bool((first_step >= 0).all()):
-            raise ValueError(
-                f"{TIMESTAMP} * fps is earlier than the number of steps before it: {timestamp.tolist()}"
-            )
 
-    full_state = _parse_state(batch, b, t, align) if state else None
-    return StepBatch(grid, direction, lengths, first_step, shift, target, target_mask, last_only, full_state)
+def _action_columns(action: Tensor, b: int, t: int, device: torch.device) -> Tensor:
+    """``action`` as (B, 1) (one target per row) or (B, T) (one per step)."""
+    action = torch.as_tensor(action).to(device)
+    if action.dim() == 3 and action.shape[-1] == 1:
+        action = action.squeeze(-1)  # (B, T, 1) -> (B, T)
+    if action.dim() == 1:
+        action = action.unsqueeze(1)  # (B,) -> (B, 1)
+    if action.dim() != 2 or action.shape[0] != b or action.shape[1] not in (1, t):
+        raise ValueError(f"{ACTION} must be (B,), (B, 1), (B, T) or (B, T, 1); got {tuple(action.shape)}")
+    return action
+
+
+def _first_step(batch: dict[str, Tensor], fps: float | None, lengths: Tensor, device: torch.device) -> Tensor:
+    """(B,) the episode step index of each row's t = 0: from ``timestamp`` when ``fps`` is given, else 0."""
+    if fps is None or TIMESTAMP not in batch:
+        return torch.zeros(lengths.shape[0], dtype=torch.long, device=device)
+    timestamp = torch.as_tensor(batch[TIMESTAMP]).to(device).reshape(lengths.shape[0])
+    first_step = torch.round(timestamp.double() * fps).long() - (lengths - 1)
+    if not bool((first_step >= 0).all()):
+        raise ValueError(
+            f"{TIMESTAMP} * fps is earlier than the number of steps before it: {timestamp.tolist()}"
+        )
+    return first_step
 
 
 def _parse_state(batch: dict[str, Tensor], b: int, t: int, align) -> Tensor:
