@@ -193,66 +193,116 @@ def run_a2d(
     Raises:
         BadInputError: A bad configuration, or an ``out`` folder that already holds a run.
     """
-    out = Path(config.out)
-    if (out / ROUNDS_FILE).exists():
-        raise BadInputError(f"{out} already holds an a2d run ({ROUNDS_FILE}); pick another --out")
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps(asdict(config), indent=2) + "\n")
-    spec = get_task(config.env)
-    reward = load_reward(config.initial_reward, spec.size, config.memory_cap)
-    settings = {"gamma": config.gamma, "alpha": config.alpha, "wrong_reward": config.wrong_reward}
-    reward = LearnedReward.from_dict({**reward.to_dict(), **settings})
+    out = _open_run(config)
+    reward = _initial_reward(config)
     versions = store.versions(config.dataset_name) if config.dataset_name in store.names() else []
     parent = f"{config.dataset_name}@{versions[-1]}" if versions else None
     adapted_to = None
     records: list[dict] = []
     total_steps = 0
     for k in range(config.rounds):
-        began = time.perf_counter()
-        folder = out / f"round-{k}"
-        folder.mkdir(exist_ok=True)
-        reward_file = folder / "reward.json"
-        reward_file.write_text(reward.to_json())
-        expert_params = {
-            "reward": str(reward_file.resolve()),
-            "look_steps": config.look_steps,
-            "chooser": config.chooser,
-            "temperature": config.temperature(k),
-            "seed": config.seed,
-        }
         round_command = [*command, f"(round {k})"]
-        request = _round_request(config, k, expert_params, reward, parent, adapted_to)
-        manifest = collect(request, store, progress=progress, command=round_command)
-        collected = time.perf_counter()
-        result = _train_learner(config, store, manifest.ref, folder, progress, round_command)
-        trained = time.perf_counter()
-        policy = load_policy(result.final)
-        metrics, own = evaluate_learner(policy, config, reward, expert_params, k)
-        reward, update = update_reward(policy, config, reward, expert_params, k, own)
-        seconds = {
-            "collect": round(collected - began, 1),
-            "train": round(trained - collected, 1),
-            "eval_update": round(time.perf_counter() - trained, 1),
-        }
-        record = _round_record(config, k, manifest, result, metrics, update, reward, seconds, total_steps)
+        record, reward, adapted_to = _run_round(
+            config, store, k, reward, parent, adapted_to, total_steps, out, progress, round_command
+        )
         total_steps = record["env_steps"]["total_so_far"]
         records.append(record)
-        with (out / ROUNDS_FILE).open("a") as f:
-            f.write(json.dumps(record) + "\n")
-        if echo is not None:
-            echo(describe_round(record))
-        (out / f"round-{k + 1}").mkdir(exist_ok=True)
-        (out / f"round-{k + 1}" / "reward.json").write_text(reward.to_json())
-        parent = manifest.ref
-        adapted_to = {
-            "policy": str(result.final),
-            "trained_on": manifest.ref,
-            "content_hash": manifest.content_hash,
-            "success": {start: m["success_rate"] for start, m in metrics.items()},
-        }
-        if all(m["success_rate"] >= config.target for m in metrics.values()):
+        _log_round(out, k, record, reward, echo)
+        parent = record["dataset"]
+        if all(m["success_rate"] >= config.target for m in record["eval"].values()):
             break
     return records
+
+
+def _open_run(config: A2DConfig) -> Path:
+    """The run's ``out`` folder, made, with its ``config.json``.
+
+    Raises:
+        BadInputError: If it already holds a run.
+    """
+    out = Path(config.out)
+    if (out / ROUNDS_FILE).exists():
+        raise BadInputError(f"{out} already holds an a2d run ({ROUNDS_FILE}); pick another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(json.dumps(asdict(config), indent=2) + "\n")
+    return out
+
+
+def _initial_reward(config: A2DConfig) -> LearnedReward:
+    """``R_0``: ``initial_reward`` (or all zero) with the run's gamma, alpha and wrong-terminal reward."""
+    spec = get_task(config.env)
+    reward = load_reward(config.initial_reward, spec.size, config.memory_cap)
+    settings = {"gamma": config.gamma, "alpha": config.alpha, "wrong_reward": config.wrong_reward}
+    return LearnedReward.from_dict({**reward.to_dict(), **settings})
+
+
+def _run_round(
+    config: A2DConfig,
+    store: LocalStore,
+    k: int,
+    reward: LearnedReward,
+    parent: str | None,
+    adapted_to: dict | None,
+    steps_before: int,
+    out: Path,
+    progress: bool,
+    command: Sequence[str],
+) -> tuple[dict, LearnedReward, dict]:
+    """Round ``k``: collect on ``reward``, train, evaluate, update the reward.
+
+    Returns:
+        The round's record, ``R_{k+1}``, and what the next round's expert is adapted to.
+    """
+    began = time.perf_counter()
+    folder = out / f"round-{k}"
+    folder.mkdir(exist_ok=True)
+    expert_params = _expert_params(config, k, reward, folder)
+    request = _round_request(config, k, expert_params, reward, parent, adapted_to)
+    manifest = collect(request, store, progress=progress, command=command)
+    collected = time.perf_counter()
+    result = _train_learner(config, store, manifest.ref, folder, progress, command)
+    trained = time.perf_counter()
+    policy = load_policy(result.final)
+    metrics, own = evaluate_learner(policy, config, reward, expert_params, k)
+    reward, update = update_reward(policy, config, reward, expert_params, k, own)
+    seconds = {
+        "collect": round(collected - began, 1),
+        "train": round(trained - collected, 1),
+        "eval_update": round(time.perf_counter() - trained, 1),
+    }
+    record = _round_record(config, k, manifest, result, metrics, update, reward, seconds, steps_before)
+    adapted = {
+        "policy": str(result.final),
+        "trained_on": manifest.ref,
+        "content_hash": manifest.content_hash,
+        "success": {start: m["success_rate"] for start, m in metrics.items()},
+    }
+    return record, reward, adapted
+
+
+def _expert_params(config: A2DConfig, k: int, reward: LearnedReward, folder: Path) -> dict:
+    """Round ``k``'s a2d expert parameters, its reward written to ``folder/reward.json``."""
+    reward_file = folder / "reward.json"
+    reward_file.write_text(reward.to_json())
+    return {
+        "reward": str(reward_file.resolve()),
+        "look_steps": config.look_steps,
+        "chooser": config.chooser,
+        "temperature": config.temperature(k),
+        "seed": config.seed,
+    }
+
+
+def _log_round(
+    out: Path, k: int, record: dict, reward: LearnedReward, echo: Callable[[str], None] | None
+) -> None:
+    """Append the round's record to ``rounds.jsonl``, echo it, and write ``R_{k+1}`` for round ``k + 1``."""
+    with (out / ROUNDS_FILE).open("a") as f:
+        f.write(json.dumps(record) + "\n")
+    if echo is not None:
+        echo(describe_round(record))
+    (out / f"round-{k + 1}").mkdir(exist_ok=True)
+    (out / f"round-{k + 1}" / "reward.json").write_text(reward.to_json())
 
 
 def _round_request(
