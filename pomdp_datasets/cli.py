@@ -2,9 +2,11 @@
 
 import argparse
 import json
+import sys
 from dataclasses import asdict
 
 from pomdp_datasets import hub
+from pomdp_datasets.catalog import read_catalog, version_problem
 from pomdp_datasets.cliutil import add_store_argument
 from pomdp_datasets.manifest import IntegrityError
 from pomdp_datasets.merge import merge_shards
@@ -29,6 +31,7 @@ def add_parser(subparsers, help_text: str) -> None:
 
     verify = commands.add_parser("verify", help="re-hash a version against its manifest")
     verify.add_argument("ref", help="NAME@rN or NAME (latest)")
+    _quiet_argument(verify)
     add_store_argument(verify)
     verify.set_defaults(func=verify_dataset)
 
@@ -49,6 +52,7 @@ def add_parser(subparsers, help_text: str) -> None:
     push.add_argument("ref", help="NAME@rN or NAME (latest)")
     push.add_argument("--repo", required=True, help="Hub dataset repo, ORG/NAME")
     _hub_arguments(push)
+    _quiet_argument(push)
     add_store_argument(push)
     push.set_defaults(func=push_dataset)
 
@@ -57,6 +61,7 @@ def add_parser(subparsers, help_text: str) -> None:
     )
     pull.add_argument("ref", help="hub:ORG/NAME@rN (or hub:ORG/NAME for the newest)")
     _hub_arguments(pull)
+    _quiet_argument(pull)
     add_store_argument(pull)
     pull.set_defaults(func=pull_dataset)
 
@@ -66,41 +71,49 @@ def _hub_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--token", default=None, help="Hub token (default $HF_TOKEN or the saved login)")
 
 
+def _quiet_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
 def list_datasets(args) -> int:
+    """The store's datasets, one row each (its readable versions, the newest's manifest); a warning on
+    stderr for each version that cannot be read. Exit 0, or 1 when there are versions but none readable.
+    """
     if args.repo:
         return list_remote(args)
     store = LocalStore(args.store)
-    names = store.names()
-    if not names:
-        print(f"no datasets in {store.root}")
+    catalog = read_catalog(store)
+    for bad in catalog.unreadable:
+        _warn_unreadable(bad.ref, bad.why)
+    if not catalog.datasets:
+        if catalog.unreadable:
+            raise IntegrityError(f"no readable dataset versions in {store.root}")
+        missing = "" if store.root.exists() else " (the folder does not exist yet)"
+        print(f"no datasets in {store.root}{missing}")
         return 0
     rows = [("DATASET", "VERSIONS", "LATEST", "ENV", "START", "EXPERT", "EPISODES", "FRAMES", "SUCCESS")]
-    for name in names:
-        versions = store.versions(name)
-        m = store.manifest(f"{name}@{versions[-1]}")
-        rows.append(
-            (
-                name,
-                ",".join(versions),
-                m.version,
-                m.env,
-                m.start,
-                m.expert,
-                str(m.episodes),
-                str(m.frames),
-                f"{m.success_rate:.1%}",
-            )
-        )
+    for name, manifests in catalog.datasets.items():
+        m = manifests[-1]
+        versions = ",".join(v.version for v in manifests)
+        counts = (str(m.episodes), str(m.frames), f"{m.success_rate:.1%}")
+        rows.append((name, versions, m.version, m.env, m.start, m.expert, *counts))
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
     for row in rows:
         print("  ".join(cell.ljust(width) for cell, width in zip(row, widths, strict=True)).rstrip())
     return 0
 
 
+def _warn_unreadable(ref: str, why: str) -> None:
+    print(f"warning: {ref}: {why}; run pomdp datasets verify {ref}", file=sys.stderr)
+
+
 def show_dataset(args) -> int:
     store = LocalStore(args.store)
     root = store.path(args.ref)
     manifest = store.manifest(args.ref)
+    problem = version_problem(root)
+    if problem is not None:
+        _warn_unreadable(manifest.ref, problem)
     if args.json:
         print(json.dumps({**asdict(manifest), "ref": manifest.ref, "root": str(root)}, indent=2))
         return 0
@@ -134,13 +147,14 @@ def show_dataset(args) -> int:
 
 def verify_dataset(args) -> int:
     store = LocalStore(args.store)
+    problems = store.verify(args.ref, progress=not args.quiet)  # first: it names a missing manifest
     ref = store.resolve(args.ref)
-    problems = store.verify(ref)
     if problems:
         for problem in problems:
             print(f"{ref}: {problem}")
         raise IntegrityError(f"{ref} does not match its manifest ({len(problems)} problem(s))")
-    print(f"{ref}: ok, {len(store.manifest(ref).files)} files match {store.manifest(ref).content_hash}")
+    manifest = store.manifest(ref)
+    print(f"{ref}: ok, {len(manifest.files)} files match {manifest.content_hash}")
     return 0
 
 
@@ -157,7 +171,8 @@ def list_remote(args) -> int:
 
 
 def push_dataset(args) -> int:
-    result = hub.push(LocalStore(args.store), args.ref, args.repo, args.endpoint, args.token)
+    store = LocalStore(args.store)
+    result = hub.push(store, args.ref, args.repo, args.endpoint, args.token, progress=not args.quiet)
     where = f"hub:{result.repo_id}@{result.version}"
     if result.status == "already there":
         print(
@@ -172,7 +187,7 @@ def push_dataset(args) -> int:
 
 def pull_dataset(args) -> int:
     store = LocalStore(args.store)
-    manifest = hub.pull(store, args.ref, args.endpoint, args.token)
+    manifest = hub.pull(store, args.ref, args.endpoint, args.token, progress=not args.quiet)
     print(f"{args.ref}: {manifest.episodes} episodes, {manifest.content_hash}, verified")
     print(f"root {store.path(manifest.ref)}")
     print(manifest.ref)

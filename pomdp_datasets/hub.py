@@ -10,6 +10,7 @@ versions already in the store or the Hub cache load; anything else is an error, 
 """
 
 import contextlib
+import importlib
 import shutil
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
@@ -28,10 +29,13 @@ from huggingface_hub.errors import (
     RepositoryNotFoundError,
     RevisionNotFoundError,
 )
+from huggingface_hub.utils import disable_progress_bars
+from huggingface_hub.utils import tqdm as hf_tqdm
 
 from pomdp_datasets.card import render_dataset_card
 from pomdp_datasets.errors import BadInputError, PomdpError
 from pomdp_datasets.manifest import MANIFEST_FILE, IntegrityError, Manifest, read_manifest, verify_folder
+from pomdp_datasets.progress import library_bars
 from pomdp_datasets.refs import REPO_PATTERN, DatasetRef, check_name, version_number
 from pomdp_datasets.schema import CODEBASE_VERSION
 from pomdp_datasets.store import LocalStore
@@ -104,6 +108,26 @@ def _scrub(err: Exception, token: str | None) -> str:
     return text.replace(token, "***") if token else text
 
 
+@contextlib.contextmanager
+def hub_bars(enabled: bool) -> Iterator[None]:
+    """huggingface_hub's own bars (uploads, small downloads) shown as it decides, or hidden, for the block;
+    never with tqdm's monitor thread. Its settings are put back after: nothing outlives the call."""
+    states = importlib.import_module("huggingface_hub.utils.tqdm").progress_bar_states
+    saved_states, saved_interval = dict(states), vars(hf_tqdm).get("monitor_interval")
+    hf_tqdm.monitor_interval = 0
+    try:
+        if not enabled:
+            disable_progress_bars()
+        yield
+    finally:
+        states.clear()
+        states.update(saved_states)
+        if saved_interval is None:
+            del hf_tqdm.monitor_interval
+        else:
+            hf_tqdm.monitor_interval = saved_interval
+
+
 def remote_versions(
     repo_id: str, endpoint: str | None = None, token: str | None = None
 ) -> list[RemoteVersion]:
@@ -145,8 +169,13 @@ def push(
     repo_id: str,
     endpoint: str | None = None,
     token: str | None = None,
+    progress: bool = False,
 ) -> PushResult:
     """Upload one local version as a commit tagged with its version; move ``v3.0`` if it is the newest.
+
+    Args:
+        progress: Show bars on stderr: the local version's hashing, and huggingface_hub's own upload bars
+            (files it sends inline in the commit have none).
 
     Raises:
         IntegrityError: If the local version does not verify (nothing is uploaded).
@@ -154,11 +183,16 @@ def push(
     """
     check_repo_id(repo_id)
     ref = store.resolve(ref)
-    folder = store.path(ref)
-    manifest = store.manifest(ref)
-    problems = verify_folder(folder, manifest)
+    problems = store.verify(ref, progress=progress)
     if problems:
         raise IntegrityError(f"{ref} does not match its manifest, refusing to push: {'; '.join(problems)}")
+    with hub_bars(progress):
+        return _push_verified(store.path(ref), store.manifest(ref), repo_id, endpoint, token)
+
+
+def _push_verified(folder: Path, manifest: Manifest, repo_id: str, endpoint, token) -> PushResult:
+    """The push itself, of a version that verified: commit, tag, move ``v3.0`` (retried on a race)."""
+    ref = manifest.ref
     api = HfApi(endpoint=endpoint, token=token)
     what = f"push {ref} to hub:{repo_id}"
     with hub_errors(what, endpoint, token):
@@ -243,11 +277,13 @@ def pull(
     ref: DatasetRef | str,
     endpoint: str | None = None,
     token: str | None = None,
+    progress: bool = False,
 ) -> Manifest:
     """Fetch exactly ``hub:ORG/REPO@rN``, verify every file, register it in the local store.
 
     A version already in the store is returned without network access. ``hub:ORG/REPO`` alone means the
-    newest version on the Hub (online only).
+    newest version on the Hub (online only). ``progress`` shows the download's bars and the hashing's
+    on stderr.
 
     Raises:
         BadInputError: For a malformed ref, an unknown repo or version.
@@ -260,22 +296,24 @@ def pull(
     if not ref.hub:
         raise BadInputError(f"{ref} is not a Hub ref; use hub:ORG/REPO@rN")
     repo_id = check_repo_id(ref.name)
-    version = ref.version or _latest_remote(repo_id, endpoint, token)
-    name = local_name(repo_id)
-    if version in store.versions(name):
-        return store.manifest(f"{name}@{version}")
-    with hub_errors(f"pull hub:{repo_id}@{version}", endpoint, token):
-        snapshot = Path(
-            hf_snapshot_download(
-                repo_id,
-                repo_type=REPO_TYPE,
-                revision=version,
-                endpoint=endpoint,
-                token=token,
-                local_files_only=is_offline(),
+    with hub_bars(progress):
+        version = ref.version or _latest_remote(repo_id, endpoint, token)
+        name = local_name(repo_id)
+        if version in store.versions(name):
+            return store.manifest(f"{name}@{version}")
+        with hub_errors(f"pull hub:{repo_id}@{version}", endpoint, token), library_bars(progress) as bars:
+            snapshot = Path(
+                hf_snapshot_download(
+                    repo_id,
+                    repo_type=REPO_TYPE,
+                    revision=version,
+                    endpoint=endpoint,
+                    token=token,
+                    local_files_only=is_offline(),
+                    tqdm_class=bars,
+                )
             )
-        )
-    return _register(store, snapshot, repo_id, version, name)
+    return _register(store, snapshot, repo_id, version, name, progress)
 
 
 def _latest_remote(repo_id: str, endpoint: str | None, token: str | None) -> str:
@@ -287,12 +325,15 @@ def _latest_remote(repo_id: str, endpoint: str | None, token: str | None) -> str
     return versions[-1].version
 
 
-def _register(store: LocalStore, snapshot: Path, repo_id: str, version: str, name: str) -> Manifest:
+def _register(
+    store: LocalStore, snapshot: Path, repo_id: str, version: str, name: str, progress: bool
+) -> Manifest:
     manifest = read_manifest(snapshot)
     where = f"hub:{repo_id}@{version}"
     if manifest.version != version:
         raise IntegrityError(f"{where}: its manifest says version {manifest.version!r}")
-    problems = verify_folder(snapshot, manifest)
+    # data/ and meta/ only: the snapshot also holds the card and .gitattributes, which are not copied.
+    problems = verify_folder(snapshot, manifest, progress=progress)
     if problems:
         raise IntegrityError(f"{where}: downloaded files do not match the manifest: {'; '.join(problems)}")
     store.check_writable()

@@ -7,11 +7,13 @@ same seed and parameters give the same hash whenever and wherever they are colle
 import hashlib
 import json
 import os
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from importlib import metadata
 from pathlib import Path
 
 from pomdp_datasets.errors import PomdpError
+from pomdp_datasets.progress import bar as progress_bar
 
 MANIFEST_FILE = "manifest.json"
 HASHED_FOLDERS = ("data", "meta")
@@ -94,18 +96,24 @@ def read_manifest(folder: Path) -> Manifest:
     """
     path = Path(folder) / MANIFEST_FILE
     try:
-        return Manifest.from_dict(json.loads(path.read_text()))
+        data = json.loads(path.read_bytes())
+        if not isinstance(data, dict):
+            raise TypeError(f"a JSON {type(data).__name__}, not an object")
+        return Manifest.from_dict(data)
     except FileNotFoundError as err:
         raise IntegrityError(f"missing manifest: {path}") from err
-    except (json.JSONDecodeError, TypeError) as err:
-        raise IntegrityError(f"unreadable manifest {path}: {err}") from err
+    except (OSError, ValueError, TypeError) as err:  # ValueError: bad JSON or UTF-8
+        raise IntegrityError(f"unreadable manifest {path}: {getattr(err, 'strerror', None) or err}") from err
 
 
-def sha256_file(path: Path, block: int = 1 << 20) -> str:
+def sha256_file(path: Path, block: int = 1 << 20, on_read: Callable[[int], object] | None = None) -> str:
+    """The file's sha256 in hex; ``on_read`` is called with the size of each block read (a bar's update)."""
     digest = hashlib.sha256()
     with open(path, "rb") as handle:
         while chunk := handle.read(block):
             digest.update(chunk)
+            if on_read is not None:
+                on_read(len(chunk))
     return digest.hexdigest()
 
 
@@ -114,6 +122,13 @@ def dataset_files(folder: Path) -> list[str]:
     folder = Path(folder)
     paths = [p for name in HASHED_FOLDERS for p in (folder / name).rglob("*") if p.is_file()]
     return sorted(p.relative_to(folder).as_posix() for p in paths)
+
+
+def folder_files(folder: Path) -> list[str]:
+    """Relative POSIX paths of every file (or link) anywhere in a folder but its ``manifest.json``, sorted."""
+    folder = Path(folder)
+    paths = [p for p in folder.rglob("*") if not p.is_dir()]
+    return sorted(rel for rel in (p.relative_to(folder).as_posix() for p in paths) if rel != MANIFEST_FILE)
 
 
 def hash_files(folder: Path) -> dict[str, dict]:
@@ -131,26 +146,54 @@ def content_hash(files: dict[str, dict]) -> str:
     return "sha256:" + hashlib.sha256(lines.encode()).hexdigest()
 
 
-def verify_folder(folder: Path, manifest: Manifest | None = None) -> list[str]:
+def verify_folder(
+    folder: Path, manifest: Manifest | None = None, *, every_file: bool = False, progress: bool = False
+) -> list[str]:
     """Re-hash a dataset folder against its manifest.
+
+    Args:
+        folder: The dataset folder.
+        manifest: Its manifest; read from ``folder`` when None.
+        every_file: Report a file anywhere in the folder that the manifest does not list (a published
+            version holds nothing else); False looks in ``data/`` and ``meta/`` only (a Hub snapshot
+            also holds the card and ``.gitattributes``).
+        progress: Show a bar, in bytes, of the hashing on stderr.
 
     Returns:
         One problem per line (``missing``, ``modified``, ``unexpected`` file, or a content hash that
         does not match its files); empty when the folder is intact.
+
+    Raises:
+        IntegrityError: If ``manifest`` is None and the folder's manifest is missing or unreadable.
     """
     folder = Path(folder)
     manifest = manifest or read_manifest(folder)
     problems = []
     if content_hash(manifest.files) != manifest.content_hash:
         problems.append(f"manifest: content hash {manifest.content_hash} does not match its file list")
-    present = set(dataset_files(folder))
-    for rel, expected in sorted(manifest.files.items()):
-        if rel not in present:
-            problems.append(f"missing: {rel}")
-        elif sha256_file(folder / rel) != expected["sha256"]:
-            problems.append(f"modified: {rel} (sha256 differs from the manifest)")
+    present = set(folder_files(folder) if every_file else dataset_files(folder))
+    total = sum(_size(folder / rel) for rel in manifest.files if rel in present)
+    with progress_bar(total, "B", f"verify {manifest.ref}", progress) as hashing:
+        for rel, expected in sorted(manifest.files.items()):
+            if rel not in present:
+                problems.append(f"missing: {rel}")
+                continue
+            try:
+                digest = sha256_file(folder / rel, on_read=hashing.update)
+            except OSError as err:
+                problems.append(f"unreadable: {rel} ({err.strerror or err})")
+                continue
+            if digest != expected["sha256"]:
+                problems.append(f"modified: {rel} (sha256 differs from the manifest)")
     problems.extend(f"unexpected: {rel}" for rel in sorted(present - set(manifest.files)))
     return problems
+
+
+def _size(path: Path) -> int:
+    try:
+        return path.stat().st_size
+    except OSError:
+        return 0  # a dangling link: reported as unreadable when it is hashed
 
 
 def write_file_synced(path: Path, data: bytes) -> None:

@@ -126,9 +126,29 @@ class LocalStore:
     def manifest(self, ref: DatasetRef | str) -> Manifest:
         return read_manifest(self.path(ref))
 
-    def verify(self, ref: DatasetRef | str) -> list[str]:
-        """Problems found re-hashing a version against its manifest (empty when intact)."""
-        return verify_folder(self.path(ref))
+    def verify(self, ref: DatasetRef | str, progress: bool = False) -> list[str]:
+        """Problems found re-hashing a version against its manifest (empty when intact): every file that
+        is missing, modified, unreadable, or anywhere in the version's folder without being listed.
+
+        Args:
+            ref: The version, ``NAME@rN`` or ``NAME`` (latest).
+            progress: Show a bar of the hashing on stderr.
+
+        Raises:
+            BadInputError: If the reference names nothing in this store.
+            IntegrityError: If the version's manifest is missing (its folder is there) or unreadable.
+        """
+        self._check_manifest_present(ref)
+        return verify_folder(self.path(ref), every_file=True, progress=progress)
+
+    def _check_manifest_present(self, ref: DatasetRef | str) -> None:
+        """A version folder without its manifest is not listed as a version: say so, not "no version"."""
+        ref = parse_ref(ref) if isinstance(ref, str) else ref
+        if ref.hub or ref.version is None:
+            return
+        folder = self.root / ref.name / ref.version
+        if folder.is_dir() and not (folder / MANIFEST_FILE).is_file():
+            raise IntegrityError(f"missing manifest: {folder / MANIFEST_FILE}")
 
     @contextlib.contextmanager
     def staging(self) -> Iterator[Path]:

@@ -1,8 +1,11 @@
 """Push, pull and load exact versions through the real huggingface_hub client and a local Hub over HTTP."""
 
 import os
+import threading
 
 import pytest
+from huggingface_hub.utils import are_progress_bars_disabled
+from huggingface_hub.utils import tqdm as hf_tqdm
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from collect.collector import CollectRequest, collect
@@ -205,3 +208,32 @@ def test_two_concurrent_pushes_of_one_version_leave_one_clean_tag(store, hub_env
     assert versions[0].manifest.content_hash == store.manifest("demo@r1").content_hash
     pulled = hub.pull(LocalStore(store.root.parent / "fresh"), f"hub:{REPO}@r1")
     assert pulled.content_hash == store.manifest("demo@r1").content_hash
+
+
+def monitor_threads() -> list:
+    return [t for t in threading.enumerate() if type(t).__name__ == "TMonitor"]
+
+
+def test_push_and_pull_show_bars_on_stderr_unless_quiet(store, hub_env, capsys, tmp_path):
+    make_version(store, 3, seed=0)
+    make_version(store, 4, seed=1)
+    monitors = monitor_threads()
+    assert pomdp_main(["datasets", "push", "demo@r1", "--repo", REPO]) == 0
+    err = capsys.readouterr().err
+    assert "verify demo@r1" in err and "100%" in err
+    assert pomdp_main(["datasets", "push", "demo@r2", "--repo", REPO, "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
+
+    pull = ["datasets", "pull", f"hub:{REPO}@r1", "--store"]
+    assert pomdp_main([*pull, str(tmp_path / "shown")]) == 0
+    out, err = capsys.readouterr()
+    assert out.strip().endswith("hub--pomdp--memory-demo@r1")
+    assert "Fetching" in err and "verify demo@r1" in err and "100%" in err  # download, then hashing
+    assert pomdp_main([*pull, str(tmp_path / "quiet"), "--quiet"]) == 0
+    out, err = capsys.readouterr()
+    assert out.strip().endswith("hub--pomdp--memory-demo@r1") and err == ""
+
+    # huggingface_hub's own settings are as they were, and no bar started tqdm's monitor thread.
+    assert not are_progress_bars_disabled() and hf_tqdm.monitor_interval == 10
+    assert "monitor_interval" not in vars(hf_tqdm)
+    assert monitor_threads() == monitors

@@ -6,9 +6,10 @@ import threading
 
 import pytest
 
+from pomdp_cli import main as pomdp_main
 from pomdp_datasets import schema
 from pomdp_datasets.errors import BadInputError, PomdpError
-from pomdp_datasets.manifest import Manifest, verify_folder
+from pomdp_datasets.manifest import IntegrityError, Manifest, verify_folder
 from pomdp_datasets.store import STAGING, LocalStore
 from pomdp_datasets.v3_writer import V3Writer
 from tests.fixtures.publish import publish_episodes
@@ -105,3 +106,113 @@ def test_unwritable_store_is_a_bad_input_naming_the_path(tmp_path):
     with pytest.raises(BadInputError, match="cannot be written") as err:
         LocalStore(blocker / "store").check_writable()
     assert str(blocker / "store") in str(err.value)
+
+
+def writable(folder) -> None:
+    """Undo a published version's read-only files, to damage them."""
+    for path in folder.rglob("*"):
+        if path.is_file():
+            os.chmod(path, 0o644)
+
+
+@pytest.mark.parametrize("extra", ["notes.txt", "data/chunk-000/more.parquet", "cache/x/y.bin"])
+def test_verify_reports_an_extra_file_anywhere_in_the_version_with_the_integrity_code(
+    store, make_episode, capsys, extra
+):
+    manifest = publish(store, make_episode(3))
+    target = store.path(manifest.ref) / extra
+    target.parent.mkdir(parents=True, exist_ok=True)
+    target.write_text("not in the manifest")
+    assert store.verify(manifest.ref) == [f"unexpected: {extra}"]
+    assert pomdp_main(["datasets", "verify", manifest.ref, "--quiet"]) == IntegrityError.exit_code == 1
+    out, err = capsys.readouterr()
+    assert f"demo@r1: unexpected: {extra}" in out
+    assert err.strip() == "pomdp: error: demo@r1 does not match its manifest (1 problem(s))"
+
+
+def test_verify_shows_a_hashing_bar_on_stderr_unless_quiet(store, make_episode, capsys):
+    publish(store, make_episode(3))
+    monitors = [t for t in threading.enumerate() if type(t).__name__ == "TMonitor"]
+    assert pomdp_main(["datasets", "verify", "demo@r1"]) == 0
+    out, err = capsys.readouterr()
+    assert out.startswith("demo@r1: ok, ") and "verify demo@r1" in err and "100%" in err
+    assert pomdp_main(["datasets", "verify", "demo@r1", "--quiet"]) == 0
+    out, err = capsys.readouterr()
+    assert out.startswith("demo@r1: ok, ") and err == ""
+    assert [t for t in threading.enumerate() if type(t).__name__ == "TMonitor"] == monitors
+
+
+def break_manifest(folder) -> None:
+    raw = (folder / "manifest.json").read_bytes()
+    (folder / "manifest.json").write_bytes(raw[: len(raw) // 2])
+
+
+def drop_info(folder) -> None:
+    (folder / "meta/info.json").unlink()
+
+
+def drop_manifest(folder) -> None:
+    (folder / "manifest.json").unlink()
+
+
+BROKEN = {
+    "truncated-manifest": (break_manifest, "manifest.json is truncated or not a manifest"),
+    "missing-info": (drop_info, "no meta/info.json"),
+    "missing-manifest": (drop_manifest, "no manifest.json"),
+}
+
+
+def test_list_warns_about_each_unreadable_version_and_lists_the_rest(store, make_episode, capsys):
+    for seed in range(4):
+        publish(store, make_episode(3 + seed, seed=seed))
+    publish(store, make_episode(3), name="other")
+    for version, (damage, _) in zip(("r2", "r3", "r4"), BROKEN.values(), strict=True):
+        writable(store.root / "demo" / version)
+        damage(store.root / "demo" / version)
+    assert pomdp_main(["datasets", "list"]) == 0
+    out, err = capsys.readouterr()
+    rows = {line.split()[0]: line.split() for line in out.splitlines()[1:]}
+    assert rows["demo"][1:3] == ["r1", "r1"] and rows["demo"][7] == "3"  # r1: 3 frames
+    assert rows["other"][1] == "r1"
+    warnings = err.strip().splitlines()
+    assert len(warnings) == 3 and "Traceback" not in err
+    for line, version, (_, why) in zip(warnings, ("r2", "r3", "r4"), BROKEN.values(), strict=True):
+        assert line.startswith(f"warning: demo@{version}: {why}")
+        assert line.endswith(f"; run pomdp datasets verify demo@{version}")
+
+
+@pytest.mark.parametrize("case", list(BROKEN), ids=list(BROKEN))
+def test_an_unreadable_version_is_one_clean_line_in_verify_and_show(store, make_episode, capsys, case):
+    publish(store, make_episode(3))
+    folder = store.root / "demo" / "r1"
+    writable(folder)
+    damage, why = BROKEN[case]
+    damage(folder)
+    assert pomdp_main(["datasets", "verify", "demo@r1", "--quiet"]) == 1
+    out, err = capsys.readouterr()
+    expected = {"missing-info": "missing: meta/info.json", "missing-manifest": "missing manifest: "}
+    assert expected.get(case, "unreadable manifest") in out + err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    code = pomdp_main(["datasets", "show", "demo@r1"])
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    if case == "missing-info":  # the manifest still reads: shown, with the warning
+        assert code == 0 and "content hash" in out
+        assert err.startswith(f"warning: demo@r1: {why}; run pomdp datasets verify demo@r1")
+    else:
+        assert code in (1, 2) and err.startswith("pomdp: error: ")
+    assert pomdp_main(["datasets", "list"]) == 1  # versions there, none readable
+    out, err = capsys.readouterr()
+    assert err.splitlines()[0].startswith(f"warning: demo@r1: {why}")
+    assert err.splitlines()[-1] == f"pomdp: error: no readable dataset versions in {store.root}"
+
+
+def test_list_on_a_file_is_bad_input_and_a_missing_store_is_empty(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a store")
+    for path in (blocker, blocker / "store"):
+        assert pomdp_main(["datasets", "list", "--store", str(path)]) == 2
+        out, err = capsys.readouterr()
+        assert out == "" and err.startswith("pomdp: error: store path ") and len(err.splitlines()) == 1
+    assert pomdp_main(["datasets", "list", "--store", str(tmp_path / "new")]) == 0
+    assert capsys.readouterr().out == f"no datasets in {tmp_path / 'new'} (the folder does not exist yet)\n"

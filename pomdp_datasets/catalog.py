@@ -1,0 +1,88 @@
+"""What ``pomdp datasets list`` shows: every version in a store, the ones that cannot be read set apart.
+
+A version is read, not hashed, here: its ``manifest.json`` must parse and its ``meta/info.json`` (what
+LeRobot opens first) must be there and parse. ``pomdp datasets verify`` is the full check.
+"""
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.manifest import MANIFEST_FILE, IntegrityError, Manifest, read_manifest
+from pomdp_datasets.refs import VERSION_PATTERN
+from pomdp_datasets.store import LocalStore
+from pomdp_datasets.v3_writer import INFO_PATH
+
+
+@dataclass(frozen=True)
+class Unreadable:
+    """A version folder that cannot be used: ``ref`` is ``NAME@rN``, ``why`` one clause."""
+
+    ref: str
+    why: str
+
+
+@dataclass(frozen=True)
+class Catalog:
+    """A store's versions: ``datasets`` maps each name to its readable versions' manifests, oldest first
+    (names with none are left out); ``unreadable`` holds the others, in name and version order."""
+
+    datasets: dict[str, list[Manifest]]
+    unreadable: list[Unreadable]
+
+
+def version_problem(folder: Path) -> str | None:
+    """Why a version folder cannot be read (manifest or ``meta/info.json`` missing or unreadable), or None."""
+    folder = Path(folder)
+    if not (folder / MANIFEST_FILE).is_file():
+        return f"no {MANIFEST_FILE}"
+    try:
+        read_manifest(folder)
+    except IntegrityError as err:
+        return f"{MANIFEST_FILE} is truncated or not a manifest ({err.__cause__})"
+    if not (folder / INFO_PATH).is_file():
+        return f"no {INFO_PATH}"
+    try:
+        json.loads((folder / INFO_PATH).read_bytes())
+    except (OSError, ValueError) as err:
+        return f"{INFO_PATH} is unreadable ({getattr(err, 'strerror', None) or err})"
+    return None
+
+
+def read_catalog(store: LocalStore) -> Catalog:
+    """Every version folder of every dataset in ``store``; a store folder not there yet is empty.
+
+    Raises:
+        BadInputError: If the store path is not a folder, or cannot be read.
+    """
+    root = store.root
+    if not root.exists():
+        above = next((p for p in root.parents if p.exists()), None)
+        if above is not None and not above.is_dir():
+            raise BadInputError(f"store path {str(root)!r} cannot be a folder: {str(above)!r} is a file")
+        return Catalog({}, [])
+    if not root.is_dir():
+        raise BadInputError(f"store path {str(root)!r} is a file, not a store folder")
+    datasets: dict[str, list[Manifest]] = {}
+    unreadable: list[Unreadable] = []
+    try:
+        for folder in sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")):
+            for version in _version_folders(folder):
+                problem = version_problem(version)
+                if problem is None:
+                    datasets.setdefault(folder.name, []).append(read_manifest(version))
+                else:
+                    unreadable.append(Unreadable(f"{folder.name}@{version.name}", problem))
+    except OSError as err:
+        raise BadInputError(f"store path {str(root)!r} cannot be read: {err.strerror or err}") from err
+    return Catalog(datasets, unreadable)
+
+
+def _version_folders(dataset: Path) -> list[Path]:
+    """The ``rN`` folders of a dataset folder, oldest first."""
+    found = [(int(m.group(1)), p) for p in dataset.iterdir() if (m := VERSION_PATTERN.match(p.name))]
+    return [p for _, p in sorted(found) if p.is_dir()]
+
+
+__all__ = ["Catalog", "Unreadable", "read_catalog", "version_problem"]
