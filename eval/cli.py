@@ -11,10 +11,11 @@ FILES = {"json": (str, "FILE"), "gif": (str, "FILE")}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The options: :class:`~eval.config.EvalConfig`'s fields (generated)."""
+    """The options: :class:`~eval.config.EvalConfig`'s fields (generated), and --quiet."""
     from eval.config import EvalConfig
 
     add_config_arguments(parser, EvalConfig, parsers=FILES)
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def add_parser(subparsers, help_text: str) -> None:
@@ -40,6 +41,7 @@ def run_eval(args) -> int:
         seed=config.seed,
         workers=config.workers,
         batch_size=config.batch_size,
+        progress=not args.quiet,
     )
     width = max(len(label) for label, _ in result.summary_rows())
     for label, value in result.summary_rows():

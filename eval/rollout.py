@@ -33,6 +33,7 @@ from collect.envs import check_start, get_task, make_env
 from eval.metrics import EpisodeRecord, EvalResult, study_reward
 from pomdp_datasets.errors import BadInputError, check_whole
 from pomdp_datasets.processes import WatchedCall, worker_context
+from pomdp_datasets.progress import bar as progress_bar
 from pomdp_datasets.seeds import eval_seeds
 
 if TYPE_CHECKING:
@@ -180,6 +181,7 @@ def rollout(
     batch_size: int | None = None,
     render_mode: str | None = None,
     observer: Observer | None = None,
+    on_finished: Callable[[int], object] | None = None,
 ) -> list[EpisodeRecord]:
     """Run one episode per seed in lockstep batches (see the module docstring); inputs are not checked.
 
@@ -192,6 +194,8 @@ def rollout(
         batch_size: Envs per batch; default ``min(len(seeds), 16 * workers)``.
         render_mode: Passed to the envs (``"rgb_array"`` for an observer that renders).
         observer: Called after each reset and step (``workers=1`` only).
+        on_finished: Called with how many episodes have just ended, after each reset and step (a
+            progress bar's ``update``).
 
     Returns:
         One record per seed, in seed order.
@@ -199,37 +203,47 @@ def rollout(
     if observer is not None and workers != 1:
         raise ValueError("an observer needs the envs in this process: workers=1")
     seeds = [int(s) for s in seeds]
+    finished = on_finished or (lambda count: None)
     batch = min(len(seeds), batch_size or ENVS_PER_WORKER * workers)
     vec = make_vector_env(task, start, batch, workers, render_mode)
     records: list[EpisodeRecord] = []
     try:
-        envs = [env for shard in vec.envs for env in shard.envs] if isinstance(vec, SyncVectorEnv) else None
-        slots = vec.num_envs * vec.single_observation_space["direction"].shape[0]
         max_steps = _max_steps(task, start)
         memory = get_task(task).family == "memory"
         for first in range(0, len(seeds), batch):
             chunk = seeds[first : first + batch]
-            n = len(chunk)
-            obs, info = vec.reset(options={"seeds": chunk})
-            agent.reset(chunk)
-            done = _flat(info["done"], n)
-            if observer is not None:
-                observer(envs[:n], ~done)
-            while not done.all():
-                view = {key: _flat(value, n) for key, value in obs.items()}
-                actions = np.zeros(slots, np.int64)
-                actions[:n] = agent.act(view, envs[:n] if envs is not None else None, ~done)
-                obs, _, _, _, info = vec.step(actions.reshape(vec.action_space.shape))
-                stepped = ~done
-                done = _flat(info["done"], n)
-                if observer is not None:
-                    observer(envs[:n], stepped)
-            records.extend(
-                _records(chunk, {key: _flat(info[key], n) for key in INFO_KEYS}, max_steps, memory)
-            )
+            info = _run_batch(vec, agent, chunk, observer, finished)
+            records.extend(_records(chunk, info, max_steps, memory))
     finally:
         vec.close()
     return records
+
+
+def _run_batch(
+    vec: VectorEnv, agent: "Agent", chunk: list[int], observer: Observer | None, finished: Callable
+) -> dict[str, np.ndarray]:
+    """One lockstep batch, reset with ``chunk``'s seeds and stepped until all its episodes have ended;
+    returns the :data:`INFO_KEYS` of its ``len(chunk)`` envs."""
+    envs = [env for shard in vec.envs for env in shard.envs] if isinstance(vec, SyncVectorEnv) else None
+    slots = vec.num_envs * vec.single_observation_space["direction"].shape[0]
+    n = len(chunk)
+    obs, info = vec.reset(options={"seeds": chunk})
+    agent.reset(chunk)
+    done = _flat(info["done"], n)
+    finished(int(done.sum()))
+    if observer is not None:
+        observer(envs[:n], ~done)
+    while not done.all():
+        view = {key: _flat(value, n) for key, value in obs.items()}
+        actions = np.zeros(slots, np.int64)
+        actions[:n] = agent.act(view, envs[:n] if envs is not None else None, ~done)
+        obs, _, _, _, info = vec.step(actions.reshape(vec.action_space.shape))
+        stepped = ~done
+        done = _flat(info["done"], n)
+        finished(int((done & stepped).sum()))
+        if observer is not None:
+            observer(envs[:n], stepped)
+    return {key: _flat(info[key], n) for key in INFO_KEYS}
 
 
 def _records(seeds: Sequence[int], info: dict[str, np.ndarray], max_steps: int, memory: bool):
@@ -289,6 +303,7 @@ def evaluate(
     seeds: Sequence[int] | None = None,
     workers: int = 1,
     batch_size: int | None = None,
+    progress: bool = False,
 ) -> EvalResult:
     """Evaluate ``agent`` on ``task`` from ``start``.
 
@@ -302,6 +317,7 @@ def evaluate(
         workers: Env processes; the ``dp`` expert needs 1 (it reads the envs' full state).
         batch_size: Envs stepped together (and batched through the policy); default
             ``min(episodes, 16 * workers)``. Results do not depend on it.
+        progress: Show a bar of the episodes finished on stderr.
 
     Returns:
         The :class:`EvalResult`.
@@ -320,7 +336,10 @@ def evaluate(
     agent.prepare(
         task, probe.observation_space, probe.action_space, _max_steps(task, start), full_state=workers == 1
     )
-    records = rollout(agent, task, start, run_seeds, workers=workers, batch_size=batch_size)
+    with progress_bar(len(run_seeds), "ep", f"eval {agent.name} {task} {start}", progress) as bar:
+        records = rollout(
+            agent, task, start, run_seeds, workers=workers, batch_size=batch_size, on_finished=bar.update
+        )
     return EvalResult.from_records(
         records,
         agent=agent.name,

@@ -1,6 +1,7 @@
 """``pomdp eval``: the table, ``--json``, ``--gif``, policy folders, and one-line errors on bad input."""
 
 import json
+import threading
 
 import pytest
 from PIL import Image
@@ -114,3 +115,15 @@ def test_bad_input_is_one_line_and_exit_2(args, message, tmp_path, other_view_po
     assert cli.main(args) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err, err
+
+
+def test_a_bar_of_finished_episodes_on_stderr_unless_quiet(capsys):
+    argv = ["eval", "--policy", "random", "--env", "memory-s7", "--episodes", "5", "--batch-size", "2"]
+    monitors = [t for t in threading.enumerate() if type(t).__name__ == "TMonitor"]
+    assert pomdp_cli.main(argv) == 0
+    out, err = capsys.readouterr()
+    assert "success" in out and "eval random memory-s7 default" in err and "5/5" in err
+    assert pomdp_cli.main([*argv, "--quiet"]) == 0
+    out, err = capsys.readouterr()
+    assert "success" in out and err == ""
+    assert [t for t in threading.enumerate() if type(t).__name__ == "TMonitor"] == monitors
