@@ -11,14 +11,14 @@ A discriminator that wins outright gives the generator no signal, so it can be l
 and ``disc_updates_per_iter`` slow it, and ``disc_max_accuracy`` skips an iteration's updates while its
 accuracy on the fresh rollout (against as many expert pairs) is already above that threshold.
 
-The rollouts, GAE, the PPO update, the env pieces and the agent are ``methods/ppo/ppo.py``'s own; only
-the rewards differ (the discriminator's, not the env's).
+The rollouts, GAE, the PPO update, the env pieces, the agent and the loop
+(:func:`~methods.ppo.ppo.run_updates`) are ``methods/ppo/ppo.py``'s own; only the rewards differ (the
+discriminator's, not the env's).
 """
 
 import copy
-import json
-import time
-from dataclasses import asdict, dataclass
+import functools
+from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar
 
@@ -36,12 +36,17 @@ from methods.ppo.ppo import (
     ActorCritic,
     Rollouts,
     RunLog,
-    anneal_lr,
-    episode_stats,
+    greedy_summary,
     load_actor,
+    make_learner,
     make_training_envs,
     returns_to_go,
+    run_result,
+    run_updates,
+    save_run,
+    start_rollouts,
     torch_threads,
+    write_result,
 )
 from methods.ppo.update import ppo_update
 from policies.common.blocks import StepEncoder
@@ -208,7 +213,75 @@ def update_discriminator(disc, optimizer, expert, agent, args: Args, gen: torch.
     return stats
 
 
+def make_discriminator(actor, args: Args) -> tuple[Discriminator, torch.optim.Optimizer]:
+    """A discriminator on a copy of ``actor``'s encoder (tuned at ``encoder_lr`` when > 0), and its Adam."""
+    disc = Discriminator(
+        copy.deepcopy(actor.encoder), args.disc_hidden_dim, args.disc_use_action, args.encoder_lr > 0
+    )
+    groups = [{"params": disc.net.parameters(), "lr": args.disc_lr}]
+    if args.encoder_lr > 0:
+        groups.append({"params": disc.encoder.parameters(), "lr": args.encoder_lr})
+    return disc, torch.optim.Adam(groups)
+
+
+@dataclass
+class DiscriminatorTraining:
+    """The discriminator, its optimizer, the expert pairs and the batch generator of one run; ``skipped``
+    counts the iterations whose updates ``disc_max_accuracy`` skipped."""
+
+    disc: Discriminator
+    optimizer: torch.optim.Optimizer
+    expert: tuple[dict[str, Tensor], Tensor]
+    gen: torch.Generator
+    skipped: int = 0
+
+    def step(self, update: int, agent: tuple[dict[str, Tensor], Tensor], args: Args) -> dict:
+        """Iteration ``update``'s training on the ``agent`` pairs, every ``disc_every`` iterations."""
+        if (update - 1) % args.disc_every:
+            return {"updated": 0}
+        stats = update_discriminator(self.disc, self.optimizer, self.expert, agent, args, self.gen)
+        self.skipped += stats["updated"] == 0
+        return stats
+
+
 # Generator: PPO's update on the discriminator's reward.
+
+
+def gail_iteration(
+    update: int,
+    args: Args,
+    agent: ActorCritic,
+    optimizer: torch.optim.Optimizer,
+    rollouts: Rollouts,
+    training: DiscriminatorTraining,
+) -> dict:
+    """The discriminator's training on the last rollout, then PPO's update on its rewards (the env's
+    rewards are logged only, never learned from); the row's fields."""
+    batch = rollouts.flat()
+    b_obs, b_actions = batch["obs"], batch["actions"]
+    disc_stats = training.step(update, (b_obs, b_actions), args)
+    rewards = training.disc.reward(b_obs, b_actions, args.reward_clip, args.reward_form)
+    rewards = rewards.view(args.num_steps, args.num_envs)
+    advantages, returns = returns_to_go(agent, rollouts, rewards, args)
+    batch.update(advantages=advantages, returns=returns)
+    ppo_stats = ppo_update(agent, optimizer, args, batch)
+    return {
+        "gail_reward": rewards.mean().item(),
+        **{key: disc_stats.get(key) for key in DISC_STATS},  # None in an iteration without the disc
+        "disc_updated": disc_stats["updated"],
+        "disc_skipped": training.skipped,
+        **ppo_stats,
+    }
+
+
+def _progress_line(row: dict, num_updates: int) -> str:
+    sr = "-" if row["success_rate"] is None else f"{row['success_rate']:.2f}"
+    acc = row["disc_accuracy"]
+    return (
+        f"update {row['update']}/{num_updates} steps {row['env_steps']} success {sr} "
+        f"disc_acc {'-' if acc is None else f'{acc:.2f}'} updated {row['disc_updated']} "
+        f"reward {row['gail_reward']:.3f} sps {row['sps']}"
+    )
 
 
 # Evaluation: how often the greedy policy goes back west, toward the cue.
@@ -232,8 +305,7 @@ def evaluate_gail(actor, args: Args) -> dict:
     """Greedy success, reward and cue-seeing of ``eval.rollout.evaluate``, plus the explore-left share."""
     agent = PolicyAgent(actor)
     ev: EvalResult = evaluate(agent, args.env, args.start, episodes=args.eval_episodes, seed=args.seed)
-    keys = ("episodes", "success_rate", "mean_reward", "mean_length", "saw_cue_rate")
-    result = {k: getattr(ev, k) for k in keys} | {"success_ci95": list(ev.success_ci95)}
+    result = greedy_summary(ev)
     seeds = eval_seeds(args.seed, args.eval_episodes)  # evaluate's episodes; the greedy policy replays them
     result["explore_left_share"] = explore_left_share(agent, args.env, args.start, seeds, args.eval_margin)
     return result
@@ -256,74 +328,23 @@ def _train(args: Args) -> dict:
     rng, gen = np.random.default_rng(args.seed), torch.Generator().manual_seed(args.seed)
     out = Path(args.out) if args.out else None
     log = RunLog(out, args)
-
     actor = load_actor(args.init)
     k = actor.config.n_obs_steps
     data = EpisodeTensors.from_store(args.expert, LocalStore(args.store) if args.store else None)
     expert = expert_stacks(data, k)
-    disc = Discriminator(
-        copy.deepcopy(actor.encoder), args.disc_hidden_dim, args.disc_use_action, args.encoder_lr > 0
-    )
-    groups = [{"params": disc.net.parameters(), "lr": args.disc_lr}]
-    if args.encoder_lr > 0:
-        groups.append({"params": disc.encoder.parameters(), "lr": args.encoder_lr})
-    disc_opt = torch.optim.Adam(groups)
-
+    training = DiscriminatorTraining(*make_discriminator(actor, args), expert, gen)
     envs = make_training_envs(args.env, args.start, args.num_envs)
-    agent = ActorCritic(actor.train(), args.critic)
-    optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
-    n, t_len = args.num_envs, args.num_steps
-    num_updates = max(1, args.total_timesteps // (n * t_len))
-    rollouts = Rollouts(envs, t_len, k, [int(s) for s in rng.integers(0, 2**31, n)])
-    start_time, row, skipped = time.time(), {}, 0
-
-    for update in range(1, num_updates + 1):
-        anneal_lr(optimizer, args, update, num_updates)
-        finished = rollouts.collect(agent)  # (env return, length, success): logged only, never a reward
-        batch = rollouts.flat()
-        b_obs, b_actions = batch["obs"], batch["actions"]
-        disc_stats = {"updated": 0}
-        if (update - 1) % args.disc_every == 0:
-            disc_stats = update_discriminator(disc, disc_opt, expert, (b_obs, b_actions), args, gen)
-            skipped += disc_stats["updated"] == 0
-        rewards = disc.reward(b_obs, b_actions, args.reward_clip, args.reward_form).view(t_len, n)
-
-        advantages, returns = returns_to_go(agent, rollouts, rewards, args)
-        batch.update(advantages=advantages, returns=returns)
-        ppo_stats = ppo_update(agent, optimizer, args, batch)
-
-        row = {
-            "update": update,
-            "env_steps": rollouts.steps,
-            **episode_stats(finished),
-            "gail_reward": rewards.mean().item(),
-            **{key: disc_stats.get(key) for key in DISC_STATS},  # None in an iteration without the disc
-            "disc_updated": disc_stats["updated"],
-            "disc_skipped": skipped,
-            **ppo_stats,
-            "sps": int(rollouts.steps / (time.time() - start_time)),
-        }
-        log.write(row)
-        if not args.quiet:
-            sr = "-" if row["success_rate"] is None else f"{row['success_rate']:.2f}"
-            acc = disc_stats.get("disc_accuracy")
-            print(
-                f"update {update}/{num_updates} steps {rollouts.steps} success {sr} "
-                f"disc_acc {'-' if acc is None else f'{acc:.2f}'} updated {disc_stats['updated']} "
-                f"reward {row['gail_reward']:.3f} sps {row['sps']}",
-                flush=True,
-            )
+    agent, optimizer = make_learner(actor, args)
+    rollouts = start_rollouts(envs, args, k, rng)
+    learn = functools.partial(
+        gail_iteration, args=args, agent=agent, optimizer=optimizer, rollouts=rollouts, training=training
+    )
+    row, start_time = run_updates(args, agent, optimizer, rollouts, log, learn, _progress_line)
     envs.close()
 
-    result = {"args": asdict(args), "last": row, "wall_s": round(time.time() - start_time, 1), "eval": None}
-    result["disc_skipped"] = skipped
-    actor.eval()
-    if out is not None:
-        log.close()
-        actor.save_pretrained(out / "policy")
-        torch.save(disc.state_dict(), out / "discriminator.pt")
+    result = run_result(args, row, start_time) | {"disc_skipped": training.skipped}
+    save_run(actor, log, out, {"discriminator.pt": training.disc.state_dict()})
     if args.eval_episodes and args.env in TASKS:
         result["eval"] = evaluate_gail(actor, args)
-    if out is not None:
-        (out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
+    write_result(out, result)
     return result

@@ -10,16 +10,17 @@ encoder features instead (CleanRL's Atari layout), for comparison.
 Vector envs reset in the same step (``AutoresetMode.SAME_STEP``): the observation returned with
 ``done`` is the next episode's first, so the frame stack is masked with ``(1 - done)`` before it is
 pushed, and GAE reads ``dones[t + 1]`` as CleanRL does. Truncation is treated as termination (as CleanRL).
-:class:`Rollouts` runs the envs; GAE and the clipped update are in :mod:`methods.ppo.update` (GAIL uses
-all three).
+:class:`Rollouts` runs the envs and :func:`run_updates` the iterations; GAE and the clipped update are in
+:mod:`methods.ppo.update` (GAIL uses all four).
 """
 
 import contextlib
+import functools
 import json
 import math
 import sys
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import ClassVar
@@ -35,6 +36,7 @@ from torch import Tensor, nn
 
 from collect.envs import TASKS, check_start, make_env, task_names
 from eval.agents import PolicyAgent
+from eval.metrics import EvalResult
 from eval.rollout import evaluate
 from methods.ppo.update import gae, ppo_update
 from policies.common.batch import VIEW_SHAPE
@@ -42,6 +44,7 @@ from policies.common.blocks import MLPHead, StepEncoder
 from policies.framestack import FramestackPolicy
 from policies.loading import load_policy
 from pomdp_datasets.errors import BadInputError, bad_choice, check_whole
+from pomdp_datasets.limits import check_seed
 from pomdp_datasets.paths import check_output_folder
 from pomdp_datasets.schema import ACTION, NUM_ACTIONS, episode_features
 
@@ -120,7 +123,7 @@ class Args:
             raise BadInputError(f"unknown critic {self.critic!r}; valid choices: {', '.join(CRITICS)}")
         for name in ("total_timesteps", "num_envs", "num_steps", "num_minibatches", "update_epochs"):
             check_whole(name, getattr(self, name), 1)
-        check_whole("seed", self.seed, 0)
+        check_seed("seed", self.seed)
         check_output_folder("out", self.out)
         if (self.num_envs * self.num_steps) % self.num_minibatches:
             raise BadInputError(
@@ -369,7 +372,86 @@ def episode_stats(finished: Sequence[tuple[float, int, bool]]) -> dict:
     }
 
 
-# Loop.
+def explained_variance(returns: Tensor, values: Tensor) -> float | None:
+    """``1 - Var(returns - values) / Var(returns)``; None where the returns do not vary."""
+    var_y = returns.var().item()
+    explained = math.nan if var_y == 0 else 1 - (returns - values).var().item() / var_y
+    return None if math.isnan(explained) else explained
+
+
+def greedy_summary(ev: EvalResult) -> dict:
+    """The result file's entry for a greedy ``eval.rollout.evaluate``."""
+    keys = ("episodes", "success_rate", "mean_reward", "mean_length", "saw_cue_rate")
+    return {k: getattr(ev, k) for k in keys} | {"success_ci95": list(ev.success_ci95)}
+
+
+# Loop (GAIL runs it too, with its own iteration).
+
+
+def make_learner(actor: FramestackPolicy, args: Args) -> tuple[ActorCritic, torch.optim.Optimizer]:
+    """The actor-critic on ``actor`` (put in training mode) and its Adam."""
+    agent = ActorCritic(actor.train(), args.critic)
+    return agent, torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
+
+
+def start_rollouts(envs: SyncVectorEnv, args: Args, k: int, rng: np.random.Generator) -> Rollouts:
+    """The envs reset on seeds drawn from ``rng``, with ``k``-frame stacks."""
+    return Rollouts(envs, args.num_steps, k, [int(s) for s in rng.integers(0, 2**31, args.num_envs)])
+
+
+def run_updates(
+    args: Args,
+    agent: ActorCritic,
+    optimizer: torch.optim.Optimizer,
+    rollouts: Rollouts,
+    log: RunLog,
+    learn: Callable[[int], dict],
+    progress: Callable[[dict, int], str],
+) -> tuple[dict, float]:
+    """The iterations: anneal the learning rate, collect a rollout, ``learn(update)`` from it (the row's
+    fields between the episodes' statistics and ``sps``), log the row, print ``progress(row, num_updates)``.
+
+    Returns:
+        The last row and the ``time.time()`` the iterations began at.
+    """
+    num_updates = max(1, args.total_timesteps // (args.num_envs * args.num_steps))
+    start_time, row = time.time(), {}
+    for update in range(1, num_updates + 1):
+        anneal_lr(optimizer, args, update, num_updates)
+        finished = rollouts.collect(agent)
+        row = {
+            "update": update,
+            "env_steps": rollouts.steps,
+            **episode_stats(finished),
+            **learn(update),
+            "sps": int(rollouts.steps / (time.time() - start_time)),
+        }
+        log.write(row)
+        if not args.quiet:
+            print(progress(row, num_updates), flush=True)
+    return row, start_time
+
+
+def run_result(args: Args, row: dict, start_time: float) -> dict:
+    """The result so far: args, last logged row, wall time since ``start_time``; ``eval`` still None."""
+    return {"args": asdict(args), "last": row, "wall_s": round(time.time() - start_time, 1), "eval": None}
+
+
+def save_run(actor: FramestackPolicy, log: RunLog, out: Path | None, files: dict[str, object]) -> None:
+    """Put ``actor`` in eval mode; with ``out``: close the log, save ``policy/`` and ``torch.save`` each of
+    ``files`` (name -> object)."""
+    actor.eval()
+    if out is None:
+        return
+    log.close()
+    actor.save_pretrained(out / "policy")
+    for name, obj in files.items():
+        torch.save(obj, out / name)
+
+
+def write_result(out: Path | None, result: dict) -> None:
+    if out is not None:
+        (out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
 
 
 @contextlib.contextmanager
@@ -403,52 +485,17 @@ def _train(args: Args) -> dict:
             f"{args.env} has {envs.single_action_space.n} actions; the policies have {NUM_ACTIONS}"
         )
     actor = load_actor(args.init) if args.init else fresh_actor(args.policy_overrides, args.seed)
-    agent = ActorCritic(actor.train(), args.critic)
-    optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
-
-    n, t_len, k = args.num_envs, args.num_steps, actor.config.n_obs_steps
-    num_updates = max(1, args.total_timesteps // (n * t_len))
-    rollouts = Rollouts(envs, t_len, k, [int(s) for s in rng.integers(0, 2**31, n)])
-    start_time, row = time.time(), {}
-
-    for update in range(1, num_updates + 1):
-        anneal_lr(optimizer, args, update, num_updates)
-        finished = rollouts.collect(agent)
-        advantages, returns = returns_to_go(agent, rollouts, rollouts.rewards, args)
-        batch = {**rollouts.flat(), "advantages": advantages, "returns": returns}
-        update_stats = ppo_update(agent, optimizer, args, batch)
-
-        b_returns, b_values = batch["returns"], batch["values"]
-        var_y = b_returns.var().item()
-        explained_var = math.nan if var_y == 0 else 1 - (b_returns - b_values).var().item() / var_y
-        row = {
-            "update": update,
-            "env_steps": rollouts.steps,
-            **episode_stats(finished),
-            **update_stats,
-            "explained_variance": None if math.isnan(explained_var) else explained_var,
-            "lr": optimizer.param_groups[0]["lr"],
-            "sps": int(rollouts.steps / (time.time() - start_time)),
-        }
-        log.write(row)
-        if not args.quiet:
-            sr = "-" if row["success_rate"] is None else f"{row['success_rate']:.2f}"
-            print(
-                f"update {update}/{num_updates} steps {rollouts.steps} episodes {len(finished)} success {sr} "
-                f"v_loss {row['value_loss']:.4f} kl {row['approx_kl']:.4f} sps {row['sps']}",
-                flush=True,
-            )
+    agent, optimizer = make_learner(actor, args)
+    rollouts = start_rollouts(envs, args, actor.config.n_obs_steps, rng)
+    learn = functools.partial(_ppo_iteration, args=args, agent=agent, optimizer=optimizer, rollouts=rollouts)
+    row, start_time = run_updates(args, agent, optimizer, rollouts, log, learn, _progress_line)
     envs.close()
 
-    result = {"args": asdict(args), "last": row, "wall_s": round(time.time() - start_time, 1), "eval": None}
-    actor.eval()
-    if out is not None:  # saved before the eval, so a failing eval keeps the trained weights
-        log.close()
-        actor.save_pretrained(out / "policy")
-        critic = {"value": agent.value.state_dict(), "critic": args.critic}
-        if agent.critic_encoder is not None:
-            critic["critic_encoder"] = agent.critic_encoder.state_dict()
-        torch.save(critic, out / "critic.pt")
+    result = run_result(args, row, start_time)
+    critic = {"value": agent.value.state_dict(), "critic": args.critic}
+    if agent.critic_encoder is not None:
+        critic["critic_encoder"] = agent.critic_encoder.state_dict()
+    save_run(actor, log, out, {"critic.pt": critic})  # before the eval, so a failing eval keeps the weights
     if args.eval_episodes and args.env in TASKS:
         try:
             ev = evaluate(
@@ -458,8 +505,26 @@ def _train(args: Args) -> dict:
             result["eval_error"] = f"{type(err).__name__}: {err}"
             print(f"warning: greedy eval failed: {result['eval_error']}", file=sys.stderr)
         else:
-            keys = ("episodes", "success_rate", "mean_reward", "mean_length", "saw_cue_rate")
-            result["eval"] = {k: getattr(ev, k) for k in keys} | {"success_ci95": list(ev.success_ci95)}
-    if out is not None:
-        (out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
+            result["eval"] = greedy_summary(ev)
+    write_result(out, result)
     return result
+
+
+def _ppo_iteration(update: int, args: Args, agent: ActorCritic, optimizer, rollouts: Rollouts) -> dict:
+    """PPO's update on the last rollout's env rewards; its row fields."""
+    advantages, returns = returns_to_go(agent, rollouts, rollouts.rewards, args)
+    batch = {**rollouts.flat(), "advantages": advantages, "returns": returns}
+    update_stats = ppo_update(agent, optimizer, args, batch)
+    return {
+        **update_stats,
+        "explained_variance": explained_variance(batch["returns"], batch["values"]),
+        "lr": optimizer.param_groups[0]["lr"],
+    }
+
+
+def _progress_line(row: dict, num_updates: int) -> str:
+    sr = "-" if row["success_rate"] is None else f"{row['success_rate']:.2f}"
+    return (
+        f"update {row['update']}/{num_updates} steps {row['env_steps']} episodes {row['episodes']} "
+        f"success {sr} v_loss {row['value_loss']:.4f} kl {row['approx_kl']:.4f} sps {row['sps']}"
+    )
