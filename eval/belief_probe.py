@@ -50,17 +50,41 @@ def belief_probe(policy: PomdpPolicy, manifest: Manifest, tensors: EpisodeTensor
     cells = {t.name: tuple(int(v) for v in m.groups()) for t in targets if (m := CELL.match(t.name))}
     replays = replay_episodes(manifest, tensors, list(cells.values()))
     (batch,) = list(EpisodeSampler(tensors, batch_size=tensors.num_episodes, shuffle=False, state=True))
+    predicted, truth = _predict(policy, batch)
+    valid = (~batch[ACTION_IS_PAD]).numpy()  # (E, T)
+    correct = (predicted == truth).numpy()
+    counted = (truth != -100).numpy()
+    seen, decision = _seen_and_decision(replays, valid, len(cells))
+    report = {}
+    for k, target in enumerate(targets):
+        flag = seen[..., list(cells).index(target.name)] if target.name in cells else None
+        report[target.name] = _target_report(
+            truth[..., k].numpy(), correct[..., k], valid & counted[..., k], flag, decision
+        )
+    return {
+        "dataset": manifest.ref,
+        "episodes": tensors.num_episodes,
+        "steps": int(valid.sum()),
+        "targets": report,
+    }
+
+
+def _predict(policy: PomdpPolicy, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
+    """The belief head's predicted classes and the true ones, each (E, T, K); the policy's mode is kept."""
     was_training = policy.training
     policy.eval()
     with torch.no_grad():
         predicted = policy.predict_belief(batch).argmax(-1)  # (E, T, K)
         truth = policy.belief.classes_of(batch[ENV_STATE].long())  # (E, T, K)
     policy.train(was_training)
-    valid = (~batch[ACTION_IS_PAD]).numpy()  # (E, T)
-    correct = (predicted == truth).numpy()
-    counted = (truth != -100).numpy()
+    return predicted, truth
+
+
+def _seen_and_decision(replays: list, valid: np.ndarray, n_cells: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per step, whether each cell was seen by then (E, T, C), and whether it is the decision step (E, T);
+    a cell seen at an episode's end stays seen over its padding."""
     t_max = valid.shape[1]
-    seen = np.zeros((*valid.shape, len(cells)), dtype=bool)
+    seen = np.zeros((*valid.shape, n_cells), dtype=bool)
     decision = np.zeros_like(valid)
     for e, replay in enumerate(replays):
         length = replay.visible.shape[0]
@@ -68,28 +92,25 @@ def belief_probe(policy: PomdpPolicy, manifest: Manifest, tensors: EpisodeTensor
         seen[e, length:] = replay.seen[-1] if length else False
         if replay.decision is not None and replay.decision < t_max:
             decision[e, replay.decision] = True
-    report = {}
-    for k, target in enumerate(targets):
-        where = valid & counted[..., k]
-        hits = correct[..., k]
-        values = truth[..., k].numpy()[where]
-        row = {
-            "all": _share(hits, where),
-            "majority": float(np.bincount(values).max() / len(values)) if len(values) else None,
-        }
-        if target.name in cells:
-            flag = seen[..., list(cells).index(target.name)]
-            row["before_seen"] = _share(hits, where & ~flag)
-            row["after_seen"] = _share(hits, where & flag)
-        if decision.any():
-            row["at_decision"] = _share(hits, where & decision)
-        report[target.name] = row
-    return {
-        "dataset": manifest.ref,
-        "episodes": tensors.num_episodes,
-        "steps": int(valid.sum()),
-        "targets": report,
+    return seen, decision
+
+
+def _target_report(
+    truth: np.ndarray, hits: np.ndarray, where: np.ndarray, seen: np.ndarray | None, decision: np.ndarray
+) -> dict:
+    """One target's entry over the steps ``where`` (E, T): all, majority, before/after ``seen`` (cells only),
+    at the decision (if any)."""
+    values = truth[where]
+    row = {
+        "all": _share(hits, where),
+        "majority": float(np.bincount(values).max() / len(values)) if len(values) else None,
     }
+    if seen is not None:
+        row["before_seen"] = _share(hits, where & ~seen)
+        row["after_seen"] = _share(hits, where & seen)
+    if decision.any():
+        row["at_decision"] = _share(hits, where & decision)
+    return row
 
 
 def probe_rows(probes: list[dict]) -> list[str]:
