@@ -10,12 +10,7 @@ MAX_LINES = 60
 
 # Functions still over the limit, by "path:qualified name"; each is a TODO for its file's owner. Remove an
 # entry once its function is split (the test fails on an entry that no longer needs to be here).
-ALLOWED: frozenset[str] = frozenset(
-    {
-        # TODO(eval/rollout.py): rollout() grows past 60 lines with the progress callback being added there.
-        "eval/rollout.py:rollout",
-    }
-)
+ALLOWED: frozenset[str] = frozenset()
 
 
 def library_files() -> list[Path]:
