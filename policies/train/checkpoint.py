@@ -5,11 +5,13 @@ Layout under the run's folder::
     checkpoints/epoch-0005/   config.json  model.safetensors  policy_*processor*.json  training_state.pt
     final/                    the same policy files + README.md (model card) + train_config.json
 
-A checkpoint folder is written under a temporary name and renamed into place, so a run killed while
-saving never leaves a partial checkpoint for ``--resume`` to pick up.
+A checkpoint folder is written under a temporary name, synced and renamed into place, so a run killed
+while saving never leaves a partial checkpoint for ``--resume`` to pick up; only then are the checkpoints
+beyond ``keep_last`` deleted (:func:`prune_checkpoints`), oldest first, never the newest.
 """
 
 import json
+import os
 import random
 import shutil
 from collections.abc import Callable
@@ -23,6 +25,7 @@ from safetensors.torch import load_model
 
 from policies.common.policy import PomdpPolicy
 from pomdp_datasets.errors import PomdpError
+from pomdp_datasets.manifest import fsync_tree
 
 CHECKPOINTS = "checkpoints"
 FINAL = "final"
@@ -124,15 +127,48 @@ def save_checkpoint(
         "run": json.dumps(run),
     }
     torch.save(state, staged / STATE_FILE)
+    fsync_tree(staged)  # the bytes are on disk before the rename, and the rename before any pruning
     _publish(staged, target)
+    _fsync_dir(target.parent)
     return target
+
+
+def _fsync_dir(folder: Path) -> None:
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def complete_checkpoints(out: Path) -> list[Path]:
+    """The complete checkpoint folders of a run, oldest first."""
+    root = Path(out) / CHECKPOINTS
+    return sorted(p for p in root.glob("epoch-[0-9][0-9][0-9][0-9]") if (p / STATE_FILE).is_file())
 
 
 def latest_checkpoint(out: Path) -> Path | None:
     """The complete checkpoint of the latest epoch in ``out``, or None."""
-    root = Path(out) / CHECKPOINTS
-    found = sorted(p for p in root.glob("epoch-[0-9][0-9][0-9][0-9]") if (p / STATE_FILE).is_file())
+    found = complete_checkpoints(out)
     return found[-1] if found else None
+
+
+def prune_checkpoints(out: Path, keep_last: int) -> list[Path]:
+    """Delete all but the newest ``keep_last`` (>= 1) complete checkpoints of a run, so the one
+    ``--resume`` reads always stays; ``final/`` is not a checkpoint. Returns the deleted folders.
+
+    Each goes out of the checkpoints' name pattern first (a rename), then is removed, so a run killed
+    meanwhile leaves a hidden leftover, never a damaged checkpoint.
+    """
+    if keep_last < 1:
+        raise ValueError(f"keep_last must be >= 1, not {keep_last!r}")
+    old = complete_checkpoints(out)[:-keep_last]
+    for folder in old:
+        doomed = folder.with_name(f".{folder.name}.deleted")
+        shutil.rmtree(doomed, ignore_errors=True)
+        folder.rename(doomed)
+        shutil.rmtree(doomed)
+    return old
 
 
 @dataclass(frozen=True)

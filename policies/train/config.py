@@ -19,7 +19,15 @@ DEFAULT_EPISODE_BATCH = 32
 DEFAULT_BELIEF_WEIGHT = 2.0
 # Fields a resumed run may change: they decide how long it runs and what it measures on the way, not
 # the weights of the epochs it shares with the first run.
-RESUMABLE_CHANGES = ("epochs", "eval_every", "eval_episodes", "eval_train_seeds", "save_every", "workers")
+RESUMABLE_CHANGES = (
+    "epochs",
+    "eval_every",
+    "eval_episodes",
+    "eval_train_seeds",
+    "save_every",
+    "keep_last",
+    "workers",
+)
 
 
 def policy_type(encoder: str) -> str:
@@ -65,6 +73,8 @@ class TrainConfig:
     """Also evaluate on the dataset's own episode seeds (the first ``eval_episodes`` of them)."""
     save_every: int = 5
     """Checkpoint every this many epochs (and always after the last one); 0: the last only."""
+    keep_last: int = 3
+    """Checkpoints kept: after each save, all but the newest this many are deleted (final/ stays)."""
     workers: int = 1
     """Env processes for the evaluations."""
     device: str = "cpu"
@@ -74,7 +84,8 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         self.policy = policy_type(self.policy).removeprefix("pomdp_")
-        for name, low in (("epochs", 1), ("eval_every", 0), ("eval_episodes", 1), ("save_every", 0)):
+        lows = (("epochs", 1), ("eval_every", 0), ("eval_episodes", 1), ("save_every", 0), ("keep_last", 1))
+        for name, low in lows:
             check_whole(name, getattr(self, name), low)
         check_whole("seed", self.seed, 0)
         if self.seed >= 2**63:

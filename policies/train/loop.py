@@ -36,6 +36,7 @@ from .checkpoint import (
     Progress,
     export_final,
     latest_checkpoint,
+    prune_checkpoints,
     read_checkpoint,
     restore_checkpoint,
     save_checkpoint,
@@ -356,6 +357,7 @@ def _train_epochs(
             log.append(record)
             if last or (config.save_every and epoch % config.save_every == 0):
                 save_checkpoint(setup.out, setup.policy, setup.optimizer, done, setup.run)
+                prune_checkpoints(setup.out, config.keep_last)
             bar.set_postfix(loss=f"{record['loss']:.4f}", acc=f"{record['accuracy']:.3f}", refresh=True)
     return history
 

@@ -132,6 +132,37 @@ def test_resume_continues_the_same_run_bit_for_bit(data_store, tmp_path, encoder
     assert not torch.equal(other.policy.head.net[0].weight, again.policy.head.net[0].weight)
 
 
+def checkpoint_names(out: Path) -> list[str]:
+    """Everything in the run's checkpoints folder, hidden leftovers included."""
+    return sorted(p.name for p in (out / "checkpoints").iterdir())
+
+
+def test_keep_last_keeps_the_newest_checkpoints_and_resume_still_continues_bit_for_bit(data_store, tmp_path):
+    settings = dict(policy="framestack", dataset=SMALL, seed=3, batch_size=16, save_every=1, keep_last=2)
+    base = {**settings, "policy_overrides": tiny("framestack")}
+    straight = train(quiet(**base, epochs=5, out=str(tmp_path / "straight")), data_store, progress=False)
+    assert checkpoint_names(tmp_path / "straight") == ["epoch-0004", "epoch-0005"]
+    assert (tmp_path / "straight" / "final" / "model.safetensors").is_file()
+
+    split = tmp_path / "split"
+    train(quiet(**base, epochs=3, out=str(split)), data_store, progress=False)
+    assert checkpoint_names(split) == ["epoch-0002", "epoch-0003"]
+    # keep_last may change on resume (it decides nothing about the weights); 1 keeps only the newest.
+    resumed = train(
+        quiet(**{**base, "keep_last": 1}, epochs=5, out=str(split)), data_store, resume=True, progress=False
+    )
+    assert checkpoint_names(split) == ["epoch-0005"]
+    assert curve(resumed.history) == curve(straight.history)
+    assert_same_weights(weights(resumed.policy), weights(straight.policy))
+
+
+@pytest.mark.parametrize("value", [0, -1, 1.5, True], ids=["zero", "negative", "fraction", "bool"])
+def test_keep_last_must_be_a_whole_number_of_at_least_one(value):
+    assert TrainConfig(policy="single", dataset=SMALL).keep_last == 3
+    with pytest.raises(BadInputError, match=f"bad keep_last {value!r}; it must be a whole number >= 1"):
+        TrainConfig(policy="single", dataset=SMALL, keep_last=value)
+
+
 def test_resume_refuses_other_settings_or_data(data_store, tmp_path):
     base = dict(
         policy="single", dataset=SMALL, batch_size=32, policy_overrides=tiny("single"), out=str(tmp_path)

@@ -148,6 +148,7 @@ def test_one_line_errors(capsys, tmp_path, ref):
         (["--policy", "single", "--dataset", "nope@r1"], "nope"),
         ([*run, "--resume"], "nothing to resume"),
         ([*run, "--policy-arg", "feature_dims=3"], "bad policy option"),
+        ([*run, "--keep-last", "0"], "bad keep_last 0; it must be a whole number >= 1"),
         ([*run, "--policy-arg", "feature_dim"], "expected KEY=VALUE"),
         (["--policy", "gru", "--dataset", ref], "invalid choice: 'gru'"),
     ]
