@@ -34,11 +34,16 @@ class Catalog:
 
 def version_problem(folder: Path) -> str | None:
     """Why a version folder cannot be read (manifest or ``meta/info.json`` missing or unreadable), or None."""
-    folder = Path(folder)
+    read = _read_version(Path(folder))
+    return read if isinstance(read, str) else None
+
+
+def _read_version(folder: Path) -> Manifest | str:
+    """The version's manifest, or why the version cannot be read."""
     if not (folder / MANIFEST_FILE).is_file():
         return f"no {MANIFEST_FILE}"
     try:
-        read_manifest(folder)
+        manifest = read_manifest(folder)
     except IntegrityError as err:
         return f"{MANIFEST_FILE} is truncated or not a manifest ({err.__cause__})"
     if not (folder / INFO_PATH).is_file():
@@ -47,7 +52,7 @@ def version_problem(folder: Path) -> str | None:
         json.loads((folder / INFO_PATH).read_bytes())
     except (OSError, ValueError) as err:
         return f"{INFO_PATH} is unreadable ({getattr(err, 'strerror', None) or err})"
-    return None
+    return manifest
 
 
 def read_catalog(store: LocalStore) -> Catalog:
@@ -69,11 +74,11 @@ def read_catalog(store: LocalStore) -> Catalog:
     try:
         for folder in sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")):
             for version in _version_folders(folder):
-                problem = version_problem(version)
-                if problem is None:
-                    datasets.setdefault(folder.name, []).append(read_manifest(version))
+                read = _read_version(version)
+                if isinstance(read, str):
+                    unreadable.append(Unreadable(f"{folder.name}@{version.name}", read))
                 else:
-                    unreadable.append(Unreadable(f"{folder.name}@{version.name}", problem))
+                    datasets.setdefault(folder.name, []).append(read)
     except OSError as err:
         raise BadInputError(f"store path {str(root)!r} cannot be read: {err.strerror or err}") from err
     return Catalog(datasets, unreadable)

@@ -158,8 +158,9 @@ def test_bad_input(case, demo_store, capsys):
     before = snapshot(demo_store.root)
     main = collect_main if command == "collect" else pomdp_main
     args = [arg.replace("{store}", str(demo_store.root)) for arg in args]
-    with fast_hub_retries():
-        assert main([*args, "--quiet"] if command == "collect" else args) == code
+    barred = command == "collect" or args[:2] in (["datasets", "push"], ["datasets", "verify"])
+    with fast_hub_retries():  # progress bars off: stderr holds the error line alone
+        assert main([*args, "--quiet"] if barred else args) == code
     out, err = capsys.readouterr()
     lines = err.strip().splitlines()
     assert len(lines) == 1, err
