@@ -3,6 +3,7 @@
 from dataclasses import dataclass
 
 from collect.envs import check_start
+from policies.devices import check_device
 from pomdp_datasets.errors import check_whole
 from pomdp_datasets.limits import check_workers
 from pomdp_datasets.paths import check_output_file
@@ -42,6 +43,7 @@ class EvalConfig:
         check_start(self.env, self.start)
         resolve_seeds(self.episodes, self.seed, None)
         check_workers("--workers", self.workers)
+        check_device("--device", self.device)
         if self.batch_size is not None:
             check_whole("--batch-size", self.batch_size, 1)
         check_whole("--gif-episodes", self.gif_episodes, 1)

@@ -1,5 +1,6 @@
 """Errors the command line turns into one clear line and an exit code."""
 
+import math
 from collections.abc import Iterable
 
 
@@ -42,6 +43,20 @@ def check_whole(name: str, value: object, low: int = 0, high: int | None = None)
             raise BadInputError(f"bad {name} {value!r}; it must be a whole number >= {low}")
     elif not is_int or not low <= value <= high:
         raise BadInputError(f"bad {name} {value!r}; it must be a whole number in {low}..{high:,}")
+
+
+def check_number(
+    name: str, value: object, low: float, high: float = math.inf, *, open_low: bool = False
+) -> None:
+    """``value`` must be a finite real number in ``[low, high]`` (``(low, high]`` with ``open_low``).
+
+    Raises:
+        BadInputError: ``bad NAME VALUE; it must be a number in [LOW, HIGH]`` (NaN and infinities too).
+    """
+    is_real = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    if not is_real or value < low or value > high or (open_low and value == low):
+        where = f"{'(' if open_low else '['}{low:g}, {'inf)' if high == math.inf else f'{high:g}]'}"
+        raise BadInputError(f"bad {name} {value!r}; it must be a finite number in {where}")
 
 
 class InterruptedByUser(PomdpError):

@@ -6,7 +6,7 @@ episode's reset seed (10 million of them are ~110 MB of JSON); one worker proces
 and a few hundred processes on any machine only thrash.
 """
 
-from pomdp_datasets.errors import check_whole
+from pomdp_datasets.errors import BadInputError, check_whole
 
 MAX_SEED = 2**63 - 1
 MAX_EPISODES = 10_000_000
@@ -15,7 +15,10 @@ MAX_WORKERS = 256
 
 def check_seed(name: str, value: object) -> None:
     """A root seed: a whole number in ``0..MAX_SEED``."""
-    check_whole(name, value, 0, MAX_SEED)
+    if not isinstance(value, int) or isinstance(value, bool) or not 0 <= value <= MAX_SEED:
+        raise BadInputError(
+            f"bad {name} {value!r}; it must be a whole number in 0..2^63-1 (numpy's and torch's seeds)"
+        )
 
 
 def check_episodes(name: str, value: object) -> None:

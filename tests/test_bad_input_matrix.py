@@ -135,6 +135,46 @@ CASES = {
         2,
         ["'demo.shard-0-of-2'", "reserved"],
     ),
+    # faults round 2: empty names, unknown devices, counts past their limits (pomdp_datasets/limits.py)
+    "collect-empty-store": ("collect", [*M, "--store", ""], 2, ["--store ''"]),
+    "collect-empty-name": ("collect", [*M, "--name", ""], 2, ["''"]),
+    "collect-workers-past-limit": ("collect", [*M, "--workers", "100000"], 2, ["100000", "1..256"]),
+    "collect-episodes-past-limit": ("collect", [*M, "--episodes", str(2**63)], 2, [str(2**63)]),
+    "collect-seed-past-limit": ("collect", [*M, "--seed", str(2**63)], 2, [str(2**63), "2^63"]),
+    "list-empty-store": ("pomdp", ["datasets", "list", "--store", ""], 2, ["--store ''"]),
+    "train-unknown-device": (
+        "pomdp",
+        ["train", "--policy", "lstm", "--dataset", "demo", "--device", "nope"],
+        2,
+        ["'nope'", "cpu"],
+    ),
+    "eval-unknown-device": (
+        "pomdp",
+        ["eval", "--policy", "random", *M, "--device", "gpu0"],
+        2,
+        ["'gpu0'", "cpu"],
+    ),
+    "eval-episodes-past-limit": (
+        "pomdp",
+        ["eval", "--policy", "random", *M, "--episodes", str(2**64)],
+        2,
+        ["10,000,000"],
+    ),
+    "eval-seed-past-limit": ("pomdp", ["eval", "--policy", "random", *M, "--seed", str(2**64)], 2, ["2^63"]),
+    "ppo-negative-lr": (
+        "pomdp",
+        ["ppo", *M, "--init", "none", "--lr=-1", "--out", "{store}/ppo"],
+        2,
+        ["-1", "learning_rate"],
+    ),
+    "ppo-zero-seeds": (
+        "pomdp",
+        ["ppo", *M, "--init", "none", "--seeds", "0", "--out", "{store}/p"],
+        2,
+        ["--seeds"],
+    ),
+    "a2d-nan-gamma": ("pomdp", ["a2d", *M, "--gamma", "nan", *A2D_OUT], 2, ["nan", "gamma"]),
+    "a2d-episodes-past-limit": ("pomdp", ["a2d", *M, "--episodes", str(2**40), *A2D_OUT], 2, ["10,000,000"]),
 }
 
 

@@ -1,5 +1,6 @@
 """What an ``pomdp a2d`` run is: the :class:`A2DConfig` (the CLI is generated from its fields)."""
 
+import math
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -7,7 +8,7 @@ from collect.envs import check_start, get_task
 from collect.experts.a2d import DEFAULT_LOOK_STEPS
 from collect.experts.learnable_env import DEFAULT_MEMORY_CAP
 from policies.train.config import ENCODERS, TrainConfig
-from pomdp_datasets.errors import BadInputError, check_whole
+from pomdp_datasets.errors import BadInputError, check_number, check_whole
 from pomdp_datasets.limits import check_episodes, check_workers
 from pomdp_datasets.paths import check_output_folder
 
@@ -99,7 +100,15 @@ class A2DConfig:
         check_episodes("a2d episodes", self.episodes)
         check_episodes("a2d eval_episodes", self.eval_episodes)
         check_workers("a2d workers", self.workers)
-        if not self.temperatures or any(t < 0 for t in self.temperatures):
+        check_whole("a2d look_steps", self.look_steps, 0)
+        check_number("a2d gamma", self.gamma, 0, 1)
+        check_number("a2d alpha", self.alpha, 0, open_low=True)
+        check_number("a2d wrong_reward", self.wrong_reward, -math.inf)
+        check_number("a2d target", self.target, 0, 1, open_low=True)
+        for name in ("lr", "update_temperature"):
+            if getattr(self, name) is not None:
+                check_number(f"a2d {name}", getattr(self, name), 0, open_low=name == "lr")
+        if not self.temperatures or not all(math.isfinite(t) and t >= 0 for t in self.temperatures):
             raise BadInputError(f"bad a2d temperatures {self.temperatures!r}; give one or more values >= 0")
         if not 0 <= self.update_beta <= 1:
             raise BadInputError(f"bad a2d update_beta {self.update_beta!r}; it must be in [0, 1]")

@@ -8,7 +8,7 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
-from methods.ppo.multi_seed import summarize
+from methods.ppo.multi_seed import check_seed_range, summarize
 from pomdp_datasets.cliconfig import add_config_arguments, config_from_args
 from pomdp_datasets.cliutil import positive_int
 from pomdp_datasets.errors import BadInputError
@@ -38,6 +38,7 @@ def add_parser(subparsers, help_text: str) -> None:
 def run_gail(args) -> int:
     if not Path(args.init).is_dir():
         raise BadInputError(f"--init {args.init!r} is not a folder; give a frame-stack policy folder")
+    check_seed_range(0, args.seeds)
     base = config_from_args(Args, args, skip=PER_SEED)
     out = Path(args.out) if args.out else DEFAULT_OUT_ROOT / f"{args.env}-{args.start}-{Path(args.init).name}"
     check_output_folder("--out", out)

@@ -50,7 +50,7 @@ from methods.ppo.ppo import (
 )
 from methods.ppo.update import ppo_update
 from policies.common.blocks import StepEncoder
-from pomdp_datasets.errors import BadInputError, check_whole
+from pomdp_datasets.errors import BadInputError, check_number, check_whole
 from pomdp_datasets.loader import EpisodeTensors
 from pomdp_datasets.schema import NUM_ACTIONS
 from pomdp_datasets.store import LocalStore
@@ -106,8 +106,17 @@ class Args(ppo.Args):
             self.expert = f"{self.env}-dp-{self.start}"
         if self.init is None:
             raise BadInputError("GAIL needs --init: the BC frame-stack policy whose encoder embeds histories")
-        for name, least in (("disc_updates_per_iter", 0), ("disc_every", 1), ("disc_batch_size", 1)):
+        for name, least in (
+            ("disc_updates_per_iter", 0),
+            ("disc_every", 1),
+            ("disc_batch_size", 1),
+            ("disc_hidden_dim", 1),
+            ("eval_margin", 0),
+        ):
             check_whole(name, getattr(self, name), least)
+        check_number("disc_lr", self.disc_lr, 0, open_low=True)
+        check_number("encoder_lr", self.encoder_lr, 0)
+        check_number("reward_clip", self.reward_clip, 0, open_low=True)
         if self.reward_form not in REWARD_FORMS:
             raise BadInputError(f"unknown reward_form {self.reward_form!r}; valid: {', '.join(REWARD_FORMS)}")
         if self.disc_max_accuracy is not None and not 0.0 < self.disc_max_accuracy <= 1.0:

@@ -12,7 +12,7 @@ from pomdp_datasets.cliutil import positive_int
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.paths import check_output_folder
 
-from .multi_seed import run_seeds
+from .multi_seed import check_seed_range, run_seeds
 from .ppo import Args
 
 DEFAULT_OUT_ROOT = Path("outputs/ppo")
@@ -33,6 +33,7 @@ def run_ppo(args) -> int:
     init = None if args.init.lower() == "none" else args.init
     if init is not None and not Path(init).is_dir():
         raise BadInputError(f"--init {init!r} is not a folder; give a frame-stack policy folder or 'none'")
+    check_seed_range(args.first_seed, args.seeds)
     ppo_args = config_from_args(Args, args, skip=PER_SEED, init=init)
     name = "scratch" if init is None else Path(init).name
     out = Path(args.out) if args.out else DEFAULT_OUT_ROOT / f"{args.env}-{args.start}-{name}"

@@ -14,11 +14,24 @@ import statistics
 from dataclasses import asdict, replace
 from pathlib import Path
 
+from pomdp_datasets.errors import check_whole
+from pomdp_datasets.limits import check_seed
+
 from .ppo import Args, main
 
 FINAL_FRACTION = 0.1
 SMOOTH = 5
 MIN_EPISODES = 50
+
+
+MAX_SEEDS = 1000
+
+
+def check_seed_range(first: int, count: int) -> None:
+    """``--first-seed`` and ``--seeds``: seeds ``first..first+count-1``, each a valid root seed."""
+    check_whole("--seeds", count, 1, MAX_SEEDS)
+    check_seed("--first-seed", first)
+    check_seed("--first-seed + --seeds - 1", first + count - 1)
 
 
 def read_log(run: Path | str) -> list[dict]:

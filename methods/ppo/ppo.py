@@ -43,8 +43,8 @@ from policies.common.batch import VIEW_SHAPE
 from policies.common.blocks import MLPHead, StepEncoder
 from policies.framestack import FramestackPolicy
 from policies.loading import load_policy
-from pomdp_datasets.errors import BadInputError, bad_choice, check_whole
-from pomdp_datasets.limits import check_seed
+from pomdp_datasets.errors import BadInputError, bad_choice, check_number, check_whole
+from pomdp_datasets.limits import MAX_EPISODES, check_seed
 from pomdp_datasets.paths import check_output_folder
 from pomdp_datasets.schema import ACTION, NUM_ACTIONS, episode_features
 
@@ -124,6 +124,17 @@ class Args:
         for name in ("total_timesteps", "num_envs", "num_steps", "num_minibatches", "update_epochs"):
             check_whole(name, getattr(self, name), 1)
         check_seed("seed", self.seed)
+        check_whole("eval_episodes", self.eval_episodes, 0, MAX_EPISODES)
+        check_whole("threads", self.threads, 1)
+        check_number("learning_rate", self.learning_rate, 0, open_low=True)
+        for name in ("gamma", "gae_lambda"):
+            check_number(name, getattr(self, name), 0, 1)
+        for name in ("clip_coef", "max_grad_norm"):
+            check_number(name, getattr(self, name), 0, open_low=True)
+        for name in ("ent_coef", "vf_coef"):
+            check_number(name, getattr(self, name), 0)
+        if self.target_kl is not None:
+            check_number("target_kl", self.target_kl, 0, open_low=True)
         check_output_folder("out", self.out)
         if (self.num_envs * self.num_steps) % self.num_minibatches:
             raise BadInputError(

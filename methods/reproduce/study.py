@@ -40,8 +40,10 @@ from eval.training import RolloutEvaluator
 from policies.train.config import ENCODERS, TrainConfig
 from policies.train.loop import train
 from pomdp_datasets.cliutil import setup_process
-from pomdp_datasets.errors import BadInputError, bad_choice
+from pomdp_datasets.errors import BadInputError, bad_choice, check_number
+from pomdp_datasets.limits import check_seed, check_workers
 from pomdp_datasets.manifest import Manifest
+from pomdp_datasets.paths import check_output_folder
 from pomdp_datasets.processes import watch_parent
 from pomdp_datasets.store import LocalStore
 
@@ -110,6 +112,12 @@ class EncoderStudy:
                 raise bad_choice("encoder", encoder, ENCODERS)
         if not 0 <= self.belief_weight < float("inf"):
             raise BadInputError(f"bad belief_weight {self.belief_weight!r}; it must be >= 0 (0 = plain BC)")
+        check_workers("workers", self.workers)
+        check_seed("collect_seed", self.collect_seed)
+        if self.lr is not None:
+            check_number("lr", self.lr, 0, open_low=True)
+        check_output_folder("out", self.out)
+        check_output_folder("runs_root", self.runs_root)
 
     def resolved(self) -> "EncoderStudy":
         """This study with every None filled from the task's defaults."""
