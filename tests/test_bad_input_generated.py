@@ -20,7 +20,7 @@ from tests import test_bad_input_matrix as hand
 from tests.fixtures.policies import TINY
 from tests.test_bad_input_matrix import A_FILE, snapshot
 
-demo_store = hand.demo_store  # the fixture: a store holding demo@r1 (3 memory-s11 episodes)
+demo_template, demo_store = hand.demo_template, hand.demo_store  # fixtures: a store holding demo@r1
 
 # command path -> a valid, cheap command line (what each case changes one option of)
 BASES = {

@@ -1,11 +1,14 @@
 """One table of bad inputs across every command: one line, the bad value named, exit 2 (1 at runtime),
 no traceback, and the store exactly as it was."""
 
+import shutil
+
 import pytest
 
 from collect.cli import main as collect_main
 from collect.collector import CollectRequest, collect
 from pomdp_cli import main as pomdp_main
+from pomdp_datasets.store import LocalStore
 from tests.fixtures.hub import fast_hub_retries
 
 DEAD_HUB = "http://127.0.0.1:9"  # the discard port: nothing listens, connections are refused
@@ -182,9 +185,18 @@ def snapshot(root):
     return sorted((p.relative_to(root), p.stat().st_size) for p in root.rglob("*") if p.is_file())
 
 
+@pytest.fixture(scope="module")
+def demo_template(tmp_path_factory):
+    """A store holding demo@r1 (3 memory-s11 episodes), collected once per module."""
+    root = tmp_path_factory.mktemp("template") / "store"
+    collect(CollectRequest(env="memory-s11", episodes=3, name="demo"), LocalStore(root), progress=False)
+    return root
+
+
 @pytest.fixture
-def demo_store(store, hub_env):
-    collect(CollectRequest(env="memory-s11", episodes=3, name="demo"), store, progress=False)
+def demo_store(store, hub_env, demo_template):
+    """This test's own copy of the template store (a case must find it exactly as collected)."""
+    shutil.copytree(demo_template, store.root, symlinks=True)
     return store
 
 
