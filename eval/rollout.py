@@ -32,6 +32,7 @@ from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv, Vecto
 from collect.envs import check_start, get_task, make_env
 from eval.metrics import EpisodeRecord, EvalResult, study_reward
 from pomdp_datasets.errors import BadInputError, check_whole
+from pomdp_datasets.limits import check_episodes, check_seed
 from pomdp_datasets.processes import WatchedCall, worker_context
 from pomdp_datasets.progress import bar as progress_bar
 from pomdp_datasets.seeds import eval_seeds
@@ -288,9 +289,8 @@ def resolve_seeds(episodes: int, seed: int, seeds: Sequence[int] | None) -> list
             if not isinstance(s, int | np.integer) or isinstance(s, bool) or not 0 <= s <= MAX_SEED:
                 raise BadInputError(f"bad reset seed {s!r}; seeds must be whole numbers in 0..{MAX_SEED}")
         return [int(s) for s in seeds]
-    _check_count("episodes", episodes)
-    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
-        raise BadInputError(f"bad seed {seed!r}; it must be a whole number >= 0")
+    check_episodes("episodes", episodes)
+    check_seed("seed", seed)
     return eval_seeds(seed, episodes)
 
 

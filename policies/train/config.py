@@ -4,7 +4,9 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import ClassVar
 
+from policies.devices import check_device
 from pomdp_datasets.errors import BadInputError, bad_choice, check_whole
+from pomdp_datasets.limits import check_seed, check_workers
 from pomdp_datasets.paths import check_output_folder
 
 ENCODERS = ("single", "framestack", "lstm", "transformer")
@@ -87,11 +89,10 @@ class TrainConfig:
         lows = (("epochs", 1), ("eval_every", 0), ("eval_episodes", 1), ("save_every", 0), ("keep_last", 1))
         for name, low in lows:
             check_whole(name, getattr(self, name), low)
-        check_whole("seed", self.seed, 0)
-        if self.seed >= 2**63:
-            raise BadInputError(f"bad seed {self.seed!r}; it must be below 2^63 (torch's seed range)")
+        check_seed("seed", self.seed)
+        check_device("device", self.device)
         check_output_folder("out", self.out)
-        check_whole("workers", self.workers, 1)
+        check_workers("workers", self.workers)
         if self.batch_size is not None:
             check_whole("batch_size", self.batch_size, 1)
         if self.lr is not None and not self.lr > 0:
