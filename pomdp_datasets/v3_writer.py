@@ -9,9 +9,18 @@ Layout under ``root``::
 
     meta/info.json  meta/stats.json  meta/tasks.parquet  meta/episodes/chunk-000/file-000.parquet
     data/chunk-000/file-000.parquet  (more files once one passes ``data_files_size_in_mb``)
+
+Data file ``k`` and meta/episodes file ``k`` hold the same episodes: both are complete when the writer
+moves on, which is what makes a long write resumable (``journal_dir``). Resuming never reads back an
+unfinished Parquet file (it has no footer yet): the episodes written since the last complete file are
+kept beside it, each write batch in its own fsynced file, and are written again on resume.
 """
 
+import contextlib
+import io
 import json
+import os
+import re
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -22,7 +31,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pomdp_datasets import schema, stats
-from pomdp_datasets.episode import Episode, EpisodeBatch
+from pomdp_datasets.episode import FRAME_FIELDS, Episode, EpisodeBatch
+from pomdp_datasets.manifest import sha256_file, write_file_synced
 
 DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 EPISODES_PATH = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
@@ -42,6 +52,13 @@ WRITE_BATCH_EPISODES = 256
 # use to a reader of these files (none filters on them) and are not written.
 EPISODES_PARQUET_OPTIONS = {"compression": "lz4", "use_dictionary": False, "write_statistics": False}
 VIDEO_FILES_SIZE_IN_MB = 200
+# journal_dir: journal.json lists the complete files (sha256) and what resuming them needs; batches/ holds
+# the write batches of the unfinished file, named FIRST-END.npz (episodes FIRST..END-1; the zip's CRC-32
+# of each array tells a damaged one: a sha256 would cost the writer more CPU than the batch's encoding).
+JOURNAL_FILE = "journal.json"
+BATCHES_DIR = "batches"
+JOURNAL_FORMAT = 1
+_BATCH_NAME = re.compile(r"(\d{10})-(\d{10})\.npz")
 
 
 def hf_features(features: dict[str, dict]) -> datasets.Features:
@@ -91,6 +108,10 @@ class V3Writer:
         fps: Nominal frames per second for timestamps.
         robot_type: LeRobot's ``robot_type`` field.
         data_files_size_in_mb: Start a new data file once the current one passes this size.
+        journal_dir: Where to keep what makes the writing resumable (see the module docstring), or None.
+            A writer given the folder of an interrupted one continues from its last durable batch:
+            ``total_episodes`` says how many episodes it holds already, ``resume_notes`` what it could
+            not trust and writes again. The bytes end up those of a write that never stopped.
     """
 
     def __init__(
@@ -100,6 +121,7 @@ class V3Writer:
         fps: int = schema.FPS,
         robot_type: str | None = None,
         data_files_size_in_mb: float = DATA_FILES_SIZE_IN_MB,
+        journal_dir: Path | None = None,
     ):
         self.root = Path(root)
         self.features = features
@@ -115,8 +137,17 @@ class V3Writer:
         self._file_index = 0
         self._file_bytes = 0
         self._writer: pq.ParquetWriter | None = None
+        self._file_batch_frames: list[int] = []  # frames of each batch in the current data file
+        self._completed: list[dict] = []  # the journal's entry of each complete data file
+        self.journal_dir = Path(journal_dir) if journal_dir is not None else None
         self.total_episodes = 0
         self.total_frames = 0
+        self.total_successes = 0
+        self.durable_episodes = 0
+        self.resume_notes: list[str] = []
+        self._journal_written = False
+        if self.journal_dir is not None:
+            self._resume()
 
     def _data_file(self) -> tuple[int, int]:
         return self._file_index // CHUNKS_SIZE, self._file_index % CHUNKS_SIZE
@@ -153,7 +184,9 @@ class V3Writer:
             self._pending = [pending.take(first, len(pending))] if first < len(pending) else []
             self._pending_episodes = len(pending) - first
 
-    def _write(self, batch: EpisodeBatch) -> None:
+    def _write(self, batch: EpisodeBatch, durable: bool = True) -> None:
+        if self.journal_dir is not None and durable:
+            self._save_batch(batch)
         lengths = batch.lengths
         n = batch.frames
         episode_index = np.repeat(np.arange(self.total_episodes, self.total_episodes + len(batch)), lengths)
@@ -185,11 +218,12 @@ class V3Writer:
         for key, feature_values in values.items():
             self._stats[key].update(feature_values, varying[key])
         self._file_bytes += table.nbytes
+        self._file_batch_frames.append(n)
         self.total_episodes += len(batch)
         self.total_frames += n
+        self.total_successes += int(batch.succeeded.sum())
         if self._file_bytes >= self.data_files_size_in_mb * 1024 * 1024:
-            self._close_data_file()
-            self._file_index += 1
+            self._complete_file()
 
     def _task_index(self, task: str) -> int:
         return self._tasks.setdefault(task, len(self._tasks))
@@ -213,23 +247,57 @@ class V3Writer:
                 columns[f"stats/{key}/{stat}"] = pa.ListArray.from_arrays(
                     offsets, pa.array(array.reshape(-1))
                 )
-        columns["meta/episodes/chunk_index"] = pa.array(np.zeros(episodes, dtype=np.int64))
-        columns["meta/episodes/file_index"] = pa.array(np.zeros(episodes, dtype=np.int64))
+        columns["meta/episodes/chunk_index"] = pa.array(np.full(episodes, chunk, dtype=np.int64))
+        columns["meta/episodes/file_index"] = pa.array(np.full(episodes, file, dtype=np.int64))
         return pa.table(columns)
 
     def _append_episode_rows(self, table: pa.Table) -> None:
         # Written as the batches come (one row group each), so finalize has no big table left to encode.
         if self._episodes_writer is None:
-            path = self.root / EPISODES_PATH.format(chunk_index=0, file_index=0)
+            chunk, file = self._data_file()
+            path = self.root / EPISODES_PATH.format(chunk_index=chunk, file_index=file)
             path.parent.mkdir(parents=True, exist_ok=True)
             self._episodes_writer = pq.ParquetWriter(path, table.schema, **EPISODES_PARQUET_OPTIONS)
         self._episodes_writer.write_table(table)
 
-    def _close_data_file(self) -> None:
-        if self._writer is not None:
-            self._writer.close()
-            self._writer = None
-            self._file_bytes = 0
+    def _close_files(self) -> None:
+        for writer in (self._writer, self._episodes_writer):
+            if writer is not None:
+                writer.close()
+        self._writer = self._episodes_writer = None
+        self._file_bytes = 0
+
+    def _file_paths(self) -> list[str]:
+        """The data and meta/episodes files of the current file index, relative to ``root``."""
+        chunk, file = self._data_file()
+        return [path.format(chunk_index=chunk, file_index=file) for path in (DATA_PATH, EPISODES_PATH)]
+
+    def _complete_file(self) -> None:
+        """Close the current data file and its meta/episodes file; journal them if resumable."""
+        self._close_files()
+        if self.journal_dir is not None:
+            files = {}
+            for rel in self._file_paths():
+                with open(self.root / rel, "rb") as handle:
+                    os.fsync(handle.fileno())
+                files[rel] = {
+                    "sha256": sha256_file(self.root / rel),
+                    "bytes": (self.root / rel).stat().st_size,
+                }
+            self._completed.append(
+                {
+                    "files": files,
+                    "batch_frames": self._file_batch_frames,
+                    "episodes": self.total_episodes,
+                    "frames": self.total_frames,
+                    "successes": self.total_successes,
+                    "tasks": len(self._tasks),
+                }
+            )
+            self._write_journal()
+            self._remove_batch_files(lambda first, end: end <= self.total_episodes)
+        self._file_batch_frames = []
+        self._file_index += 1
 
     def finalize(self) -> dict:
         """Close the data files and write ``meta/``; returns the ``info.json`` content."""
@@ -238,8 +306,7 @@ class V3Writer:
             self._pending, self._pending_episodes = [], 0
         if self.total_episodes == 0:
             raise ValueError("cannot finalize a dataset with no episodes")
-        self._close_data_file()
-        self._episodes_writer.close()
+        self._close_files()
         tasks = pd.DataFrame(
             {"task_index": list(self._tasks.values())}, index=pd.Index(self._tasks, name="task")
         )
@@ -268,6 +335,195 @@ class V3Writer:
         path = self.root / relative
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(content, indent=indent) + "\n")
+
+    # Resuming (journal_dir).
+
+    def _settings(self) -> dict:
+        """What the bytes depend on besides the episodes: a journal of other settings is not resumed."""
+        settings = {
+            "features": self.features,
+            "fps": self.fps,
+            "robot_type": self.robot_type,
+            "data_files_size_in_mb": self.data_files_size_in_mb,
+            "write_batch_episodes": WRITE_BATCH_EPISODES,
+        }
+        return json.loads(json.dumps(settings))  # as a journal reads back: lists, not tuples
+
+    def _write_journal(self) -> None:
+        journal = {
+            "format": JOURNAL_FORMAT,
+            "writer": self._settings(),
+            "tasks": list(self._tasks),
+            "completed": self._completed,
+        }
+        self.journal_dir.mkdir(parents=True, exist_ok=True)
+        _replace_synced(self.journal_dir / JOURNAL_FILE, json.dumps(journal).encode())
+        self._journal_written = True
+
+    def _save_batch(self, batch: EpisodeBatch) -> None:
+        buffer = io.BytesIO()
+        arrays = {name: getattr(batch, name) for name in FRAME_FIELDS}
+        np.savez(
+            buffer, seeds=batch.seeds, tasks=np.array(batch.tasks, dtype=str), lengths=batch.lengths, **arrays
+        )
+        data = buffer.getvalue()
+        first, end = self.total_episodes, self.total_episodes + len(batch)
+        if not self._journal_written:  # the settings the batches are written with come first
+            self._write_journal()
+        folder = self.journal_dir / BATCHES_DIR
+        folder.mkdir(parents=True, exist_ok=True)
+        # Synced before the rename, so a batch under its final name is whole. The folder is not synced
+        # per batch: a batch lost with it (power cut) is only written again.
+        _replace_synced(folder / f"{first:010d}-{end:010d}.npz", data, sync_folder=False)
+        self.durable_episodes = end
+
+    def _batch_files(self) -> list[tuple[int, int, Path]]:
+        """``(first, end, path)`` of each durable batch, in episode order."""
+        folder = self.journal_dir / BATCHES_DIR
+        found = []
+        for path in sorted(folder.iterdir()) if folder.is_dir() else []:
+            if match := _BATCH_NAME.fullmatch(path.name):
+                found.append((int(match[1]), int(match[2]), path))
+            else:  # a batch whose write was cut short
+                path.unlink()
+        return found
+
+    def _remove_batch_files(self, drop) -> None:
+        for first, end, path in self._batch_files():
+            if drop(first, end):
+                path.unlink(missing_ok=True)
+
+    def _resume(self) -> None:
+        """Take over what an interrupted writer left in ``journal_dir``; with nothing there, start afresh.
+
+        Files under ``root`` that the journal does not list as complete (an unfinished data file, a
+        finalize cut short) are removed, then the durable batches after the last complete file are
+        written again.
+        """
+        journal = self._read_journal()
+        completed = self._verified_prefix(journal["completed"]) if journal else []
+        keep = {rel for entry in completed for rel in entry["files"]}
+        for path in sorted(self.root.rglob("*")) if self.root.is_dir() else []:
+            if path.is_file() and path.relative_to(self.root).as_posix() not in keep:
+                path.unlink()
+        if completed:
+            self._tasks = {task: i for i, task in enumerate(journal["tasks"][: completed[-1]["tasks"]])}
+        for entry in completed:
+            self._restore_completed(entry)
+        if journal is None:
+            (self.journal_dir / JOURNAL_FILE).unlink(missing_ok=True)
+            self._remove_batch_files(lambda first, end: True)
+        else:
+            self._replay_batches()
+            self._write_journal()  # the complete files kept, if the journal listed more
+        self.durable_episodes = self.total_episodes
+
+    def _read_journal(self) -> dict | None:
+        path = self.journal_dir / JOURNAL_FILE
+        if not path.is_file():
+            return None
+        try:
+            journal = json.loads(path.read_text())
+        except (OSError, ValueError) as err:
+            self.resume_notes.append(f"unreadable journal {path} ({err}); writing from the start")
+            return None
+        if not isinstance(journal, dict) or journal.get("format") != JOURNAL_FORMAT:
+            self.resume_notes.append(f"journal {path} is of another format; writing from the start")
+            return None
+        if journal.get("writer") != self._settings():
+            self.resume_notes.append(f"journal {path} has other writer settings; writing from the start")
+            return None
+        return journal
+
+    def _verified_prefix(self, completed: list[dict]) -> list[dict]:
+        """The journal's complete files up to the first one whose bytes are not those it recorded."""
+        for count, entry in enumerate(completed):
+            for rel, expected in entry["files"].items():
+                path = self.root / rel
+                intact = path.is_file() and path.stat().st_size == expected["bytes"]
+                if not (intact and sha256_file(path) == expected["sha256"]):
+                    first = completed[count - 1]["episodes"] if count else 0
+                    self.resume_notes.append(
+                        f"{rel} is missing or differs from the file its journal lists; writing the "
+                        f"episodes from {first} on again"
+                    )
+                    return completed[:count]
+        return completed
+
+    def _restore_completed(self, entry: dict) -> None:
+        """Count a complete file in as if it had just been written: its statistics batch by batch, in
+        the order they were added (the float sums then come out bit for bit the same)."""
+        table = pq.read_table(self.root / self._file_paths()[0])
+        values = {
+            key: column_to_numpy(table.column(key), self.features[key]["shape"]) for key in self.features
+        }
+        first = 0
+        for frames in entry["batch_frames"]:
+            for key, column in values.items():
+                part = column[first : first + frames]
+                self._stats[key].update(part, stats.varying_columns(stats.as_rows(part)))
+            first += frames
+        self._completed.append(entry)
+        self.total_episodes, self.total_frames = entry["episodes"], entry["frames"]
+        self.total_successes = entry["successes"]
+        self._file_index += 1
+
+    def _replay_batches(self) -> None:
+        """Write the durable batches after the last complete file again, up to the first gap or damaged
+        batch; that one and the later ones are removed (their episodes run again)."""
+        for first, end, path in self._batch_files():
+            if end <= self.total_episodes:  # in a complete file already
+                path.unlink()
+                continue
+            if first != self.total_episodes:
+                break
+            try:
+                batch = _load_batch(path.read_bytes(), end - first)
+            except Exception as err:  # from zipfile, numpy or a missing array: damaged
+                self.resume_notes.append(
+                    f"durable batch {path.name} is damaged ({type(err).__name__}: {err}); writing the "
+                    f"episodes from {first} on again"
+                )
+                break
+            self._write(batch, durable=False)
+        self._remove_batch_files(lambda first, end: first >= self.total_episodes)
+
+
+def _load_batch(data: bytes, episodes: int) -> EpisodeBatch:
+    """A durable batch back from its bytes; reading every array checks its CRC-32."""
+    with np.load(io.BytesIO(data)) as arrays:
+        batch = EpisodeBatch(
+            seeds=arrays["seeds"],
+            tasks=tuple(str(task) for task in arrays["tasks"]),
+            lengths=arrays["lengths"],
+            **{name: arrays[name] for name in FRAME_FIELDS},
+        )
+    if len(batch) != episodes or batch.frames != int(batch.lengths.sum()):
+        raise ValueError(f"{len(batch)} episodes of {batch.frames} frames, not {episodes} whole episodes")
+    return batch
+
+
+def _replace_synced(path: Path, data: bytes, sync_folder: bool = True) -> None:
+    """Write ``path`` whole or not at all: a synced temporary file renamed over it."""
+    temporary = path.with_name(path.name + ".tmp")
+    write_file_synced(temporary, data)
+    os.replace(temporary, path)
+    if sync_folder:
+        fd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def durable_episodes(journal_dir: Path) -> int:
+    """Episodes a resumable writer has made durable in ``journal_dir``, as its file names say."""
+    journal_dir = Path(journal_dir)
+    batches = journal_dir / BATCHES_DIR
+    ends = [int(m[2]) for p in batches.glob("*.npz") if (m := _BATCH_NAME.fullmatch(p.name))]
+    with contextlib.suppress(OSError, ValueError, KeyError, IndexError, TypeError):
+        ends.append(json.loads((journal_dir / JOURNAL_FILE).read_text())["completed"][-1]["episodes"])
+    return max(ends, default=0)
 
 
 def column_to_numpy(column: pa.ChunkedArray, shape: Sequence[int]) -> np.ndarray:
