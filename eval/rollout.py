@@ -215,8 +215,11 @@ def rollout(
             chunk = seeds[first : first + batch]
             info = _run_batch(vec, agent, chunk, observer, finished)
             records.extend(_records(chunk, info, max_steps, memory))
-    finally:
-        vec.close()
+    except BaseException:
+        # An interrupt may have cut a worker's reply short on its pipe: waiting for it would hang.
+        vec.close(terminate=True)
+        raise
+    vec.close()
     return records
 
 
