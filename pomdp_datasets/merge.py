@@ -15,10 +15,10 @@ from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 
 import numpy as np
-from tqdm import tqdm
 
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.manifest import Manifest
+from pomdp_datasets.progress import bar as progress_bar
 from pomdp_datasets.refs import check_name, check_shard_name, shard_name
 from pomdp_datasets.seeds import collection_seeds
 from pomdp_datasets.store import LocalStore
@@ -62,13 +62,6 @@ class Shard:
     def index(self) -> int:
         """I of ``collect --shard I/N``."""
         return self.info["index"]
-
-
-class NoMonitorBar(tqdm):
-    """A tqdm bar without tqdm's monitor thread, which would outlive the bar (and make the process
-    multi-threaded for the next collection's workers)."""
-
-    monitor_interval = 0
 
 
 def shard_bounds(episodes: int, index: int, count: int) -> tuple[int, int]:
@@ -214,7 +207,7 @@ def _write_merged(
     with store.staging() as staged:
         info = json.loads((store.path(ordered[0].ref) / INFO_PATH).read_text())
         writer = V3Writer(staged, info["features"], fps=info["fps"], robot_type=info["robot_type"])
-        with NoMonitorBar(total=total, unit="ep", desc=name, disable=not progress) as bar:
+        with progress_bar(total, "ep", name, progress) as bar:
             for shard in ordered:
                 episodes = read_episodes(store.path(shard.ref), shard.manifest.episode_seeds)
                 writer.add(episodes)
