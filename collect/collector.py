@@ -2,14 +2,17 @@
 
 import contextlib
 import functools
+import hashlib
 import json
 import os
+import shutil
 import subprocess
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
+from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -27,13 +30,28 @@ from pomdp_datasets.manifest import Manifest, package_version
 from pomdp_datasets.processes import watch_parent, worker_context
 from pomdp_datasets.refs import check_name, check_shard_name
 from pomdp_datasets.seeds import collection_seeds
-from pomdp_datasets.store import LocalStore
+from pomdp_datasets.store import LocalStore, StagingInUse
 from pomdp_datasets.v3_writer import V3Writer
 
 # Episodes per task sent to a worker: large enough that sending them costs nothing next to running them.
 # Tasks shrink towards the end (to MIN_CHUNK) so that the workers finish at about the same time.
 MAX_CHUNK = 64
 MIN_CHUNK = 4
+# What a collection's bytes come from: the environments and starts, the experts, the recording, the
+# episode loop, the writer with its statistics, and the libraries under them. Resuming needs all of it
+# unchanged (``resume_key``); the rest of the code (the CLI, the Hub, the loader) may change in between.
+BYTE_SOURCES = (
+    "collect/envs",
+    "collect/experts",
+    "collect/recorder.py",
+    "collect/collector.py",
+    "pomdp_datasets/episode.py",
+    "pomdp_datasets/schema.py",
+    "pomdp_datasets/seeds.py",
+    "pomdp_datasets/stats.py",
+    "pomdp_datasets/v3_writer.py",
+)
+BYTE_LIBRARIES = ("numpy", "pyarrow", "datasets", "gymnasium", "minigrid")
 
 
 @dataclass(frozen=True)
@@ -55,6 +73,8 @@ class CollectRequest:
         extra: More JSON-able facts for the manifest's ``extra`` (e.g. the policy an expert adapted to).
         reset_seeds: Explicit reset seeds, one per episode (``episodes`` must be their count), instead of
             ``episode_seeds(seed, episodes)``: for a caller that chooses its episodes.
+        resume: Continue an interrupted run of this same collection from its last durable batch (kept in
+            the store's staging) instead of starting over; with nothing to continue, collect it all.
     """
 
     env: str
@@ -69,6 +89,7 @@ class CollectRequest:
     parent: str | None = None
     extra: dict = field(default_factory=dict)
     reset_seeds: tuple[int, ...] | None = None
+    resume: bool = False
 
     @property
     def base_name(self) -> str:
@@ -111,6 +132,8 @@ def validate(request: CollectRequest) -> None:
     get_task(request.env)
     check_start(request.env, request.start)
     make_expert(request.expert, request.env, **request.expert_params)
+    if request.name is not None:
+        check_name(request.name)
     check_episodes("--episodes", request.episodes)
     if request.reset_seeds is not None and len(request.reset_seeds) != request.episodes:
         raise BadInputError(
@@ -203,15 +226,96 @@ class QuietBar(tqdm):
 
 
 @contextlib.contextmanager
-def _interrupt_hint(request: CollectRequest) -> Iterator[None]:
+def _interrupt_hint(request: CollectRequest, writer: V3Writer, episodes: int) -> Iterator[None]:
+    """Ctrl-C or SIGTERM -> one line saying what was kept and how to go on."""
     try:
         yield
     except KeyboardInterrupt as err:
         how = "terminated" if isinstance(err, Terminated) else "interrupted"
+        kept = writer.durable_episodes
+        if kept == 0:
+            if writer.journal_dir is not None:  # nothing worth resuming: leave no staging behind
+                shutil.rmtree(writer.journal_dir.parent, ignore_errors=True)
+            raise InterruptedByUser(
+                f"{how}; nothing was stored for {request.dataset_name}. Run the same command again to "
+                f"collect it: seed {request.seed} gives the same episodes and the same content hash"
+            ) from None
         raise InterruptedByUser(
-            f"{how}; nothing was stored for {request.dataset_name}. Run the same command again to "
-            f"collect it: seed {request.seed} gives the same episodes and the same content hash"
+            f"{how} at episode {kept} of {episodes}; the episodes written so far are kept in staging. "
+            f"Run the same command again with --resume to continue from episode {kept} (without "
+            f"--resume it starts over): either way the content hash is that of an uninterrupted run"
         ) from None
+
+
+def resume_key(request: CollectRequest) -> str:
+    """What names a collection's resumable staging: everything its bytes depend on (the task, start,
+    expert and parameters, seeds, shard, name, and this code), not what they do not (workers, parent,
+    extra, resume)."""
+    seeds = np.asarray(request.seeds(), dtype=np.int64)
+    identity = {
+        "env": request.env,
+        "start": request.start,
+        "expert": request.expert,
+        "expert_params": request.expert_params,
+        "seed": request.seed,
+        "episodes": request.episodes,
+        "shard": request.shard,
+        "name": request.dataset_name,
+        "seeds": hashlib.sha256(seeds.tobytes()).hexdigest(),
+        "code": _code_digest(),
+    }
+    return hashlib.sha256(json.dumps(identity, sort_keys=True, default=str).encode()).hexdigest()[:32]
+
+
+@functools.cache
+def _code_digest() -> str:
+    """sha256 over the package version, the sources in ``BYTE_SOURCES`` and the versions of
+    ``BYTE_LIBRARIES``: a run is resumed only by the code that began it (a git commit would miss
+    uncommitted edits, and change with every unrelated one)."""
+    digest = hashlib.sha256(package_version().encode())
+    for library in BYTE_LIBRARIES:
+        digest.update(f"{library}=={metadata.version(library)}\0".encode())
+    root = Path(__file__).resolve().parents[1]
+    for source in BYTE_SOURCES:
+        paths = sorted((root / source).rglob("*.py")) if (root / source).is_dir() else [root / source]
+        for path in paths:
+            digest.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
+
+
+@contextlib.contextmanager
+def _staging(request: CollectRequest, store: LocalStore) -> Iterator[tuple[Path, Path | None]]:
+    """``(dataset folder, journal folder)`` to collect into: the request's resumable staging, or a
+    private, unresumable one (journal None) while another process collects the same request.
+
+    Raises:
+        BadInputError: With ``resume``, when another process is collecting the same request.
+    """
+    with contextlib.ExitStack() as stack:
+        try:
+            folder = stack.enter_context(store.resumable_staging(resume_key(request), request.resume))
+        except StagingInUse:
+            if request.resume:
+                raise BadInputError(
+                    f"{request.dataset_name} with these settings is being collected by another process "
+                    "right now; wait for it, or run without --resume to collect a separate copy"
+                ) from None
+            yield stack.enter_context(store.staging()), None
+            return
+        yield folder / "dataset", folder / "journal"
+
+
+def _report_resume(request: CollectRequest, writer: V3Writer, episodes: int) -> None:
+    for note in writer.resume_notes:
+        print(f"collect: {note}", file=sys.stderr)
+    if writer.total_episodes:
+        print(
+            f"collect: resumed at episode {writer.total_episodes} of {episodes}; collecting the other "
+            f"{episodes - writer.total_episodes}",
+            file=sys.stderr,
+        )
+    elif request.resume:
+        print(f"collect: nothing to resume for {request.dataset_name}; collecting it all", file=sys.stderr)
 
 
 def _extra(request: CollectRequest) -> dict:
@@ -250,11 +354,16 @@ def collect(
 ) -> Manifest:
     """Collect ``request.episodes`` episodes and publish them as the next version in ``store``.
 
+    Every write batch is durable as soon as it is written: a run that is interrupted or killed leaves
+    them in the store's staging, and the same request with ``resume`` runs only the episodes after them
+    (it says so on stderr and in the manifest's ``extra["resumed_at_episode"]``), with the same bytes.
+
     Returns:
         The manifest of the new version.
 
     Raises:
         BadInputError: For a bad request or a store that cannot be written; nothing is stored then.
+            Also with ``resume`` while another process collects the same request.
     """
     validate(request)
     store.check_writable()
@@ -262,36 +371,39 @@ def collect(
     probe.reset(seed=0)
     features = schema.episode_features(probe.unwrapped.width, probe.unwrapped.height)
     seeds = request.seeds()
-    lengths: list[int] = []
-    successes = 0
-    with store.staging() as staged:
-        writer = V3Writer(staged, features, robot_type="minigrid")
+    with _staging(request, store) as (staged, journal):
+        writer = V3Writer(staged, features, robot_type="minigrid", journal_dir=journal)
+        resumed = writer.total_episodes
+        _report_resume(request, writer, len(seeds))
+        bar = QuietBar(
+            total=len(seeds), initial=resumed, unit="ep", desc=request.dataset_name, disable=not progress
+        )
         with (
-            _interrupt_hint(request),
-            episode_chunks(request, seeds) as chunks,
-            QuietBar(total=len(seeds), unit="ep", desc=request.dataset_name, disable=not progress) as bar,
+            _interrupt_hint(request, writer, len(seeds)),
+            episode_chunks(request, seeds[resumed:]) as chunks,
+            bar,
         ):
             for chunk in chunks:
                 writer.add(chunk)
-                lengths.extend(chunk.lengths.tolist())
-                successes += int(chunk.succeeded.sum())
                 bar.update(len(chunk))
         info = writer.finalize()
-        return store.publish(staged, _manifest_maker(request, seeds, info, lengths, successes, command))
+        make_manifest = _manifest_maker(request, seeds, info, writer.total_successes, resumed, command)
+        return store.publish(staged, make_manifest)
 
 
 def _manifest_maker(
     request: CollectRequest,
     seeds: list[int],
     info: dict,
-    lengths: list[int],
     successes: int,
+    resumed: int,
     command: Sequence[str] | None,
 ) -> Callable[[str], Manifest]:
     """The manifest of the collected version, given the version the store assigns it."""
     spec = get_task(request.env)
     expert_params = make_expert(request.expert, request.env, **request.expert_params).params()
     git_commit = _git_commit()
+    extra = _extra(request) | ({"resumed_at_episode": resumed} if resumed else {})
 
     def make_manifest(version: str) -> Manifest:
         return Manifest(
@@ -307,14 +419,14 @@ def _manifest_maker(
             episode_seeds=seeds,
             episodes=info["total_episodes"],
             frames=info["total_frames"],
-            success_rate=successes / len(lengths),
-            mean_length=float(np.mean(lengths)),
+            success_rate=successes / info["total_episodes"],
+            mean_length=info["total_frames"] / info["total_episodes"],
             package_version=package_version(),
             git_commit=git_commit,
             created=datetime.now(UTC).isoformat(timespec="seconds"),
             command=list(command if command is not None else sys.argv),
             lerobot_codebase_version=schema.CODEBASE_VERSION,
-            extra=_extra(request),
+            extra=extra,
         )
 
     return make_manifest
