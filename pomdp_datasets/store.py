@@ -4,6 +4,7 @@ Layout::
 
     STORE/NAME/rN/{meta/, data/, manifest.json}   a published version (LeRobot ``root``)
     STORE/.staging/<id>/                          work in progress, never listed
+    STORE/.staging/resume-<key>/                  work that a rerun may continue (``resumable_staging``)
     STORE/.locks/NAME.lock                        taken while a version number is allocated
 
 Publishing writes into a staging folder, fsyncs it, verifies it against its manifest and renames it
@@ -22,7 +23,7 @@ import uuid
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-from pomdp_datasets.errors import BadInputError, PomdpError
+from pomdp_datasets.errors import BadInputError, InterruptedByUser, PomdpError
 from pomdp_datasets.manifest import (
     MANIFEST_FILE,
     IntegrityError,
@@ -38,6 +39,12 @@ from pomdp_datasets.refs import DatasetRef, check_name, format_version, parse_re
 STORE_ENV = "POMDP_STORE"
 STAGING = ".staging"
 LOCKS = ".locks"
+RESUMABLE_PREFIX = "resume-"
+_HELD_HERE: set[Path] = set()  # lock files this process holds through LocalStore._exclusive
+
+
+class StagingInUse(PomdpError):
+    """Another writer holds the resumable staging folder asked for."""
 
 
 def default_store_path() -> Path:
@@ -56,6 +63,8 @@ class LocalStore:
     """
 
     def __init__(self, root: Path | str | None = None):
+        if root is not None and not str(root).strip():
+            raise BadInputError("bad --store ''; give a folder, or leave --store out for the default store")
         self.root = Path(root).expanduser() if root is not None else default_store_path()
 
     def __repr__(self) -> str:
@@ -178,6 +187,63 @@ class LocalStore:
         return removed
 
     @contextlib.contextmanager
+    def resumable_staging(self, key: str, resume: bool = False) -> Iterator[Path]:
+        """A staging folder named after ``key`` that outlives an interrupted writer, so that a rerun of the
+        same work can continue it.
+
+        It is kept when the block is interrupted (Ctrl-C, SIGTERM: ``KeyboardInterrupt`` or
+        ``InterruptedByUser``) or the process is killed, and removed when the block ends otherwise (its
+        version published, or an error). One process at a time holds a key: a POSIX record lock
+        (``lockf``), which a killed holder releases at once and forked workers do not inherit (an
+        ``flock`` would stay held by a killed writer's workers until they notice).
+
+        Args:
+            key: Names the work; the same key must mean the same bytes (e.g. a digest of a request).
+            resume: Keep what an earlier writer of ``key`` left, for the caller to continue; without it
+                that folder is emptied first (the work starts over).
+
+        Raises:
+            StagingInUse: If another process (or another block of this one) holds ``key``'s folder.
+        """
+        self.check_writable()
+        self.remove_stale_staging()
+        folder = self.root / STAGING / f"{RESUMABLE_PREFIX}{key}"
+        # A leading dot: no dataset name can take this lock file (``check_name``).
+        with self._exclusive(f".{RESUMABLE_PREFIX}{key}"):
+            if not resume:
+                shutil.rmtree(folder, ignore_errors=True)
+            folder.mkdir(exist_ok=True)
+            try:
+                yield folder
+            except (KeyboardInterrupt, InterruptedByUser):
+                raise
+            except BaseException:
+                shutil.rmtree(folder, ignore_errors=True)
+                raise
+            shutil.rmtree(folder, ignore_errors=True)
+
+    @contextlib.contextmanager
+    def _exclusive(self, name: str) -> Iterator[None]:
+        """Hold ``.locks/NAME.lock`` without waiting, or raise ``StagingInUse``."""
+        path = self.root / LOCKS / f"{name}.lock"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        # POSIX locks are per process: a second lockf from this process would succeed, so a set says
+        # which this process holds.
+        if path in _HELD_HERE:
+            raise StagingInUse(f"{path} is held by this process")
+        with open(path, "a") as handle:
+            try:
+                fcntl.lockf(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                raise StagingInUse(f"{path} is held by another process") from None
+            _HELD_HERE.add(path)
+            try:
+                yield
+            finally:
+                _HELD_HERE.discard(path)
+                fcntl.lockf(handle, fcntl.LOCK_UN)
+
+    @contextlib.contextmanager
     def lock(self, name: str) -> Iterator[None]:
         """Hold the dataset's exclusive lock (blocks until the other writer is done)."""
         (self.root / LOCKS).mkdir(parents=True, exist_ok=True)
@@ -258,4 +324,4 @@ def _make_read_only(folder: Path) -> None:
             os.chmod(path, mode & ~(stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH))
 
 
-__all__ = ["STORE_ENV", "IntegrityError", "LocalStore", "PomdpError", "default_store_path"]
+__all__ = ["STORE_ENV", "IntegrityError", "LocalStore", "PomdpError", "StagingInUse", "default_store_path"]
