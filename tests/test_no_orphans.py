@@ -10,7 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from pomdp_datasets.store import STAGING, LocalStore
+from pomdp_datasets.store import LocalStore
+from tests.collect.test_interrupts import assert_only_resumable_staging
 from tests.fixtures.leftovers import GRACE_SECONDS
 
 COMMANDS = {
@@ -98,4 +99,4 @@ def test_sigterm_stops_a_collection_cleanly(tmp_path):
     assert process.returncode == 143, err
     assert "terminated" in err and "Traceback" not in err
     assert LocalStore(tmp_path / "store").names() == []
-    assert list((tmp_path / "store" / STAGING).iterdir()) == []
+    assert_only_resumable_staging(tmp_path / "store", err.strip().splitlines()[-1])

@@ -33,6 +33,13 @@ def wait_until_collecting(process: subprocess.Popen, store: Path, timeout: float
     pytest.fail("collect never started writing")
 
 
+def assert_only_resumable_staging(store: Path, message: str) -> None:
+    """What a stopped collection may leave: its durable batches, for ``--resume``, and a message saying so."""
+    kept = list((store / STAGING).iterdir())
+    assert all(folder.name.startswith("resume-") for folder in kept), kept
+    assert ("--resume" in message) == bool(kept), (kept, message)
+
+
 def run_to_end(store: Path) -> str:
     result = subprocess.run(
         [sys.executable, "-m", "collect.cli", *LONG, "--store", str(store), "--quiet"],
@@ -72,7 +79,7 @@ def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path, workers):
     last = err.strip().splitlines()[-1]
     assert "interrupted" in last and "same command again" in last and "Traceback" not in err
     assert LocalStore(tmp_path / "s").names() == []
-    assert list((tmp_path / "s" / STAGING).iterdir()) == []
+    assert_only_resumable_staging(tmp_path / "s", last)
 
 
 def test_two_concurrent_writers_get_distinct_valid_versions(tmp_path):
