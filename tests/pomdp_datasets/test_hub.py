@@ -214,10 +214,16 @@ def monitor_threads() -> list:
     return [t for t in threading.enumerate() if type(t).__name__ == "TMonitor"]
 
 
+def hub_bar_settings() -> tuple:
+    """huggingface_hub's process-wide bar state (other tests may have changed it before this one)."""
+    return are_progress_bars_disabled(), hf_tqdm.monitor_interval, "monitor_interval" in vars(hf_tqdm)
+
+
 def test_push_and_pull_show_bars_on_stderr_unless_quiet(store, hub_env, capsys, tmp_path):
     make_version(store, 3, seed=0)
     make_version(store, 4, seed=1)
     monitors = monitor_threads()
+    settings = hub_bar_settings()
     assert pomdp_main(["datasets", "push", "demo@r1", "--repo", REPO]) == 0
     err = capsys.readouterr().err
     assert "verify demo@r1" in err and "100%" in err
@@ -234,6 +240,9 @@ def test_push_and_pull_show_bars_on_stderr_unless_quiet(store, hub_env, capsys, 
     assert out.strip().endswith("hub--pomdp--memory-demo@r1") and err == ""
 
     # huggingface_hub's own settings are as they were, and no bar started tqdm's monitor thread.
-    assert not are_progress_bars_disabled() and hf_tqdm.monitor_interval == 10
-    assert "monitor_interval" not in vars(hf_tqdm)
+    assert (
+        are_progress_bars_disabled(),
+        hf_tqdm.monitor_interval,
+        "monitor_interval" in vars(hf_tqdm),
+    ) == settings
     assert monitor_threads() == monitors
