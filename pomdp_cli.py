@@ -28,6 +28,7 @@ COMMANDS = {
         "reproduce the studies behind results/ (`reproduce encoders`, `reproduce belief`)",
     ),
     "a2d": ("methods.a2d.cli", "A2D rounds: collect, train, evaluate, learn the expert's reward"),
+    "layouts": ("collect.layouts_cli", "count each task's layouts (distinct initial states) by enumeration"),
 }
 
 

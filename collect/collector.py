@@ -25,6 +25,7 @@ from pomdp_datasets import schema
 from pomdp_datasets.cliutil import Terminated
 from pomdp_datasets.episode import EpisodeBatch
 from pomdp_datasets.errors import BadInputError, InterruptedByUser
+from pomdp_datasets.layouts import version_layouts
 from pomdp_datasets.limits import check_episodes, check_seed, check_workers
 from pomdp_datasets.manifest import Manifest, package_version
 from pomdp_datasets.processes import watch_parent, worker_context
@@ -387,6 +388,7 @@ def collect(
                 writer.add(chunk)
                 bar.update(len(chunk))
         info = writer.finalize()
+        info = {**info, "layouts": len(set(version_layouts(staged)))}
         make_manifest = _manifest_maker(request, seeds, info, writer.total_successes, resumed, command)
         return store.publish(staged, make_manifest)
 
@@ -426,6 +428,7 @@ def _manifest_maker(
             created=datetime.now(UTC).isoformat(timespec="seconds"),
             command=list(command if command is not None else sys.argv),
             lerobot_codebase_version=schema.CODEBASE_VERSION,
+            layouts=info["layouts"],
             extra=extra,
         )
 

@@ -8,7 +8,8 @@ from dataclasses import asdict
 from pomdp_datasets import hub
 from pomdp_datasets.catalog import read_catalog, version_problem
 from pomdp_datasets.cliutil import add_store_argument
-from pomdp_datasets.manifest import IntegrityError
+from pomdp_datasets.layouts import version_layouts
+from pomdp_datasets.manifest import IntegrityError, Manifest
 from pomdp_datasets.merge import merge_shards
 from pomdp_datasets.store import LocalStore
 
@@ -129,6 +130,7 @@ def show_dataset(args) -> int:
             f"{manifest.episodes} (seed {manifest.seed}; reset seeds {seeds[0]}, ... {len(seeds)} in all)",
         ),
         ("frames", str(manifest.frames)),
+        ("layouts", _layouts_line(manifest)),
         ("success rate", f"{manifest.success_rate:.1%}"),
         ("mean length", f"{manifest.mean_length:.2f} steps"),
         ("content hash", manifest.content_hash),
@@ -208,6 +210,7 @@ DIFF_FIELDS = (
     "frames",
     "success_rate",
     "mean_length",
+    "layouts",
     "package_version",
     "git_commit",
     "content_hash",
@@ -225,6 +228,7 @@ def diff_datasets(args) -> int:
     if a.episode_seeds != b.episode_seeds:
         shared = len(set(a.episode_seeds) & set(b.episode_seeds))
         print(f"episode_seeds: {len(a.episode_seeds)} -> {len(b.episode_seeds)} ({shared} in common)")
+    _diff_layouts(store, a, b)
     for rel in sorted(set(a.files) | set(b.files)):
         if rel not in b.files:
             print(f"file removed: {rel}")
@@ -235,6 +239,25 @@ def diff_datasets(args) -> int:
     if a.content_hash == b.content_hash:
         print("same content")
     return 0
+
+
+def _layouts_line(manifest: Manifest) -> str:
+    if manifest.layouts is None:
+        return "not recorded (a version written before layouts were)"
+    return f"{manifest.layouts} distinct initial states (layout ids in meta/episodes, column 'layout')"
+
+
+def _diff_layouts(store: LocalStore, a: Manifest, b: Manifest) -> None:
+    """The layout sets of two versions: how many each holds, how many they share, how many are new."""
+    left, right = set(version_layouts(store.path(a.ref))), set(version_layouts(store.path(b.ref)))
+    if not left or not right:
+        missing = " and ".join(m.ref for m, held in ((a, left), (b, right)) if not held)
+        print(f"layout sets: not recorded in {missing}")
+    elif left != right:
+        print(
+            f"layout sets: {len(left)} -> {len(right)} ({len(left & right)} in common, "
+            f"{len(right - left)} only in {b.ref}, {len(left - right)} only in {a.ref})"
+        )
 
 
 def merge_datasets(args) -> int:

@@ -47,6 +47,7 @@ class Manifest:
     created: str
     command: list[str]
     lerobot_codebase_version: str
+    layouts: int | None = None
     files: dict[str, dict] = field(default_factory=dict)
     content_hash: str = ""
     extra: dict = field(default_factory=dict)

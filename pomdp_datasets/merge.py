@@ -17,6 +17,7 @@ from datetime import UTC, datetime
 import numpy as np
 
 from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.layouts import version_layouts
 from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.progress import bar as progress_bar
 from pomdp_datasets.refs import check_name, check_shard_name, shard_name
@@ -227,6 +228,7 @@ def _write_merged(
             mean_length=float(np.mean(lengths)),
             created=datetime.now(UTC).isoformat(timespec="seconds"),
             command=list(command if command is not None else sys.argv),
+            layouts=len(set(version_layouts(staged))),
             extra={"merged_from": [shard.manifest.ref for shard in ordered]},
         )
         return store.publish(staged, lambda version: replace(merged, version=version))

@@ -32,6 +32,7 @@ import pyarrow.parquet as pq
 
 from pomdp_datasets import schema, stats
 from pomdp_datasets.episode import FRAME_FIELDS, Episode, EpisodeBatch
+from pomdp_datasets.layouts import LAYOUT_COLUMN, layout_id
 from pomdp_datasets.manifest import sha256_file, write_file_synced
 
 DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
@@ -236,6 +237,7 @@ class V3Writer:
             "episode_index": pa.array(np.arange(self.total_episodes, self.total_episodes + episodes)),
             "tasks": pa.array([[task] for task in batch.tasks], type=pa.list_(pa.string())),
             "length": pa.array(lengths),
+            LAYOUT_COLUMN: pa.array([layout_id(batch.env_state[start]) for start in batch.starts]),
             "data/chunk_index": pa.array(np.full(episodes, chunk, dtype=np.int64)),
             "data/file_index": pa.array(np.full(episodes, file, dtype=np.int64)),
             "dataset_from_index": pa.array(ends - lengths),

@@ -1,0 +1,102 @@
+"""Every layout a task's reset can make, by enumeration: each random draw of the env's generator is tried
+with each of its values, depth first, so a count is exact rather than a sampling estimate.
+
+MiniGrid draws every random choice of a reset through ``np_random.integers(low, high)`` (``_rand_int``,
+``_rand_elem``, ``_rand_bool``, ``_rand_pos``). :class:`ScriptedDraws` stands in for ``np_random`` and
+answers those draws from a path of choices; :func:`enumerate_layouts` walks every path like an odometer.
+Rejection sampling (``place_obj`` re-drawing a position until a free cell comes up, as DoorKey's key and
+agent do) would make the tree infinite, so it is given one try: a path whose draw is rejected ends there,
+and the sibling paths hold the positions a retry would have reached.
+"""
+
+import functools
+from collections.abc import Callable
+
+import numpy as np
+from minigrid.minigrid_env import MiniGridEnv
+
+from collect.envs.registry import make_env
+from collect.recorder import EMPTY_CARRY, encode_grid
+from pomdp_datasets.layouts import layout_id
+
+MAX_PATHS = 2_000_000  # resets one enumeration may try before it gives up
+
+
+class ScriptedDraws:
+    """An ``np_random`` whose ``integers`` draws follow ``path``, then take their lowest value.
+
+    Attributes:
+        path: The choices, extended with ``low`` for each draw past its end.
+        ranges: ``(low, high)`` of each draw made, in order.
+    """
+
+    def __init__(self, path: list[int]):
+        self.path, self.ranges = list(path), []
+
+    def integers(self, low, high=None, size=None, dtype=np.int64, endpoint=False):
+        if size is not None:
+            raise NotImplementedError("the enumeration answers single draws only")
+        low, high = (0, low) if high is None else (low, high)
+        high = high + 1 if endpoint else high
+        depth = len(self.ranges)
+        self.ranges.append((int(low), int(high)))
+        if depth == len(self.path):
+            self.path.append(int(low))
+        return dtype(self.path[depth])
+
+    def __getattr__(self, name):
+        raise NotImplementedError(f"the enumeration cannot answer np_random.{name}: only integers draws")
+
+
+def initial_state(base: MiniGridEnv) -> np.ndarray:
+    """The full state right after a reset, as a dataset stores frame 0 (:mod:`pomdp_datasets.env_state`)."""
+    carried = base.carrying.encode() if base.carrying is not None else EMPTY_CARRY
+    pose = (*(int(v) for v in base.agent_pos), int(base.agent_dir))
+    return np.concatenate([encode_grid(base.grid).reshape(-1), np.array([*pose, *carried], dtype=np.uint8)])
+
+
+def _one_try(place_obj: Callable) -> Callable:
+    @functools.wraps(place_obj)
+    def place(*args, **kwargs):
+        return place_obj(*args, **{**kwargs, "max_tries": 0})  # it raises once more than max_tries failed
+
+    return place
+
+
+def _next_path(path: list[int], ranges: list[tuple[int, int]]) -> list[int] | None:
+    """The odometer's next path after one that made the draws ``ranges``; None after the last."""
+    path = path[: len(ranges)]
+    while path and path[-1] + 1 >= ranges[len(path) - 1][1]:
+        path.pop()
+    if not path:
+        return None
+    path[-1] += 1
+    return path
+
+
+def enumerate_layouts(task: str, start: str = "default") -> dict[str, int]:
+    """``{layout id: how many draw paths make it}`` over every path of ``task``'s reset from ``start``.
+
+    Raises:
+        RuntimeError: The task's generator draws more than ``MAX_PATHS`` paths.
+    """
+    env = make_env(task, start)
+    base = env.unwrapped
+    base.place_obj = _one_try(base.place_obj)
+    layouts: dict[str, int] = {}
+    path: list[int] | None = []
+    for _ in range(MAX_PATHS):
+        draws = ScriptedDraws(path)
+        base.np_random = draws
+        try:
+            env.reset()
+        except RecursionError:  # place_obj's one try was rejected: the siblings cover the retry
+            pass
+        else:
+            layout = layout_id(initial_state(base))
+            layouts[layout] = layouts.get(layout, 0) + 1
+        path = _next_path(draws.path, draws.ranges)
+        if path is None:
+            env.close()
+            return layouts
+    raise RuntimeError(f"{task} from {start} draws more than {MAX_PATHS:,} paths; not enumerable here")

@@ -1,0 +1,88 @@
+"""Layouts by enumeration: exact counts, and every layout a seeded reset makes is among them."""
+
+import numpy as np
+import pytest
+
+from collect.envs import make_env
+from collect.envs.layouts import enumerate_layouts
+from collect.recorder import EpisodeRecorder
+from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.layouts import check_split, first_frame_layouts, in_split, layout_id, layout_split
+
+
+def sampled_layouts(task: str, start: str, episodes: int) -> set[str]:
+    env = EpisodeRecorder(make_env(task, start))
+    for seed in range(episodes):
+        env.reset(seed=seed)
+        env.step(2)  # one step each: frame 0 is what counts
+    batch = env.pop_batch()
+    firsts = np.concatenate([[0], np.cumsum(batch.lengths)[:-1]])
+    return {layout_id(batch.env_state[i]) for i in firsts}
+
+
+@pytest.mark.parametrize(
+    ("task", "start", "count"),
+    # S11 from default: 8 start columns x cue x order; midpoint: 1 pose x cue x order; S7: 4 columns
+    [("memory-s11", "default", 32), ("memory-s11", "midpoint", 4), ("memory-s7", "default", 16)],
+)
+def test_the_enumerated_count_is_the_tasks_own_and_seeded_resets_make_exactly_those(task, start, count):
+    layouts = enumerate_layouts(task, start)
+    assert len(layouts) == count
+    assert sampled_layouts(task, start, 600) == set(layouts)
+
+
+def test_random_length_memory_has_hundreds_of_layouts_and_samples_stay_inside_them():
+    layouts = enumerate_layouts("memory-s17-random")
+    assert 300 < len(layouts) < 500
+    sampled = sampled_layouts("memory-s17-random", "default", 300)
+    assert sampled <= set(layouts) and len(sampled) > 150
+
+
+def test_the_split_is_a_function_of_the_digest_with_about_the_asked_test_share():
+    digests = [layout_id(np.frombuffer(i.to_bytes(4, "little"), dtype=np.uint8)) for i in range(4000)]
+    tests = [d for d in digests if layout_split(d) == "test"]
+    assert 0.17 < len(tests) / len(digests) < 0.23
+    assert all(in_split(d, "test") and not in_split(d, "train") and in_split(d, "all") for d in tests)
+    assert [layout_split(d, 0.5) for d in digests] == [layout_split(d, 0.5) for d in digests]
+    wider = {d for d in digests if layout_split(d, 0.4) == "test"}
+    assert set(tests) <= wider  # a larger share only moves layouts from train to test
+
+
+def test_first_frame_layouts_reads_frame_zero_of_each_episode():
+    states = np.arange(5 * 4, dtype=np.uint8).reshape(5, 4)
+    episodes, frames = np.array([0, 0, 1, 1, 1]), np.array([0, 1, 0, 1, 2])
+    assert first_frame_layouts(states, episodes, frames) == {0: layout_id(states[0]), 1: layout_id(states[2])}
+
+
+@pytest.mark.parametrize(("split", "share"), [("held-out", 0.2), ("test", 0.0), ("test", 1.0), ("all", "x")])
+def test_a_bad_split_or_share_is_refused_by_name(split, share):
+    with pytest.raises(BadInputError, match="--layouts|--test-share"):
+        check_split(split, share)
+
+
+def test_a_collected_version_records_each_episodes_layout_and_lerobot_still_loads_it(store, capsys):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from collect.collector import CollectRequest, collect
+    from pomdp_cli import main as pomdp_main
+    from pomdp_datasets.layouts import version_layouts
+
+    manifest = collect(CollectRequest(env="memory-s11", episodes=60, name="lay"), store, progress=False)
+    root = store.path(manifest.ref)
+    layouts = version_layouts(root)
+    dataset = LeRobotDataset("lay", root=root)
+    frames = dataset.hf_dataset.with_format("numpy")
+    states = np.asarray(frames["observation.environment_state"], dtype=np.uint8)
+    firsts = np.flatnonzero(np.asarray(frames["frame_index"]) == 0)
+    assert layouts == [layout_id(states[i]) for i in firsts]
+    assert list(dataset.meta.episodes["layout"]) == layouts
+    assert manifest.layouts == len(set(layouts)) == len(set(layouts) & set(enumerate_layouts("memory-s11")))
+
+    other = collect(
+        CollectRequest(env="memory-s11", start="midpoint", episodes=20, name="lay"), store, progress=False
+    )
+    assert pomdp_main(["datasets", "show", manifest.ref]) == 0
+    assert f"layouts       {manifest.layouts} distinct" in capsys.readouterr().out
+    assert pomdp_main(["datasets", "diff", manifest.ref, other.ref]) == 0
+    shared = len(set(layouts) & set(version_layouts(store.path(other.ref))))
+    assert f"layout sets: {manifest.layouts} -> 4 ({shared} in common" in capsys.readouterr().out
