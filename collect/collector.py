@@ -16,7 +16,6 @@ from importlib import metadata
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from collect.envs import check_start, get_task, make_env
 from collect.experts import Expert, make_expert
@@ -29,7 +28,8 @@ from pomdp_datasets.layouts import version_layouts
 from pomdp_datasets.limits import check_episodes, check_seed, check_workers
 from pomdp_datasets.manifest import Manifest, package_version
 from pomdp_datasets.processes import watch_parent, worker_context
-from pomdp_datasets.refs import check_name, check_shard_name
+from pomdp_datasets.progress import QuietBar
+from pomdp_datasets.refs import check_name, check_shard_name, shard_bounds, shard_name
 from pomdp_datasets.seeds import collection_seeds
 from pomdp_datasets.store import LocalStore, StagingInUse
 from pomdp_datasets.v3_writer import V3Writer
@@ -113,15 +113,6 @@ class CollectRequest:
             return seeds
         first, end = shard_bounds(self.episodes, *self.shard)
         return seeds[first:end]
-
-
-def shard_name(base: str, index: int, count: int) -> str:
-    return f"{base}.shard-{index}-of-{count}"
-
-
-def shard_bounds(episodes: int, index: int, count: int) -> tuple[int, int]:
-    """First and end episode of shard ``index`` of ``count``: contiguous, sizes differing by at most one."""
-    return index * episodes // count, (index + 1) * episodes // count
 
 
 def validate(request: CollectRequest) -> None:
@@ -217,13 +208,6 @@ def episode_chunks(request: CollectRequest, seeds: Sequence[int]) -> Iterator[It
         except BaseException:
             pool.shutdown(wait=True, cancel_futures=True)
             raise
-
-
-class QuietBar(tqdm):
-    """A tqdm bar without tqdm's monitor thread, which would outlive the bar and keep the process
-    multi-threaded at the next collection (whose workers would then start from a fork server)."""
-
-    monitor_interval = 0
 
 
 @contextlib.contextmanager

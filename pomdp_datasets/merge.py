@@ -20,7 +20,7 @@ from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.layouts import version_layouts
 from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.progress import bar as progress_bar
-from pomdp_datasets.refs import check_name, check_shard_name, shard_name
+from pomdp_datasets.refs import check_name, check_shard_name, shard_bounds, shard_name
 from pomdp_datasets.seeds import collection_seeds
 from pomdp_datasets.store import LocalStore
 from pomdp_datasets.v3_reader import read_episodes
@@ -63,11 +63,6 @@ class Shard:
     def index(self) -> int:
         """I of ``collect --shard I/N``."""
         return self.info["index"]
-
-
-def shard_bounds(episodes: int, index: int, count: int) -> tuple[int, int]:
-    """First and end episode of shard ``index`` of ``count``: the blocks ``collect --shard`` runs."""
-    return index * episodes // count, (index + 1) * episodes // count
 
 
 def merge_shards(

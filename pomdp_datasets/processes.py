@@ -60,12 +60,13 @@ def _wait_then_exit(parent_pid: int, pidfd: int | None) -> None:
     if pidfd is not None:
         select.select([pidfd], [], [])  # a pidfd turns readable when its process ends
     else:
-        while _alive(parent_pid):
+        while process_alive(parent_pid):
             threading.Event().wait(POLL_SECONDS)
     os._exit(ORPHANED_EXIT)
 
 
-def _alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
+    """Whether a process ``pid`` exists (one of another user's counts)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:

@@ -64,6 +64,11 @@ def check_name(name: str) -> str:
     return name
 
 
+def shard_bounds(episodes: int, index: int, count: int) -> tuple[int, int]:
+    """First and end episode of shard ``index`` of ``count``: the blocks ``collect --shard`` runs."""
+    return index * episodes // count, (index + 1) * episodes // count
+
+
 def shard_name(base: str, index: int, count: int) -> str:
     """The name of shard ``index`` of ``count`` of the collection ``base``: ``BASE.shard-I-of-N``."""
     return f"{base}.shard-{index}-of-{count}"

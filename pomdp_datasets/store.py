@@ -29,11 +29,13 @@ from pomdp_datasets.manifest import (
     IntegrityError,
     Manifest,
     content_hash,
+    fsync_dir,
     fsync_tree,
     hash_files,
     read_manifest,
     verify_folder,
 )
+from pomdp_datasets.processes import process_alive
 from pomdp_datasets.refs import DatasetRef, check_name, format_version, parse_ref, version_number
 
 STORE_ENV = "POMDP_STORE"
@@ -181,7 +183,7 @@ class LocalStore:
         host = socket.gethostname()
         for folder in (self.root / STAGING).glob(f"{host}.*.*"):
             pid = folder.name[len(host) + 1 :].split(".", 1)[0]
-            if pid.isdigit() and not _process_alive(int(pid)):
+            if pid.isdigit() and not process_alive(int(pid)):
                 shutil.rmtree(folder, ignore_errors=True)
                 removed.append(folder.name)
         return removed
@@ -292,27 +294,9 @@ class LocalStore:
             target = self.root / name / version
             target.parent.mkdir(parents=True, exist_ok=True)
             os.rename(staged, target)
-            _fsync_dir(target.parent)
+            fsync_dir(target.parent)
             _make_read_only(target)
         return manifest
-
-
-def _process_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-def _fsync_dir(folder: Path) -> None:
-    fd = os.open(folder, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 def _make_read_only(folder: Path) -> None:

@@ -11,7 +11,6 @@ beyond ``keep_last`` deleted (:func:`prune_checkpoints`), oldest first, never th
 """
 
 import json
-import os
 import random
 import shutil
 from collections.abc import Callable
@@ -25,7 +24,7 @@ from safetensors.torch import load_model
 
 from policies.common.policy import PomdpPolicy
 from pomdp_datasets.errors import PomdpError
-from pomdp_datasets.manifest import fsync_tree
+from pomdp_datasets.manifest import fsync_dir, fsync_tree
 
 CHECKPOINTS = "checkpoints"
 FINAL = "final"
@@ -129,16 +128,8 @@ def save_checkpoint(
     torch.save(state, staged / STATE_FILE)
     fsync_tree(staged)  # the bytes are on disk before the rename, and the rename before any pruning
     _publish(staged, target)
-    _fsync_dir(target.parent)
+    fsync_dir(target.parent)
     return target
-
-
-def _fsync_dir(folder: Path) -> None:
-    fd = os.open(folder, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 def complete_checkpoints(out: Path) -> list[Path]:
