@@ -47,6 +47,7 @@ BYTE_SOURCES = (
     "collect/recorder.py",
     "collect/collector.py",
     "pomdp_datasets/episode.py",
+    "pomdp_datasets/layouts.py",
     "pomdp_datasets/schema.py",
     "pomdp_datasets/seeds.py",
     "pomdp_datasets/stats.py",

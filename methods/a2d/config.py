@@ -77,7 +77,7 @@ class A2DConfig:
     update_temperature: float | None = None
     """Look temperature of the expert in the update rollouts (None: the round's own)."""
     target: float = 0.95
-    """Stop once every evaluation start's success rate reaches this."""
+    """Stop once every evaluation start's success rate reaches this (above 1: run every round)."""
     key_top_share: float | None = None
     """Share of each round's episodes whose top choice object is the key (None: as the env draws, 1/2).
 
@@ -104,7 +104,7 @@ class A2DConfig:
         check_number("a2d gamma", self.gamma, 0, 1)
         check_number("a2d alpha", self.alpha, 0, open_low=True)
         check_number("a2d wrong_reward", self.wrong_reward, -math.inf)
-        check_number("a2d target", self.target, 0, 1, open_low=True)
+        check_number("a2d target", self.target, 0, open_low=True)
         for name in ("lr", "update_temperature"):
             if getattr(self, name) is not None:
                 check_number(f"a2d {name}", getattr(self, name), 0, open_low=name == "lr")
