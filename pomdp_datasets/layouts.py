@@ -75,9 +75,10 @@ def version_layouts(root: Path | str) -> list[str]:
     """The layout of each episode of the dataset at ``root``, in episode order; ``[]`` for a version
     written before layouts were recorded (its meta/episodes has no ``layout`` column)."""
     files = sorted(Path(root).glob(EPISODES_GLOB))
-    tables = [pq.read_table(f) for f in files]
-    if not tables or any(LAYOUT_COLUMN not in t.column_names for t in tables):
+    if not files or any(LAYOUT_COLUMN not in pq.read_schema(f).names for f in files):
         return []
+    # Two columns only: the per-episode statistics beside them are most of each file's bytes.
+    tables = [pq.read_table(f, columns=["episode_index", LAYOUT_COLUMN]) for f in files]
     pairs = []
     for table in tables:
         episodes, layouts = table.column("episode_index").to_pylist(), table.column(LAYOUT_COLUMN).to_pylist()
