@@ -59,18 +59,6 @@ def in_split(layout: str, split: str, test_share: float = DEFAULT_TEST_SHARE) ->
     return split == "all" or layout_split(layout, test_share) == split
 
 
-def first_frame_layouts(states: np.ndarray, episode_index: np.ndarray, frame_index: np.ndarray) -> dict:
-    """``{episode index: layout}`` of a dataset's frames, from each episode's frame 0.
-
-    Args:
-        states: (N, S) uint8 full states of the frames.
-        episode_index: (N,) the episode of each frame.
-        frame_index: (N,) each frame's index within its episode.
-    """
-    firsts = np.flatnonzero(np.asarray(frame_index) == 0)
-    return {int(episode_index[i]): layout_id(np.asarray(states[i], dtype=np.uint8)) for i in firsts}
-
-
 def version_layouts(root: Path | str) -> list[str]:
     """The layout of each episode of the dataset at ``root``, in episode order; ``[]`` for a version
     written before layouts were recorded (its meta/episodes has no ``layout`` column)."""
@@ -92,7 +80,6 @@ __all__ = [
     "DIGEST_CHARS",
     "SPLITS",
     "check_split",
-    "first_frame_layouts",
     "in_split",
     "layout_id",
     "layout_split",

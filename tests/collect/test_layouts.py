@@ -7,7 +7,7 @@ from collect.envs import make_env
 from collect.envs.layouts import enumerate_layouts
 from collect.recorder import EpisodeRecorder
 from pomdp_datasets.errors import BadInputError
-from pomdp_datasets.layouts import check_split, first_frame_layouts, in_split, layout_id, layout_split
+from pomdp_datasets.layouts import check_split, in_split, layout_id, layout_split
 
 
 def sampled_layouts(task: str, start: str, episodes: int) -> set[str]:
@@ -46,12 +46,6 @@ def test_the_split_is_a_function_of_the_digest_with_about_the_asked_test_share()
     assert [layout_split(d, 0.5) for d in digests] == [layout_split(d, 0.5) for d in digests]
     wider = {d for d in digests if layout_split(d, 0.4) == "test"}
     assert set(tests) <= wider  # a larger share only moves layouts from train to test
-
-
-def test_first_frame_layouts_reads_frame_zero_of_each_episode():
-    states = np.arange(5 * 4, dtype=np.uint8).reshape(5, 4)
-    episodes, frames = np.array([0, 0, 1, 1, 1]), np.array([0, 1, 0, 1, 2])
-    assert first_frame_layouts(states, episodes, frames) == {0: layout_id(states[0]), 1: layout_id(states[2])}
 
 
 @pytest.mark.parametrize(("split", "share"), [("held-out", 0.2), ("test", 0.0), ("test", 1.0), ("all", "x")])
