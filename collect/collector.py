@@ -18,13 +18,14 @@ from pathlib import Path
 import numpy as np
 
 from collect.envs import check_start, get_task, make_env
+from collect.envs.layouts import SeedDraw, check_eligible, draw_seeds, reset_layouts
 from collect.experts import Expert, make_expert
 from collect.recorder import EpisodeRecorder
 from pomdp_datasets import schema
 from pomdp_datasets.cliutil import Terminated
 from pomdp_datasets.episode import EpisodeBatch
 from pomdp_datasets.errors import BadInputError, InterruptedByUser
-from pomdp_datasets.layouts import version_layouts
+from pomdp_datasets.layouts import DEFAULT_TEST_SHARE, SPLITS, check_split, in_split, version_layouts
 from pomdp_datasets.limits import check_episodes, check_seed, check_workers
 from pomdp_datasets.manifest import Manifest, package_version
 from pomdp_datasets.processes import watch_parent, worker_context
@@ -77,6 +78,10 @@ class CollectRequest:
             ``episode_seeds(seed, episodes)``: for a caller that chooses its episodes.
         resume: Continue an interrupted run of this same collection from its last durable batch (kept in
             the store's staging) instead of starting over; with nothing to continue, collect it all.
+        layouts: Which layouts episodes may start from: ``train``, ``test`` or ``all``
+            (:mod:`pomdp_datasets.layouts`). With a split, the reset seeds are the first ``episodes`` of
+            the root seed's stream whose layout is in it (given ``reset_seeds`` must all be in it).
+        test_share: The share of the task's layouts the split puts in ``test``.
     """
 
     env: str
@@ -92,6 +97,10 @@ class CollectRequest:
     extra: dict = field(default_factory=dict)
     reset_seeds: tuple[int, ...] | None = None
     resume: bool = False
+    layouts: str = "all"
+    test_share: float = DEFAULT_TEST_SHARE
+
+    CHOICES = {"layouts": SPLITS}
 
     @property
     def base_name(self) -> str:
@@ -105,15 +114,36 @@ class CollectRequest:
 
     def seeds(self) -> list[int]:
         """Reset seeds of the episodes this request runs (its shard's block, if sharded)."""
-        seeds = (
-            list(self.reset_seeds)
-            if self.reset_seeds is not None
-            else episode_seeds(self.seed, self.episodes)
-        )
+        if self.reset_seeds is not None:
+            seeds = list(self.reset_seeds)
+        elif self.layouts == "all":
+            seeds = episode_seeds(self.seed, self.episodes)
+        else:
+            seeds = list(self.layout_draw().seeds)
         if self.shard is None:
             return seeds
         first, end = shard_bounds(self.episodes, *self.shard)
         return seeds[first:end]
+
+    def layout_draw(self) -> SeedDraw:
+        """The first ``episodes`` seeds of the root seed's stream whose layout is in ``layouts``."""
+        return _split_draw(self.env, self.start, self.seed, self.episodes, self.layouts, self.test_share)
+
+
+@functools.cache
+def _split_draw(env: str, start: str, seed: int, episodes: int, split: str, test_share: float) -> SeedDraw:
+    return draw_seeds(
+        env,
+        start,
+        functools.partial(episode_seeds, seed),
+        episodes,
+        functools.partial(_in_split, split=split, test_share=test_share),
+        what=f"{split} layouts",
+    )
+
+
+def _in_split(layout: str, split: str, test_share: float) -> bool:
+    return in_split(layout, split, test_share)
 
 
 def validate(request: CollectRequest) -> None:
@@ -142,6 +172,25 @@ def validate(request: CollectRequest) -> None:
                 f"({request.episodes})"
             )
     check_shard_name(check_name(request.dataset_name), request.shard)
+    _validate_layouts(request)
+
+
+def _validate_layouts(request: CollectRequest) -> None:
+    """The split exists, holds at least one of the task's layouts, and holds every given reset seed's."""
+    check_split(request.layouts, request.test_share)
+    if request.layouts == "all":
+        return
+    keep = functools.partial(_in_split, split=request.layouts, test_share=request.test_share)
+    check_eligible(request.env, request.start, keep, f"in the {request.layouts} split")
+    if request.reset_seeds is None:
+        return
+    layouts = reset_layouts(request.env, request.start, request.reset_seeds)
+    outside = [seed for seed, layout in zip(request.reset_seeds, layouts, strict=True) if not keep(layout)]
+    if outside:
+        raise BadInputError(
+            f"{len(outside)} of {len(layouts)} reset seeds start outside the {request.layouts} layouts "
+            f"(the first: {outside[0]})"
+        )
 
 
 def chunk_bounds(episodes: int, workers: int) -> list[tuple[int, int]]:
@@ -306,6 +355,13 @@ def _report_resume(request: CollectRequest, writer: V3Writer, episodes: int) -> 
 
 def _extra(request: CollectRequest) -> dict:
     extra: dict = {**request.extra, "workers": request.workers}
+    if request.layouts != "all":
+        skipped = request.layout_draw().skipped if request.reset_seeds is None else None
+        extra["layout_split"] = {
+            "split": request.layouts,
+            "test_share": request.test_share,
+            "skipped_seeds": skipped,
+        }
     if request.shard is not None:
         first, end = shard_bounds(request.episodes, *request.shard)
         extra["shard"] = {

@@ -244,7 +244,13 @@ def diff_datasets(args) -> int:
 def _layouts_line(manifest: Manifest) -> str:
     if manifest.layouts is None:
         return "not recorded (a version written before layouts were)"
-    return f"{manifest.layouts} distinct initial states (layout ids in meta/episodes, column 'layout')"
+    line = f"{manifest.layouts} distinct initial states (layout ids in meta/episodes, column 'layout')"
+    split = manifest.extra.get("layout_split")
+    if split:
+        skipped = split.get("skipped_seeds")
+        line += f"; only {split['split']} layouts (test share {split['test_share']:g}"
+        line += f", {skipped:,} reset seeds skipped)" if skipped is not None else ")"
+    return line
 
 
 def _diff_layouts(store: LocalStore, a: Manifest, b: Manifest) -> None:

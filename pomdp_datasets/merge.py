@@ -121,6 +121,7 @@ def _check_one_collection(shards: list[Shard]) -> None:
     for other in shards[1:]:
         pairs = [(f, getattr(first.manifest, f), getattr(other.manifest, f)) for f in MUST_AGREE]
         pairs += [(f, first.info.get(f), other.info.get(f)) for f in SHARD_MUST_AGREE]
+        pairs.append(("layout_split", _layout_split(first), _layout_split(other)))
         if first.manifest.git_commit and other.manifest.git_commit:
             pairs.append(("git_commit", first.manifest.git_commit, other.manifest.git_commit))
         for field, mine, theirs in pairs:
@@ -129,6 +130,11 @@ def _check_one_collection(shards: list[Shard]) -> None:
                     f"{first.ref} and {other.ref} are not shards of one collection: "
                     f"{_difference(field, mine, theirs)}"
                 )
+
+
+def _layout_split(shard: Shard) -> dict | None:
+    """Which layouts collect drew the shard's episodes from (``collect --layouts``), if it was told."""
+    return shard.manifest.extra.get("layout_split")
 
 
 def _difference(field: str, mine, theirs) -> str:
@@ -192,6 +198,13 @@ def _check_seed_blocks(ordered: list[Shard]) -> None:
         )
 
 
+def _merged_extra(ordered: list[Shard]) -> dict:
+    extra: dict = {"merged_from": [shard.manifest.ref for shard in ordered]}
+    if _layout_split(ordered[0]) is not None:
+        extra["layout_split"] = _layout_split(ordered[0])
+    return extra
+
+
 def _write_merged(
     store: LocalStore, ordered: list[Shard], name: str, command: list[str] | None, progress: bool
 ) -> Manifest:
@@ -224,6 +237,6 @@ def _write_merged(
             created=datetime.now(UTC).isoformat(timespec="seconds"),
             command=list(command if command is not None else sys.argv),
             layouts=len(set(version_layouts(staged))),
-            extra={"merged_from": [shard.manifest.ref for shard in ordered]},
+            extra=_merged_extra(ordered),
         )
         return store.publish(staged, lambda version: replace(merged, version=version))

@@ -10,13 +10,15 @@ and the sibling paths hold the positions a retry would have reached.
 """
 
 import functools
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from minigrid.minigrid_env import MiniGridEnv
 
 from collect.envs.registry import make_env
 from collect.recorder import EMPTY_CARRY, encode_grid
+from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.layouts import layout_id
 
 MAX_PATHS = 2_000_000  # resets one enumeration may try before it gives up
@@ -100,3 +102,101 @@ def enumerate_layouts(task: str, start: str = "default") -> dict[str, int]:
             env.close()
             return layouts
     raise RuntimeError(f"{task} from {start} draws more than {MAX_PATHS:,} paths; not enumerable here")
+
+
+def reset_layouts(task: str, start: str, seeds: Sequence[int]) -> list[str]:
+    """The layout each reset seed makes in ``task`` from ``start``, as a collected episode records it."""
+    env = make_env(task, start)
+    try:
+        return [_reset_layout(env, seed) for seed in seeds]
+    finally:
+        env.close()
+
+
+def _reset_layout(env, seed: int) -> str:
+    env.reset(seed=int(seed))
+    return layout_id(initial_state(env.unwrapped))
+
+
+class TooFewLayouts(BadInputError):
+    """A seed stream ran out of draws before it gave as many eligible episodes as asked (exit code 2)."""
+
+
+@dataclass(frozen=True)
+class SeedDraw:
+    """Reset seeds drawn from a stream, keeping those whose layout is eligible.
+
+    Attributes:
+        seeds: The kept seeds, in stream order.
+        layouts: The layout of each kept seed.
+        skipped: How many seeds of the stream were passed over before the last kept one.
+    """
+
+    seeds: tuple[int, ...]
+    layouts: tuple[str, ...]
+    skipped: int
+
+
+def draw_seeds(
+    task: str,
+    start: str,
+    stream: Callable[[int], Sequence[int]],
+    episodes: int,
+    eligible: Callable[[str], bool],
+    max_draws: int | None = None,
+    what: str = "eligible",
+) -> SeedDraw:
+    """The first ``episodes`` seeds of ``stream`` (prefix-stable: ``stream(n)`` starts with ``stream(m)``
+    for ``m < n``) whose reset layout is ``eligible``, trying at most ``max_draws`` seeds
+    (``max(10_000, 100 * episodes)`` when None).
+
+    Raises:
+        TooFewLayouts: ``max_draws`` seeds gave fewer than ``episodes`` eligible ones; the message has
+            the counts and calls the kept ones ``what``.
+    """
+    max_draws = max(10_000, 100 * episodes) if max_draws is None else max_draws
+    env = make_env(task, start)
+    seeds: list[int] = []
+    layouts: list[str] = []
+    tried, count = 0, min(max_draws, episodes)
+    try:
+        while len(seeds) < episodes and tried < max_draws:
+            for seed in list(stream(count))[tried:count]:
+                tried += 1
+                layout = _reset_layout(env, seed)
+                if eligible(layout):
+                    seeds.append(int(seed))
+                    layouts.append(layout)
+                    if len(seeds) == episodes:
+                        break
+            count = min(max_draws, 2 * count)
+    finally:
+        env.close()
+    if len(seeds) < episodes:
+        raise TooFewLayouts(
+            f"{task} from {start}: only {len(seeds)} of the first {tried:,} reset seeds are {what} "
+            f"({len(set(layouts))} distinct layouts); {episodes} episodes were asked for"
+        )
+    return SeedDraw(tuple(seeds), tuple(layouts), tried - len(seeds))
+
+
+@functools.cache
+def task_layouts(task: str, start: str) -> frozenset[str]:
+    """Every layout of ``task`` from ``start`` (:func:`enumerate_layouts`, computed once per process)."""
+    return frozenset(enumerate_layouts(task, start))
+
+
+def check_eligible(task: str, start: str, eligible: Callable[[str], bool], what: str) -> tuple[int, int]:
+    """``(eligible layouts, all layouts)`` of ``task`` from ``start``, by enumeration.
+
+    Raises:
+        TooFewLayouts: No layout is eligible; the message says so plainly, with the counts.
+    """
+    layouts = task_layouts(task, start)
+    count = sum(map(eligible, layouts))
+    if count == 0:
+        raise TooFewLayouts(
+            f"{task} from {start} has {len(layouts)} layouts (counted by enumeration) and none of them is "
+            f"{what}: there is no such episode to draw"
+        )
+    return count, len(layouts)

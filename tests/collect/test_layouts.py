@@ -80,3 +80,66 @@ def test_a_collected_version_records_each_episodes_layout_and_lerobot_still_load
     assert pomdp_main(["datasets", "diff", manifest.ref, other.ref]) == 0
     shared = len(set(layouts) & set(version_layouts(store.path(other.ref))))
     assert f"layout sets: {manifest.layouts} -> 4 ({shared} in common" in capsys.readouterr().out
+
+
+def test_collect_with_a_split_keeps_only_its_layouts_and_records_the_split(store, capsys):
+    from collect.cli import main as collect_main
+    from collect.collector import episode_seeds
+    from pomdp_datasets.layouts import version_layouts
+
+    argv = ["--env", "memory-s13-random", "--episodes", "80", "--store", str(store.root), "--quiet"]
+    assert collect_main([*argv, "--layouts", "train", "--name", "tr"]) == 0
+    assert collect_main([*argv, "--layouts", "test", "--test-share", "0.5", "--name", "te"]) == 0
+    capsys.readouterr()
+    train, test = store.manifest("tr@r1"), store.manifest("te@r1")
+    train_layouts, test_layouts = (
+        version_layouts(store.path(train.ref)),
+        version_layouts(store.path(test.ref)),
+    )
+    assert len(train_layouts) == len(test_layouts) == 80
+    assert all(layout_split(layout) == "train" for layout in train_layouts)
+    assert all(layout_split(layout, 0.5) == "test" for layout in test_layouts)
+    # The seeds are the stream's own, in order, minus the skipped ones, and the manifest says how many.
+    for manifest, split, share in ((train, "train", 0.2), (test, "test", 0.5)):
+        skipped = manifest.extra["layout_split"]["skipped_seeds"]
+        assert manifest.extra["layout_split"] == {
+            "split": split,
+            "test_share": share,
+            "skipped_seeds": skipped,
+        }
+        stream = episode_seeds(0, 80 + skipped)
+        assert set(manifest.episode_seeds) <= set(stream) and stream[-1] == manifest.episode_seeds[-1]
+    assert 0 < train.extra["layout_split"]["skipped_seeds"] < test.extra["layout_split"]["skipped_seeds"]
+    assert pomdp_main_out(["datasets", "show", train.ref], capsys).count("only train layouts") == 1
+
+
+def pomdp_main_out(argv: list[str], capsys) -> str:
+    from pomdp_cli import main as pomdp_main
+
+    assert pomdp_main(argv) == 0
+    return capsys.readouterr().out
+
+
+def test_a_split_with_no_layout_of_the_task_is_refused_before_anything_runs(store, capsys):
+    from collect.cli import main as collect_main
+
+    argv = ["--env", "memory-s11", "--start", "midpoint", "--episodes", "5", "--store", str(store.root)]
+    assert collect_main([*argv, "--layouts", "test"]) == 2
+    err = capsys.readouterr().err
+    assert "memory-s11 from midpoint has 4 layouts" in err and "none of them is in the test split" in err
+    assert not store.root.exists() or store.versions("memory-s11-dp-midpoint") == []
+
+
+def test_given_reset_seeds_outside_the_split_are_refused():
+    from collect.collector import CollectRequest, validate
+    from collect.envs.layouts import reset_layouts
+
+    seeds = tuple(range(40))
+    layouts = reset_layouts("memory-s13-random", "default", seeds)
+    assert {layout_split(layout) for layout in layouts} == {"train", "test"}
+    inside = tuple(s for s, layout in zip(seeds, layouts, strict=True) if layout_split(layout) == "train")
+    validate(
+        CollectRequest(env="memory-s13-random", episodes=len(inside), reset_seeds=inside, layouts="train")
+    )
+    with pytest.raises(BadInputError, match=r"reset seeds start outside the train layouts \(the first: "):
+        validate(CollectRequest(env="memory-s13-random", episodes=40, reset_seeds=seeds, layouts="train"))
