@@ -5,10 +5,12 @@ from dataclasses import dataclass, field
 from typing import ClassVar
 
 from collect.envs import check_start, get_task
+from collect.envs.layouts import check_eligible
 from collect.experts.a2d import DEFAULT_LOOK_STEPS
 from collect.experts.learnable_env import DEFAULT_MEMORY_CAP
 from policies.train.config import ENCODERS, TrainConfig
 from pomdp_datasets.errors import BadInputError, check_number, check_whole
+from pomdp_datasets.layouts import DEFAULT_TEST_SHARE, SPLITS, check_split, in_split
 from pomdp_datasets.limits import check_episodes, check_workers
 from pomdp_datasets.paths import check_output_folder
 
@@ -17,7 +19,7 @@ from pomdp_datasets.paths import check_output_folder
 class A2DConfig:
     """One A2D run (see the module docstring)."""
 
-    CHOICES: ClassVar[dict] = {"chooser": ("stop", "fixed"), "policy": ENCODERS}
+    CHOICES: ClassVar[dict] = {"chooser": ("stop", "fixed"), "policy": ENCODERS, "layouts": SPLITS}
 
     env: str = "memory-s11"
     """Task name (a Memory task)."""
@@ -88,6 +90,13 @@ class A2DConfig:
     to keep it. The belief loss removes the need: it asks for the cue directly.
     """
 
+    layouts: str = "all"
+    """Which of the task's layouts the run may start episodes from (``train``, ``test`` or ``all``): its
+    collections, its own evaluations and its reward-update rollouts alike, so a ``train`` run never
+    meets a ``test`` layout (:mod:`pomdp_datasets.layouts`)."""
+    test_share: float = DEFAULT_TEST_SHARE
+    """The share of the task's layouts the split puts in ``test``."""
+
     def __post_init__(self) -> None:
         spec = get_task(self.env)
         if spec.family != "memory":
@@ -95,6 +104,10 @@ class A2DConfig:
         check_start(self.env, self.start)
         for start in self.eval_starts:
             check_start(self.env, start)
+        check_split(self.layouts, self.test_share)
+        if self.layouts != "all":
+            for start in {self.start, *self.eval_starts}:
+                check_eligible(self.env, start, self.in_layouts, f"in the {self.layouts} split")
         for key in ("rounds", "epochs", "memory_cap"):
             check_whole(f"a2d {key}", getattr(self, key), 1)
         check_episodes("a2d episodes", self.episodes)
@@ -125,6 +138,10 @@ class A2DConfig:
         from policies.train.data import check_policy_options  # torch: only once a config is built
 
         check_policy_options(self.learner_config("validation@r1", "validation"))
+
+    def in_layouts(self, layout: str) -> bool:
+        """Whether the run may start an episode from ``layout``."""
+        return in_split(layout, self.layouts, self.test_share)
 
     @property
     def dataset_name(self) -> str:

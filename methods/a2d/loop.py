@@ -21,6 +21,7 @@ The loop stops after ``rounds`` rounds or once every evaluation start reaches ``
 environment step it takes (collection, evaluation, update rollouts) is counted in the round records.
 """
 
+import functools
 import json
 import time
 from collections.abc import Callable, Sequence
@@ -31,6 +32,7 @@ import numpy as np
 
 from collect.collector import CollectRequest, collect, episode_seeds
 from collect.envs import get_task, make_env
+from collect.envs.layouts import draw_seeds, initial_state
 from collect.experts.a2d import load_reward
 from collect.experts.learnable_env import LearnedReward, Trajectory
 from eval.metrics import EvalResult
@@ -40,6 +42,7 @@ from methods.a2d.mixture import LearnerRollouts
 from policies.loading import load_policy
 from policies.train import TrainResult, train
 from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.layouts import layout_id
 from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.seeds import a2d_eval_seeds, a2d_mixture_seed, a2d_round_seed, a2d_update_seeds
 from pomdp_datasets.store import LocalStore
@@ -47,9 +50,17 @@ from pomdp_datasets.store import LocalStore
 ROUNDS_FILE = "rounds.jsonl"
 
 
-def choose_seeds(task: str, start: str, seed: int, episodes: int, key_top_share: float | None) -> list[int]:
+def choose_seeds(
+    task: str,
+    start: str,
+    seed: int,
+    episodes: int,
+    key_top_share: float | None,
+    keep: Callable[[str], bool] | None = None,
+) -> list[int]:
     """Reset seeds for a round: ``episode_seeds(seed, ...)`` in order, keeping ``round(share * episodes)``
-    whose top choice object is the key and the rest whose is the ball (all of them when ``share`` is None).
+    whose top choice object is the key and the rest whose is the ball (all of them when ``share`` is None),
+    among those whose layout ``keep`` accepts (every one when None).
     """
     if key_top_share is None:
         return episode_seeds(seed, episodes)
@@ -60,6 +71,8 @@ def choose_seeds(task: str, start: str, seed: int, episodes: int, key_top_share:
     chosen: list[int] = []
     for s in episode_seeds(seed, 8 * episodes + 64):
         env.reset(seed=s)
+        if keep is not None and not keep(layout_id(initial_state(u))):
+            continue
         top = type(u.grid.get(u.success_pos[0], u.height // 2 - 2)).__name__
         if wanted.get(top, 0) > 0:
             wanted[top] -= 1
@@ -86,6 +99,15 @@ def _rollouts(agent: LearnerRollouts, config: A2DConfig, start: str, seeds: list
     max_steps = int(probe.unwrapped.max_steps)
     agent.prepare(config.env, probe.observation_space, probe.action_space, max_steps, True)
     return rollout(agent, config.env, start, seeds, observer=agent.observe), max_steps
+
+
+def _loop_seeds(config: A2DConfig, start: str, stream: Callable[[int], list[int]]) -> list[int]:
+    """The loop's rollout seeds of ``stream`` from ``start``: its first ``update_episodes`` or
+    ``eval_episodes`` (the larger), only those of the run's layouts."""
+    episodes = max(config.update_episodes, config.eval_episodes)
+    if config.layouts == "all":
+        return stream(episodes)
+    return list(draw_seeds(config.env, start, stream, episodes, config.in_layouts).seeds)
 
 
 def update_reward(
@@ -118,8 +140,8 @@ def update_reward(
         sample=config.update_sample,
         seed=a2d_mixture_seed(config.seed, k),
     )
-    seeds = a2d_update_seeds(config.seed, k, config.update_episodes)
-    records, _ = _rollouts(agent, config, config.start, seeds)
+    seeds = _loop_seeds(config, config.start, functools.partial(a2d_update_seeds, config.seed, k))
+    records, _ = _rollouts(agent, config, config.start, seeds[: config.update_episodes])
     new.update([*agent.trajectories(records, new.wrong_reward), *own])
     return new, {
         "episodes": len(records),
@@ -140,8 +162,9 @@ def evaluate_learner(
         Metrics per start, and the learner's trajectories from the collection start (if evaluated).
     """
     metrics, trajectories = {}, []
-    seeds = a2d_eval_seeds(config.seed, k, config.eval_episodes)
     for start in config.eval_starts:
+        seeds = _loop_seeds(config, start, functools.partial(a2d_eval_seeds, config.seed, k))
+        seeds = seeds[: config.eval_episodes]
         agent = LearnerRollouts(policy, config.env, expert_params, handover=False)
         records, max_steps = _rollouts(agent, config, start, seeds)
         result = EvalResult.from_records(
@@ -315,14 +338,18 @@ def _round_request(
 ) -> CollectRequest:
     """Round ``k``'s collection: the a2d expert on ``reward``, its provenance in ``extra["a2d"]``."""
     seed = a2d_round_seed(config.seed, k)
-    seeds = choose_seeds(config.env, config.start, seed, config.episodes, config.key_top_share)
+    keep = None if config.layouts == "all" else config.in_layouts
+    seeds = choose_seeds(config.env, config.start, seed, config.episodes, config.key_top_share, keep)
+    drawn_by_collect = config.layouts != "all" and config.key_top_share is None
     return CollectRequest(
         env=config.env,
         start=config.start,
         expert="a2d",
         episodes=config.episodes,
         seed=seed,
-        reset_seeds=tuple(seeds),
+        reset_seeds=None if drawn_by_collect else tuple(seeds),
+        layouts=config.layouts,
+        test_share=config.test_share,
         name=config.dataset_name,
         workers=config.workers,
         expert_params=expert_params,

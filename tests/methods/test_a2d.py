@@ -1,5 +1,6 @@
 """A2D: the learned reward's update rule, the learnable env, the a2d expert, one round with lineage."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -279,3 +280,37 @@ def test_a2d_rounds_publish_versions_with_lineage(tmp_path):
     assert records[1]["env_steps"]["total_so_far"] > records[0]["env_steps"]["total_so_far"]
     with pytest.raises(BadInputError, match="already holds an a2d run"):
         run_a2d(config, store)
+
+
+def test_a_train_layouts_run_never_meets_a_test_layout(tmp_path, monkeypatch):
+    """Collections, evaluations and reward updates of ``--layouts train`` start only from train layouts."""
+    from collect.envs.layouts import reset_layouts
+    from methods.a2d import loop as a2d_loop
+    from pomdp_datasets.layouts import layout_split, version_layouts
+
+    used: list[int] = []
+    real = a2d_loop._rollouts
+
+    def recording(agent, config, start, seeds):
+        used.extend(seeds)
+        return real(agent, config, start, seeds)
+
+    monkeypatch.setattr(a2d_loop, "_rollouts", recording)
+    store = LocalStore(tmp_path / "store")
+    config = tiny_a2d(tmp_path, env="memory-s13-random", start="default", eval_starts=("default",))
+    records = run_a2d(dataclasses.replace(config, layouts="train", episodes=20), store)
+    loop_layouts = reset_layouts("memory-s13-random", "default", used)
+    assert len(used) == 2 * (2 + 2) and {layout_split(layout) for layout in loop_layouts} == {"train"}
+    for record in records:
+        manifest = store.manifest(record["dataset"])
+        assert {layout_split(layout) for layout in version_layouts(store.path(manifest.ref))} == {"train"}
+        assert manifest.extra["layout_split"]["split"] == "train"
+        assert manifest.extra["layout_split"]["skipped_seeds"] > 0
+    # Without a split the same loop meets test layouts too: the filter is what keeps them out.
+    every = reset_layouts("memory-s13-random", "default", a2d_eval_seeds(0, 0, 200))
+    assert "test" in {layout_split(layout) for layout in every}
+
+
+def test_a_split_with_no_layout_for_a_start_is_refused_when_the_run_is_built(tmp_path):
+    with pytest.raises(BadInputError, match="memory-s11 from midpoint has 4 layouts"):
+        tiny_a2d(tmp_path, eval_starts=("aisle", "midpoint"), layouts="test")
