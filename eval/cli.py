@@ -1,13 +1,15 @@
 """The ``pomdp eval`` command: parse, call ``eval.rollout.evaluate``, print a short table."""
 
 import argparse
+import dataclasses
 import sys
 from collections.abc import Sequence
 
 from pomdp_datasets.cliconfig import add_config_arguments, config_from_args
-from pomdp_datasets.cliutil import OneLineParser, run
+from pomdp_datasets.cliutil import OneLineParser, add_store_argument, run
+from pomdp_datasets.store import LocalStore
 
-FILES = {"json": (str, "FILE"), "gif": (str, "FILE")}
+FILES = {"json": (str, "FILE"), "gif": (str, "FILE"), "held_out_from": (str, "REF", "+")}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -15,6 +17,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from eval.config import EvalConfig
 
     add_config_arguments(parser, EvalConfig, parsers=FILES)
+    add_store_argument(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -28,21 +31,26 @@ def add_parser(subparsers, help_text: str) -> None:
 def run_eval(args) -> int:
     from eval.agents import make_agent
     from eval.config import EvalConfig
+    from eval.layouts import draw_episodes, layout_report, load_filter, training_layouts
     from eval.render import render_gif
     from eval.rollout import eval_seeds, evaluate
 
     config = config_from_args(EvalConfig, args)  # bad input fails here, before a policy is loaded
+    store = LocalStore(args.store)
+    layouts = load_filter(config.layouts, config.test_share, config.held_out_from, store)
+    draw = draw_episodes(config.env, config.start, config.episodes, config.seed, layouts)
     agent = make_agent(config.policy, seed=config.seed, device=config.device)
     result = evaluate(
         agent,
         config.env,
         config.start,
-        episodes=config.episodes,
-        seed=config.seed,
+        seeds=draw.seeds,
         workers=config.workers,
         batch_size=config.batch_size,
         progress=not args.quiet,
     )
+    report = layout_report(draw, layouts, training_layouts(config.policy, store))
+    result = dataclasses.replace(result, seed=config.seed, layouts=report)
     width = max(len(label) for label, _ in result.summary_rows())
     for label, value in result.summary_rows():
         print(f"{label:<{width}}  {value}")

@@ -5,8 +5,10 @@ from dataclasses import dataclass
 from collect.envs import check_start
 from policies.devices import check_device
 from pomdp_datasets.errors import check_whole
+from pomdp_datasets.layouts import DEFAULT_TEST_SHARE, SPLITS, check_split
 from pomdp_datasets.limits import check_workers
 from pomdp_datasets.paths import check_output_file
+from pomdp_datasets.refs import parse_ref
 
 from .rollout import resolve_seeds
 
@@ -38,6 +40,14 @@ class EvalConfig:
     """Render the first episodes as a GIF to this file."""
     gif_episodes: int = 3
     """Episodes in the GIF."""
+    layouts: str = "all"
+    """Only episodes whose layout is in this side of the task's split: train, test or all."""
+    test_share: float = DEFAULT_TEST_SHARE
+    """The share of the task's layouts the split puts in test."""
+    held_out_from: tuple[str, ...] = ()
+    """Only episodes whose layout none of these dataset versions holds (refs: NAME@rN, NAME, hub:...)."""
+
+    CHOICES = {"layouts": SPLITS}
 
     def __post_init__(self) -> None:
         check_start(self.env, self.start)
@@ -49,3 +59,6 @@ class EvalConfig:
         check_whole("--gif-episodes", self.gif_episodes, 1)
         check_output_file("--json", self.json)
         check_output_file("--gif", self.gif)
+        check_split(self.layouts, self.test_share)
+        for ref in self.held_out_from:
+            parse_ref(ref)

@@ -73,6 +73,9 @@ class EvalResult:
         saw_cue_rate: Memory: share of episodes that saw the cue; None for other tasks.
         wrong_rate: Memory: share of episodes that chose the wrong object; None for other tasks.
         records: One :class:`EpisodeRecord` per episode, in seed order.
+        layouts: What ``pomdp eval`` found about the episodes' layouts (:func:`eval.layouts.layout_report`:
+            distinct layouts evaluated, how many the policy's training data held, how the seeds were
+            drawn); None where not computed.
     """
 
     agent: str
@@ -89,6 +92,7 @@ class EvalResult:
     saw_cue_rate: float | None
     wrong_rate: float | None
     records: tuple[EpisodeRecord, ...]
+    layouts: dict | None = None
 
     @classmethod
     def from_records(
@@ -154,4 +158,22 @@ class EvalResult:
         if self.saw_cue_rate is not None:
             rows.append(("saw cue", f"{self.saw_cue_rate:.1%}"))
             rows.append(("chose wrong", f"{self.wrong_rate:.1%}"))
+        if self.layouts is not None:
+            rows.extend(layout_rows(self.layouts))
         return rows
+
+
+def layout_rows(report: dict) -> list[tuple[str, str]]:
+    """The summary rows of an evaluation's layout report: what was drawn, and what training held."""
+    drawn = report["drawn_from"]
+    if report["eligible_layouts"] is not None:
+        drawn += (
+            f": {report['eligible_layouts']} of the task's layouts; {report['skipped_seeds']:,} seeds skipped"
+        )
+    if report["in_training_data"] is not None:
+        held = (
+            f"{report['in_training_data']} of them in the policy's training data ({report['training_data']})"
+        )
+    else:
+        held = f"training data unknown: {report['training_data_note']}"
+    return [("drawn from", drawn), ("layouts", f"{report['evaluated']} distinct; {held}")]

@@ -2,11 +2,13 @@
 
 import json
 import threading
+from dataclasses import replace
 
 import pytest
 from PIL import Image
 
 import pomdp_cli
+from collect.envs.layouts import reset_layouts
 from eval import cli
 from eval.agents import ExpertAgent, PolicyAgent
 from eval.metrics import EvalResult
@@ -33,7 +35,11 @@ def test_dp_table_json_and_gif(tmp_path, capsys):
     assert "success      100.0%" in printed and "saw cue      100.0%" in printed
 
     result = EvalResult.from_dict(json.loads(out_json.read_text()))
-    assert result == evaluate(ExpertAgent(), "memory-s11", "left_room", episodes=20, seed=4)
+    assert replace(result, layouts=None) == evaluate(
+        ExpertAgent(), "memory-s11", "left_room", episodes=20, seed=4
+    )
+    layouts = reset_layouts("memory-s11", "left_room", [r.seed for r in result.records])
+    assert result.layouts["evaluated"] == len(set(layouts)) and result.layouts["skipped_seeds"] == 0
     assert result.seed == 4 and result.success_rate == 1.0
 
     with Image.open(out_gif) as gif:
