@@ -15,10 +15,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 import torch.nn.functional as F
+from minigrid.core.constants import OBJECT_TO_IDX
 from torch import Tensor, nn
 
 from pomdp_datasets.env_state import StateLayout, varying_entries
+from pomdp_datasets.schema import GRID_CHANNELS
 
+BELIEF_ENTRIES = ("varying", "objects")
+MAX_STRUCTURE = OBJECT_TO_IDX["floor"]  # unseen, empty, wall, floor: what the objects choice leaves out
 IGNORE = -100  # a value the head has no class for (unseen when the targets were found): not counted
 MAX_VALUE = 256  # entries are uint8
 
@@ -48,17 +52,42 @@ class BeliefTarget:
             )
 
 
-def find_belief_targets(states: np.ndarray) -> list[BeliefTarget]:
-    """The belief targets of a dataset: every full-state entry whose value varies over its frames.
+def find_belief_targets(states: np.ndarray, entries: str = "varying") -> list[BeliefTarget]:
+    """The belief targets of a dataset: every full-state entry whose value varies over its frames
+    (``entries="varying"``), or only those of the cells that hold an object (not unseen, empty, wall or
+    floor) in every frame, and the agent's (``entries="objects"``).
+
+    ``objects`` is for layouts whose structure varies. On random-length Memory (S13Random) the hallway's
+    walls and the cells the choice objects move between make 166 of 167 varying entries, so the mean
+    belief loss gives the cue under 1% of its weight and the learner stays at chance (measured: 59% after
+    40 epochs, the cue decoded no better than by guessing). An object that is always there and varies is
+    what a memory has to hold: on Memory the cue; on S11 the same five targets as ``varying``.
 
     Args:
         states: (N, S) uint8 full states of the training frames.
+        entries: ``varying`` or ``objects`` (:data:`BELIEF_ENTRIES`).
 
     Returns:
-        One target per varying entry, in index order (empty when nothing varies).
+        One target per chosen entry, in index order (empty when nothing varies).
+
+    Raises:
+        ValueError: An unknown ``entries``.
     """
+    if entries not in BELIEF_ENTRIES:
+        raise ValueError(f"belief_entries must be one of {', '.join(BELIEF_ENTRIES)}, got {entries!r}")
     layout = StateLayout.from_size(states.shape[1])
-    return [BeliefTarget(i, layout.name(i), values) for i, values in varying_entries(states)]
+    varying = varying_entries(states)
+    if entries == "objects":
+        varying = [(i, values) for i, values in varying if _holds_an_object(states, layout, i)]
+    return [BeliefTarget(i, layout.name(i), values) for i, values in varying]
+
+
+def _holds_an_object(states: np.ndarray, layout: StateLayout, index: int) -> bool:
+    """Whether entry ``index`` is the agent's, or of a cell that holds more than structure in every frame."""
+    if index >= layout.grid_entries:
+        return True
+    cell = index - index % GRID_CHANNELS  # the cell's object channel
+    return bool((states[:, cell] > MAX_STRUCTURE).all())
 
 
 class BeliefHead(nn.Module):

@@ -10,7 +10,7 @@ from lerobot.optim import AdamWConfig
 from pomdp_datasets.schema import ACTION, DIRECTION, GRID
 
 from .batch import VIEW_SHAPE
-from .belief import BeliefTarget
+from .belief import BELIEF_ENTRIES, BeliefTarget
 
 
 def _identity_mapping() -> dict[str, NormalizationMode]:
@@ -46,6 +46,9 @@ class PomdpConfig(PreTrainedConfig):
     belief_weight: float = 0.0
     belief_targets: list[BeliefTarget] | None = None
     belief_hidden_dim: int = 0
+    # Which entries the targets are found among: ``varying`` (all that vary) or ``objects`` (those of the
+    # cells that always hold an object, and the agent's: for layouts whose walls vary; see belief.py).
+    belief_entries: str = "varying"
 
     # Processors. LeRobot's field, kept so lerobot-train can override its processors; the grid and the
     # actions are categorical, so every feature type must stay IDENTITY.
@@ -82,6 +85,10 @@ class PomdpConfig(PreTrainedConfig):
         hidden = self.belief_hidden_dim
         if not isinstance(hidden, int) or isinstance(hidden, bool) or hidden < 0:
             raise ValueError(f"belief_hidden_dim must be an integer >= 0 (0 = linear), got {hidden!r}")
+        if self.belief_entries not in BELIEF_ENTRIES:
+            raise ValueError(
+                f"belief_entries must be one of {', '.join(BELIEF_ENTRIES)}, got {self.belief_entries!r}"
+            )
         if self.belief_targets is not None:
             targets = [t if isinstance(t, BeliefTarget) else BeliefTarget(**t) for t in self.belief_targets]
             if not targets:

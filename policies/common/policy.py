@@ -45,7 +45,7 @@ class PomdpPolicy(PreTrainedPolicy):
         super().__init__(config)
         config.validate_features()
         if config.belief_active and config.belief_targets is None:
-            config.belief_targets = _targets_from_meta(kwargs.get("dataset_meta"))
+            config.belief_targets = _targets_from_meta(kwargs.get("dataset_meta"), config.belief_entries)
         # The full state is privileged: keep only the inputs the policy reads, so neither the processors
         # nor a saved config claim it. Shapes as tuples, as a saved config reloads them.
         inputs, outputs = config.input_features, config.output_features
@@ -201,7 +201,7 @@ def _belief_info(loss: Tensor, hits: Tensor, seen: Tensor, names: list[str]) -> 
     }
 
 
-def _targets_from_meta(meta) -> list:
+def _targets_from_meta(meta, entries: str) -> list:
     """The belief targets of the dataset ``make_policy`` was given (lerobot-train), from its full states.
 
     Raises:
@@ -214,4 +214,4 @@ def _targets_from_meta(meta) -> list:
         )
     if ENV_STATE not in meta.features:
         raise ValueError(f"belief_weight > 0 needs the dataset's {ENV_STATE}; {meta.root} has none")
-    return find_belief_targets(read_feature(meta.root, ENV_STATE))
+    return find_belief_targets(read_feature(meta.root, ENV_STATE), entries)

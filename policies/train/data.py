@@ -141,7 +141,7 @@ def build_policy_config(config: TrainConfig, data: TrainingData) -> PomdpConfig:
         overrides["optimizer_lr"] = config.lr
     overrides["belief_weight"] = config.resolved_belief_weight
     if overrides["belief_weight"] and overrides.get("belief_targets") is None:
-        overrides["belief_targets"] = belief_targets(data)
+        overrides["belief_targets"] = belief_targets(data, overrides.get("belief_entries", "varying"))
     try:
         config_class = PreTrainedConfig.get_choice_class(config.policy_type)
         # A policy that reads timestamps must read them at the dataset's rate.
@@ -163,8 +163,9 @@ def build_policy_config(config: TrainConfig, data: TrainingData) -> PomdpConfig:
     return policy_config
 
 
-def belief_targets(data: TrainingData) -> list:
-    """The belief targets of a training version: every full-state entry that varies within it.
+def belief_targets(data: TrainingData, entries: str = "varying") -> list:
+    """The belief targets of a training version: the full-state entries that vary within it (all, or
+    ``entries="objects"``: those of the cells that hold objects, and the agent's).
 
     Raises:
         BadInputError: If the version has no full state, or nothing in it varies.
@@ -175,7 +176,10 @@ def belief_targets(data: TrainingData) -> list:
             f"{data.manifest.ref} has no observation.environment_state for the belief loss; train with "
             "--belief-weight 0 (plain behaviour cloning)"
         )
-    targets = find_belief_targets(state.cpu().numpy())
+    try:
+        targets = find_belief_targets(state.cpu().numpy(), entries)
+    except ValueError as err:
+        raise BadInputError(str(err)) from None
     if not targets:
         raise BadInputError(
             f"nothing in {data.manifest.ref}'s full state varies, so there is no belief to learn; train "

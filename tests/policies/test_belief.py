@@ -45,6 +45,22 @@ def test_memory_targets_are_the_cue_the_choices_and_the_agent_pose(memory_states
     assert targets[0].index == 45 and targets[3].index == 11 * 11 * 3
 
 
+def test_objects_leaves_out_the_varying_walls_of_a_random_length_hallway(tmp_path):
+    from pomdp_datasets.store import LocalStore
+
+    store = LocalStore(tmp_path)
+    collect(CollectRequest(env="memory-s13-random", episodes=40, seed=0), store, progress=False)
+    states = load_training_data("memory-s13-random-dp-default@r1", store).tensors.environment_state.numpy()
+    varying, objects = find_belief_targets(states), find_belief_targets(states, "objects")
+    assert {t.name for t in objects} < {t.name for t in varying} and len(objects) < len(varying) / 3
+    assert objects[0].name == "cell(1,5).object" and objects[0].classes == [5, 6]  # the cue
+    walls_only = [t for t in varying if t not in objects and t.name.startswith("cell")]
+    assert walls_only and all(states[:, t.index - t.index % 3].max() <= 3 for t in walls_only)
+    assert {t.name for t in objects if not t.name.startswith("cell")} == {"agent.x", "agent.direction"}
+    with pytest.raises(ValueError, match="belief_entries must be one of varying, objects, got 'all'"):
+        find_belief_targets(states, "all")
+
+
 def test_head_predicts_each_targets_own_classes_only():
     head = BeliefHead(16, [BeliefTarget(**t) for t in TARGETS])
     logits = head(torch.randn(3, 16))  # (3, K, C)
