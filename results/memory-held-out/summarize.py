@@ -1,0 +1,135 @@
+"""Tables and curves of the held-out-layout runs: ``python results/memory-held-out/summarize.py``.
+
+Reads what ``run_a2d.sh``, ``run_ppo.sh`` and ``run_transfer.sh`` keep in ``runs/``: each A2D run's
+``rounds.jsonl``, ``wall.json`` and ``eval-test.json`` (``pomdp eval --layouts test --json`` of its last
+learner), each PPO run's ``log-seed*.csv``, ``wall.json`` and ``eval-test-seed*.json``, and the transfer
+evaluations; writes ``table.md`` and ``curves.png`` (success against env steps: the A2D loop's own
+evaluations per round, PPO's training episodes) beside this file.
+"""
+
+import csv
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+RUNS = HERE / "runs"
+TASKS = ("memory-s13-random", "memory-s17-random")
+
+
+def read_json(path: Path) -> dict:
+    return json.loads(path.read_text())
+
+
+def a2d_rows() -> list[dict]:
+    rows = []
+    for folder in sorted(p for p in RUNS.iterdir() if (p / "rounds.jsonl").is_file()):
+        rounds = [json.loads(line) for line in (folder / "rounds.jsonl").read_text().splitlines()]
+        result = read_json(folder / "eval-test.json") if (folder / "eval-test.json").is_file() else None
+        config = read_json(folder / "config.json")
+        rows.append(
+            {
+                "run": folder.name,
+                "task": config["env"],
+                "policy": config["policy"],
+                "seed": config["seed"],
+                "rounds": len(rounds),
+                "env_steps": rounds[-1]["env_steps"]["total_so_far"],
+                "wall_s": read_json(folder / "wall.json")["wall_s"],
+                "curve": [(r["env_steps"]["total_so_far"], r["eval"]["default"]["success_rate"]) for r in rounds],
+                "result": result,
+            }
+        )
+    return rows
+
+
+def ppo_rows() -> list[dict]:
+    rows = []
+    for folder in sorted(RUNS.glob("ppo-*")):
+        for log in sorted(folder.glob("log-seed*.csv")):
+            seed = log.stem.removeprefix("log-")
+            with log.open() as f:
+                records = list(csv.DictReader(f))
+            curve = [(int(r["env_steps"]), float(r["success_rate"])) for r in records]
+            result_file = folder / f"eval-test-{seed}.json"
+            rows.append(
+                {
+                    "run": f"{folder.name}-{seed}",
+                    "task": folder.name.removeprefix("ppo-"),
+                    "env_steps": curve[-1][0],
+                    "wall_s": read_json(folder / "wall.json")["wall_s"],
+                    "curve": curve,
+                    "best_train_success": max(s for _, s in curve),
+                    "result": read_json(result_file) if result_file.is_file() else None,
+                }
+            )
+    return rows
+
+
+def success(result: dict | None) -> str:
+    if result is None:
+        return "not evaluated"
+    low, high = result["success_ci95"]
+    layouts = result.get("layouts") or {}
+    held = layouts.get("in_training_data")
+    seen = "" if held is None else f"; {layouts['evaluated']} layouts, {held} in training data"
+    return f"{result['success_rate']:.1%} [{low:.1%}, {high:.1%}]{seen}"
+
+
+def table(a2d: list[dict], ppo: list[dict]) -> str:
+    lines = [
+        "| task | method | seed | success on 500 test-layout episodes [95% CI] | env steps | wall s |",
+        "|---|---|---|---|---|---|",
+    ]
+    for row in a2d:
+        lines.append(
+            f"| {row['task']} | A2D + BC ({row['policy']}, belief), {row['rounds']} rounds | {row['seed']} | "
+            f"{success(row['result'])} | {row['env_steps']:,} | {row['wall_s']:.0f} |"
+        )
+    for row in ppo:
+        lines.append(
+            f"| {row['task']} | PPO from scratch (frame-stack); best training success "
+            f"{row['best_train_success']:.1%} | {row['run'][-1]} | {success(row['result'])} | "
+            f"{row['env_steps']:,} | {row['wall_s']:.0f} |"
+        )
+    for path in sorted(RUNS.glob("transfer-*/eval.json")):
+        result = read_json(path)
+        lines.append(
+            f"| {result['task']} | transfer: {path.parent.name.removeprefix('transfer-')} | - | "
+            f"{success(result)} | - | - |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def plot(a2d: list[dict], ppo: list[dict]) -> None:
+    fig, axes = plt.subplots(1, len(TASKS), figsize=(11, 4), sharey=True)
+    for ax, task in zip(axes, TASKS, strict=True):
+        for row in (r for r in a2d if r["task"] == task):
+            steps, rates = zip(*row["curve"], strict=True)
+            ax.plot(steps, rates, marker="o", label=f"A2D {row['policy']} s{row['seed']}")
+        for row in (r for r in ppo if r["task"] == task):
+            steps, rates = zip(*row["curve"], strict=True)
+            ax.plot(steps, rates, alpha=0.6, label=f"PPO scratch {row['run'][-5:]}")
+        ax.set_xscale("log")
+        ax.set_title(f"{task} (default start, train layouts)")
+        ax.set_xlabel("env steps")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("success (A2D: loop's eval; PPO: training episodes)")
+    axes[-1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(HERE / "curves.png", dpi=120)
+
+
+def main() -> None:
+    a2d, ppo = a2d_rows(), ppo_rows()
+    (HERE / "table.md").write_text(table(a2d, ppo))
+    plot(a2d, ppo)
+    print((HERE / "table.md").read_text())
+
+
+if __name__ == "__main__":
+    main()
