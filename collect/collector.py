@@ -137,13 +137,9 @@ def _split_draw(env: str, start: str, seed: int, episodes: int, split: str, test
         start,
         functools.partial(episode_seeds, seed),
         episodes,
-        functools.partial(_in_split, split=split, test_share=test_share),
+        functools.partial(in_split, split=split, test_share=test_share),
         what=f"{split} layouts",
     )
-
-
-def _in_split(layout: str, split: str, test_share: float) -> bool:
-    return in_split(layout, split, test_share)
 
 
 def validate(request: CollectRequest) -> None:
@@ -180,7 +176,7 @@ def _validate_layouts(request: CollectRequest) -> None:
     check_split(request.layouts, request.test_share)
     if request.layouts == "all":
         return
-    keep = functools.partial(_in_split, split=request.layouts, test_share=request.test_share)
+    keep = functools.partial(in_split, split=request.layouts, test_share=request.test_share)
     check_eligible(request.env, request.start, keep, f"in the {request.layouts} split")
     if request.reset_seeds is None:
         return
