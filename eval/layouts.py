@@ -117,7 +117,8 @@ def check_some_eligible(task: str, start: str, layouts: LayoutFilter) -> int:
     """How many of the task's layouts (by enumeration) ``layouts`` allows.
 
     Raises:
-        TooFewLayouts: None; the line says how many layouts the task has and which part the filter took.
+        TooFewLayouts: When it allows none; the line says how many layouts the task has, how many the split
+            keeps and that the held-out versions hold all of those.
     """
     every = task_layouts(task, start)
     in_split_ = [layout for layout in every if in_split(layout, layouts.split, layouts.test_share)]

@@ -1,19 +1,23 @@
 #!/usr/bin/env bash
 # A2D on random-length Memory from the env's own start, train layouts only: `pomdp a2d --layouts train`
 # (its collections, evaluations and reward updates never start from a test layout), the learner trained by
-# behaviour cloning with the belief loss on the objects' entries (`belief_entries=objects`, see README.md),
-# then `pomdp eval --layouts test` of each run's last learner on 500 episodes. Records go to runs/.
+# behaviour cloning with the belief loss on the objects' entries (`belief_entries=objects`, weight
+# BELIEF_WEIGHT, 2 unless set: the default; see README.md), then `pomdp eval --layouts test` of each run's last learner
+# on 500 episodes. Records go to KEEP (runs/).
 #   TASKS="memory-s13-random memory-s17-random" POLICIES="lstm transformer" SEEDS="0 1 2" run_a2d.sh
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 export OMP_NUM_THREADS=1
-STORE=${STORE:-outputs/memory-held-out/store}
+BELIEF_WEIGHT=${BELIEF_WEIGHT:-2}
+OUTROOT=${OUTROOT:-outputs/memory-held-out}
+KEEP=${KEEP:-results/memory-held-out/runs}
 for task in ${TASKS:-memory-s13-random memory-s17-random}; do
   for policy in ${POLICIES:-lstm transformer}; do
     for seed in ${SEEDS:-0 1 2}; do
       run=$task-$policy-s$seed
-      out=outputs/memory-held-out/$run
-      keep=results/memory-held-out/runs/$run
+      out=$OUTROOT/$run
+      keep=$KEEP/$run
+      store=$OUTROOT/store-$task
       extra=()
       # The transformer attends to the whole episode: its max_len must cover the env's max_steps (5 * 17^2).
       if [ "$policy" = transformer ]; then extra+=(--policy-arg max_len=1536); fi
@@ -21,15 +25,16 @@ for task in ${TASKS:-memory-s13-random memory-s17-random}; do
         rm -rf "$out"
         began=$EPOCHREALTIME
         .venv/bin/pomdp a2d --env "$task" --start default --eval-starts default --layouts train \
-          --policy "$policy" --epochs 20 --policy-arg belief_entries=objects "${extra[@]}" --seed "$seed" \
-          --name "$task-a2d-$policy-s$seed" --out "$out" --store "$STORE" --quiet
+          --policy "$policy" --epochs 20 --belief-weight "$BELIEF_WEIGHT" --policy-arg belief_entries=objects \
+          "${extra[@]}" --seed "$seed" \
+          --name "$task-a2d-$policy-s$seed" --out "$out" --store "$store" --quiet
         .venv/bin/python -c "import json; print(json.dumps({'wall_s': round($EPOCHREALTIME - $began, 1)}))" \
           > "$out/wall.json"
       fi
       mkdir -p "$keep"
       cp "$out/rounds.jsonl" "$out/config.json" "$out/wall.json" "$keep/"
       last=$(tail -n 1 "$out/rounds.jsonl" | .venv/bin/python -c 'import json, sys; print(json.load(sys.stdin)["policy"])')
-      .venv/bin/pomdp eval --policy "$last" --env "$task" --episodes 500 --layouts test --store "$STORE" \
+      .venv/bin/pomdp eval --policy "$last" --env "$task" --episodes 500 --layouts test --store "$store" \
         --quiet --json "$keep/eval-test.json" > "$keep/eval-test.txt"
     done
   done

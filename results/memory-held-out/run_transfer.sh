@@ -5,7 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 export OMP_NUM_THREADS=1
-STORE=${STORE:-outputs/memory-held-out/store}
+STORE=${STORE:-outputs/memory-held-out/store-memory-s13-random}
 for run in ${RUNS:-memory-s13-random-lstm-s0}; do
   last=$(tail -n 1 "outputs/memory-held-out/$run/rounds.jsonl" | .venv/bin/python -c 'import json, sys; print(json.load(sys.stdin)["policy"])')
   keep=results/memory-held-out/runs/transfer-$run-to-memory-s17-random

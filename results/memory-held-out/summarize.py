@@ -18,6 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 RUNS = HERE / "runs"
+ABLATION = HERE / "runs-belief-weight-8"  # the same runs with --belief-weight 8 (seed 0 only)
 TASKS = ("memory-s13-random", "memory-s17-random")
 
 
@@ -25,9 +26,14 @@ def read_json(path: Path) -> dict:
     return json.loads(path.read_text())
 
 
-def a2d_rows() -> list[dict]:
+def curve(rounds: list[dict]) -> list[tuple[int, float]]:
+    """(env steps so far, the loop's success on its own train-layout episodes) after each round."""
+    return [(r["env_steps"]["total_so_far"], r["eval"]["default"]["success_rate"]) for r in rounds]
+
+
+def a2d_rows(runs: Path = RUNS) -> list[dict]:
     rows = []
-    for folder in sorted(p for p in RUNS.iterdir() if (p / "rounds.jsonl").is_file()):
+    for folder in sorted(p for p in runs.iterdir() if (p / "rounds.jsonl").is_file()):
         rounds = [json.loads(line) for line in (folder / "rounds.jsonl").read_text().splitlines()]
         result = read_json(folder / "eval-test.json") if (folder / "eval-test.json").is_file() else None
         config = read_json(folder / "config.json")
@@ -36,11 +42,12 @@ def a2d_rows() -> list[dict]:
                 "run": folder.name,
                 "task": config["env"],
                 "policy": config["policy"],
+                "belief_weight": config["belief_weight"] or 2.0,
                 "seed": config["seed"],
                 "rounds": len(rounds),
                 "env_steps": rounds[-1]["env_steps"]["total_so_far"],
                 "wall_s": read_json(folder / "wall.json")["wall_s"],
-                "curve": [(r["env_steps"]["total_so_far"], r["eval"]["default"]["success_rate"]) for r in rounds],
+                "curve": curve(rounds),
                 "result": result,
             }
         )
@@ -81,26 +88,30 @@ def success(result: dict | None) -> str:
 
 
 def table(a2d: list[dict], ppo: list[dict]) -> str:
+    """One row per run: the A2D runs (the ablation's after the main ones), PPO, the transfer."""
     lines = [
-        "| task | method | seed | success on 500 test-layout episodes [95% CI] | env steps | wall s |",
-        "|---|---|---|---|---|---|",
+        "| task | method | seed | success on 500 test-layout episodes [95% CI] | on train layouts "
+        "| env steps | wall s |",
+        "|---|---|---|---|---|---|---|",
     ]
     for row in a2d:
         lines.append(
-            f"| {row['task']} | A2D + BC ({row['policy']}, belief), {row['rounds']} rounds | {row['seed']} | "
-            f"{success(row['result'])} | {row['env_steps']:,} | {row['wall_s']:.0f} |"
+            f"| {row['task']} | A2D + BC ({row['policy']}, belief weight {row['belief_weight']:g}), "
+            f"{row['rounds']} rounds | {row['seed']} | {success(row['result'])} | "
+            f"{row['curve'][-1][1]:.1%} (loop's 200) | {row['env_steps']:,} | {row['wall_s']:.0f} |"
         )
     for row in ppo:
         lines.append(
             f"| {row['task']} | PPO from scratch (frame-stack); best training success "
             f"{row['best_train_success']:.1%} | {row['run'][-1]} | {success(row['result'])} | "
-            f"{row['env_steps']:,} | {row['wall_s']:.0f} |"
+            f"{row['curve'][-1][1]:.1%} (last update, all layouts) | {row['env_steps']:,} "
+            f"| {row['wall_s']:.0f} |"
         )
     for path in sorted(RUNS.glob("transfer-*/eval.json")):
         result = read_json(path)
         lines.append(
             f"| {result['task']} | transfer: {path.parent.name.removeprefix('transfer-')} | - | "
-            f"{success(result)} | - | - |"
+            f"{success(result)} | - | - | - |"
         )
     return "\n".join(lines) + "\n"
 
@@ -108,7 +119,7 @@ def table(a2d: list[dict], ppo: list[dict]) -> str:
 def plot(a2d: list[dict], ppo: list[dict]) -> None:
     fig, axes = plt.subplots(1, len(TASKS), figsize=(11, 4), sharey=True)
     for ax, task in zip(axes, TASKS, strict=True):
-        for row in (r for r in a2d if r["task"] == task):
+        for row in (r for r in a2d if r["task"] == task and r["belief_weight"] == 2):
             steps, rates = zip(*row["curve"], strict=True)
             ax.plot(steps, rates, marker="o", label=f"A2D {row['policy']} s{row['seed']}")
         for row in (r for r in ppo if r["task"] == task):
@@ -126,6 +137,8 @@ def plot(a2d: list[dict], ppo: list[dict]) -> None:
 
 def main() -> None:
     a2d, ppo = a2d_rows(), ppo_rows()
+    if ABLATION.is_dir():
+        a2d += a2d_rows(ABLATION)
     (HERE / "table.md").write_text(table(a2d, ppo))
     plot(a2d, ppo)
     print((HERE / "table.md").read_text())
