@@ -7,6 +7,7 @@ from string import Template
 
 import numpy as np
 
+from pomdp_datasets.layouts import layouts_summary
 from pomdp_datasets.manifest import Manifest
 
 HISTOGRAM_BINS = 10
@@ -41,6 +42,7 @@ def render_dataset_card(manifest: Manifest, repo_id: str, lengths: np.ndarray) -
         package_version=manifest.package_version,
         episodes=manifest.episodes,
         frames=manifest.frames,
+        layouts=layouts_summary(manifest.layouts, manifest.extra.get("layout_split")),
         success_rate=f"{manifest.success_rate:.1%}",
         mean_length=f"{manifest.mean_length:.2f}",
         parent=manifest.parent or "none (a fresh collection)",

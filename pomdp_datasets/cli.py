@@ -8,7 +8,7 @@ from dataclasses import asdict
 from pomdp_datasets import hub
 from pomdp_datasets.catalog import read_catalog, version_problem
 from pomdp_datasets.cliutil import add_store_argument
-from pomdp_datasets.layouts import version_layouts
+from pomdp_datasets.layouts import layouts_summary, version_layouts
 from pomdp_datasets.manifest import IntegrityError, Manifest
 from pomdp_datasets.merge import merge_shards
 from pomdp_datasets.store import LocalStore
@@ -242,15 +242,7 @@ def diff_datasets(args) -> int:
 
 
 def _layouts_line(manifest: Manifest) -> str:
-    if manifest.layouts is None:
-        return "not recorded (a version written before layouts were)"
-    line = f"{manifest.layouts} distinct initial states (layout ids in meta/episodes, column 'layout')"
-    split = manifest.extra.get("layout_split")
-    if split:
-        skipped = split.get("skipped_seeds")
-        line += f"; only {split['split']} layouts (test share {split['test_share']:g}"
-        line += f", {skipped:,} reset seeds skipped)" if skipped is not None else ")"
-    return line
+    return layouts_summary(manifest.layouts, manifest.extra.get("layout_split"))
 
 
 def _diff_layouts(store: LocalStore, a: Manifest, b: Manifest) -> None:

@@ -59,6 +59,19 @@ def in_split(layout: str, split: str, test_share: float = DEFAULT_TEST_SHARE) ->
     return split == "all" or layout_split(layout, test_share) == split
 
 
+def layouts_summary(count: int | None, split: dict | None = None) -> str:
+    """A version's layouts in one line: its distinct count (a manifest's ``layouts``) and, for a
+    collection told ``--layouts``, the split it drew from (its ``extra["layout_split"]``)."""
+    if count is None:
+        return "not recorded (a version written before layouts were)"
+    line = f"{count} distinct initial states (layout ids in meta/episodes, column '{LAYOUT_COLUMN}')"
+    if split:
+        skipped = split.get("skipped_seeds")
+        line += f"; only {split['split']} layouts (test share {split['test_share']:g}"
+        line += f", {skipped:,} reset seeds skipped)" if skipped is not None else ")"
+    return line
+
+
 def version_layouts(root: Path | str) -> list[str]:
     """The layout of each episode of the dataset at ``root``, in episode order; ``[]`` for a version
     written before layouts were recorded (its meta/episodes has no ``layout`` column)."""
@@ -82,6 +95,7 @@ __all__ = [
     "check_split",
     "in_split",
     "layout_id",
+    "layouts_summary",
     "layout_split",
     "version_layouts",
 ]

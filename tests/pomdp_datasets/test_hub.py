@@ -64,6 +64,7 @@ def test_card_describes_the_version(two_versions, hub_server):
         f'LeRobotDataset("{REPO}", revision="r2")',
         "left_room",
         two_versions[1].content_hash,
+        f"| layouts | {two_versions[1].layouts} distinct initial states",
     ):
         assert text in card, text
 
