@@ -213,9 +213,9 @@ def test_choose_seeds_skews_the_order_of_the_choice_objects():
     assert choose_seeds(TASK, "default", 0, 40, None) == episode_seeds(0, 40)
 
 
-def test_the_loops_seeds_are_never_pomdp_evals(tmp_path, monkeypatch):
-    """Every episode the loop runs itself (evaluations, reward updates) is on a seed that ``pomdp eval``
-    does not use, with the run's own root seed or its default, 0."""
+@pytest.fixture
+def loop_seeds(monkeypatch) -> list[int]:
+    """The reset seeds of every episode the A2D loop runs itself (evaluations, reward updates), in order."""
     from methods.a2d import loop as a2d_loop
 
     used: list[int] = []
@@ -226,6 +226,13 @@ def test_the_loops_seeds_are_never_pomdp_evals(tmp_path, monkeypatch):
         return real(agent, config, start, seeds)
 
     monkeypatch.setattr(a2d_loop, "_rollouts", recording)
+    return used
+
+
+def test_the_loops_seeds_are_never_pomdp_evals(tmp_path, loop_seeds):
+    """Every episode the loop runs itself (evaluations, reward updates) is on a seed that ``pomdp eval``
+    does not use, with the run's own root seed or its default, 0."""
+    used = loop_seeds
     run_a2d(tiny_a2d(tmp_path, seed=3, rounds=2), LocalStore(tmp_path / "store"))
     assert len(used) == 2 * (2 + 2)  # two rounds of 2 evaluation and 2 update episodes
     for root in (3, 0):
@@ -282,20 +289,12 @@ def test_a2d_rounds_publish_versions_with_lineage(tmp_path):
         run_a2d(config, store)
 
 
-def test_a_train_layouts_run_never_meets_a_test_layout(tmp_path, monkeypatch):
+def test_a_train_layouts_run_never_meets_a_test_layout(tmp_path, loop_seeds):
     """Collections, evaluations and reward updates of ``--layouts train`` start only from train layouts."""
     from collect.envs.layouts import reset_layouts
-    from methods.a2d import loop as a2d_loop
     from pomdp_datasets.layouts import layout_split, version_layouts
 
-    used: list[int] = []
-    real = a2d_loop._rollouts
-
-    def recording(agent, config, start, seeds):
-        used.extend(seeds)
-        return real(agent, config, start, seeds)
-
-    monkeypatch.setattr(a2d_loop, "_rollouts", recording)
+    used = loop_seeds
     store = LocalStore(tmp_path / "store")
     config = tiny_a2d(tmp_path, env="memory-s13-random", start="default", eval_starts=("default",))
     records = run_a2d(dataclasses.replace(config, layouts="train", episodes=20), store)
