@@ -54,6 +54,21 @@ def a2d_rows(runs: Path = RUNS) -> list[dict]:
     return rows
 
 
+def best_window(records: list[dict], episodes: int = 500) -> float:
+    """PPO's best training success over consecutive updates that together finished at least ``episodes``
+    episodes (one update alone can hold a single one)."""
+    done = [(int(r["episodes"]), float(r["success_rate"] or 0)) for r in records]
+    best = 0.0
+    for first in range(len(done)):
+        n = wins = 0.0
+        for count, rate in done[first:]:
+            n, wins = n + count, wins + count * rate
+            if n >= episodes:
+                best = max(best, wins / n)
+                break
+    return best
+
+
 def ppo_rows() -> list[dict]:
     rows = []
     for folder in sorted(RUNS.glob("ppo-*")):
@@ -61,7 +76,7 @@ def ppo_rows() -> list[dict]:
             seed = log.stem.removeprefix("log-")
             with log.open() as f:
                 records = list(csv.DictReader(f))
-            curve = [(int(r["env_steps"]), float(r["success_rate"])) for r in records]
+            curve = [(int(r["env_steps"]), float(r["success_rate"])) for r in records if r["success_rate"]]
             result_file = folder / f"eval-test-{seed}.json"
             rows.append(
                 {
@@ -70,7 +85,7 @@ def ppo_rows() -> list[dict]:
                     "env_steps": curve[-1][0],
                     "wall_s": read_json(folder / "wall.json")["wall_s"],
                     "curve": curve,
-                    "best_train_success": max(s for _, s in curve),
+                    "best_train_success": best_window(records),
                     "result": read_json(result_file) if result_file.is_file() else None,
                 }
             )
@@ -102,7 +117,7 @@ def table(a2d: list[dict], ppo: list[dict]) -> str:
         )
     for row in ppo:
         lines.append(
-            f"| {row['task']} | PPO from scratch (frame-stack); best training success "
+            f"| {row['task']} | PPO from scratch (frame-stack); best training success over 500 episodes "
             f"{row['best_train_success']:.1%} | {row['run'][-1]} | {success(row['result'])} | "
             f"{row['curve'][-1][1]:.1%} (last update, all layouts) | {row['env_steps']:,} "
             f"| {row['wall_s']:.0f} |"
