@@ -58,7 +58,7 @@ def find_belief_targets(states: np.ndarray, entries: str = "varying") -> list[Be
     floor) in every frame, and the agent's (``entries="objects"``).
 
     ``objects`` is for layouts whose structure varies. On random-length Memory (S13Random) the hallway's
-    walls and the cells the choice objects move between make 166 of 167 varying entries, so the mean
+    walls and the cells the choice objects move between make 164 of 167 varying entries, so the mean
     belief loss gives the cue under 1% of its weight and the learner stays at chance (measured: 59% after
     40 epochs, the cue decoded no better than by guessing). An object that is always there and varies is
     what a memory has to hold: on Memory the cue; on S11 the same five targets as ``varying``.

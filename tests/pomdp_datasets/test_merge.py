@@ -211,6 +211,18 @@ def test_shards_of_explicit_reset_seeds_merge_like_their_whole_collection(store)
     assert merged.episode_seeds == [7, 5, 3, 9]
 
 
+def test_shards_of_a_split_merge_like_their_whole_collection_and_not_across_splits(store):
+    split = {"env": "memory-s13-random", "episodes": 12, "layouts": "train"}
+    whole = collect(CollectRequest(**split), store, progress=False)
+    shards = [collect(CollectRequest(**split, shard=(i, 2)), store, progress=False) for i in (0, 1)]
+    merged = merge_shards(store, [s.ref for s in shards], name="merged")
+    assert merged.content_hash == whole.content_hash and merged.episode_seeds == whole.episode_seeds
+    assert merged.extra["layout_split"] == whole.extra["layout_split"]
+    other = collect(CollectRequest(**{**split, "test_share": 0.5}, shard=(1, 2)), store, progress=False)
+    with pytest.raises(BadInputError, match=r"not shards of one collection: layout_split\["):
+        merge_shards(store, [shards[0].ref, other.ref], name="mixed")
+
+
 def tqdm_monitors() -> list[threading.Thread]:
     return [t for t in threading.enumerate() if type(t).__name__ == "TMonitor"]
 
