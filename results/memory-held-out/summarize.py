@@ -4,7 +4,8 @@ Reads what ``run_a2d.sh``, ``run_ppo.sh`` and ``run_transfer.sh`` keep in ``runs
 ``rounds.jsonl``, ``wall.json`` and ``eval-test.json`` (``pomdp eval --layouts test --json`` of its last
 learner), each PPO run's ``log-seed*.csv``, ``wall.json`` and ``eval-test-seed*.json``, and the transfer
 evaluations; writes ``table.md`` and ``curves.png`` (success against env steps: the A2D loop's own
-evaluations per round, PPO's training episodes) beside this file.
+evaluations per round and its last learner's test-layout success, PPO's training success and its
+test-layout success) beside this file.
 """
 
 import csv
@@ -85,6 +86,7 @@ def ppo_rows() -> list[dict]:
                     "env_steps": curve[-1][0],
                     "wall_s": read_json(folder / "wall.json")["wall_s"],
                     "curve": curve,
+                    "smoothed": smoothed(records),
                     "best_train_success": best_window(records),
                     "result": read_json(result_file) if result_file.is_file() else None,
                 }
@@ -131,20 +133,40 @@ def table(a2d: list[dict], ppo: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def smoothed(records: list[dict], episodes: int = 200) -> list[tuple[int, float]]:
+    """PPO's training success over the last ``episodes`` finished episodes, after each update."""
+    points, window = [], []
+    for r in records:
+        window.append((int(r["episodes"]), float(r["success_rate"] or 0)))
+        while sum(n for n, _ in window[1:]) >= episodes:
+            window.pop(0)
+        n = sum(n for n, _ in window)
+        if n >= episodes:
+            points.append((int(r["env_steps"]), sum(c * s for c, s in window) / n))
+    return points
+
+
 def plot(a2d: list[dict], ppo: list[dict]) -> None:
     fig, axes = plt.subplots(1, len(TASKS), figsize=(11, 4), sharey=True)
     for ax, task in zip(axes, TASKS, strict=True):
         for row in (r for r in a2d if r["task"] == task and r["belief_weight"] == 2):
             steps, rates = zip(*row["curve"], strict=True)
-            ax.plot(steps, rates, marker="o", label=f"A2D {row['policy']} s{row['seed']}")
+            (line,) = ax.plot(steps, rates, marker="o", label=f"A2D {row['policy']} s{row['seed']}")
+            if row["result"] is not None:  # its last learner on the test layouts
+                ax.plot(steps[-1], row["result"]["success_rate"], marker="*", ms=12, color=line.get_color())
         for row in (r for r in ppo if r["task"] == task):
-            steps, rates = zip(*row["curve"], strict=True)
-            ax.plot(steps, rates, alpha=0.6, label=f"PPO scratch {row['run'][-5:]}")
+            steps, rates = zip(*row["smoothed"], strict=True)
+            (line,) = ax.plot(
+                steps, rates, alpha=0.7, label=f"PPO scratch {row['run'][-5:]} (200-episode mean)"
+            )
+            if row["result"] is not None:
+                ax.plot(steps[-1], row["result"]["success_rate"], marker="*", ms=12, color=line.get_color())
+        ax.axhline(0.95, color="grey", lw=0.8, ls="--")
         ax.set_xscale("log")
-        ax.set_title(f"{task} (default start, train layouts)")
+        ax.set_title(f"{task}, default start")
         ax.set_xlabel("env steps")
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel("success (A2D: loop's eval; PPO: training episodes)")
+    axes[0].set_ylabel("success: dots on train layouts, stars on test layouts")
     axes[-1].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(HERE / "curves.png", dpi=120)
