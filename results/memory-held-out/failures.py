@@ -1,7 +1,9 @@
 """Where the held-out failures are: ``python results/memory-held-out/failures.py``.
 
 For each run's ``eval-test.json`` in ``runs/``, re-creates each episode's layout from its reset seed and
-groups the episodes by hallway end, start column and cue; prints the groups that have failures.
+groups the episodes by hallway end, start column and cue; prints the groups that have failures. Then, per
+task, the (end, start, cue) groups that have no train layout at all (each layout reached by seeded resets,
+checked against the enumerated count).
 """
 
 import collections
@@ -9,22 +11,41 @@ import json
 from pathlib import Path
 
 from collect.envs import make_env
+from collect.envs.layouts import initial_state, task_layouts
+from pomdp_datasets.layouts import layout_id, layout_split
 
 HERE = Path(__file__).resolve().parent
 
 
+def group(base) -> tuple[int, int, str]:
+    """(hallway end, start column, cue) of the env's current layout."""
+    hallway_end = int(base.success_pos[0]) - 1  # the choice objects stand one column past its end
+    cue = type(base.grid.get(1, base.height // 2 - 1)).__name__.lower()
+    return hallway_end, int(base.agent_pos[0]), cue
+
+
 def groups(task: str, records: list[dict]) -> dict[tuple, list[int]]:
     env = make_env(task, "default")
-    base = env.unwrapped
     by: dict[tuple, list[int]] = collections.defaultdict(lambda: [0, 0])
     for record in records:
         env.reset(seed=record["seed"])
-        hallway_end = int(base.success_pos[0]) - 1  # the choice objects stand one column past its end
-        cue = type(base.grid.get(1, base.height // 2 - 1)).__name__.lower()
-        key = (hallway_end, int(base.agent_pos[0]), cue)
+        key = group(env.unwrapped)
         by[key][0] += record["success"]
         by[key][1] += 1
     return by
+
+
+def groups_without_train_layouts(task: str, seeds: int = 20_000) -> list[tuple]:
+    env = make_env(task, "default")
+    splits: dict[tuple, set[str]] = collections.defaultdict(set)
+    seen: set[str] = set()
+    for seed in range(seeds):
+        env.reset(seed=seed)
+        layout = layout_id(initial_state(env.unwrapped))
+        seen.add(layout)
+        splits[group(env.unwrapped)].add(layout_split(layout))
+    assert seen == task_layouts(task, "default"), "the seeds did not reach every layout"
+    return sorted(key for key, sides in splits.items() if sides == {"test"})
 
 
 def main() -> None:
@@ -34,6 +55,8 @@ def main() -> None:
         failing = {k: v for k, v in sorted(by.items()) if v[0] < v[1]}
         cells = ", ".join(f"end {e} start x {x} cue {c}: {ok}/{n}" for (e, x, c), (ok, n) in failing.items())
         print(f"{path.parent.name}: {len(failing)} of {len(by)} (end, start, cue) groups fail: {cells}")
+    for task in ("memory-s13-random", "memory-s17-random"):
+        print(f"{task}: (end, start, cue) groups with no train layout: {groups_without_train_layouts(task)}")
 
 
 if __name__ == "__main__":
