@@ -1,5 +1,7 @@
 """Shared fixtures: every test gets its own empty local store."""
 
+import signal
+
 import numpy as np
 import pytest
 
@@ -14,6 +16,11 @@ pytest_plugins = ["tests.fixtures.hub", "tests.fixtures.leftovers"]
 def pytest_configure(config):
     keep_freed_memory()  # what every command's entry does (pomdp_datasets.cliutil.setup_process)
     become_subreaper()  # orphans of a test come back to this process, where the leftover check sees them
+    # A shell starts a background job (`make test &`, nohup) with SIGINT ignored, and an ignored signal
+    # stays ignored through exec: every command the tests start would then ignore the Ctrl-C they test.
+    # A handler here is reset to the default in each child, so each one's Python takes SIGINT as usual.
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture(autouse=True)

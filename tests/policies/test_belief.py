@@ -54,8 +54,13 @@ def test_objects_leaves_out_the_varying_walls_of_a_random_length_hallway(tmp_pat
     varying, objects = find_belief_targets(states), find_belief_targets(states, "objects")
     assert {t.name for t in objects} < {t.name for t in varying} and len(objects) < len(varying) / 3
     assert objects[0].name == "cell(1,5).object" and objects[0].classes == [5, 6]  # the cue
-    walls_only = [t for t in varying if t not in objects and t.name.startswith("cell")]
-    assert walls_only and all(states[:, t.index - t.index % 3].max() <= 3 for t in walls_only)
+    # Left out: every cell that holds structure (unseen, empty, wall, floor) in some frame: the walls, and
+    # the cells the choice objects move between with the hallway's length. Kept: an object in every frame.
+    left_out = [t for t in varying if t not in objects and t.name.startswith("cell")]
+    assert left_out and all(states[:, t.index - t.index % 3].min() <= 3 for t in left_out)
+    assert any(states[:, t.index - t.index % 3].max() > 3 for t in left_out)  # the choice cells
+    kept = [t for t in objects if t.name.startswith("cell")]
+    assert all(states[:, t.index - t.index % 3].min() > 3 for t in kept)
     assert {t.name for t in objects if not t.name.startswith("cell")} == {"agent.x", "agent.direction"}
     with pytest.raises(ValueError, match="belief_entries must be one of varying, objects, got 'all'"):
         find_belief_targets(states, "all")
