@@ -33,7 +33,7 @@ demo: install
 	rm -rf $(DEMO_RUN)
 	$(VENV)/bin/pomdp train --policy lstm --dataset doorkey-8x8-dp-default --epochs 30 --eval-every 0 \
 	  --out $(DEMO_RUN) --store $(DEMO_STORE)
-	$(VENV)/bin/pomdp eval --policy $(DEMO_RUN)/final --env doorkey-8x8 --episodes 100 --seed 0
+	$(VENV)/bin/pomdp eval --policy $(DEMO_RUN)/final --env doorkey-8x8 --episodes 100 --seed 0 --store $(DEMO_STORE)
 
 test: install
 	$(VENV)/bin/ruff check .
