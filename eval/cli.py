@@ -49,7 +49,8 @@ def run_eval(args) -> int:
         batch_size=config.batch_size,
         progress=not args.quiet,
     )
-    report = layout_report(draw, layouts, training_layouts(config.policy, store))
+    named = draw.named(config.env, config.start)
+    report = layout_report(named, layouts, training_layouts(config.policy, store))
     result = dataclasses.replace(result, seed=config.seed, layouts=report)
     width = max(len(label) for label, _ in result.summary_rows())
     for label, value in result.summary_rows():

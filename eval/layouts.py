@@ -8,6 +8,7 @@ layouts it ran and how many of them the policy's training data held: the version
 ``train_config.json`` (written beside its model card) names, read from the store.
 """
 
+import dataclasses
 import functools
 import json
 from collections.abc import Sequence
@@ -85,16 +86,23 @@ class EpisodeDraw:
 
     Attributes:
         seeds: One per episode, in eval's stream order.
-        layouts: The layout of each.
+        layouts: The layout of each; None until :meth:`named` when no filter drew them (so a long
+            evaluation's workers start at once).
         skipped: Seeds of the stream passed over because their layout was not eligible.
         eligible_layouts: How many of the task's layouts the filter allows (by enumeration); None when
             no filter was applied.
     """
 
     seeds: tuple[int, ...]
-    layouts: tuple[str, ...]
+    layouts: tuple[str, ...] | None
     skipped: int = 0
     eligible_layouts: int | None = None
+
+    def named(self, task: str, start: str) -> "EpisodeDraw":
+        """This draw with its layouts, found by resetting to each seed if they are not known yet."""
+        if self.layouts is not None:
+            return self
+        return dataclasses.replace(self, layouts=tuple(reset_layouts(task, start, self.seeds)))
 
 
 def draw_episodes(task: str, start: str, episodes: int, seed: int, layouts: LayoutFilter) -> EpisodeDraw:
@@ -104,9 +112,8 @@ def draw_episodes(task: str, start: str, episodes: int, seed: int, layouts: Layo
         TooFewLayouts: No layout of the task qualifies, or too few seeds of the stream do; one line with
             the counts.
     """
-    if not layouts.active:
-        seeds = tuple(eval_seeds(seed, episodes))
-        return EpisodeDraw(seeds, tuple(reset_layouts(task, start, seeds)))
+    if not layouts.active:  # the layouts are named after the episodes ran (``named``), not before
+        return EpisodeDraw(tuple(eval_seeds(seed, episodes)), None)
     eligible = check_some_eligible(task, start, layouts)
     stream = functools.partial(eval_seeds, seed)
     draw = draw_seeds(task, start, stream, episodes, layouts.eligible, what=describe_for_error(layouts))
