@@ -31,6 +31,10 @@ COMMANDS = {
     "layouts": ("collect.layouts_cli", "count each task's layouts (distinct initial states) by enumeration"),
 }
 
+# command -> "module:function"s adding more of its subcommands, from layers above the command's own module
+# (``datasets export`` replays episodes in their env, which ``pomdp_datasets`` cannot import).
+SUBCOMMANDS: dict[str, tuple[str, ...]] = {"datasets": ()}
+
 
 def build_parser(command: str | None = None) -> OneLineParser:
     """The parser; only ``command``'s module is imported (all of them when None)."""
@@ -43,7 +47,10 @@ def build_parser(command: str | None = None) -> OneLineParser:
     for name, (target, help_text) in COMMANDS.items():
         if command is None or name == command:
             module, _, function = target.partition(":")
-            getattr(importlib.import_module(module), function or "add_parser")(commands, help_text)
+            added = getattr(importlib.import_module(module), function or "add_parser")(commands, help_text)
+            for extension in SUBCOMMANDS.get(name, ()):
+                extension_module, _, extension_function = extension.partition(":")
+                getattr(importlib.import_module(extension_module), extension_function)(added)
         else:
             commands.add_parser(name, help=help_text)
     return parser

@@ -14,7 +14,8 @@ from pomdp_datasets.merge import merge_shards
 from pomdp_datasets.store import LocalStore
 
 
-def add_parser(subparsers, help_text: str) -> None:
+def add_parser(subparsers, help_text: str):
+    """Add ``datasets`` and its commands; returns its subparsers, for the commands of higher layers."""
     parser = subparsers.add_parser("datasets", help=help_text)
     commands = parser.add_subparsers(dest="datasets_command", required=True, metavar="COMMAND")
 
@@ -65,6 +66,7 @@ def add_parser(subparsers, help_text: str) -> None:
     _quiet_argument(pull)
     add_store_argument(pull)
     pull.set_defaults(func=pull_dataset)
+    return commands
 
 
 def _hub_arguments(parser: argparse.ArgumentParser) -> None:
