@@ -1,9 +1,11 @@
 """Feature statistics in LeRobot's layout: per episode and over a whole dataset, computed as it is written.
 
 LeRobot reduces every axis but the last: a (7, 7, 3) grid gets per-channel statistics of shape (3,),
-a scalar feature shape (1,), a flat state vector one entry per dimension. Quantiles use numpy's default
-(linear) definition over every frame, exactly; uint8 features get them from per-dimension histograms,
-so the full-state vectors need not be kept or sorted.
+a scalar feature shape (1,), a flat state vector one entry per dimension. Quantiles (``q01`` ... ``q99``,
+per episode too, as LeRobot's writer adds them to ``meta/episodes``) use numpy's default (linear)
+definition over every frame, exactly, where LeRobot's ``compute_episode_stats`` approximates them from
+5,000-bin histograms; uint8 features get them from per-dimension histograms of their 256 values, so the
+full-state vectors need not be kept or sorted.
 """
 
 import numpy as np
@@ -38,7 +40,8 @@ def episode_stats(
         varying: ``varying_columns(as_rows(values))`` when the caller has it already.
 
     Returns:
-        ``min``, ``max``, ``mean``, ``std`` as (E, D) float64 and ``count`` as (E, 1) int64 frame counts.
+        ``min``, ``max``, ``mean``, ``std`` as (E, D) float64, ``count`` as (E, 1) int64 frame counts,
+        then the quantiles ``q01`` ... ``q99`` as (E, D) float64.
     """
     rows_per_frame = int(np.prod(values.shape[1:-1])) if values.ndim > 2 else 1
     rows = as_rows(values)
@@ -51,6 +54,8 @@ def episode_stats(
     constant = rows[0].astype(np.float64)
     result = {name: np.repeat(constant[None, :], len(lengths), axis=0) for name in ("min", "max", "mean")}
     result["std"] = np.zeros((len(lengths), rows.shape[1]))
+    result["count"] = lengths.astype(np.int64).reshape(-1, 1)
+    result.update({name: result["min"].copy() for name in QUANTILES})
     if varying.size:
         part = rows[:, varying] if varying.size < rows.shape[1] else rows
         # Integer sums are exact and several times faster than float64 ones on uint8 data.
@@ -61,8 +66,45 @@ def episode_stats(
         result["max"][:, varying] = np.maximum.reduceat(part, starts, axis=0)
         result["mean"][:, varying] = mean
         result["std"][:, varying] = np.sqrt(np.maximum(mean_sq - mean * mean, 0.0))
-    result["count"] = lengths.astype(np.int64).reshape(-1, 1)
+        quantiles = _episode_quantiles(part, sizes[:, 0], list(QUANTILES.values()))
+        for name, per_episode in zip(QUANTILES, quantiles, strict=True):
+            result[name][:, varying] = per_episode
     return result
+
+
+def _episode_quantiles(rows: np.ndarray, sizes: np.ndarray, qs: list[float]) -> np.ndarray:
+    """``np.quantile`` (linear) of each episode's rows, column by column: (len(qs), E, D).
+
+    Args:
+        rows: (R, D) rows, episodes back to back.
+        sizes: (E,) rows per episode, each at least 1, summing to R.
+    """
+    episodes, columns = len(sizes), rows.shape[1]
+    segment = np.repeat(np.arange(episodes, dtype=np.int64), sizes)
+    if rows.dtype == np.uint8:
+        bins = int(rows.max()) + 1  # grid codes and positions are small: far fewer than 256 bins
+        codes = segment * bins
+        histograms = np.stack(
+            [np.bincount(codes + rows[:, c], minlength=episodes * bins) for c in range(columns)], axis=0
+        )  # (D, E * bins): column c's histogram of episode e at [c, e * bins : (e + 1) * bins]
+        quantiles = _histogram_quantiles(histograms.reshape(columns * episodes, bins), qs)
+        return quantiles.reshape(len(qs), columns, episodes).transpose(0, 2, 1)
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    result = np.empty((len(qs), episodes, columns))
+    for c in range(columns):
+        ordered = rows[np.lexsort((rows[:, c], segment)), c].astype(np.float64)
+        for i, q in enumerate(qs):
+            position = q * (sizes - 1)
+            low = np.floor(position).astype(np.int64)
+            high = np.minimum(low + 1, sizes - 1)
+            result[i, :, c] = _lerp(ordered[starts + low], ordered[starts + high], position - low)
+    return result
+
+
+def _lerp(low: np.ndarray, high: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """``low + t * (high - low)``, computed from the nearer end as ``np.quantile`` does."""
+    step = high - low
+    return np.where(t >= 0.5, high - step * (1 - t), low + step * t)
 
 
 def varying_columns(rows: np.ndarray) -> np.ndarray:
@@ -153,15 +195,25 @@ class DatasetStats:
 
 
 def _histogram_quantiles(histogram: np.ndarray, qs: list[float]) -> np.ndarray:
-    """``np.quantile`` (linear) of each row's values, given (D, 256) counts of the values 0..255."""
-    cumulative = np.cumsum(histogram, axis=1)  # (D, 256)
-    n = cumulative[:, -1:]
+    """``np.quantile`` (linear) of each row's values, given (D, B) counts of the values 0..B-1: (len(qs), D).
+
+    Every row must count at least one value.
+    """
+    cumulative = np.cumsum(histogram, axis=1, dtype=np.int64)  # (D, B)
+    n = cumulative[:, -1]
+    # The k-th smallest value (0-based) of row d is the first v with cumulative[d, v] > k. Offset each
+    # row past the previous one's counts, so one searchsorted over the flat array finds it for every row.
+    offsets = np.arange(len(n), dtype=np.int64) * (int(n.max()) + 1)
+    flat = (cumulative + offsets[:, None]).reshape(-1)
+    first_value = np.arange(len(n), dtype=np.int64) * histogram.shape[1]
+
+    def kth(k: np.ndarray) -> np.ndarray:
+        return (np.searchsorted(flat, offsets + k, side="right") - first_value).astype(np.float64)
+
     result = []
     for q in qs:
-        position = q * (n[:, 0] - 1)
-        low, high = np.floor(position).astype(np.int64), np.ceil(position).astype(np.int64)
-        # The k-th smallest value (0-based) is the first v with cumulative[v] > k.
-        value_low = (cumulative <= low[:, None]).sum(axis=1)
-        value_high = (cumulative <= high[:, None]).sum(axis=1)
-        result.append(value_low + (position - low) * (value_high - value_low))
+        position = q * (n - 1)
+        low = np.floor(position).astype(np.int64)
+        high = np.minimum(low + 1, n - 1)
+        result.append(_lerp(kth(low), kth(high), position - low))
     return np.array(result, dtype=np.float64)

@@ -25,6 +25,8 @@ def test_episode_and_dataset_stats_match_numpy(shape, constant_share):
         np.testing.assert_array_equal(per_episode["max"][e], frames.max(axis=0))
         np.testing.assert_allclose(per_episode["mean"][e], frames.mean(axis=0))
         np.testing.assert_allclose(per_episode["std"][e], frames.std(axis=0), atol=1e-9)
+        for name, q in stats.QUANTILES.items():
+            np.testing.assert_allclose(per_episode[name][e], np.quantile(frames, q, axis=0), err_msg=name)
     accumulated = stats.DatasetStats()
     accumulated.update(values[:6])
     accumulated.update(values[6:])
@@ -50,3 +52,17 @@ def test_varying_columns_finds_columns_that_change_late_or_early(columns):
     expected = np.flatnonzero((rows != rows[0]).any(axis=0))
     np.testing.assert_array_equal(stats.varying_columns(rows), expected)
     assert set(expected) == {late, early, everywhere}
+
+
+@pytest.mark.parametrize("dtype", [np.int64, np.float32, bool], ids=["int64", "float32", "bool"])
+def test_episode_quantiles_of_other_dtypes_match_numpy(dtype):
+    rng = np.random.default_rng(2)
+    lengths = np.array([1, 6, 2, 9])
+    values = (rng.random(int(lengths.sum())) * 50).astype(dtype)
+    per_episode = stats.episode_stats(values, lengths)
+    bounds = np.r_[0, np.cumsum(lengths)]
+    assert list(per_episode) == ["min", "max", "mean", "std", "count", *stats.QUANTILES]
+    for e in range(len(lengths)):
+        frames = values[bounds[e] : bounds[e + 1]].astype(np.float64)
+        for name, q in stats.QUANTILES.items():
+            np.testing.assert_allclose(per_episode[name][e], [np.quantile(frames, q)], err_msg=name)

@@ -3,10 +3,13 @@
 import json
 
 import numpy as np
+import pandas as pd
 import pytest
+from lerobot.datasets.compute_stats import aggregate_stats, compute_episode_stats
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from pomdp_datasets import schema, v3_writer
+from pomdp_datasets.stats import QUANTILES
 from pomdp_datasets.v3_writer import V3Writer, hf_features
 
 
@@ -171,3 +174,53 @@ def test_an_episode_batch_writes_the_same_bytes_as_its_episodes(tmp_path, make_e
             {p.relative_to(tmp_path / name): p.read_bytes() for p in (tmp_path / name).rglob("*.*")}
         )
     assert contents[0] == contents[1]
+
+
+def _stored_episode_stats(root) -> list[dict[str, dict[str, np.ndarray]]]:
+    """meta/episodes' ``stats/KEY/STAT`` columns, read as LeRobot's dataset_tools reads them."""
+    table = pd.read_parquet(root / "meta/episodes/chunk-000/file-000.parquet")
+    per_episode = []
+    for _, row in table.iterrows():
+        episode: dict[str, dict[str, np.ndarray]] = {}
+        for column in (c for c in table.columns if c.startswith("stats/")):
+            _, key, stat = column.split("/")
+            episode.setdefault(key, {})[stat] = np.asarray(row[column], dtype=np.float64)
+        per_episode.append(episode)
+    return per_episode
+
+
+def test_episode_stats_are_laid_out_as_lerobots_and_aggregate_with_its_code(written):
+    root, episodes = written
+    features = json.loads((root / "meta/info.json").read_text())["features"]
+    ours = _stored_episode_stats(root)
+    start = 0
+    for e, episode in enumerate(episodes):
+        frames = {
+            schema.GRID: episode.grid,
+            schema.ENV_STATE: episode.env_state,
+            schema.ACTION: episode.action,
+            schema.DONE: episode.done,
+            "frame_index": np.arange(len(episode)),
+            "index": np.arange(start, start + len(episode)),
+        }
+        start += len(episode)
+        if len(episode) < 2:  # LeRobot then reduces the first axis only: (7, 7, 3) for one frame's grid
+            continue
+        theirs = compute_episode_stats(frames, features)
+        for key, their_stats in theirs.items():
+            assert set(ours[e][key]) == set(their_stats), key
+            for stat, value in their_stats.items():
+                assert ours[e][key][stat].shape == np.shape(value), (key, stat)
+                if not stat.startswith("q"):  # LeRobot's quantiles are 5,000-bin estimates; ours exact
+                    # LeRobot accumulates in float32 (its std from E[x^2] - E[x]^2)
+                    np.testing.assert_allclose(ours[e][key][stat], value, rtol=1e-4, err_msg=f"{key} {stat}")
+    aggregated = aggregate_stats(ours)
+    dataset_stats = json.loads((root / "meta/stats.json").read_text())
+    for key in features:
+        for stat in ("min", "max", "mean", "std", "count"):
+            np.testing.assert_allclose(
+                aggregated[key][stat], dataset_stats[key][stat], err_msg=f"{key} {stat}"
+            )
+        for stat in QUANTILES:
+            assert np.all(aggregated[key]["min"] <= aggregated[key][stat] + 1e-9), (key, stat)
+            assert np.all(aggregated[key][stat] <= aggregated[key]["max"] + 1e-9), (key, stat)
