@@ -33,7 +33,7 @@ from pomdp_datasets.progress import QuietBar
 from pomdp_datasets.refs import check_name, check_shard_name, shard_bounds, shard_name
 from pomdp_datasets.seeds import collection_seeds
 from pomdp_datasets.store import LocalStore, StagingInUse
-from pomdp_datasets.v3_writer import V3Writer
+from pomdp_datasets.v3_writer import WRITER_FORMAT, V3Writer
 
 # Episodes per task sent to a worker: large enough that sending them costs nothing next to running them.
 # Tasks shrink towards the end (to MIN_CHUNK) so that the workers finish at about the same time.
@@ -466,6 +466,7 @@ def _manifest_maker(
             command=list(command if command is not None else sys.argv),
             lerobot_codebase_version=schema.CODEBASE_VERSION,
             layouts=info["layouts"],
+            writer_format=WRITER_FORMAT,
             extra=extra,
         )
 

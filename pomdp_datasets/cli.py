@@ -136,6 +136,8 @@ def show_dataset(args) -> int:
         ("success rate", f"{manifest.success_rate:.1%}"),
         ("mean length", f"{manifest.mean_length:.2f} steps"),
         ("content hash", manifest.content_hash),
+        ("data hash", manifest.data_hash or "- (written before data hashes)"),
+        ("writer format", str(manifest.writer_format or "- (written before writer formats)")),
         ("files", f"{len(manifest.files)} ({sum(f['bytes'] for f in manifest.files.values())} bytes)"),
         (
             "created",
@@ -158,7 +160,8 @@ def verify_dataset(args) -> int:
             print(f"{ref}: {problem}")
         raise IntegrityError(f"{ref} does not match its manifest ({len(problems)} problem(s))")
     manifest = store.manifest(ref)
-    print(f"{ref}: ok, {len(manifest.files)} files match {manifest.content_hash}")
+    data = f", data {manifest.data_hash}" if manifest.data_hash else " (no data hash: written before them)"
+    print(f"{ref}: ok, {len(manifest.files)} files match {manifest.content_hash}{data}")
     return 0
 
 
@@ -216,6 +219,8 @@ DIFF_FIELDS = (
     "package_version",
     "git_commit",
     "content_hash",
+    "data_hash",
+    "writer_format",
 )
 
 
@@ -240,6 +245,8 @@ def diff_datasets(args) -> int:
             print(f"file changed: {rel} ({a.files[rel]['bytes']} -> {b.files[rel]['bytes']} bytes)")
     if a.content_hash == b.content_hash:
         print("same content")
+    elif a.data_hash and a.data_hash == b.data_hash:
+        print("same data, different encoding")
     return 0
 
 

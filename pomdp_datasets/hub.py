@@ -34,11 +34,12 @@ from huggingface_hub.utils import tqdm as hf_tqdm
 
 from pomdp_datasets.card import render_dataset_card
 from pomdp_datasets.errors import BadInputError, PomdpError
-from pomdp_datasets.manifest import MANIFEST_FILE, IntegrityError, Manifest, read_manifest, verify_folder
+from pomdp_datasets.manifest import MANIFEST_FILE, IntegrityError, Manifest, read_manifest
 from pomdp_datasets.progress import library_bars
 from pomdp_datasets.refs import REPO_PATTERN, DatasetRef, check_name, version_number
 from pomdp_datasets.schema import CODEBASE_VERSION
 from pomdp_datasets.store import LocalStore
+from pomdp_datasets.verify import verify_folder
 
 REPO_TYPE = "dataset"
 CARD_FILE = "README.md"

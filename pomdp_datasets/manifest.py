@@ -1,7 +1,9 @@
-"""The manifest beside LeRobot's meta: lineage, parameters, counts, per-file sha256, content hash.
+"""The manifest beside LeRobot's meta: lineage, parameters, counts, per-file sha256, content and data hash.
 
 The content hash covers the dataset's files (``data/`` and ``meta/``), not the manifest itself, so the
-same seed and parameters give the same hash whenever and wherever they are collected.
+same seed and parameters give the same hash whenever and wherever they are collected by the same writer
+format. The data hash (:mod:`pomdp_datasets.data_hash`) covers the decoded values only, so it stays the
+same across writer formats and encodings.
 """
 
 import hashlib
@@ -13,7 +15,6 @@ from importlib import metadata
 from pathlib import Path
 
 from pomdp_datasets.errors import PomdpError
-from pomdp_datasets.progress import bar as progress_bar
 
 MANIFEST_FILE = "manifest.json"
 HASHED_FOLDERS = ("data", "meta")
@@ -50,6 +51,8 @@ class Manifest:
     layouts: int | None = None
     files: dict[str, dict] = field(default_factory=dict)
     content_hash: str = ""
+    data_hash: str = ""  # pomdp_datasets.data_hash; empty in manifests written before it existed
+    writer_format: int | None = None  # the writer's encoding (v3_writer.WRITER_FORMAT); None: older
     extra: dict = field(default_factory=dict)
     format: int = MANIFEST_FORMAT
 
@@ -62,6 +65,7 @@ class Manifest:
         return {
             "ref": self.ref,
             "content_hash": self.content_hash,
+            "data_hash": self.data_hash,
             "env": self.env,
             "env_id": self.env_id,
             "start": self.start,
@@ -145,56 +149,6 @@ def content_hash(files: dict[str, dict]) -> str:
     """One sha256 over the sorted ``path sha256`` lines of ``files``."""
     lines = "".join(f"{path} {files[path]['sha256']}\n" for path in sorted(files))
     return "sha256:" + hashlib.sha256(lines.encode()).hexdigest()
-
-
-def verify_folder(
-    folder: Path, manifest: Manifest | None = None, *, every_file: bool = False, progress: bool = False
-) -> list[str]:
-    """Re-hash a dataset folder against its manifest.
-
-    Args:
-        folder: The dataset folder.
-        manifest: Its manifest; read from ``folder`` when None.
-        every_file: Report a file anywhere in the folder that the manifest does not list (a published
-            version holds nothing else); False looks in ``data/`` and ``meta/`` only (a Hub snapshot
-            also holds the card and ``.gitattributes``).
-        progress: Show a bar, in bytes, of the hashing on stderr.
-
-    Returns:
-        One problem per line (``missing``, ``modified``, ``unexpected`` file, or a content hash that
-        does not match its files); empty when the folder is intact.
-
-    Raises:
-        IntegrityError: If ``manifest`` is None and the folder's manifest is missing or unreadable.
-    """
-    folder = Path(folder)
-    manifest = manifest or read_manifest(folder)
-    problems = []
-    if content_hash(manifest.files) != manifest.content_hash:
-        problems.append(f"manifest: content hash {manifest.content_hash} does not match its file list")
-    present = set(folder_files(folder) if every_file else dataset_files(folder))
-    total = sum(_size(folder / rel) for rel in manifest.files if rel in present)
-    with progress_bar(total, "B", f"verify {manifest.ref}", progress) as hashing:
-        for rel, expected in sorted(manifest.files.items()):
-            if rel not in present:
-                problems.append(f"missing: {rel}")
-                continue
-            try:
-                digest = sha256_file(folder / rel, on_read=hashing.update)
-            except OSError as err:
-                problems.append(f"unreadable: {rel} ({err.strerror or err})")
-                continue
-            if digest != expected["sha256"]:
-                problems.append(f"modified: {rel} (sha256 differs from the manifest)")
-    problems.extend(f"unexpected: {rel}" for rel in sorted(present - set(manifest.files)))
-    return problems
-
-
-def _size(path: Path) -> int:
-    try:
-        return path.stat().st_size
-    except OSError:
-        return 0  # a dangling link: reported as unreadable when it is hashed
 
 
 def write_file_synced(path: Path, data: bytes) -> None:

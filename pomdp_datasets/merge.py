@@ -24,7 +24,7 @@ from pomdp_datasets.refs import check_name, check_shard_name, shard_bounds, shar
 from pomdp_datasets.seeds import collection_seeds
 from pomdp_datasets.store import LocalStore
 from pomdp_datasets.v3_reader import read_episodes
-from pomdp_datasets.v3_writer import INFO_PATH, V3Writer
+from pomdp_datasets.v3_writer import INFO_PATH, WRITER_FORMAT, V3Writer
 
 # Manifest fields every shard of one collection shares.
 MUST_AGREE = (
@@ -237,6 +237,8 @@ def _write_merged(
             created=datetime.now(UTC).isoformat(timespec="seconds"),
             command=list(command if command is not None else sys.argv),
             layouts=len(set(version_layouts(staged))),
+            data_hash="",  # the first shard's: publish fills in the merged one
+            writer_format=WRITER_FORMAT,
             extra=_merged_extra(ordered),
         )
         return store.publish(staged, lambda version: replace(merged, version=version))

@@ -53,6 +53,10 @@ WRITE_BATCH_EPISODES = 256
 # use to a reader of these files (none filters on them) and are not written.
 EPISODES_PARQUET_OPTIONS = {"compression": "lz4", "use_dictionary": False, "write_statistics": False}
 VIDEO_FILES_SIZE_IN_MB = 200
+# The bytes this writer makes of given episodes: raised whenever they change (compression, row groups,
+# meta/episodes columns), so a content hash can be told apart from the data (pomdp_datasets.data_hash).
+# 1: per-episode quantiles in meta/episodes. Manifests without it were written before it was recorded.
+WRITER_FORMAT = 1
 # journal_dir: journal.json lists the complete files (sha256) and what resuming them needs; batches/ holds
 # the write batches of the unfinished file, named FIRST-END.npz (episodes FIRST..END-1; the zip's CRC-32
 # of each array tells a damaged one: a sha256 would cost the writer more CPU than the batch's encoding).

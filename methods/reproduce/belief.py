@@ -25,7 +25,7 @@ from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.loader import EpisodeTensors
 from pomdp_datasets.store import LocalStore
 
-from .study import THRESHOLDS, EncoderStudy, find_dataset, plus_minus, run_study, seconds_cell
+from .study import THRESHOLDS, EncoderStudy, dataset_hashes, find_dataset, plus_minus, run_study, seconds_cell
 
 ARMS = ("plain", "belief")
 PROBE_SEED_OFFSET = 1000  # the held-out probe version's root seed: the study's collection seed + this
@@ -139,7 +139,7 @@ def render_comparison(summary: dict) -> str:
     lines = [
         f"# Belief loss against plain behaviour cloning: {study['task']} ({data['start']} start)",
         "",
-        f"Dataset `{data['ref']}` (content hash `{data['content_hash']}`), {data['episodes']} DP episodes. "
+        f"Dataset `{data['ref']}` ({dataset_hashes(data)}), {data['episodes']} DP episodes. "
         "Epochs to a threshold: the first evaluation at or above it, per seed (reached/seeds); seconds as "
         "`wall (train)`, the mean over the seeds that reached it: wall clock with the evaluations, and the "
         "training steps alone.",

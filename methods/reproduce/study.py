@@ -392,13 +392,19 @@ def seconds_cell(stats: dict) -> str:
     return f"{wall['mean']:.0f} ({trained['mean']:.0f})" if wall.get("n") else "—"
 
 
+def dataset_hashes(data: dict) -> str:
+    """``content hash `...`, data hash `...``` of a run's dataset identity (no data hash: an older run)."""
+    hashes = f"content hash `{data['content_hash']}`"
+    return hashes + (f", data hash `{data['data_hash']}`" if data.get("data_hash") else "")
+
+
 def render_table(summary: dict) -> str:
     """``table.md``: the per-encoder numbers, the dataset and the exact commands."""
     study, data = summary["study"], summary["dataset"]
     lines = [
         f"# Encoder comparison: {study['task']} ({data['start']} start)",
         "",
-        f"Dataset `{data['ref']}` (content hash `{data['content_hash']}`): {data['episodes']} DP episodes, "
+        f"Dataset `{data['ref']}` ({dataset_hashes(data)}): {data['episodes']} DP episodes, "
         f"{data['frames']} frames, mean length {data['mean_length']:.2f}. {study['seeds']} seeds x "
         f"{study['epochs']} epochs, {_objective(study.get('belief_weight', 0.0))}; held-out eval of "
         f"{study['eval_episodes']} episodes every "

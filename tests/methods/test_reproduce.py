@@ -26,6 +26,7 @@ def test_reproduce_encoders_end_to_end(store, tmp_path, capsys):
     assert summary["dataset"]["episodes"] == 10 and not summary["dataset"]["reused"]
     table = (out / "table.md").read_text()
     assert summary["dataset"]["content_hash"] in table and "pomdp train --policy lstm" in table
+    assert summary["dataset"]["data_hash"] in table
     assert (out / "runs" / "transformer-s0" / "log.jsonl").is_file()
     # A second run reuses the dataset version and the finished runs.
     capsys.readouterr()

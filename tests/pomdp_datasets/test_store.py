@@ -9,9 +9,10 @@ import pytest
 from pomdp_cli import main as pomdp_main
 from pomdp_datasets import schema
 from pomdp_datasets.errors import BadInputError, PomdpError
-from pomdp_datasets.manifest import IntegrityError, Manifest, verify_folder
+from pomdp_datasets.manifest import IntegrityError, Manifest
 from pomdp_datasets.store import STAGING, LocalStore
 from pomdp_datasets.v3_writer import V3Writer
+from pomdp_datasets.verify import verify_folder
 from tests.fixtures.publish import publish_episodes
 
 

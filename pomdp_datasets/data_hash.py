@@ -1,0 +1,78 @@
+"""The data hash: one sha256 of what a version holds once decoded, whatever bytes encode it.
+
+The content hash pins the bytes of every file, so it changes whenever the writer's encoding does
+(compression, row groups, file sizes, which statistics ``meta/`` carries): the same episodes written by
+another writer, or by this one at another format, get another content hash. The data hash covers only
+the decoded data: for each feature of ``meta/info.json`` (sorted by name), every frame's value in row
+order across ``data/``, as the C-order little-endian bytes of the feature's declared dtype (a bool is one
+byte, 0 or 1), hashed on its own; then one sha256 over the lines ``NAME DTYPE SHAPE SHA256`` of the
+features and ``task INDEX "TASK"`` of the tasks in index order. Everything else in ``meta/`` (episode
+bounds, layouts, statistics) follows from those values and is left out.
+"""
+
+import hashlib
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+
+from pomdp_datasets.v3_writer import INFO_PATH, TASKS_PATH, column_to_numpy
+
+
+class DataHasher:
+    """Accumulates the data hash of frames added in row order, batch by batch.
+
+    Args:
+        features: LeRobot ``features`` of the dataset (``meta/info.json``).
+    """
+
+    def __init__(self, features: dict[str, dict]):
+        self.features = features
+        self._dtypes = {key: np.dtype(f["dtype"]).newbyteorder("<") for key, f in features.items()}
+        self._digests = {key: hashlib.sha256() for key in sorted(features)}
+
+    def update(self, columns: dict[str, np.ndarray]) -> None:
+        """Add the next frames: ``columns`` maps every feature to its (N, ...) values."""
+        missing = sorted(set(self._digests) - set(columns))
+        if missing:
+            raise ValueError(f"frames without the features {missing}")
+        for key, digest in self._digests.items():
+            values = np.ascontiguousarray(columns[key], dtype=self._dtypes[key])
+            digest.update(values.view(np.uint8).reshape(-1))
+
+    def hexdigest(self, tasks: list[str]) -> str:
+        """``sha256:...`` of the frames added so far and ``tasks`` (task index order)."""
+        lines = [
+            f"{key} {self.features[key]['dtype']} {json.dumps(list(self.features[key]['shape']))} "
+            f"{digest.hexdigest()}\n"
+            for key, digest in self._digests.items()
+        ]
+        lines += [f"task {index} {json.dumps(task)}\n" for index, task in enumerate(tasks)]
+        return "sha256:" + hashlib.sha256("".join(lines).encode()).hexdigest()
+
+
+def folder_data_hash(folder: Path, on_read: Callable[[int], object] | None = None) -> str:
+    """The data hash of a LeRobot v3 dataset folder, decoded from its Parquet files.
+
+    Args:
+        folder: The dataset folder (LeRobot ``root``).
+        on_read: Called with the size in bytes of each data file once it is hashed (a bar's update).
+
+    Raises:
+        OSError, ValueError, pyarrow.ArrowException: If a file is missing or cannot be decoded.
+    """
+    folder = Path(folder)
+    features = json.loads((folder / INFO_PATH).read_text())["features"]
+    hasher = DataHasher(features)
+    for path in sorted((folder / "data").rglob("*.parquet")):
+        table = pq.read_table(path, columns=list(features))
+        hasher.update({key: column_to_numpy(table.column(key), features[key]["shape"]) for key in features})
+        if on_read is not None:
+            on_read(path.stat().st_size)
+    tasks = pd.read_parquet(folder / TASKS_PATH).sort_values("task_index")
+    if list(tasks["task_index"]) != list(range(len(tasks))):
+        raise ValueError(f"{folder / TASKS_PATH}: task indices {list(tasks['task_index'])} are not 0..N-1")
+    return hasher.hexdigest([str(task) for task in tasks.index])
