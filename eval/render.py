@@ -1,4 +1,8 @@
-"""Animated GIFs of evaluation episodes: the full grid beside the agent's 7x7 view."""
+"""Animated GIFs of evaluation episodes: the full grid beside the agent's 7x7 view.
+
+Frames are laid out as :mod:`pomdp_datasets.view` lays out a stored episode's (``pomdp datasets view``),
+which draws the same pixels from the data alone.
+"""
 
 from collections.abc import Sequence
 from pathlib import Path
@@ -11,20 +15,7 @@ from collect.envs import make_env
 from eval.agents import Agent
 from eval.metrics import EpisodeRecord
 from eval.rollout import rollout
-
-FRAME_MS = 100
-LAST_FRAME_MS = 1000  # hold each episode's end
-GAP = 8
-BACKGROUND = 40
-
-
-def side_by_side(full: np.ndarray, view: np.ndarray) -> np.ndarray:
-    """One RGB frame: ``full`` (H1, W1, 3) and ``view`` (H2, W2, 3), top-aligned, on a dark background."""
-    height = max(full.shape[0], view.shape[0])
-    frame = np.full((height, full.shape[1] + GAP + view.shape[1], 3), BACKGROUND, np.uint8)
-    frame[: full.shape[0], : full.shape[1]] = full
-    frame[: view.shape[0], full.shape[1] + GAP :] = view
-    return frame
+from pomdp_datasets.view import FRAME_MS, LAST_FRAME_MS, side_by_side
 
 
 def render_frame(env: gym.Env) -> np.ndarray:

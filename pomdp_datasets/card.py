@@ -12,6 +12,7 @@ from pomdp_datasets.manifest import Manifest
 
 HISTOGRAM_BINS = 10
 BAR_WIDTH = 30
+CARD_PICTURE = "episode-0.gif"  # pushed beside the card (pomdp_datasets.view.card_picture), not hashed
 
 
 def length_histogram(lengths: np.ndarray) -> str:
@@ -28,8 +29,23 @@ def length_histogram(lengths: np.ndarray) -> str:
     return "\n".join(rows)
 
 
-def render_dataset_card(manifest: Manifest, repo_id: str, lengths: np.ndarray) -> str:
-    """The card for ``manifest``'s version as pushed to ``repo_id``."""
+def picture_section(repo_id: str, version: str, picture: str | None) -> str:
+    """The card's lines showing ``picture`` (a path in the repo) of episode 0; empty without one."""
+    if picture is None:
+        return ""
+    return (
+        f"![Episode 0: the whole grid, the cells the agent sees lit, beside its 7x7 view]({picture})\n\n"
+        "Episode 0, drawn from its stored full state, with the action taken at each step. Any episode, "
+        "as a GIF (or `--png FILE`: a sheet of its steps):\n\n"
+        f"```bash\npomdp datasets view hub:{repo_id}@{version} --episode N\n```\n"
+    )
+
+
+def render_dataset_card(
+    manifest: Manifest, repo_id: str, lengths: np.ndarray, picture: str | None = CARD_PICTURE
+) -> str:
+    """The card for ``manifest``'s version as pushed to ``repo_id``, showing ``picture`` (a path in the
+    repo: a picture of its episode 0) where given."""
     template = Template(resources.files("cards").joinpath("dataset_card.md").read_text())
     return template.substitute(
         name=manifest.name,
@@ -51,6 +67,7 @@ def render_dataset_card(manifest: Manifest, repo_id: str, lengths: np.ndarray) -
         codebase=manifest.lerobot_codebase_version,
         repo_id=repo_id,
         length_histogram=length_histogram(lengths),
+        picture_section=picture_section(repo_id, manifest.version, picture),
         command=shlex.join(manifest.command),
         created=manifest.created,
         git_commit=manifest.git_commit or "unknown",

@@ -1,4 +1,4 @@
-"""``pomdp datasets ...``: list, show and verify versions in the local store."""
+"""``pomdp datasets ...``: list, show, verify and view versions in the local store."""
 
 import argparse
 import json
@@ -7,10 +7,11 @@ from dataclasses import asdict
 
 from pomdp_datasets import hub
 from pomdp_datasets.catalog import read_catalog, version_problem
-from pomdp_datasets.cliutil import add_store_argument
+from pomdp_datasets.cliutil import add_store_argument, positive_int
 from pomdp_datasets.layouts import layouts_summary, version_layouts
 from pomdp_datasets.manifest import IntegrityError, Manifest
 from pomdp_datasets.merge import merge_shards
+from pomdp_datasets.resolve import resolve_dataset
 from pomdp_datasets.store import LocalStore
 
 
@@ -66,7 +67,40 @@ def add_parser(subparsers, help_text: str):
     _quiet_argument(pull)
     add_store_argument(pull)
     pull.set_defaults(func=pull_dataset)
+
+    _add_view_parser(commands)
     return commands
+
+
+def _add_view_parser(commands) -> None:
+    view = commands.add_parser(
+        "view",
+        help="draw an episode from its stored full state: full grid beside the 7x7 view, as a GIF or PNG",
+    )
+    view.add_argument("ref", help="NAME@rN, NAME (latest) or hub:ORG/NAME@rN")
+    view.add_argument("--episode", type=positive_int, default=0, help="episode index (default 0)")
+    output = view.add_mutually_exclusive_group()
+    output.add_argument(
+        "--gif",
+        metavar="PATH",
+        default=None,
+        help="write an animated GIF of every step (the default, to NAME-rN-episode-N.gif here)",
+    )
+    output.add_argument(
+        "--png",
+        metavar="PATH",
+        default=None,
+        help="write a PNG: every step on one sheet, or the step --frame names",
+    )
+    view.add_argument(
+        "--frame", type=positive_int, default=None, help="draw only this step (its frame_index, from 0)"
+    )
+    view.add_argument(
+        "--tile-size", type=positive_int, default=32, help="pixels per grid cell (default 32, MiniGrid's own)"
+    )
+    _hub_arguments(view)
+    add_store_argument(view)
+    view.set_defaults(func=view_dataset)
 
 
 def _hub_arguments(parser: argparse.ArgumentParser) -> None:
@@ -162,6 +196,21 @@ def verify_dataset(args) -> int:
     manifest = store.manifest(ref)
     data = f", data {manifest.data_hash}" if manifest.data_hash else " (no data hash: written before them)"
     print(f"{ref}: ok, {len(manifest.files)} files match {manifest.content_hash}{data}")
+    return 0
+
+
+def view_dataset(args) -> int:
+    """Draw one stored episode to a GIF (by default) or a PNG; prints what it drew, then the file's path."""
+    from pomdp_datasets.view import read_episode, write_picture  # minigrid is loaded only to draw
+
+    manifest, root = resolve_dataset(args.ref, LocalStore(args.store), args.endpoint, args.token)
+    fmt = "png" if args.png else "gif"
+    path = args.png or args.gif or f"{manifest.name}-{manifest.version}-episode-{args.episode}.gif"
+    episode = read_episode(root, args.episode, manifest.ref)
+    written = write_picture(episode, path, fmt, frame=args.frame, tile_size=args.tile_size)
+    steps = f"step {args.frame} of {len(episode)}" if args.frame is not None else f"{len(episode)} steps"
+    print(f"{manifest.ref} episode {args.episode}: {steps}, {'success' if episode.success else 'no success'}")
+    print(written)
     return 0
 
 

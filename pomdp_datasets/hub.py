@@ -32,7 +32,7 @@ from huggingface_hub.errors import (
 from huggingface_hub.utils import disable_progress_bars
 from huggingface_hub.utils import tqdm as hf_tqdm
 
-from pomdp_datasets.card import render_dataset_card
+from pomdp_datasets.card import CARD_PICTURE, render_dataset_card
 from pomdp_datasets.errors import BadInputError, PomdpError
 from pomdp_datasets.manifest import MANIFEST_FILE, IntegrityError, Manifest, read_manifest
 from pomdp_datasets.progress import library_bars
@@ -251,12 +251,27 @@ def _operations(folder: Path, manifest: Manifest, repo_id: str, head: str, endpo
     operations += [
         CommitOperationDelete(path_in_repo=rel) for rel in sorted(set(before) - set(manifest.files))
     ]
-    card = render_dataset_card(manifest, repo_id, episode_lengths(folder))
+    picture = _card_picture(folder)
+    if picture is not None:
+        operations.append(CommitOperationAdd(path_in_repo=CARD_PICTURE, path_or_fileobj=picture))
+    shown = CARD_PICTURE if picture is not None else None
+    card = render_dataset_card(manifest, repo_id, episode_lengths(folder), shown)
     operations.append(CommitOperationAdd(path_in_repo=CARD_FILE, path_or_fileobj=card.encode()))
     operations.append(
         CommitOperationAdd(path_in_repo=MANIFEST_FILE, path_or_fileobj=manifest.to_json().encode())
     )
     return operations
+
+
+def _card_picture(folder: Path) -> bytes | None:
+    """The card's GIF of episode 0, drawn at push time like the card (neither is a hashed file); None for
+    a version whose episodes cannot be drawn (no full state), which is pushed without one."""
+    from pomdp_datasets.view import card_picture  # minigrid is loaded only to draw
+
+    try:
+        return card_picture(folder)
+    except PomdpError:
+        return None
 
 
 def _move_codebase_tag(api: HfApi, repo_id: str, version: str, commit: str, tags: dict[str, str]) -> None:
@@ -333,7 +348,7 @@ def _register(
     where = f"hub:{repo_id}@{version}"
     if manifest.version != version:
         raise IntegrityError(f"{where}: its manifest says version {manifest.version!r}")
-    # data/ and meta/ only: the snapshot also holds the card and .gitattributes, which are not copied.
+    # data/ and meta/ only: the snapshot also holds the card, its picture and .gitattributes, not copied.
     problems = verify_folder(snapshot, manifest, progress=progress)
     if problems:
         raise IntegrityError(f"{where}: downloaded files do not match the manifest: {'; '.join(problems)}")
