@@ -11,6 +11,7 @@ full-state vectors need not be kept or sorted.
 import numpy as np
 
 QUANTILES = {"q01": 0.01, "q10": 0.10, "q50": 0.50, "q90": 0.90, "q99": 0.99}
+HISTOGRAM_BINS = 4096  # integer columns in 0..HISTOGRAM_BINS-1 get per-episode quantiles from histograms
 _SQUARES_U8 = np.arange(256, dtype=np.uint32) ** 2
 
 
@@ -81,24 +82,52 @@ def _episode_quantiles(rows: np.ndarray, sizes: np.ndarray, qs: list[float]) -> 
     """
     episodes, columns = len(sizes), rows.shape[1]
     segment = np.repeat(np.arange(episodes, dtype=np.int64), sizes)
-    if rows.dtype == np.uint8:
-        bins = int(rows.max()) + 1  # grid codes and positions are small: far fewer than 256 bins
+    low, high, t = _positions(sizes, qs)  # (Q, E) each
+    if rows.dtype.kind in "ub" or (
+        rows.dtype.kind == "i" and rows.min() >= 0 and rows.max() < HISTOGRAM_BINS
+    ):
+        # Small non-negative integers (grid codes, positions, actions, directions): histograms, no sort.
+        bins = int(rows.max()) + 1
         codes = segment * bins
         histograms = np.stack(
             [np.bincount(codes + rows[:, c], minlength=episodes * bins) for c in range(columns)], axis=0
         )  # (D, E * bins): column c's histogram of episode e at [c, e * bins : (e + 1) * bins]
-        quantiles = _histogram_quantiles(histograms.reshape(columns * episodes, bins), qs)
-        return quantiles.reshape(len(qs), columns, episodes).transpose(0, 2, 1)
+        kth = _kth_smallest(histograms.reshape(columns * episodes, bins))
+        shape = (columns, len(qs), episodes)
+        row = np.broadcast_to(np.arange(columns * episodes).reshape(columns, 1, episodes), shape)
+        values = [kth(row, np.broadcast_to(index, shape)) for index in (low, high)]
+        return _lerp(*values, t).transpose(1, 2, 0)  # (D, Q, E) -> (Q, E, D)
     starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
     result = np.empty((len(qs), episodes, columns))
     for c in range(columns):
         ordered = rows[np.lexsort((rows[:, c], segment)), c].astype(np.float64)
-        for i, q in enumerate(qs):
-            position = q * (sizes - 1)
-            low = np.floor(position).astype(np.int64)
-            high = np.minimum(low + 1, sizes - 1)
-            result[i, :, c] = _lerp(ordered[starts + low], ordered[starts + high], position - low)
+        result[:, :, c] = _lerp(ordered[starts + low], ordered[starts + high], t)
     return result
+
+
+def _positions(sizes: np.ndarray, qs: list[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where each quantile of n sorted values lies: (Q, E) indices ``low``, ``high``, weight of ``high``."""
+    position = np.asarray(qs, dtype=np.float64)[:, None] * (np.asarray(sizes)[None, :] - 1)
+    low = np.floor(position).astype(np.int64)
+    high = np.minimum(low + 1, np.asarray(sizes)[None, :] - 1)
+    return low, high, position - low
+
+
+def _kth_smallest(histogram: np.ndarray):
+    """``kth(row, k)``: the k-th smallest value (0-based) counted in ``histogram[row]``, (R, B) counts of
+    the values 0..B-1; ``row`` and ``k`` are integer arrays of one shape."""
+    cumulative = np.cumsum(histogram, axis=1, dtype=np.int64)
+    # The k-th smallest of row r is the first v with cumulative[r, v] > k. Offset each row past the
+    # previous one's counts, so one searchsorted over the flat array answers every row at once.
+    stride = int(cumulative[:, -1].max()) + 1
+    flat = (cumulative + np.arange(len(cumulative), dtype=np.int64)[:, None] * stride).reshape(-1)
+    bins = histogram.shape[1]
+
+    def kth(row: np.ndarray, k: np.ndarray) -> np.ndarray:
+        found = np.searchsorted(flat, row * stride + k, side="right") - row * bins
+        return found.astype(np.float64)
+
+    return kth
 
 
 def _lerp(low: np.ndarray, high: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -199,21 +228,7 @@ def _histogram_quantiles(histogram: np.ndarray, qs: list[float]) -> np.ndarray:
 
     Every row must count at least one value.
     """
-    cumulative = np.cumsum(histogram, axis=1, dtype=np.int64)  # (D, B)
-    n = cumulative[:, -1]
-    # The k-th smallest value (0-based) of row d is the first v with cumulative[d, v] > k. Offset each
-    # row past the previous one's counts, so one searchsorted over the flat array finds it for every row.
-    offsets = np.arange(len(n), dtype=np.int64) * (int(n.max()) + 1)
-    flat = (cumulative + offsets[:, None]).reshape(-1)
-    first_value = np.arange(len(n), dtype=np.int64) * histogram.shape[1]
-
-    def kth(k: np.ndarray) -> np.ndarray:
-        return (np.searchsorted(flat, offsets + k, side="right") - first_value).astype(np.float64)
-
-    result = []
-    for q in qs:
-        position = q * (n - 1)
-        low = np.floor(position).astype(np.int64)
-        high = np.minimum(low + 1, n - 1)
-        result.append(_lerp(kth(low), kth(high), position - low))
-    return np.array(result, dtype=np.float64)
+    low, high, t = _positions(histogram.sum(axis=1), qs)  # (Q, D)
+    kth = _kth_smallest(histogram)
+    rows = np.broadcast_to(np.arange(len(histogram)), low.shape)
+    return _lerp(kth(rows, low), kth(rows, high), t)
