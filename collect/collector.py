@@ -425,7 +425,7 @@ def collect(
                 writer.add(chunk)
                 bar.update(len(chunk))
         info = writer.finalize()
-        info = {**info, "layouts": len(set(version_layouts(staged)))}
+        info = {**info, "layouts": len(set(version_layouts(staged))), "data_hash": writer.data_hash}
         make_manifest = _manifest_maker(request, seeds, info, writer.total_successes, resumed, command)
         return store.publish(staged, make_manifest)
 
@@ -466,6 +466,7 @@ def _manifest_maker(
             command=list(command if command is not None else sys.argv),
             lerobot_codebase_version=schema.CODEBASE_VERSION,
             layouts=info["layouts"],
+            data_hash=info["data_hash"],
             writer_format=WRITER_FORMAT,
             extra=extra,
         )

@@ -8,18 +8,15 @@ order across ``data/``, as the C-order little-endian bytes of the feature's decl
 byte, 0 or 1), hashed on its own; then one sha256 over the lines ``NAME DTYPE SHAPE SHA256`` of the
 features and ``task INDEX "TASK"`` of the tasks in index order. Everything else in ``meta/`` (episode
 bounds, layouts, statistics) follows from those values and is left out.
+
+The writer hashes the values it encodes, as it encodes them (``V3Writer.data_hash``); ``verify`` decodes
+the files and hashes them again (``pomdp_datasets.verify.folder_data_hash``).
 """
 
 import hashlib
 import json
-from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
-import pandas as pd
-import pyarrow.parquet as pq
-
-from pomdp_datasets.v3_writer import INFO_PATH, TASKS_PATH, column_to_numpy
 
 
 class DataHasher:
@@ -52,27 +49,3 @@ class DataHasher:
         ]
         lines += [f"task {index} {json.dumps(task)}\n" for index, task in enumerate(tasks)]
         return "sha256:" + hashlib.sha256("".join(lines).encode()).hexdigest()
-
-
-def folder_data_hash(folder: Path, on_read: Callable[[int], object] | None = None) -> str:
-    """The data hash of a LeRobot v3 dataset folder, decoded from its Parquet files.
-
-    Args:
-        folder: The dataset folder (LeRobot ``root``).
-        on_read: Called with the size in bytes of each data file once it is hashed (a bar's update).
-
-    Raises:
-        OSError, ValueError, pyarrow.ArrowException: If a file is missing or cannot be decoded.
-    """
-    folder = Path(folder)
-    features = json.loads((folder / INFO_PATH).read_text())["features"]
-    hasher = DataHasher(features)
-    for path in sorted((folder / "data").rglob("*.parquet")):
-        table = pq.read_table(path, columns=list(features))
-        hasher.update({key: column_to_numpy(table.column(key), features[key]["shape"]) for key in features})
-        if on_read is not None:
-            on_read(path.stat().st_size)
-    tasks = pd.read_parquet(folder / TASKS_PATH).sort_values("task_index")
-    if list(tasks["task_index"]) != list(range(len(tasks))):
-        raise ValueError(f"{folder / TASKS_PATH}: task indices {list(tasks['task_index'])} are not 0..N-1")
-    return hasher.hexdigest([str(task) for task in tasks.index])

@@ -237,7 +237,7 @@ def _write_merged(
             created=datetime.now(UTC).isoformat(timespec="seconds"),
             command=list(command if command is not None else sys.argv),
             layouts=len(set(version_layouts(staged))),
-            data_hash="",  # the first shard's: publish fills in the merged one
+            data_hash=writer.data_hash,
             writer_format=WRITER_FORMAT,
             extra=_merged_extra(ordered),
         )

@@ -23,7 +23,6 @@ import uuid
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-from pomdp_datasets.data_hash import folder_data_hash
 from pomdp_datasets.errors import BadInputError, InterruptedByUser, PomdpError
 from pomdp_datasets.manifest import (
     MANIFEST_FILE,
@@ -265,8 +264,8 @@ class LocalStore:
         Args:
             staged: A folder from ``staging()`` holding ``meta/`` and ``data/``.
             make_manifest: Called with the allocated version; returns the manifest to store. Its
-                ``files``, ``content_hash`` and ``data_hash`` are filled in here from the staged files;
-                a ``data_hash`` it has already (a pulled version's) must be the one they decode to.
+                ``files`` and ``content_hash`` are filled in here from the staged bytes; its
+                ``data_hash`` is the writer's (or a pulled version's, checked when it was downloaded).
             version: Publish exactly this version (e.g. one pulled from the Hub); None = next free.
 
         Returns:
@@ -277,14 +276,8 @@ class LocalStore:
             IntegrityError: If the staged bytes do not verify.
         """
         files = hash_files(staged)
-        data_hash = folder_data_hash(staged)
         probe = make_manifest(version or "r1")
         name = check_name(probe.name)
-        if probe.data_hash and probe.data_hash != data_hash:
-            raise IntegrityError(
-                f"staged {name}: its manifest's data hash {probe.data_hash} is not the one its files "
-                f"decode to ({data_hash})"
-            )
         with self.lock(name):
             existing = self.versions(name)
             if version is None:
@@ -294,10 +287,10 @@ class LocalStore:
             manifest = make_manifest(version)
             manifest.files = files
             manifest.content_hash = content_hash(files)
-            manifest.data_hash = data_hash
             manifest.write(staged)
             fsync_tree(staged)
-            problems = verify_folder(staged, manifest)
+            # The bytes just hashed: decoding them again would cost a collection ~5% of its time.
+            problems = verify_folder(staged, manifest, check_data=False)
             if problems:
                 raise IntegrityError(f"staged {name}@{version} does not verify: {'; '.join(problems)}")
             target = self.root / name / version

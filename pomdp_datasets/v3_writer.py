@@ -31,6 +31,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pomdp_datasets import schema, stats
+from pomdp_datasets.data_hash import DataHasher
 from pomdp_datasets.episode import FRAME_FIELDS, Episode, EpisodeBatch
 from pomdp_datasets.layouts import LAYOUT_COLUMN, layout_id
 from pomdp_datasets.manifest import sha256_file, write_file_synced
@@ -139,6 +140,8 @@ class V3Writer:
         self._pending: list[EpisodeBatch] = []
         self._pending_episodes = 0
         self._stats = {key: stats.DatasetStats() for key in features}
+        self._data = DataHasher(features)
+        self.data_hash: str | None = None  # set by finalize
         self._file_index = 0
         self._file_bytes = 0
         self._writer: pq.ParquetWriter | None = None
@@ -222,6 +225,7 @@ class V3Writer:
         self._append_episode_rows(self._episode_table(batch, values, varying))
         for key, feature_values in values.items():
             self._stats[key].update(feature_values, varying[key])
+        self._data.update(values)
         self._file_bytes += table.nbytes
         self._file_batch_frames.append(n)
         self.total_episodes += len(batch)
@@ -306,7 +310,10 @@ class V3Writer:
         self._file_index += 1
 
     def finalize(self) -> dict:
-        """Close the data files and write ``meta/``; returns the ``info.json`` content."""
+        """Close the data files and write ``meta/``; returns the ``info.json`` content.
+
+        :attr:`data_hash` is then the data hash of every frame written.
+        """
         if self._pending:
             self._write(EpisodeBatch.concat(self._pending))
             self._pending, self._pending_episodes = [], 0
@@ -335,6 +342,7 @@ class V3Writer:
             "splits": {"train": f"0:{self.total_episodes}"},
         }
         self._write_json(INFO_PATH, info)
+        self.data_hash = self._data.hexdigest(list(self._tasks))
         return info
 
     def _write_json(self, relative: str, content: dict, indent: int | None = 4) -> None:
@@ -469,6 +477,7 @@ class V3Writer:
                 part = column[first : first + frames]
                 self._stats[key].update(part, stats.varying_columns(stats.as_rows(part)))
             first += frames
+        self._data.update(values)
         self._completed.append(entry)
         self.total_episodes, self.total_frames = entry["episodes"], entry["frames"]
         self.total_successes = entry["successes"]

@@ -17,6 +17,7 @@ from pomdp_datasets import schema, v3_writer
 from pomdp_datasets.manifest import content_hash, hash_files
 from pomdp_datasets.store import RESUMABLE_PREFIX, STAGING, LocalStore
 from pomdp_datasets.v3_writer import BATCHES_DIR, V3Writer, durable_episodes
+from pomdp_datasets.verify import folder_data_hash
 
 EPISODES = 2000
 REQUEST = CollectRequest(env="memory-s7", episodes=EPISODES, seed=3, name="long")
@@ -171,11 +172,13 @@ def episodes(make_episode, monkeypatch):
     return [make_episode(2 + i % 5, seed=i, task=f"task {i % 3}") for i in range(60)]
 
 
-def finished_hash(writer: V3Writer, episodes: list) -> str:
+def finished_hash(writer: V3Writer, episodes: list) -> tuple[str, str]:
+    """The content hash and the writer's data hash, which must be the one its files decode to."""
     for first in range(writer.total_episodes, len(episodes), 3):
         writer.add(episodes[first : first + 3])
     writer.finalize()
-    return content_hash(hash_files(writer.root))
+    assert writer.data_hash == folder_data_hash(writer.root)
+    return content_hash(hash_files(writer.root)), writer.data_hash
 
 
 def test_a_writer_resumes_across_complete_files_with_the_same_bytes(tmp_path, episodes):

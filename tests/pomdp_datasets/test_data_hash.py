@@ -14,8 +14,9 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from pomdp_cli import main as pomdp_main
 from pomdp_datasets import v3_writer
-from pomdp_datasets.data_hash import DataHasher, folder_data_hash
+from pomdp_datasets.data_hash import DataHasher
 from pomdp_datasets.manifest import MANIFEST_FILE, IntegrityError
+from pomdp_datasets.verify import folder_data_hash, verify_folder
 from tests.fixtures.publish import publish_episodes
 
 
@@ -54,6 +55,15 @@ def test_the_data_hash_is_the_documented_digest_of_what_lerobot_decodes(store, e
     assert manifest.data_hash == "sha256:" + hashlib.sha256("".join(lines).encode()).hexdigest()
 
 
+@pytest.mark.parametrize("files", [1, 5], ids=["one-file", "a-file-an-episode"])
+def test_the_writers_hash_is_the_hash_of_its_decoded_files(store, episodes, files, monkeypatch):
+    if files > 1:
+        monkeypatch.setattr(v3_writer, "WRITE_BATCH_EPISODES", 1)
+    manifest = publish_episodes(store, episodes, data_files_size_in_mb=1e-6 if files > 1 else 100)
+    assert len(list(store.path(manifest.ref).glob("data/chunk-000/*.parquet"))) == files
+    assert manifest.data_hash == folder_data_hash(store.path(manifest.ref))
+
+
 def test_a_hasher_fed_in_any_batches_gives_one_hash(episodes):
     features = {"a": {"dtype": "int64", "shape": [1]}, "b": {"dtype": "bool", "shape": [2]}}
     a, b = np.arange(6), np.arange(12).reshape(6, 2) % 3 == 0
@@ -89,12 +99,16 @@ def test_a_reencoded_copy_publishes_and_verifies_with_the_same_data_hash(store, 
     assert f"data {original.data_hash}" in capsys.readouterr().out
 
 
-def test_publishing_files_that_decode_to_other_data_than_the_manifest_says_is_refused(store, episodes):
+def test_verify_names_files_that_decode_to_other_data_than_the_manifest_says(store, episodes):
     original = publish_episodes(store, episodes)
-    with store.staging() as staged, pytest.raises(IntegrityError, match="is not the one its files decode to"):
+    with store.staging() as staged:
         _reencode(store.path(original.ref), staged, change_action=True)
-        store.publish(staged, lambda v: replace(original, name="demo-copy", version=v))
-    assert store.versions("demo-copy") == []
+        changed = store.publish(staged, lambda v: replace(original, name="demo-copy", version=v))
+    decoded = folder_data_hash(store.path(changed.ref))
+    assert decoded != original.data_hash
+    assert verify_folder(store.path(changed.ref)) == [
+        f"data: data hash {original.data_hash} does not match the decoded data ({decoded})"
+    ]
 
 
 def test_verify_names_a_data_hash_its_files_do_not_decode_to(store, episodes, capsys):
