@@ -14,7 +14,10 @@ from pomdp_datasets.cliutil import OneLineParser, run
 # its one-line help: the only copy, shown by ``pomdp --help`` whether or not the command's module is loaded)
 COMMANDS = {
     "collect": ("collect.cli", "collect expert demonstrations (same as `collect`)"),
-    "datasets": ("pomdp_datasets.cli", "list, show, verify, diff, merge, push and pull dataset versions"),
+    "datasets": (
+        "pomdp_datasets.cli",
+        "list, show, view, verify, diff, merge, push, pull and export dataset versions",
+    ),
     "train": ("methods.train_cli", "behaviour-clone a policy on a dataset version"),
     "eval": ("eval.cli", "evaluate a policy (or the dp/random agents) on seeded episodes"),
     "ppo": ("methods.ppo.cli", "PPO fine-tuning of the frame-stack policy (or from scratch)"),
@@ -33,7 +36,7 @@ COMMANDS = {
 
 # command -> "module:function"s adding more of its subcommands, from layers above the command's own module
 # (``datasets export`` replays episodes in their env, which ``pomdp_datasets`` cannot import).
-SUBCOMMANDS: dict[str, tuple[str, ...]] = {"datasets": ()}
+SUBCOMMANDS: dict[str, tuple[str, ...]] = {"datasets": ("collect.export_cli:add_export_parser",)}
 
 
 def build_parser(command: str | None = None) -> OneLineParser:

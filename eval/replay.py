@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pomdp_datasets.errors import PomdpError
+from collect.replay import replay_steps
 from pomdp_datasets.loader import EpisodeTensors
 from pomdp_datasets.manifest import Manifest
 
@@ -44,28 +44,35 @@ def replay_episodes(
         cells: Full-grid ``(x, y)`` cells to track.
 
     Raises:
-        PomdpError: If a replayed view differs from the stored one.
+        ReplayMismatch: If a replayed view differs from the stored one (:mod:`collect.replay`).
     """
     from collect.envs import make_env
 
     env = make_env(manifest.env, manifest.start)
     replays = []
     for i, seed in enumerate(manifest.episode_seeds):
-        obs, _ = env.reset(seed=seed)
-        base = env.unwrapped
-        decision_x = getattr(base, "success_pos", (None,))[0]
         start, length = int(tensors.starts[i]), int(tensors.lengths[i])
+        frames = slice(start, start + length)
         visible = np.zeros((length, len(cells)), dtype=bool)
         decision = None
-        for t in range(length):
-            if not np.array_equal(obs["image"], tensors.grid[start + t].numpy()):
-                raise PomdpError(f"{manifest.ref}: replaying episode {i} (seed {seed}) differs at step {t}")
+        steps = replay_steps(
+            env,
+            seed,
+            tensors.action[frames].numpy(),
+            tensors.grid[frames].numpy(),
+            tensors.direction[frames].numpy(),
+            f"{manifest.ref} episode {i} (seed {seed})",
+        )
+        for step in steps:
+            if step.t == length:
+                break
+            base, t = step.env, step.t
+            decision_x = getattr(base, "success_pos", (None,))[0]
             _, vis = base.gen_obs_grid()
             for j, cell in enumerate(cells):
                 rel = base.relative_coords(*cell)
                 visible[t, j] = rel is not None and bool(vis[rel[0], rel[1]])
             if decision is None and decision_x is not None and int(base.agent_pos[0]) == decision_x:
                 decision = t
-            obs, *_ = env.step(int(tensors.action[start + t]))
         replays.append(EpisodeReplay(visible, decision))
     return replays
