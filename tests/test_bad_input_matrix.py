@@ -178,6 +178,21 @@ CASES = {
     ),
     "a2d-nan-gamma": ("pomdp", ["a2d", *M, "--gamma", "nan", *A2D_OUT], 2, ["nan", "gamma"]),
     "a2d-episodes-past-limit": ("pomdp", ["a2d", *M, "--episodes", str(2**40), *A2D_OUT], 2, ["10,000,000"]),
+    # the tools users know (issue #16): view and export
+    "view-episode-past-end": (
+        "pomdp",
+        ["datasets", "view", "demo@r1", "--episode", "3", "--gif", "{store}/x.gif"],
+        2,
+        ["--episode 3", "0..2"],
+    ),
+    "view-unknown": ("pomdp", ["datasets", "view", "nothing@r1", "--gif", "{store}/x.gif"], 2, ["'nothing'"]),
+    "export-unknown-format": ("pomdp", ["datasets", "export", "demo@r1", "--format", "hdf5"], 2, ["'hdf5'"]),
+    "export-out-is-a-file": (
+        "pomdp",
+        ["datasets", "export", "demo@r1", "--out", A_FILE],
+        2,
+        ["--out", "file"],
+    ),
 }
 
 
