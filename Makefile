@@ -29,6 +29,9 @@ demo: install
 	$(VENV)/bin/pomdp datasets list --store $(DEMO_STORE)
 	$(VENV)/bin/pomdp datasets show memory-s11-dp-left_room --store $(DEMO_STORE)
 	$(VENV)/bin/pomdp datasets verify memory-s11-dp-left_room --store $(DEMO_STORE)
+	mkdir -p outputs/demo
+	$(VENV)/bin/pomdp datasets view memory-s11-dp-left_room --episode 0 --gif outputs/demo/episode-0.gif \
+	  --store $(DEMO_STORE)
 	$(VENV)/bin/collect --env doorkey-8x8 --expert dp --episodes 200 --seed 0 --store $(DEMO_STORE)
 	rm -rf $(DEMO_RUN)
 	$(VENV)/bin/pomdp train --policy lstm --dataset doorkey-8x8-dp-default --epochs 30 --eval-every 0 \

@@ -4,15 +4,23 @@ The baseline is the environment alone: for every collected episode, ``reset(seed
 in one process. Both run in this one process run, so the ratios hold on a noisy machine.
 Targets: >= 0.8x the replay rate with one process, >= 1.7x it with ``--workers 2``.
 
-``collect`` runs episodes in ``--workers`` forked processes and writes in the calling process, so
-``--workers 1`` is one episode process with the writing beside it; the CPU time per frame (all processes)
-says what that costs in total. A last row runs the same episodes in the same two workers and drops them
-unwritten: what collection would reach if writing were free.
+``collect`` runs episodes in ``--workers`` processes and writes in the calling process, so ``--workers 1``
+is one episode process with the writing beside it. The workers start from a fork server (this process
+runs numpy's and pyarrow's threads: ``pomdp_datasets/processes.py``), whose children ``getrusage`` does not
+count, so the CPU times are the calling process's: the writing, and the env itself for the replay. A
+row runs the same episodes in the same two workers and drops them unwritten: what collection would reach
+if writing were free. Another runs ``--workers 2`` with the writer as it was before per-episode quantiles
+and data hashes, back to back with the writer as it is: their cost, judged by CPU (target >= 0.95x), as
+wall-clock pairs vary by 20% and more here.
+
+The number of episodes matters: each collection starts a fork server (~1-3 s of imports here), which
+4,000 episodes (~26,000 frames on Memory S11 default) do not amortize; 20,000 do.
 
     python benchmarks/bench_collect.py [--env memory-s11] [--start left_room] [--episodes 4000]
 """
 
 import argparse
+import contextlib
 import json
 import os
 import resource
@@ -25,6 +33,7 @@ import pyarrow.parquet as pq
 
 from collect.collector import CollectRequest, collect, episode_chunks
 from collect.envs import make_env
+from pomdp_datasets import stats, v3_writer
 from pomdp_datasets.store import LocalStore
 
 RESULTS = Path(__file__).parent / "results"
@@ -40,6 +49,35 @@ def timed_collect(request: CollectRequest, store: LocalStore) -> tuple[float, fl
     start, cpu = time.perf_counter(), cpu_seconds()
     manifest = collect(request, store, progress=False, command=["bench"])
     return time.perf_counter() - start, cpu_seconds() - cpu, manifest.frames, manifest.ref
+
+
+class _NoDataHash:
+    def __init__(self, features: dict) -> None:
+        pass
+
+    def update(self, columns: dict) -> None:
+        pass
+
+    def hexdigest(self, tasks: list[str]) -> str:
+        return ""
+
+
+@contextlib.contextmanager
+def without_quantiles_and_data_hash():
+    """The writer without per-episode quantiles in meta/episodes and without a data hash."""
+    episode_stats, quantiles, hasher = stats.episode_stats, stats._episode_quantiles, v3_writer.DataHasher
+
+    def without_quantiles(*args, **kwargs):
+        return {k: v for k, v in episode_stats(*args, **kwargs).items() if k not in stats.QUANTILES}
+
+    stats.episode_stats = without_quantiles
+    stats._episode_quantiles = lambda rows, sizes, qs: np.zeros((len(qs), len(sizes), rows.shape[1]))
+    v3_writer.DataHasher = _NoDataHash
+    try:
+        yield
+    finally:
+        stats.episode_stats, stats._episode_quantiles = episode_stats, quantiles
+        v3_writer.DataHasher = hasher
 
 
 def timed_episodes(request: CollectRequest) -> tuple[float, float, int]:
@@ -80,19 +118,24 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=4000)
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
-    runs = ("replay", "collect_1", "collect_2", "episodes_2")
+    runs = ("replay", "collect_1", "collect_2", "collect_2_before", "episodes_2")
     rates: dict[str, list[float]] = {run: [] for run in runs}
     cpu_per_frame: dict[str, list[float]] = {run: [] for run in runs}
     with tempfile.TemporaryDirectory() as tmp:
         store = LocalStore(tmp)
-        for _ in range(args.repeats):
-            for workers in (1, 2):
+        for repeat in range(args.repeats):
+            # The A/B pair (collect_2, collect_2_before) runs back to back, in turns first.
+            pair = ("collect_2", "collect_2_before")
+            for run in ("collect_1", *(pair if repeat % 2 == 0 else pair[::-1])):
+                workers = 1 if run == "collect_1" else 2
                 request = CollectRequest(
                     env=args.env, start=args.start, episodes=args.episodes, seed=0, workers=workers
                 )
-                seconds, cpu, frames, ref = timed_collect(request, store)
-                rates[f"collect_{workers}"].append(frames / seconds)
-                cpu_per_frame[f"collect_{workers}"].append(cpu / frames * 1e6)
+                before = run == "collect_2_before"
+                with without_quantiles_and_data_hash() if before else contextlib.nullcontext():
+                    seconds, cpu, frames, ref = timed_collect(request, store)
+                rates[run].append(frames / seconds)
+                cpu_per_frame[run].append(cpu / frames * 1e6)
             seconds, cpu, frames = timed_episodes(request)
             rates["episodes_2"].append(frames / seconds)
             cpu_per_frame["episodes_2"].append(cpu / frames * 1e6)
@@ -115,9 +158,15 @@ def main() -> None:
         "ratio_1_worker": best["collect_1"] / best["replay"],
         "ratio_2_workers": best["collect_2"] / best["replay"],
         "ratio_2_workers_nothing_written": best["episodes_2"] / best["replay"],
-        # What two fully busy cores could give at the measured CPU cost of a collected frame.
-        "cpu_bound_2_workers": 2 * cpu["replay"] / cpu["collect_2"],
-        "targets": {"ratio_1_worker": 0.8, "ratio_2_workers": 1.7},
+        # Wall clock: the median over the repeats of each back-to-back pair's ratio (noisy here).
+        "ratio_quantiles_and_data_hash": float(
+            np.median(np.array(rates["collect_2"]) / np.array(rates["collect_2_before"]))
+        ),
+        # CPU: two busy cores share a frame's env steps (the replay's CPU, a lower bound of the workers'
+        # cost: no planning) and its writing, so the rate moves as their sum does.
+        "ratio_quantiles_and_data_hash_cpu": (cpu["replay"] + cpu["collect_2_before"])
+        / (cpu["replay"] + cpu["collect_2"]),
+        "targets": {"ratio_1_worker": 0.8, "ratio_2_workers": 1.7, "ratio_quantiles_and_data_hash_cpu": 0.95},
         "all_runs": rates,
     }
     RESULTS.mkdir(exist_ok=True)
@@ -135,14 +184,26 @@ def main() -> None:
         "| >= 1.7x |",
         f"| DP episodes in 2 workers, nothing written | {best['episodes_2']:.0f} | "
         f"{report['ratio_2_workers_nothing_written']:.2f}x | |",
+        f"| DP collection, --workers 2, without per-episode quantiles and data hash | "
+        f"{best['collect_2_before']:.0f} | {best['collect_2_before'] / best['replay']:.2f}x | |",
+        "",
+        f"Per-episode quantiles and the data hash cost the writing process "
+        f"{cpu['collect_2'] - cpu['collect_2_before']:.1f} us of CPU a frame ({cpu['collect_2']:.1f} us "
+        f"against {cpu['collect_2_before']:.1f} us); with a frame's env steps ({cpu['replay']:.1f} us) on "
+        f"the same two cores, collection runs at {report['ratio_quantiles_and_data_hash_cpu']:.3f}x the "
+        "rate without them (target >= 0.95x). By the wall clock, the median of "
+        f"{args.repeats} back-to-back pairs is {report['ratio_quantiles_and_data_hash']:.3f}x (pairs: "
+        + ", ".join(
+            f"{a / b:.2f}" for a, b in zip(rates["collect_2"], rates["collect_2_before"], strict=True)
+        )
+        + "; this machine's load moves single runs by 20% and more).",
     ]
     lines += [
         "",
-        f"CPU time per frame (all processes): replay {cpu['replay']:.1f} us, collection "
-        f"{cpu['collect_1']:.1f} us (--workers 1), {cpu['collect_2']:.1f} us (--workers 2), of which "
-        f"{cpu['collect_2'] - cpu['episodes_2']:.1f} us writing. With two cores "
-        f"fully busy at that cost, 2 workers could reach at most {report['cpu_bound_2_workers']:.2f}x the "
-        "replay rate. "
+        f"CPU time per frame of the calling process (the workers' is not counted): the env replay "
+        f"{cpu['replay']:.1f} us; collection {cpu['collect_1']:.1f} us (--workers 1) and "
+        f"{cpu['collect_2']:.1f} us (--workers 2), of which {cpu['collect_2'] - cpu['episodes_2']:.1f} us "
+        "writing (the rest takes the workers' results). "
         f"Load average during the run: {', '.join(f'{x:.2f}' for x in os.getloadavg())}.",
     ]
     (RESULTS / "collect.md").write_text("\n".join(lines) + "\n")
