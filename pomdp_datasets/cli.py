@@ -171,7 +171,7 @@ def show_dataset(args) -> int:
         ("mean length", f"{manifest.mean_length:.2f} steps"),
         ("content hash", manifest.content_hash),
         ("data hash", manifest.data_hash or "- (written before data hashes)"),
-        ("writer format", str(manifest.writer_format or "- (written before writer formats)")),
+        ("writer", f"format {manifest.writer_format}" if manifest.writer_format else "- (not recorded)"),
         ("files", f"{len(manifest.files)} ({sum(f['bytes'] for f in manifest.files.values())} bytes)"),
         (
             "created",

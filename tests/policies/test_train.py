@@ -58,11 +58,12 @@ MEMORY, DOORKEY, SMALL = "memory-s11-dp-left_room@r1", "doorkey-8x8-dp-default@r
 # behaviour cloning here. Trained by plain BC, the sequence models first sit on a plateau at loss
 # ~ln(2)/11.6 (the choice step alone is wrong) for ~150-400 epochs before they use the cue (the tiny LSTM
 # left it at epoch 275-390 on seeds 1, 3, 5, not within 400 on seeds 0, 2, 4); with the belief loss
-# (weight 2) the tiny models fit every episode within 100 epochs (seeds 0 and 1 of both, measured).
+# (weight 2) the tiny models fit every episode within 100 epochs (seeds 0 and 1 of both, measured). On
+# another machine's CPU the tiny LSTM was at 98.6% of the frames at epoch 100 (seed 0): it gets 120.
 OVERFIT = {
     "single": (DOORKEY, dict(epochs=120, batch_size=64, seed=0, belief_weight=0.0)),
     "framestack": (DOORKEY, dict(epochs=120, batch_size=64, seed=0, belief_weight=0.0)),
-    "lstm": (MEMORY, dict(epochs=100, batch_size=8, seed=0, belief_weight=2.0)),
+    "lstm": (MEMORY, dict(epochs=120, batch_size=8, seed=0, belief_weight=2.0)),
     "transformer": (MEMORY, dict(epochs=100, batch_size=8, seed=0, belief_weight=2.0)),
 }
 
