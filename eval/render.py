@@ -9,13 +9,12 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
-from PIL import Image
 
 from collect.envs import make_env
 from eval.agents import Agent
 from eval.metrics import EpisodeRecord
 from eval.rollout import rollout
-from pomdp_datasets.view import FRAME_MS, LAST_FRAME_MS, side_by_side
+from pomdp_datasets.view import FRAME_MS, LAST_FRAME_MS, gif_bytes, side_by_side, write_atomic
 
 
 def render_frame(env: gym.Env) -> np.ndarray:
@@ -60,6 +59,5 @@ def render_gif(
             agent, task, start, [seed], batch_size=1, render_mode="rgb_array", observer=observe
         )
         durations[-1] = LAST_FRAME_MS
-    images = [Image.fromarray(frame) for frame in frames]
-    images[0].save(path, save_all=True, append_images=images[1:], duration=durations, loop=0)
+    write_atomic(Path(path), gif_bytes(frames, durations))
     return records

@@ -213,10 +213,12 @@ def episode_frames(
     ]
 
 
-def gif_bytes(frames: Sequence[np.ndarray]) -> bytes:
-    """An animated GIF of ``frames`` that loops, each shown ``FRAME_MS``, the last ``LAST_FRAME_MS``."""
+def gif_bytes(frames: Sequence[np.ndarray], durations: Sequence[int] | None = None) -> bytes:
+    """An animated GIF of ``frames`` that loops, each shown for its ``durations`` (ms); None: ``FRAME_MS``
+    each, the last ``LAST_FRAME_MS``."""
     images = _paletted(frames)
-    durations = [FRAME_MS] * (len(images) - 1) + [LAST_FRAME_MS]
+    if durations is None:
+        durations = [FRAME_MS] * (len(images) - 1) + [LAST_FRAME_MS]
     out = io.BytesIO()
     images[0].save(out, format="GIF", save_all=True, append_images=images[1:], duration=durations, loop=0)
     return out.getvalue()
