@@ -4,10 +4,11 @@ Every dataset stores the expert's full state (``observation.environment_state``)
 The belief head reads what the encoder holds at a step (the LSTM state, the transformer's causal output,
 the frame-stack or single-state embedding) and predicts, per *target*, the value of one entry of that
 state: the full-grid cells whose object, color or state varies within the training data, and the agent's
-pose and carried object where they vary. Its cross-entropy, weighted by ``belief_weight``, is added to
-behaviour cloning's, so the encoder is pushed to keep what the task hides (Memory's cue) before the action
-head has learned to use it (belief regularization; Gangwani et al.). Actions never read the head or the
-full state: it shapes training only.
+pose and carried object where they vary; and, with ``belief_entries="relations"``, whether two objects of
+the grid are of the same type (Memory's turn is whether the cue matches the upper choice object).
+Its cross-entropy, weighted by ``belief_weight``, is added to behaviour cloning's, so the encoder is pushed
+to keep what the task hides (Memory's cue) before the action head has learned to use it (belief
+regularization; Gangwani et al.). Actions never read the head or the full state: it shapes training only.
 """
 
 from dataclasses import dataclass, field
@@ -21,10 +22,13 @@ from torch import Tensor, nn
 from pomdp_datasets.env_state import StateLayout, varying_entries
 from pomdp_datasets.schema import GRID_CHANNELS
 
-BELIEF_ENTRIES = ("varying", "objects")
+BELIEF_ENTRIES = ("varying", "objects", "relations")
 MAX_STRUCTURE = OBJECT_TO_IDX["floor"]  # unseen, empty, wall, floor: what the objects choice leaves out
 IGNORE = -100  # a value the head has no class for (unseen when the targets were found): not counted
 MAX_VALUE = 256  # entries are uint8
+MAX_OBJECTS = 8  # objects the relations are found among; a grid's later objects are left out
+PAIRS = tuple((i, j) for i in range(MAX_OBJECTS) for j in range(i + 1, MAX_OBJECTS))
+ABSENT = MAX_VALUE - 1  # a relation's value where the grid lacks one of its objects
 
 
 @dataclass
@@ -54,8 +58,9 @@ class BeliefTarget:
 
 def find_belief_targets(states: np.ndarray, entries: str = "varying") -> list[BeliefTarget]:
     """The belief targets of a dataset: every full-state entry whose value varies over its frames
-    (``entries="varying"``), or only those of the cells that hold an object (not unseen, empty, wall or
-    floor) in every frame, and the agent's (``entries="objects"``).
+    (``entries="varying"``); only those of the cells that hold an object (not unseen, empty, wall or
+    floor) in every frame, and the agent's (``"objects"``); or those and the :func:`relations` that vary
+    (``"relations"``).
 
     ``objects`` is for layouts whose structure varies. On random-length Memory (S13Random) the hallway's
     walls and the cells the choice objects move between make 164 of 167 varying entries, so the mean
@@ -63,27 +68,81 @@ def find_belief_targets(states: np.ndarray, entries: str = "varying") -> list[Be
     40 epochs, the cue decoded no better than by guessing). An object that is always there and varies is
     what a memory has to hold: on Memory the cue; on S11 the same five targets as ``varying``.
 
+    ``relations`` adds what a target per cell cannot say once objects move with the layout: on
+    random-length Memory, ``same_type[0,1]`` (the cue is object 0, the upper choice object object 1) is
+    the turn at the junction itself, the XOR of the cue and the choice objects' order, asked for in every
+    frame of every layout alike (results/memory-held-out/).
+
     Args:
         states: (N, S) uint8 full states of the training frames.
-        entries: ``varying`` or ``objects`` (:data:`BELIEF_ENTRIES`).
+        entries: ``varying``, ``objects`` or ``relations`` (:data:`BELIEF_ENTRIES`).
 
     Returns:
-        One target per chosen entry, in index order (empty when nothing varies).
+        One target per chosen entry, in index order (empty when nothing varies); a relation's index counts
+        on from the state's last entry (:func:`with_relations`).
 
     Raises:
-        ValueError: An unknown ``entries``.
+        ValueError: An unknown ``entries``, or ``relations`` for states that are not a square grid's.
     """
     if entries not in BELIEF_ENTRIES:
         raise ValueError(f"belief_entries must be one of {', '.join(BELIEF_ENTRIES)}, got {entries!r}")
     layout = StateLayout.from_size(states.shape[1])
+    if entries == "relations":
+        states = (
+            with_relations(torch.from_numpy(np.ascontiguousarray(states)).long()).numpy().astype(np.uint8)
+        )
     varying = varying_entries(states)
-    if entries == "objects":
+    if entries != "varying":
         varying = [(i, values) for i, values in varying if _holds_an_object(states, layout, i)]
-    return [BeliefTarget(i, layout.name(i), values) for i, values in varying]
+    return [BeliefTarget(i, entry_name(layout, i), values) for i, values in varying]
+
+
+def relations(state: Tensor) -> Tensor:
+    """Whether two objects of each full state are of the same type: (..., S) int -> (..., 28) long.
+
+    The objects are the cells that hold more than structure (not unseen, empty, wall or floor), counted
+    column by column (the state's own order) up to :data:`MAX_OBJECTS`; entry ``p`` is pair
+    ``PAIRS[p] = (i, j)``: 1 where objects ``i`` and ``j`` are of the same type, 0 where not, and
+    :data:`ABSENT` where the grid has no object ``j``.
+
+    Raises:
+        ValueError: For states that are not a square grid's (:class:`StateLayout`).
+    """
+    layout = StateLayout.from_size(state.shape[-1])
+    if layout.side is None:
+        raise ValueError(
+            f"belief_entries=relations needs a square grid's full state, not one of {layout.size}"
+        )
+    kind = state[..., : layout.grid_entries : GRID_CHANNELS].long()  # (..., cells): each cell's object
+    is_object = kind > MAX_STRUCTURE
+    rank = torch.where(is_object, is_object.cumsum(-1) - 1, MAX_OBJECTS).clamp(max=MAX_OBJECTS)
+    ranked = torch.full((*rank.shape[:-1], MAX_OBJECTS + 1), -1, dtype=torch.long, device=state.device)
+    ranked = ranked.scatter(-1, rank, kind)[..., :MAX_OBJECTS]  # rank MAX_OBJECTS collects the rest
+    first, second = (torch.tensor(side, device=state.device) for side in zip(*PAIRS, strict=True))
+    same = (ranked[..., first] == ranked[..., second]).long()
+    return same.masked_fill(ranked[..., second] < 0, ABSENT)
+
+
+def with_relations(state: Tensor) -> Tensor:
+    """The full state with its :func:`relations` after its last entry: (..., S) -> (..., S + 28)."""
+    return torch.cat([state.long(), relations(state)], -1)
+
+
+def entry_name(layout: StateLayout, index: int) -> str:
+    """A readable name of entry ``index`` of a full state, or of its relations past the state's end
+    (``same_type[0,1]``)."""
+    if index < layout.size:
+        return layout.name(index)
+    if not 0 <= index - layout.size < len(PAIRS):
+        raise ValueError(
+            f"entry {index} is outside a full state of {layout.size} and its {len(PAIRS)} relations"
+        )
+    return "same_type[{},{}]".format(*PAIRS[index - layout.size])
 
 
 def _holds_an_object(states: np.ndarray, layout: StateLayout, index: int) -> bool:
-    """Whether entry ``index`` is the agent's, or of a cell that holds more than structure in every frame."""
+    """Whether entry ``index`` is the agent's (or a relation), or of a cell that holds more than structure
+    in every frame."""
     if index >= layout.grid_entries:
         return True
     cell = index - index % GRID_CHANNELS  # the cell's object channel
@@ -94,13 +153,19 @@ class BeliefHead(nn.Module):
     """A linear decoder (or a one-hidden-layer MLP) from a step's features to every target's classes.
 
     All targets share one output layer of ``K * C`` logits (``C`` the most classes of any target); the
-    classes a target does not have are masked out, so one cross-entropy covers them all.
+    classes a target does not have are masked out, so one cross-entropy covers them all. With
+    ``entries="relations"`` the targets index the full state :func:`with_relations`.
     """
 
-    def __init__(self, in_dim: int, targets: list[BeliefTarget], hidden_dim: int = 0):
+    def __init__(
+        self, in_dim: int, targets: list[BeliefTarget], hidden_dim: int = 0, entries: str = "varying"
+    ):
         super().__init__()
         if not targets:
             raise ValueError("a belief head needs at least one target")
+        if entries not in BELIEF_ENTRIES:
+            raise ValueError(f"belief_entries must be one of {', '.join(BELIEF_ENTRIES)}, got {entries!r}")
+        self.relations = entries == "relations"
         self.names = [t.name for t in targets]
         self.n_targets = len(targets)
         self.n_classes = max(len(t.classes) for t in targets)
@@ -126,6 +191,8 @@ class BeliefHead(nn.Module):
 
     def classes_of(self, state: Tensor) -> Tensor:
         """The class index of every target in full states: (..., S) int -> (..., K), IGNORE where unknown."""
+        if self.relations:
+            state = with_relations(state)
         values = state.index_select(-1, self.entries).clamp(0, MAX_VALUE - 1)  # (..., K)
         rows = torch.arange(self.n_targets, device=state.device)
         return self.lookup[rows, values]

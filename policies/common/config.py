@@ -46,8 +46,9 @@ class PomdpConfig(PreTrainedConfig):
     belief_weight: float = 0.0
     belief_targets: list[BeliefTarget] | None = None
     belief_hidden_dim: int = 0
-    # Which entries the targets are found among: ``varying`` (all that vary) or ``objects`` (those of the
-    # cells that always hold an object, and the agent's: for layouts whose walls vary; see belief.py).
+    # Which entries the targets are found among: ``varying`` (all that vary), ``objects`` (those of the
+    # cells that always hold an object, and the agent's: for layouts whose walls vary) or ``relations``
+    # (those, and which objects are of the same type: for objects that move with the layout; belief.py).
     belief_entries: str = "varying"
 
     # Processors. LeRobot's field, kept so lerobot-train can override its processors; the grid and the

@@ -60,7 +60,9 @@ class PomdpPolicy(PreTrainedPolicy):
         self.head = MLPHead(feature_dim, config.head_hidden_dim, NUM_ACTIONS)
         self.belief: BeliefHead | None = None
         if config.belief_targets:
-            self.belief = BeliefHead(feature_dim, config.belief_targets, config.belief_hidden_dim)
+            self.belief = BeliefHead(
+                feature_dim, config.belief_targets, config.belief_hidden_dim, config.belief_entries
+            )
 
     # Hooks.
 

@@ -164,8 +164,9 @@ def build_policy_config(config: TrainConfig, data: TrainingData) -> PomdpConfig:
 
 
 def belief_targets(data: TrainingData, entries: str = "varying") -> list:
-    """The belief targets of a training version: the full-state entries that vary within it (all, or
-    ``entries="objects"``: those of the cells that hold objects, and the agent's).
+    """The belief targets of a training version: the full-state entries that vary within it (all;
+    ``entries="objects"``: those of the cells that hold objects, and the agent's; ``"relations"``: those
+    and which objects are of the same type).
 
     Raises:
         BadInputError: If the version has no full state, or nothing in it varies.

@@ -9,6 +9,7 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 export OMP_NUM_THREADS=1
 BELIEF_WEIGHT=${BELIEF_WEIGHT:-2}
+BELIEF_ENTRIES=${BELIEF_ENTRIES:-objects}
 OUTROOT=${OUTROOT:-outputs/memory-held-out}
 KEEP=${KEEP:-results/memory-held-out/runs}
 for task in ${TASKS:-memory-s13-random memory-s17-random}; do
@@ -25,7 +26,7 @@ for task in ${TASKS:-memory-s13-random memory-s17-random}; do
         rm -rf "$out"
         began=$EPOCHREALTIME
         .venv/bin/pomdp a2d --env "$task" --start default --eval-starts default --layouts train \
-          --policy "$policy" --epochs 20 --belief-weight "$BELIEF_WEIGHT" --policy-arg belief_entries=objects \
+          --policy "$policy" --epochs 20 --belief-weight "$BELIEF_WEIGHT" --policy-arg belief_entries="$BELIEF_ENTRIES" \
           "${extra[@]}" --seed "$seed" \
           --name "$task-a2d-$policy-s$seed" --out "$out" --store "$store" --quiet
         .venv/bin/python -c "import json; print(json.dumps({'wall_s': round($EPOCHREALTIME - $began, 1)}))" \

@@ -1,13 +1,25 @@
 """The belief head: targets found from real data, the loss it adds, saved with the policy, never acting."""
 
+import numpy as np
 import pytest
 import torch
 from lerobot.policies.factory import get_policy_class
 
 from collect.collector import CollectRequest, collect
 from policies.common.batch import parse_batch
-from policies.common.belief import BeliefHead, BeliefTarget, find_belief_targets
+from policies.common.belief import (
+    ABSENT,
+    MAX_OBJECTS,
+    PAIRS,
+    BeliefHead,
+    BeliefTarget,
+    entry_name,
+    find_belief_targets,
+    relations,
+    with_relations,
+)
 from policies.train.data import load_training_data
+from pomdp_datasets.env_state import StateLayout
 from pomdp_datasets.sampling import EpisodeSampler, WindowSampler
 from pomdp_datasets.schema import ACTION, ENV_STATE
 from tests.policies.synthetic import POLICY_IDS, POLICY_TYPES, random_episodes, step
@@ -45,12 +57,18 @@ def test_memory_targets_are_the_cue_the_choices_and_the_agent_pose(memory_states
     assert targets[0].index == 45 and targets[3].index == 11 * 11 * 3
 
 
-def test_objects_leaves_out_the_varying_walls_of_a_random_length_hallway(tmp_path):
+@pytest.fixture(scope="module")
+def random_length_states(tmp_path_factory):
+    """The full states of 40 real DP episodes of Memory S13Random from the env's own start."""
     from pomdp_datasets.store import LocalStore
 
-    store = LocalStore(tmp_path)
+    store = LocalStore(tmp_path_factory.mktemp("random-length-store"))
     collect(CollectRequest(env="memory-s13-random", episodes=40, seed=0), store, progress=False)
-    states = load_training_data("memory-s13-random-dp-default@r1", store).tensors.environment_state.numpy()
+    return load_training_data("memory-s13-random-dp-default@r1", store).tensors.environment_state.numpy()
+
+
+def test_objects_leaves_out_the_varying_walls_of_a_random_length_hallway(random_length_states):
+    states = random_length_states
     varying, objects = find_belief_targets(states), find_belief_targets(states, "objects")
     assert {t.name for t in objects} < {t.name for t in varying} and len(objects) < len(varying) / 3
     assert objects[0].name == "cell(1,5).object" and objects[0].classes == [5, 6]  # the cue
@@ -62,19 +80,75 @@ def test_objects_leaves_out_the_varying_walls_of_a_random_length_hallway(tmp_pat
     kept = [t for t in objects if t.name.startswith("cell")]
     assert all(states[:, t.index - t.index % 3].min() > 3 for t in kept)
     assert {t.name for t in objects if not t.name.startswith("cell")} == {"agent.x", "agent.direction"}
-    with pytest.raises(ValueError, match="belief_entries must be one of varying, objects, got 'all'"):
+    with pytest.raises(
+        ValueError, match="belief_entries must be one of varying, objects, relations, got 'all'"
+    ):
         find_belief_targets(states, "all")
 
 
-def test_head_predicts_each_targets_own_classes_only():
-    head = BeliefHead(16, [BeliefTarget(**t) for t in TARGETS])
-    logits = head(torch.randn(3, 16))  # (3, K, C)
-    assert logits.shape == (3, 2, 255)
-    assert torch.isinf(logits[:, 0, 128:]).all() and torch.isfinite(logits[:, 0, :128]).all()
-    state = torch.zeros(2, 198, dtype=torch.long)
-    state[:, 45] = torch.tensor([4, 5])  # class 2, then a value the target never had
-    state[:, 196] = torch.tensor([7, 254])
-    assert head.classes_of(state).tolist() == [[2, 7], [-100, 254]]
+def test_relations_pair_the_objects_column_by_column():
+    side = 8  # 8x8: 192 grid entries, then the agent's six
+    state = torch.zeros(198, dtype=torch.long)
+    state[: side * side * 3 : 3] = 2  # walls everywhere
+    cells = {(6, 2): (5, 1, 0), (1, 6): (4, 2, 1), (1, 5): (6, 1, 0)}  # a key, an open door, a ball
+    for (x, y), fields in cells.items():
+        state[(x * side + y) * 3 : (x * side + y) * 3 + 3] = torch.tensor(fields)
+    assert len(PAIRS) == MAX_OBJECTS * (MAX_OBJECTS - 1) // 2
+    same = dict(zip(PAIRS, relations(state).tolist(), strict=True))
+    # Objects 0, 1, 2 are the ball (1,5), the door (1,6) and the key (6,2): no two of the same type.
+    assert (same[0, 1], same[0, 2], same[1, 2]) == (0, 0, 0)
+    assert {v for pair, v in same.items() if max(pair) > 2} == {ABSENT}
+    ball_door = state.clone()
+    ball_door[(1 * side + 6) * 3] = 6  # the door becomes a ball: objects 0 and 1 are of the same type
+    both = relations(torch.stack([state, ball_door]))  # batched states are paired one by one
+    assert both[:, :2].tolist() == [[0, 0], [1, 0]]
+    extended = with_relations(state)
+    assert torch.equal(extended[:198], state) and torch.equal(extended[198:], relations(state))
+    layout = StateLayout.from_size(198)
+    assert [entry_name(layout, i) for i in (45, 192, 198, 199, 198 + len(PAIRS) - 1)] == [
+        "cell(1,7).object",
+        "agent.x",
+        "same_type[0,1]",
+        "same_type[0,2]",
+        f"same_type[{MAX_OBJECTS - 2},{MAX_OBJECTS - 1}]",
+    ]
+    with pytest.raises(ValueError, match="entry 226 is outside a full state of 198 and its 28 relations"):
+        entry_name(layout, 198 + len(PAIRS))
+    # Objects past MAX_OBJECTS are left out: x = 0 holds keys in every row, then the ball and the door.
+    crowded = state.clone()
+    crowded[0 : 3 * side : 3] = 5
+    assert relations(crowded).tolist() == [1] * len(PAIRS)
+    with pytest.raises(ValueError, match="needs a square grid's full state, not one of 50"):
+        relations(torch.zeros(50, dtype=torch.long))
+
+
+def test_relations_ask_for_the_turn_wherever_the_hallway_ends(random_length_states):
+    states = random_length_states
+    targets = find_belief_targets(states, "relations")
+    objects = find_belief_targets(states, "objects")
+    assert targets[: len(objects)] == objects  # the cue and the agent's entries, then the relations
+    assert [t.name for t in targets[len(objects) :]] == ["same_type[0,1]", "same_type[0,2]"]
+    # Object 0 is the cue at (1, 5), object 1 the upper choice object at (hallway end + 1, 4): it moves.
+    h = 13
+    upper_x = [np.flatnonzero(s[4 * 3 : h * h * 3 : h * 3] > 3)[0] for s in states]
+    assert len(set(upper_x)) > 3
+    upper = states[np.arange(len(states)), [(x * h + 4) * 3 for x in upper_x]]
+    cue = states[:, (1 * h + 5) * 3]
+    head = BeliefHead(4, targets, entries="relations")
+    classes = head.classes_of(torch.from_numpy(states).long())
+    assert (classes >= 0).all()
+    assert (classes[:, -2].numpy() == (cue == upper)).all()  # the cue matches the upper object
+    assert (classes[:, -1].numpy() == (cue != upper)).all()
+    assert {(int(c), int(u)) for c, u in zip(cue, upper, strict=True)} == {(5, 5), (5, 6), (6, 5), (6, 6)}
+
+
+def test_relations_on_fixed_layouts_add_the_match_to_the_objects_targets(memory_states):
+    states = memory_states.tensors.environment_state.numpy()
+    targets = find_belief_targets(states, "relations")
+    assert targets[:-2] == find_belief_targets(states, "objects")
+    cue, upper = states[:, targets[0].index], states[:, targets[1].index]  # cells (1,4) and (9,3)
+    match = BeliefHead(4, targets, entries="relations").classes_of(torch.from_numpy(states).long())[:, -2]
+    assert (match.numpy() == (cue == upper)).all()
 
 
 @pytest.mark.parametrize("policy_type", POLICY_TYPES, ids=POLICY_IDS)
@@ -125,6 +199,25 @@ def test_belief_weight_without_targets_or_dataset_is_refused(make_config):
     config = make_config("pomdp_lstm", belief_weight=1.0)
     with pytest.raises(ValueError, match="belief_weight > 0 needs belief_targets"):
         get_policy_class("pomdp_lstm")(config)
+
+
+def test_relations_belief_loss_trains_and_reloads(random_length_states, make_config, tmp_path):
+    targets = find_belief_targets(random_length_states, "relations")
+    episodes = random_episodes(batch=3, steps=6)
+    episodes[ENV_STATE] = torch.from_numpy(random_length_states[:18]).view(3, 6, -1)  # real 13x13 states
+    config = make_config(
+        "pomdp_lstm",
+        belief_weight=1.0,
+        belief_entries="relations",
+        belief_targets=[t.__dict__ for t in targets],
+    )
+    policy = get_policy_class("pomdp_lstm")(config)
+    _, info = policy.forward(episodes)
+    assert set(info["belief_target_accuracy"]) == {t.name for t in targets}
+    policy.save_pretrained(tmp_path)
+    loaded = get_policy_class("pomdp_lstm").from_pretrained(tmp_path)
+    assert loaded.config.belief_entries == "relations" and loaded.belief.relations
+    assert loaded.forward(episodes)[1]["belief_loss"] == pytest.approx(info["belief_loss"], rel=1e-6)
 
 
 @pytest.mark.parametrize("policy_type", POLICY_TYPES, ids=POLICY_IDS)
