@@ -296,7 +296,13 @@ def test_a_train_layouts_run_never_meets_a_test_layout(tmp_path, loop_seeds):
 
     used = loop_seeds
     store = LocalStore(tmp_path / "store")
-    config = tiny_a2d(tmp_path, env="memory-s13-random", start="default", eval_starts=("default",))
+    config = tiny_a2d(
+        tmp_path,
+        env="memory-s13-random",
+        start="default",
+        eval_starts=("default",),
+        policy_overrides={"belief_entries": "relations"},  # the held-out study's other learner
+    )
     records = run_a2d(dataclasses.replace(config, layouts="train", episodes=20), store)
     loop_layouts = reset_layouts("memory-s13-random", "default", used)
     assert len(used) == 2 * (2 + 2) and {layout_split(layout) for layout in loop_layouts} == {"train"}
@@ -305,6 +311,9 @@ def test_a_train_layouts_run_never_meets_a_test_layout(tmp_path, loop_seeds):
         assert {layout_split(layout) for layout in version_layouts(store.path(manifest.ref))} == {"train"}
         assert manifest.extra["layout_split"]["split"] == "train"
         assert manifest.extra["layout_split"]["skipped_seeds"] > 0
+    learner = json.loads((tmp_path / "out" / "round-0" / "policy" / "final" / "config.json").read_text())
+    assert learner["belief_entries"] == "relations"
+    assert "same_type[0,1]" in {t["name"] for t in learner["belief_targets"]}
     # Without a split the same loop meets test layouts too: the filter is what keeps them out.
     every = reset_layouts("memory-s13-random", "default", a2d_eval_seeds(0, 0, 200))
     assert "test" in {layout_split(layout) for layout in every}
