@@ -1,9 +1,9 @@
 """Where the held-out failures are: ``python results/memory-held-out/failures.py``.
 
-For each run's ``eval-test.json`` in ``runs/``, re-creates each episode's layout from its reset seed and
-groups the episodes by hallway end, start column and cue; prints the groups that have failures. Then, per
-task, the (end, start, cue) groups that have no train layout at all (each layout reached by seeded resets,
-checked against the enumerated count).
+For each run's ``eval-test.json`` in ``runs/`` (and ``runs-relations*/``, ``runs-fixed-data/``),
+re-creates each episode's layout from its reset seed and groups the episodes by hallway end, start column
+and cue; prints the groups that have failures. Then, per task, the (end, start, cue) groups that have no
+train layout at all (each layout reached by seeded resets, checked against the enumerated count).
 """
 
 import collections
@@ -15,6 +15,7 @@ from collect.envs.layouts import initial_state, task_layouts
 from pomdp_datasets.layouts import layout_id, layout_split
 
 HERE = Path(__file__).resolve().parent
+RUNS = ("runs", "runs-relations", "runs-relations-e40", "runs-fixed-data")
 
 
 def group(base) -> tuple[int, int, str]:
@@ -49,12 +50,13 @@ def groups_without_train_layouts(task: str, seeds: int = 20_000) -> list[tuple]:
 
 
 def main() -> None:
-    for path in sorted((HERE / "runs").glob("*/eval-test*.json")):
+    for path in sorted(p for runs in RUNS for p in (HERE / runs).glob("*/eval-test*.json")):
         result = json.loads(path.read_text())
         by = groups(result["task"], result["records"])
         failing = {k: v for k, v in sorted(by.items()) if v[0] < v[1]}
         cells = ", ".join(f"end {e} start x {x} cue {c}: {ok}/{n}" for (e, x, c), (ok, n) in failing.items())
-        print(f"{path.parent.name}: {len(failing)} of {len(by)} (end, start, cue) groups fail: {cells}")
+        run = f"{path.parent.parent.name}/{path.parent.name}"
+        print(f"{run}: {len(failing)} of {len(by)} (end, start, cue) groups fail: {cells}")
     for task in ("memory-s13-random", "memory-s17-random"):
         print(f"{task}: (end, start, cue) groups with no train layout: {groups_without_train_layouts(task)}")
 

@@ -1,17 +1,23 @@
 #!/usr/bin/env bash
 # A2D on random-length Memory from the env's own start, train layouts only: `pomdp a2d --layouts train`
 # (its collections, evaluations and reward updates never start from a test layout), the learner trained by
-# behaviour cloning with the belief loss on the objects' entries (`belief_entries=objects`, weight
-# BELIEF_WEIGHT, 2 unless set: the default; see README.md), then `pomdp eval --layouts test` of each run's last learner
-# on 500 episodes. Records go to KEEP (runs/).
+# behaviour cloning with the belief loss on the objects' entries (`belief_entries=BELIEF_ENTRIES`, objects
+# unless set; weight BELIEF_WEIGHT, 2 unless set: the default; see README.md) for EPOCHS a round (20 unless
+# set), then `pomdp eval --layouts test` of each run's last learner on 500 episodes. Records go to KEEP
+# (runs/; runs-relations/ for BELIEF_ENTRIES=relations, runs-relations-e40/ with EPOCHS=40 as well).
 #   TASKS="memory-s13-random memory-s17-random" POLICIES="lstm transformer" SEEDS="0 1 2" run_a2d.sh
+#   BELIEF_ENTRIES=relations POLICIES=lstm run_a2d.sh
+#   BELIEF_ENTRIES=relations EPOCHS=40 POLICIES=lstm run_a2d.sh
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 export OMP_NUM_THREADS=1
 BELIEF_WEIGHT=${BELIEF_WEIGHT:-2}
 BELIEF_ENTRIES=${BELIEF_ENTRIES:-objects}
-OUTROOT=${OUTROOT:-outputs/memory-held-out}
-KEEP=${KEEP:-results/memory-held-out/runs}
+EPOCHS=${EPOCHS:-20}
+# The objects runs are the main ones (runs/); other settings keep theirs apart (runs-relations-e40/).
+suffix=$([ "$BELIEF_ENTRIES" = objects ] || echo "-$BELIEF_ENTRIES")$([ "$EPOCHS" = 20 ] || echo "-e$EPOCHS")
+OUTROOT=${OUTROOT:-outputs/memory-held-out$suffix}
+KEEP=${KEEP:-results/memory-held-out/runs$suffix}
 for task in ${TASKS:-memory-s13-random memory-s17-random}; do
   for policy in ${POLICIES:-lstm transformer}; do
     for seed in ${SEEDS:-0 1 2}; do
@@ -26,7 +32,7 @@ for task in ${TASKS:-memory-s13-random memory-s17-random}; do
         rm -rf "$out"
         began=$EPOCHREALTIME
         .venv/bin/pomdp a2d --env "$task" --start default --eval-starts default --layouts train \
-          --policy "$policy" --epochs 20 --belief-weight "$BELIEF_WEIGHT" --policy-arg belief_entries="$BELIEF_ENTRIES" \
+          --policy "$policy" --epochs "$EPOCHS" --belief-weight "$BELIEF_WEIGHT" --policy-arg belief_entries="$BELIEF_ENTRIES" \
           "${extra[@]}" --seed "$seed" \
           --name "$task-a2d-$policy-s$seed" --out "$out" --store "$store" --quiet
         .venv/bin/python -c "import json; print(json.dumps({'wall_s': round($EPOCHREALTIME - $began, 1)}))" \

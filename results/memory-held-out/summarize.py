@@ -3,9 +3,11 @@
 Reads what ``run_a2d.sh``, ``run_ppo.sh`` and ``run_transfer.sh`` keep in ``runs/``: each A2D run's
 ``rounds.jsonl``, ``wall.json`` and ``eval-test.json`` (``pomdp eval --layouts test --json`` of its last
 learner), each PPO run's ``log-seed*.csv``, ``wall.json`` and ``eval-test-seed*.json``, and the transfer
-evaluations; writes ``table.md`` and ``curves.png`` (success against env steps: the A2D loop's own
-evaluations per round and its last learner's test-layout success, PPO's training success and its
-test-layout success) beside this file.
+evaluations; the same A2D records with the ``relations`` belief targets from ``runs-relations/`` (and
+with 40 epochs a round from ``runs-relations-e40/``), and
+``run_fixed_data.sh``'s evaluations from ``runs-fixed-data/``. Writes ``table.md`` and ``curves.png``
+(success against env steps: the A2D loop's own evaluations per round and its last learner's test-layout
+success, PPO's training success and its test-layout success) beside this file.
 """
 
 import csv
@@ -19,7 +21,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 RUNS = HERE / "runs"
+RELATIONS = HERE / "runs-relations"  # the same runs with belief_entries=relations (LSTM)
+RELATIONS_40 = HERE / "runs-relations-e40"  # and with 40 epochs a round
 ABLATION = HERE / "runs-belief-weight-8"  # the same runs with --belief-weight 8 (seed 0 only)
+FIXED_DATA = HERE / "runs-fixed-data"  # BC on one run's final dataset, per belief targets and seed
 TASKS = ("memory-s13-random", "memory-s17-random")
 
 
@@ -44,6 +49,8 @@ def a2d_rows(runs: Path = RUNS) -> list[dict]:
                 "task": config["env"],
                 "policy": config["policy"],
                 "belief_weight": config["belief_weight"] or 2.0,
+                "entries": config["policy_overrides"].get("belief_entries", "varying"),
+                "epochs": config["epochs"],
                 "seed": config["seed"],
                 "rounds": len(rounds),
                 "env_steps": rounds[-1]["env_steps"]["total_so_far"],
@@ -113,7 +120,8 @@ def table(a2d: list[dict], ppo: list[dict]) -> str:
     ]
     for row in a2d:
         lines.append(
-            f"| {row['task']} | A2D + BC ({row['policy']}, belief weight {row['belief_weight']:g}), "
+            f"| {row['task']} | A2D + BC ({row['policy']}, belief weight {row['belief_weight']:g}, "
+            f"{row['entries']}, {row['epochs']} epochs a round), "
             f"{row['rounds']} rounds | {row['seed']} | {success(row['result'])} | "
             f"{row['curve'][-1][1]:.1%} (loop's 200) | {row['env_steps']:,} | {row['wall_s']:.0f} |"
         )
@@ -133,6 +141,25 @@ def table(a2d: list[dict], ppo: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def fixed_data_table() -> str:
+    """BC on a fixed dataset: success on the test layouts per task, belief targets and training seed."""
+    lines = [
+        "| task | dataset | belief targets | epochs | training seed "
+        "| success on 500 test-layout episodes [95% CI] | saw cue |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for path in sorted(FIXED_DATA.glob("*/eval-test.json")):
+        result = read_json(path)
+        train = read_json(path.parent / "train_config.json")["train"]
+        lines.append(
+            f"| {result['task']} | {result['layouts']['training_data']} "
+            f"| {train['policy_overrides']['belief_entries']} | {train['epochs']} | {train['seed']} "
+            f"| {success(result)} "
+            f"| {result['saw_cue_rate']:.1%} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def smoothed(records: list[dict], episodes: int = 200) -> list[tuple[int, float]]:
     """PPO's training success over the last ``episodes`` finished episodes, after each update."""
     points, window = [], []
@@ -147,36 +174,53 @@ def smoothed(records: list[dict], episodes: int = 200) -> list[tuple[int, float]
 
 
 def plot(a2d: list[dict], ppo: list[dict]) -> None:
-    fig, axes = plt.subplots(1, len(TASKS), figsize=(11, 4), sharey=True)
-    for ax, task in zip(axes, TASKS, strict=True):
-        for row in (r for r in a2d if r["task"] == task and r["belief_weight"] == 2):
-            steps, rates = zip(*row["curve"], strict=True)
-            (line,) = ax.plot(steps, rates, marker="o", label=f"A2D {row['policy']} s{row['seed']}")
-            if row["result"] is not None:  # its last learner on the test layouts
-                ax.plot(steps[-1], row["result"]["success_rate"], marker="*", ms=12, color=line.get_color())
-        for row in (r for r in ppo if r["task"] == task):
-            steps, rates = zip(*row["smoothed"], strict=True)
-            (line,) = ax.plot(
-                steps, rates, alpha=0.7, label=f"PPO scratch {row['run'][-5:]} (200-episode mean)"
-            )
-            if row["result"] is not None:
-                ax.plot(steps[-1], row["result"]["success_rate"], marker="*", ms=12, color=line.get_color())
-        ax.axhline(0.95, color="grey", lw=0.8, ls="--")
-        ax.set_xscale("log")
-        ax.set_title(f"{task}, default start")
-        ax.set_xlabel("env steps")
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("success: dots on train layouts, stars on test layouts")
-    axes[-1].legend(fontsize=7)
+    """One panel per task (columns) and belief targets (rows), PPO in every panel."""
+    entries = sorted({r["entries"] for r in a2d})
+    fig, axes = plt.subplots(
+        len(entries), len(TASKS), figsize=(11, 4 * len(entries)), sharey=True, squeeze=False
+    )
+    for row_axes, targets in zip(axes, entries, strict=True):
+        for ax, task in zip(row_axes, TASKS, strict=True):
+            for row in (
+                r for r in a2d if (r["task"], r["entries"], r["belief_weight"]) == (task, targets, 2)
+            ):
+                steps, rates = zip(*row["curve"], strict=True)
+                style = "--" if row["epochs"] != 20 else "-"
+                label = f"A2D {row['policy']} {row['epochs']} ep s{row['seed']}"
+                (line,) = ax.plot(steps, rates, style, marker="o", label=label)
+                if row["result"] is not None:  # its last learner on the test layouts
+                    ax.plot(
+                        steps[-1], row["result"]["success_rate"], marker="*", ms=12, color=line.get_color()
+                    )
+            for row in (r for r in ppo if r["task"] == task):
+                steps, rates = zip(*row["smoothed"], strict=True)
+                (line,) = ax.plot(
+                    steps, rates, alpha=0.7, label=f"PPO scratch {row['run'][-5:]} (200-episode mean)"
+                )
+                if row["result"] is not None:
+                    ax.plot(
+                        steps[-1], row["result"]["success_rate"], marker="*", ms=12, color=line.get_color()
+                    )
+            ax.axhline(0.95, color="grey", lw=0.8, ls="--")
+            ax.set_xscale("log")
+            ax.set_title(f"{task}, default start, belief targets {targets}")
+            ax.set_xlabel("env steps")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7)
+        row_axes[0].set_ylabel("success: dots on train layouts, stars on test layouts")
     fig.tight_layout()
     fig.savefig(HERE / "curves.png", dpi=120)
 
 
 def main() -> None:
     a2d, ppo = a2d_rows(), ppo_rows()
-    if ABLATION.is_dir():
-        a2d += a2d_rows(ABLATION)
-    (HERE / "table.md").write_text(table(a2d, ppo))
+    for extra in (RELATIONS, RELATIONS_40, ABLATION):
+        if extra.is_dir():
+            a2d += a2d_rows(extra)
+    text = table(a2d, ppo)
+    if FIXED_DATA.is_dir():
+        text += "\nBehaviour cloning on a fixed dataset (`run_fixed_data.sh`):\n\n" + fixed_data_table()
+    (HERE / "table.md").write_text(text)
     plot(a2d, ppo)
     print((HERE / "table.md").read_text())
 
