@@ -3,7 +3,8 @@
 For each run's ``eval-test.json`` in ``runs/`` (and ``runs-relations*/``, ``runs-fixed-data/``),
 re-creates each episode's layout from its reset seed and groups the episodes by hallway end, start column
 and cue; prints the groups that have failures. Then, per task, the (end, start, cue) groups that have no
-train layout at all (each layout reached by seeded resets, checked against the enumerated count).
+train layout at all, and how many (end, start) contexts hold 4, 3, 2, 1 or 0 train layouts of their 4
+(each layout reached by seeded resets, checked against the enumerated count).
 """
 
 import collections
@@ -36,17 +37,36 @@ def groups(task: str, records: list[dict]) -> dict[tuple, list[int]]:
     return by
 
 
-def groups_without_train_layouts(task: str, seeds: int = 20_000) -> list[tuple]:
+def layout_splits(task: str, seeds: int = 20_000) -> dict[tuple, str]:
+    """The split of every layout, keyed (hallway end, start column, cue, upper choice object); each layout
+    reached by seeded resets, checked against the enumerated count."""
     env = make_env(task, "default")
-    splits: dict[tuple, set[str]] = collections.defaultdict(set)
+    splits: dict[tuple, str] = {}
     seen: set[str] = set()
     for seed in range(seeds):
         env.reset(seed=seed)
-        layout = layout_id(initial_state(env.unwrapped))
+        base = env.unwrapped
+        layout = layout_id(initial_state(base))
         seen.add(layout)
-        splits[group(env.unwrapped)].add(layout_split(layout))
+        upper = type(base.grid.get(int(base.success_pos[0]), base.height // 2 - 2)).__name__.lower()
+        splits[(*group(base), upper)] = layout_split(layout)
     assert seen == task_layouts(task, "default"), "the seeds did not reach every layout"
-    return sorted(key for key, sides in splits.items() if sides == {"test"})
+    return splits
+
+
+def groups_without_train_layouts(splits: dict[tuple, str]) -> list[tuple]:
+    sides: dict[tuple, set[str]] = collections.defaultdict(set)
+    for (end, start, cue, _), split in splits.items():
+        sides[end, start, cue].add(split)
+    return sorted(key for key, seen in sides.items() if seen == {"test"})
+
+
+def contexts_by_train_layouts(splits: dict[tuple, str]) -> dict[int, int]:
+    """How many (hallway end, start column) contexts hold 4, 3, 2, 1 or 0 train layouts of their 4."""
+    train: collections.Counter = collections.Counter()
+    for (end, start, _, _), split in splits.items():
+        train[end, start] += split == "train"
+    return dict(sorted(collections.Counter(train.values()).items(), reverse=True))
 
 
 def main() -> None:
@@ -58,7 +78,11 @@ def main() -> None:
         run = f"{path.parent.parent.name}/{path.parent.name}"
         print(f"{run}: {len(failing)} of {len(by)} (end, start, cue) groups fail: {cells}")
     for task in ("memory-s13-random", "memory-s17-random"):
-        print(f"{task}: (end, start, cue) groups with no train layout: {groups_without_train_layouts(task)}")
+        splits = layout_splits(task)
+        print(
+            f"{task}: (end, start, cue) groups with no train layout: {groups_without_train_layouts(splits)}"
+        )
+        print(f"{task}: (end, start) contexts by train layouts of 4: {contexts_by_train_layouts(splits)}")
 
 
 if __name__ == "__main__":
