@@ -56,6 +56,12 @@ class BeliefTarget:
             )
 
 
+def check_belief_entries(entries: str) -> None:
+    """Raises ValueError, naming the choices, unless ``entries`` is one of :data:`BELIEF_ENTRIES`."""
+    if entries not in BELIEF_ENTRIES:
+        raise ValueError(f"belief_entries must be one of {', '.join(BELIEF_ENTRIES)}, got {entries!r}")
+
+
 def find_belief_targets(states: np.ndarray, entries: str = "varying") -> list[BeliefTarget]:
     """The belief targets of a dataset: every full-state entry whose value varies over its frames
     (``entries="varying"``); only those of the cells that hold an object (not unseen, empty, wall or
@@ -84,8 +90,7 @@ def find_belief_targets(states: np.ndarray, entries: str = "varying") -> list[Be
     Raises:
         ValueError: An unknown ``entries``, or ``relations`` for states that are not a square grid's.
     """
-    if entries not in BELIEF_ENTRIES:
-        raise ValueError(f"belief_entries must be one of {', '.join(BELIEF_ENTRIES)}, got {entries!r}")
+    check_belief_entries(entries)
     layout = StateLayout.from_size(states.shape[1])
     if entries == "relations":
         states = (
@@ -163,8 +168,7 @@ class BeliefHead(nn.Module):
         super().__init__()
         if not targets:
             raise ValueError("a belief head needs at least one target")
-        if entries not in BELIEF_ENTRIES:
-            raise ValueError(f"belief_entries must be one of {', '.join(BELIEF_ENTRIES)}, got {entries!r}")
+        check_belief_entries(entries)
         self.relations = entries == "relations"
         self.names = [t.name for t in targets]
         self.n_targets = len(targets)

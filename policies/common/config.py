@@ -10,7 +10,7 @@ from lerobot.optim import AdamWConfig
 from pomdp_datasets.schema import ACTION, DIRECTION, GRID
 
 from .batch import VIEW_SHAPE
-from .belief import BELIEF_ENTRIES, BeliefTarget
+from .belief import BeliefTarget, check_belief_entries
 
 
 def _identity_mapping() -> dict[str, NormalizationMode]:
@@ -86,10 +86,7 @@ class PomdpConfig(PreTrainedConfig):
         hidden = self.belief_hidden_dim
         if not isinstance(hidden, int) or isinstance(hidden, bool) or hidden < 0:
             raise ValueError(f"belief_hidden_dim must be an integer >= 0 (0 = linear), got {hidden!r}")
-        if self.belief_entries not in BELIEF_ENTRIES:
-            raise ValueError(
-                f"belief_entries must be one of {', '.join(BELIEF_ENTRIES)}, got {self.belief_entries!r}"
-            )
+        check_belief_entries(self.belief_entries)
         if self.belief_targets is not None:
             targets = [t if isinstance(t, BeliefTarget) else BeliefTarget(**t) for t in self.belief_targets]
             if not targets:

@@ -195,6 +195,14 @@ def test_belief_needs_the_full_state_in_the_batch(make_policy):
     assert unweighted.belief is not None and "belief_loss" not in unweighted.forward(episodes)[1]
 
 
+def test_unknown_belief_entries_are_refused_by_the_config_and_the_head(make_config):
+    message = "belief_entries must be one of varying, objects, relations, got 'cells'"
+    with pytest.raises(ValueError, match=message):
+        make_config("pomdp_lstm", belief_weight=1.0, belief_entries="cells")
+    with pytest.raises(ValueError, match=message):
+        BeliefHead(4, [BeliefTarget(**t) for t in TARGETS], entries="cells")
+
+
 def test_belief_weight_without_targets_or_dataset_is_refused(make_config):
     config = make_config("pomdp_lstm", belief_weight=1.0)
     with pytest.raises(ValueError, match="belief_weight > 0 needs belief_targets"):
