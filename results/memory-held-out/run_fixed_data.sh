@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The learner apart from the loop: behaviour cloning (LSTM, 20 epochs, belief weight 2) on one A2D run's
+# The learner apart from the loop: behaviour cloning (LSTM, EPOCHS epochs, belief weight 2) on one A2D run's
 # final dataset, with the belief targets of ENTRIES (objects, relations) and training seeds SEEDS, then
 # `pomdp eval --layouts test` on 500 episodes. The datasets are the seed-0 runs of
 # `BELIEF_ENTRIES=relations run_a2d.sh` (their last round's version, from rounds.jsonl). EPOCHS: 20 unless
