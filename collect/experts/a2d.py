@@ -26,7 +26,7 @@ import numpy as np
 from collect.envs.registry import get_task
 from collect.experts.dp import DPExpert
 from collect.experts.learnable_env import DEFAULT_MEMORY_CAP, CueTracker, LearnedReward, memory_layout
-from collect.experts.look_planner import STOP, LookPlanner
+from collect.experts.look_planner import STOP, UNSEEN_HANDOVERS, LookPlanner
 from pomdp_datasets.errors import BadInputError, bad_choice, check_whole
 
 DEFAULT_LOOK_STEPS = 12
@@ -72,6 +72,9 @@ class A2DExpert:
         temperature: 0: greedy look; > 0: softmax look at this temperature.
         seed: Seed of the softmax draws (with each episode's reset seed).
         memory_cap: Cap of the cue's age in the information state, when no table is given.
+        unseen_handover: What the look planner takes ending the look before the cue is seen to be worth:
+            ``learned`` (the learned ``R``) or ``guess`` (what a learner that has not seen the cue gets
+            from go's data; ``collect.experts.look_planner.LookPlanner``).
 
     Raises:
         BadInputError: Not a Memory task, or a bad parameter.
@@ -88,6 +91,7 @@ class A2DExpert:
         temperature: float = 0.0,
         seed: int = 0,
         memory_cap: int = DEFAULT_MEMORY_CAP,
+        unseen_handover: str = "learned",
     ):
         spec = get_task(task)
         if spec.family != "memory":
@@ -97,10 +101,13 @@ class A2DExpert:
         _whole("memory_cap", memory_cap, 1)
         if chooser not in CHOOSERS:
             raise bad_choice("a2d chooser", chooser, CHOOSERS)
+        if unseen_handover not in UNSEEN_HANDOVERS:
+            raise bad_choice("a2d unseen_handover", unseen_handover, UNSEEN_HANDOVERS)
         if isinstance(temperature, bool) or not isinstance(temperature, int | float) or temperature < 0:
             raise BadInputError(f"bad a2d temperature {temperature!r}; it must be >= 0")
         self.task, self.look_steps, self.chooser = task, look_steps, chooser
         self.temperature, self.seed = float(temperature), seed
+        self.unseen_handover = unseen_handover
         self.reward = load_reward(reward, spec.size, memory_cap)
         self._fingerprint = self.reward.fingerprint()
         self.go = DPExpert(task)
@@ -121,19 +128,20 @@ class A2DExpert:
             "temperature": self.temperature,
             "seed": self.seed,
             "memory_cap": self.reward.memory_cap,
+            "unseen_handover": self.unseen_handover,
             "reward_sha256": self._fingerprint,
             "reward_states": len(table["values"]),
             "reward": table,
         }
 
     def _planner(self, layout) -> LookPlanner:
-        key = (layout, self._fingerprint, self.look_steps, self.chooser)
+        key = (layout, self._fingerprint, self.look_steps, self.chooser, self.unseen_handover)
         planner = _PLANNERS.get(key)
         if planner is None:
             if len(_PLANNERS) >= PLANNER_CACHE:
                 _PLANNERS.clear()
             planner = _PLANNERS[key] = LookPlanner(
-                layout, self.reward, self.look_steps, self.chooser == "stop"
+                layout, self.reward, self.look_steps, self.chooser == "stop", self.unseen_handover
             )
         return planner
 

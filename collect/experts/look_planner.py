@@ -15,6 +15,7 @@ from collect.experts.learnable_env import (
 
 STOP = -1  # "hand over now"
 TIE = 1e-9
+UNSEEN_HANDOVERS = ("learned", "guess")
 
 
 class LookPlanner:
@@ -25,9 +26,19 @@ class LookPlanner:
     wrong cell, ``R(s')`` on the right one), else ``gamma * V[h-1](s')``. With ``stop`` the agent may also
     hand over at any step, worth ``R(s)``: ``V[h](s) = max(R(s), max_a q[h][s, a])`` (``V[0] = R``);
     without it the look phase runs exactly ``horizon`` steps: ``V[h](s) = max_a q[h][s, a]`` for ``h >= 1``.
+
+    ``unseen="guess"`` values every end of the look phase in a state whose cue is still unseen (``m = 0``: a
+    handover, the horizon running out, the right cell entered) at a guess, ``(1 + wrong_reward) / 2``,
+    instead of ``R``. After a handover the data shows the go expert, which acts on the cue: a learner
+    that has not seen it can only guess at that turn, whatever its own return ``R(s)`` from there (it may
+    look by itself). ``"learned"`` keeps ``R`` there.
     """
 
-    def __init__(self, layout: MemoryLayout, reward: LearnedReward, horizon: int, stop: bool):
+    def __init__(
+        self, layout: MemoryLayout, reward: LearnedReward, horizon: int, stop: bool, unseen: str = "learned"
+    ):
+        if unseen not in UNSEEN_HANDOVERS:
+            raise ValueError(f"unseen must be one of {', '.join(UNSEEN_HANDOVERS)}, got {unseen!r}")
         self.horizon, self.stop = horizon, stop
         cap = reward.memory_cap
         poses = layout.width * layout.height * 4
@@ -44,17 +55,20 @@ class LookPlanner:
                 ages = np.array([next_memory(int(m), visible, cap) for m in m_now[rows]])
                 nxt[rows, j] = p * (cap + 1) + ages
                 end[rows, j] = layout.end(p)
-        self.own = np.zeros(n)
+        # What ending the look phase in each state is worth: R, or a guess where the cue is unseen.
+        self.handover = np.zeros(n)
         for s, v in reward.values.items():
             if s < n:
-                self.own[s] = v
-        end_value = np.where(end == END_FAILURE, reward.wrong_reward, self.own[nxt])
+                self.handover[s] = v
+        if unseen == "guess":
+            self.handover[m_now == 0] = (1 + reward.wrong_reward) / 2
+        end_value = np.where(end == END_FAILURE, reward.wrong_reward, self.handover[nxt])
         self.q: list[np.ndarray] = [np.zeros((n, 3))]
-        value = self.own.copy()
+        value = self.handover.copy()
         for _ in range(horizon):
             q = reward.gamma * np.where(end == WALK, value[nxt], end_value)
             self.q.append(q)
-            value = np.maximum(self.own, q.max(1)) if stop else q.max(1)
+            value = np.maximum(self.handover, q.max(1)) if stop else q.max(1)
 
     def decide(self, s: int, to_go: int, preferred: int, temperature: float, rng: np.random.Generator) -> int:
         """``STOP`` (hand over) or an action of ``MOVES`` from ``s`` with ``to_go`` look steps left.
@@ -68,7 +82,7 @@ class LookPlanner:
         values = [float(v) for v in self.q[to_go][s]]
         if self.stop:
             options.insert(0, STOP)
-            values.insert(0, float(self.own[s]))
+            values.insert(0, float(self.handover[s]))
         if temperature > 0:
             top = max(values)
             weights = [math.exp((v - top) / temperature) for v in values]

@@ -8,6 +8,7 @@ from collect.envs import check_start, get_task
 from collect.envs.layouts import check_eligible
 from collect.experts.a2d import DEFAULT_LOOK_STEPS
 from collect.experts.learnable_env import DEFAULT_MEMORY_CAP
+from collect.experts.look_planner import UNSEEN_HANDOVERS
 from policies.train.config import ENCODERS, TrainConfig
 from pomdp_datasets.errors import BadInputError, check_number, check_whole
 from pomdp_datasets.layouts import DEFAULT_TEST_SHARE, SPLITS, check_split, in_split
@@ -19,7 +20,12 @@ from pomdp_datasets.paths import check_output_folder
 class A2DConfig:
     """One A2D run (see the module docstring)."""
 
-    CHOICES: ClassVar[dict] = {"chooser": ("stop", "fixed"), "policy": ENCODERS, "layouts": SPLITS}
+    CHOICES: ClassVar[dict] = {
+        "chooser": ("stop", "fixed"),
+        "unseen_handover": UNSEEN_HANDOVERS,
+        "policy": ENCODERS,
+        "layouts": SPLITS,
+    }
 
     env: str = "memory-s11"
     """Task name (a Memory task)."""
@@ -42,6 +48,12 @@ class A2DConfig:
     """The expert's look horizon."""
     chooser: str = "stop"
     """The expert's chooser: ``stop`` or ``fixed``."""
+    unseen_handover: str = "learned"
+    """What the expert's look planner takes ending the look before the cue is seen to be worth: ``learned``
+    (the learned reward there) or ``guess`` (what a learner that has not seen the cue can get from the go
+    expert's data). The learned reward is the learner's own return, and a learner that looks by itself
+    earns it even from where the cue is unseen; a ``learned`` expert may then hand over there, and its data
+    shows the go expert turning right without the cue in view (results/memory-held-out/)."""
     temperatures: tuple[float, ...] = (1.0, 0.0)
     """Look temperature of round k's expert (the last one repeats)."""
     memory_cap: int = DEFAULT_MEMORY_CAP

@@ -311,6 +311,7 @@ def _expert_params(config: A2DConfig, k: int, reward: LearnedReward, folder: Pat
         "reward": str(reward_file.resolve()),
         "look_steps": config.look_steps,
         "chooser": config.chooser,
+        "unseen_handover": config.unseen_handover,
         "temperature": config.temperature(k),
         "seed": config.seed,
     }

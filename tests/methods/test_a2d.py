@@ -140,9 +140,10 @@ def test_cue_age_follows_visibility():
 # The a2d expert.
 
 
-def test_a2d_without_a_learned_reward_is_the_dp_expert():
+@pytest.mark.parametrize("unseen_handover", ["learned", "guess"])
+def test_a2d_without_a_learned_reward_is_the_dp_expert(unseen_handover):
     env = make_env(TASK, "default")
-    dp, a2d = make_expert("dp", TASK), make_expert("a2d", TASK)
+    dp, a2d = make_expert("dp", TASK), make_expert("a2d", TASK, unseen_handover=unseen_handover)
     for seed in episode_seeds(0, 20):
         assert run(env, a2d, seed)[0] == run(env, dp, seed)[0]
 
@@ -179,6 +180,30 @@ def test_a2d_expert_on_a_learned_reward_sees_the_cue_and_succeeds(start, tmp_pat
     params = expert.params()
     assert params["reward_states"] == len(params["reward"]["values"]) > 0
     assert params["reward_sha256"].startswith("sha256:")
+
+
+def test_a_guess_expert_never_hands_over_before_the_cue_is_seen(tmp_path):
+    """A learner that looks by itself earns a high return even where the cue is still unseen; a
+    ``learned`` expert then hands over at once, and go turns right without the cue ever in view. With
+    ``guess`` the same table makes the expert show the cue first."""
+    table = LearnedReward(WIDTH, memory_cap=2)
+    for x in range(WIDTH):
+        for y in range(WIDTH):
+            for direction in range(4):
+                for m in range(3):
+                    table.values[table.state(x, y, direction, m)] = 0.9 if m == 0 else 0.5
+    path = tmp_path / "reward.json"
+    path.write_text(table.to_json())
+    env = make_env(TASK, "default")
+    outcomes = {}
+    for mode in ("learned", "guess"):
+        expert = make_expert("a2d", TASK, reward=str(path), unseen_handover=mode)
+        outcomes[mode] = [run(env, expert, seed)[2:] for seed in episode_seeds(3, 20)]
+        assert expert.params()["unseen_handover"] == mode
+    assert all(success and not seen for success, seen in outcomes["learned"])
+    assert all(success and seen for success, seen in outcomes["guess"])
+    with pytest.raises(BadInputError, match="unseen_handover.*learned.*guess"):
+        make_expert("a2d", TASK, unseen_handover="never")
 
 
 def test_collect_cli_runs_the_a2d_expert_with_defaults_and_json_params(tmp_path, capsys):
@@ -302,6 +327,7 @@ def test_a_train_layouts_run_never_meets_a_test_layout(tmp_path, loop_seeds):
         start="default",
         eval_starts=("default",),
         policy_overrides={"belief_entries": "relations"},  # the held-out study's other learner
+        unseen_handover="guess",
     )
     records = run_a2d(dataclasses.replace(config, layouts="train", episodes=20), store)
     loop_layouts = reset_layouts("memory-s13-random", "default", used)
@@ -311,6 +337,7 @@ def test_a_train_layouts_run_never_meets_a_test_layout(tmp_path, loop_seeds):
         assert {layout_split(layout) for layout in version_layouts(store.path(manifest.ref))} == {"train"}
         assert manifest.extra["layout_split"]["split"] == "train"
         assert manifest.extra["layout_split"]["skipped_seeds"] > 0
+        assert manifest.expert_params["unseen_handover"] == "guess"
     learner = json.loads((tmp_path / "out" / "round-0" / "policy" / "final" / "config.json").read_text())
     assert learner["belief_entries"] == "relations"
     assert "same_type[0,1]" in {t["name"] for t in learner["belief_targets"]}
