@@ -1,10 +1,10 @@
 """Where the held-out failures are: ``python results/memory-held-out/failures.py``.
 
-For each run's ``eval-test.json`` in ``runs/`` (and ``runs-relations*/``, ``runs-fixed-data/``),
-re-creates each episode's layout from its reset seed and groups the episodes by hallway end, start column
-and cue; prints the groups that have failures. Then, per task, the (end, start, cue) groups that have no
-train layout at all, and how many (end, start) contexts hold 4, 3, 2, 1 or 0 train layouts of their 4
-(each layout reached by seeded resets, checked against the enumerated count).
+For each run's ``eval-test.json`` in ``runs/`` (and ``runs-relations*/``, ``runs-guess/``,
+``runs-fixed-data/``), re-creates each episode's layout from its reset seed and groups the episodes by
+hallway end, start column and cue; prints the groups that have failures. Then, per task, the (end, start,
+cue) groups that have no train layout at all, and how many (end, start) contexts hold 4, 3, 2, 1 or 0
+train layouts of their 4 (each layout reached by seeded resets, checked against the enumerated count).
 """
 
 import collections
@@ -16,7 +16,15 @@ from collect.envs.layouts import initial_state, task_layouts
 from pomdp_datasets.layouts import layout_id, layout_split
 
 HERE = Path(__file__).resolve().parent
-RUNS = ("runs", "runs-relations", "runs-relations-e40", "runs-fixed-data")
+RUNS = (
+    "runs",
+    "runs-relations",
+    "runs-relations-e40",
+    "runs-guess",
+    "runs-relations-e40-guess",
+    "runs-relations-e40-guess-t1.01",
+    "runs-fixed-data",
+)
 
 
 def group(base) -> tuple[int, int, str]:

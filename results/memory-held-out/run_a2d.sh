@@ -3,19 +3,27 @@
 # (its collections, evaluations and reward updates never start from a test layout), the learner trained by
 # behaviour cloning with the belief loss on the objects' entries (`belief_entries=BELIEF_ENTRIES`, objects
 # unless set; weight BELIEF_WEIGHT, 2 unless set: the default; see README.md) for EPOCHS a round (20 unless
-# set), then `pomdp eval --layouts test` of each run's last learner on 500 episodes. Records go to KEEP
-# (runs/; runs-relations/ for BELIEF_ENTRIES=relations, runs-relations-e40/ with EPOCHS=40 as well).
+# set), the expert's `--unseen-handover UNSEEN_HANDOVER` (learned unless set) and the loop's `--target
+# TARGET` (0.95 unless set; above 1: every round), then `pomdp eval --layouts test` of each run's last
+# learner on 500 episodes. Records go to KEEP (runs/; runs-relations/ for BELIEF_ENTRIES=relations,
+# runs-relations-e40/ with EPOCHS=40 as well, runs-guess/ for UNSEEN_HANDOVER=guess, runs-...-t1.01/
+# for TARGET=1.01).
 #   TASKS="memory-s13-random memory-s17-random" POLICIES="lstm transformer" SEEDS="0 1 2" run_a2d.sh
 #   BELIEF_ENTRIES=relations POLICIES=lstm run_a2d.sh
 #   BELIEF_ENTRIES=relations EPOCHS=40 POLICIES=lstm run_a2d.sh
+#   UNSEEN_HANDOVER=guess POLICIES=lstm run_a2d.sh
+#   UNSEEN_HANDOVER=guess BELIEF_ENTRIES=relations EPOCHS=40 [TARGET=1.01] POLICIES=lstm run_a2d.sh
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 export OMP_NUM_THREADS=1
 BELIEF_WEIGHT=${BELIEF_WEIGHT:-2}
 BELIEF_ENTRIES=${BELIEF_ENTRIES:-objects}
 EPOCHS=${EPOCHS:-20}
+UNSEEN_HANDOVER=${UNSEEN_HANDOVER:-learned}
+TARGET=${TARGET:-0.95}
 # The objects runs are the main ones (runs/); other settings keep theirs apart (runs-relations-e40/).
 suffix=$([ "$BELIEF_ENTRIES" = objects ] || echo "-$BELIEF_ENTRIES")$([ "$EPOCHS" = 20 ] || echo "-e$EPOCHS")
+suffix=$suffix$([ "$UNSEEN_HANDOVER" = learned ] || echo "-$UNSEEN_HANDOVER")$([ "$TARGET" = 0.95 ] || echo "-t$TARGET")
 OUTROOT=${OUTROOT:-outputs/memory-held-out$suffix}
 KEEP=${KEEP:-results/memory-held-out/runs$suffix}
 for task in ${TASKS:-memory-s13-random memory-s17-random}; do
@@ -33,7 +41,7 @@ for task in ${TASKS:-memory-s13-random memory-s17-random}; do
         began=$EPOCHREALTIME
         .venv/bin/pomdp a2d --env "$task" --start default --eval-starts default --layouts train \
           --policy "$policy" --epochs "$EPOCHS" --belief-weight "$BELIEF_WEIGHT" --policy-arg belief_entries="$BELIEF_ENTRIES" \
-          "${extra[@]}" --seed "$seed" \
+          --unseen-handover "$UNSEEN_HANDOVER" --target "$TARGET" "${extra[@]}" --seed "$seed" \
           --name "$task-a2d-$policy-s$seed" --out "$out" --store "$store" --quiet
         .venv/bin/python -c "import json; print(json.dumps({'wall_s': round($EPOCHREALTIME - $began, 1)}))" \
           > "$out/wall.json"

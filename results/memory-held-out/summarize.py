@@ -4,7 +4,8 @@ Reads what ``run_a2d.sh``, ``run_ppo.sh`` and ``run_transfer.sh`` keep in ``runs
 ``rounds.jsonl``, ``wall.json`` and ``eval-test.json`` (``pomdp eval --layouts test --json`` of its last
 learner), each PPO run's ``log-seed*.csv``, ``wall.json`` and ``eval-test-seed*.json``, and the transfer
 evaluations; the same A2D records with the ``relations`` belief targets from ``runs-relations/`` (and
-with 40 epochs a round from ``runs-relations-e40/``), and
+with 40 epochs a round from ``runs-relations-e40/``), with the expert's ``--unseen-handover guess`` from
+``runs-guess/`` and ``runs-relations-e40-guess[-t1.01]/`` (``-t1.01``: every round), and
 ``run_fixed_data.sh``'s evaluations from ``runs-fixed-data/``. Writes ``table.md`` and ``curves.png``
 (success against env steps: the A2D loop's own evaluations per round and its last learner's test-layout
 success, PPO's training success and its test-layout success) beside this file.
@@ -23,6 +24,9 @@ HERE = Path(__file__).resolve().parent
 RUNS = HERE / "runs"
 RELATIONS = HERE / "runs-relations"  # the same runs with belief_entries=relations (LSTM)
 RELATIONS_40 = HERE / "runs-relations-e40"  # and with 40 epochs a round
+GUESS = HERE / "runs-guess"  # the main runs with the expert's --unseen-handover guess
+RELATIONS_40_GUESS = HERE / "runs-relations-e40-guess"  # relations, 40 epochs, guess
+EVERY_ROUND = HERE / "runs-relations-e40-guess-t1.01"  # the same, every round (--target 1.01)
 ABLATION = HERE / "runs-belief-weight-8"  # the same runs with --belief-weight 8 (seed 0 only)
 FIXED_DATA = HERE / "runs-fixed-data"  # BC on one run's final dataset, per belief targets and seed
 TASKS = ("memory-s13-random", "memory-s17-random")
@@ -51,6 +55,8 @@ def a2d_rows(runs: Path = RUNS) -> list[dict]:
                 "belief_weight": config["belief_weight"] or 2.0,
                 "entries": config["policy_overrides"].get("belief_entries", "varying"),
                 "epochs": config["epochs"],
+                "handover": config.get("unseen_handover", "learned"),  # runs before the field: learned
+                "target": config["target"],
                 "seed": config["seed"],
                 "rounds": len(rounds),
                 "env_steps": rounds[-1]["env_steps"]["total_so_far"],
@@ -121,7 +127,9 @@ def table(a2d: list[dict], ppo: list[dict]) -> str:
     for row in a2d:
         lines.append(
             f"| {row['task']} | A2D + BC ({row['policy']}, belief weight {row['belief_weight']:g}, "
-            f"{row['entries']}, {row['epochs']} epochs a round), "
+            f"{row['entries']}, {row['epochs']} epochs a round"
+            f"{', expert unseen handover ' + row['handover'] if row['handover'] != 'learned' else ''}"
+            f"{', every round' if row['target'] > 1 else ''}), "
             f"{row['rounds']} rounds | {row['seed']} | {success(row['result'])} | "
             f"{row['curve'][-1][1]:.1%} (loop's 200) | {row['env_steps']:,} | {row['wall_s']:.0f} |"
         )
@@ -174,19 +182,22 @@ def smoothed(records: list[dict], episodes: int = 200) -> list[tuple[int, float]
 
 
 def plot(a2d: list[dict], ppo: list[dict]) -> None:
-    """One panel per task (columns) and belief targets (rows), PPO in every panel."""
-    entries = sorted({r["entries"] for r in a2d})
+    """One panel per task (columns) and belief targets and expert (rows), PPO in every panel."""
+    entries = sorted({(r["entries"], r["handover"]) for r in a2d}, key=lambda e: (e[0], e[1] != "learned"))
     fig, axes = plt.subplots(
         len(entries), len(TASKS), figsize=(11, 4 * len(entries)), sharey=True, squeeze=False
     )
     for row_axes, targets in zip(axes, entries, strict=True):
         for ax, task in zip(row_axes, TASKS, strict=True):
             for row in (
-                r for r in a2d if (r["task"], r["entries"], r["belief_weight"]) == (task, targets, 2)
+                r
+                for r in a2d
+                if (r["task"], (r["entries"], r["handover"]), r["belief_weight"]) == (task, targets, 2)
             ):
                 steps, rates = zip(*row["curve"], strict=True)
                 style = "--" if row["epochs"] != 20 else "-"
-                label = f"A2D {row['policy']} {row['epochs']} ep s{row['seed']}"
+                every = " every round" if row["target"] > 1 else ""
+                label = f"A2D {row['policy']} {row['epochs']} ep{every} s{row['seed']}"
                 (line,) = ax.plot(steps, rates, style, marker="o", label=label)
                 if row["result"] is not None:  # its last learner on the test layouts
                     ax.plot(
@@ -203,7 +214,7 @@ def plot(a2d: list[dict], ppo: list[dict]) -> None:
                     )
             ax.axhline(0.95, color="grey", lw=0.8, ls="--")
             ax.set_xscale("log")
-            ax.set_title(f"{task}, default start, belief targets {targets}")
+            ax.set_title(f"{task}: belief targets {targets[0]}, unseen handover {targets[1]}", fontsize=9)
             ax.set_xlabel("env steps")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7)
@@ -214,7 +225,7 @@ def plot(a2d: list[dict], ppo: list[dict]) -> None:
 
 def main() -> None:
     a2d, ppo = a2d_rows(), ppo_rows()
-    for extra in (RELATIONS, RELATIONS_40, ABLATION):
+    for extra in (RELATIONS, RELATIONS_40, GUESS, RELATIONS_40_GUESS, EVERY_ROUND, ABLATION):
         if extra.is_dir():
             a2d += a2d_rows(extra)
     text = table(a2d, ppo)

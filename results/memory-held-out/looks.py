@@ -1,0 +1,69 @@
+"""How often each round's expert never showed the cue: ``python results/memory-held-out/looks.py``.
+
+For every A2D run kept in the folders below whose store ``run_a2d.sh`` left under ``outputs/``, replays each
+round's version (its reset seeds and stored actions, :mod:`eval.replay`) and counts the episodes in which the
+cue was never in the agent's view, by hallway end. The go expert acts on the cue: such an episode shows a
+turn that no learner that has not seen the cue can imitate. Writes ``looks.txt`` beside this file.
+"""
+
+import collections
+import json
+from pathlib import Path
+
+from eval.cue_window import task_cue_cell
+from eval.replay import replay_episodes
+from pomdp_datasets.loader import EpisodeTensors
+from pomdp_datasets.store import LocalStore
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent.parent
+# Kept records -> the outputs folder their stores are in (run_a2d.sh's KEEP and OUTROOT).
+RUNS = {
+    "runs-relations": "outputs/memory-held-out-relations",
+    "runs-relations-e40": "outputs/memory-held-out-relations-e40",
+    "runs-guess": "outputs/memory-held-out-guess",
+    "runs-relations-e40-guess": "outputs/memory-held-out-relations-e40-guess",
+    "runs-relations-e40-guess-t1.01": "outputs/memory-held-out-relations-e40-guess-t1.01",
+}
+
+
+def unseen_by_end(store: LocalStore, ref: str) -> tuple[int, int, dict[int, int]]:
+    """Episodes of ``ref``, those whose cue was never in view, and those per hallway end."""
+    manifest = store.manifest(ref)
+    tensors = EpisodeTensors.from_folder(store.path(ref))
+    cue = task_cue_cell(manifest)
+    from collect.envs import make_env
+
+    env = make_env(manifest.env, manifest.start)
+    by_end: dict[int, int] = collections.Counter()
+    replays = replay_episodes(manifest, tensors, [cue])
+    for seed, replay in zip(manifest.episode_seeds, replays, strict=True):
+        if not replay.visible.any():
+            env.reset(seed=seed)
+            by_end[int(env.unwrapped.success_pos[0]) - 1] += 1  # the choice objects: one past the end
+    return len(replays), sum(by_end.values()), dict(sorted(by_end.items()))
+
+
+def main() -> None:
+    lines = []
+    for runs, outputs in RUNS.items():
+        for folder in sorted((HERE / runs).glob("*-lstm-s*")):
+            config = json.loads((folder / "config.json").read_text())
+            store_path = ROOT / outputs / f"store-{config['env']}"
+            if not store_path.is_dir():
+                lines.append(f"{runs}/{folder.name}: its store {store_path.relative_to(ROOT)} is not here")
+                continue
+            store = LocalStore(store_path)
+            rounds = [json.loads(line) for line in (folder / "rounds.jsonl").read_text().splitlines()]
+            counts = []
+            for record in rounds:
+                episodes, unseen, by_end = unseen_by_end(store, record["dataset"])
+                ends = ", ".join(f"end {end}: {n}" for end, n in by_end.items())
+                counts.append(f"round {record['round']} {unseen}/{episodes}" + (f" ({ends})" if ends else ""))
+            lines.append(f"{runs}/{folder.name} (cue never in view): " + "; ".join(counts))
+    (HERE / "looks.txt").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

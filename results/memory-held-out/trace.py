@@ -1,0 +1,91 @@
+"""One test-layout episode step by step: what a learner believes about the cue and what it does.
+
+    python results/memory-held-out/trace.py POLICY TASK END START CUE UPPER
+
+runs the policy (greedy) from the first reset seed ``0, 1, 2, ...`` whose layout has that hallway end,
+start column, cue and upper choice object (``key`` or ``ball``), and prints per step the action, the
+belief head's probability that the cue is the key, and the action head's probabilities of turning left
+and right. With no arguments, writes ``trace.txt`` for the
+``runs-guess`` S13Random seed-0 learner on the two test layouts of (end 5, start 5), which it fails, and
+the two train layouts beside them.
+"""
+
+import sys
+from pathlib import Path
+
+import torch
+from minigrid.core.constants import OBJECT_TO_IDX
+
+from collect.envs import make_env
+from policies.common.batch import parse_step
+from policies.loading import load_policy
+from pomdp_datasets.schema import DIRECTION, GRID
+
+HERE = Path(__file__).resolve().parent
+ACTIONS = ("left", "right", "forward")
+DEFAULT_POLICY = "outputs/memory-held-out-guess/memory-s13-random-lstm-s0/round-2/policy/final"
+DEFAULT_CASES = ((5, 5, "ball", "key"), (5, 5, "key", "ball"), (5, 5, "ball", "ball"), (5, 5, "key", "key"))
+
+
+def find_seed(env, end: int, start: int, cue: str, upper: str, tries: int = 20_000) -> int:
+    for seed in range(tries):
+        env.reset(seed=seed)
+        u = env.unwrapped
+        here = (
+            int(u.success_pos[0]) - 1,  # the choice objects stand one column past the hallway's end
+            int(u.agent_pos[0]),
+            type(u.grid.get(1, u.height // 2 - 1)).__name__.lower(),
+            type(u.grid.get(int(u.success_pos[0]), u.height // 2 - 2)).__name__.lower(),
+        )
+        if here == (end, start, cue, upper):
+            return seed
+    raise SystemExit(f"no layout with end {end}, start {start}, cue {cue}, upper {upper} in {tries} seeds")
+
+
+def trace(policy, task: str, end: int, start: int, cue: str, upper: str) -> list[str]:
+    env = make_env(task, "default")
+    seed = find_seed(env, end, start, cue, upper)
+    cue_target = next(k for k, t in enumerate(policy.config.belief_targets) if t.name.startswith("cell(1,"))
+    key_class = policy.config.belief_targets[cue_target].classes.index(OBJECT_TO_IDX["key"])
+    obs, _ = env.reset(seed=seed)
+    policy.reset()
+    right_turn = "up" if cue == upper else "down"
+    lines = [f"{task} seed {seed}: end {end}, start {start}, cue {cue}, upper {upper} (right: {right_turn})"]
+    done, t = False, 0
+    with torch.no_grad():
+        while not done:
+            batch = {
+                GRID: torch.as_tensor(obs["image"])[None].long(),
+                DIRECTION: torch.tensor([obs["direction"]]),
+            }
+            features = policy.step_features(*parse_step(batch))
+            actions = policy.head(features)[0].softmax(-1)
+            p_key = policy.belief(features)[0, cue_target].softmax(-1)[key_class]
+            action = int(actions.argmax())
+            lines.append(
+                f"  step {t}: {ACTIONS[action] if action < 3 else action:>7}  P(cue is key) {p_key:.2f}  "
+                f"P(left) {actions[0]:.2f} P(right) {actions[1]:.2f}"
+            )
+            obs, reward, terminated, truncated, _ = env.step(action)
+            done, t = terminated or truncated, t + 1
+    lines.append(f"  {'success' if reward > 0 else 'failure'} after {t} steps")
+    return lines
+
+
+def main(argv: list[str]) -> None:
+    if argv:
+        policy_path, task, *rest = argv
+        cases = [(int(rest[0]), int(rest[1]), rest[2], rest[3])]
+        policy = load_policy(policy_path).eval()
+        print("\n".join(line for case in cases for line in trace(policy, task, *case)))
+        return
+    policy = load_policy(HERE.parent.parent / DEFAULT_POLICY).eval()
+    lines = [f"policy {DEFAULT_POLICY}"]
+    for case in DEFAULT_CASES:
+        lines += trace(policy, "memory-s13-random", *case)
+    (HERE / "trace.txt").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
