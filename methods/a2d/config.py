@@ -53,7 +53,7 @@ class A2DConfig:
     (the learned reward there) or ``guess`` (what a learner that has not seen the cue can get from the go
     expert's data). The learned reward is the learner's own return, and a learner that looks by itself
     earns it even from where the cue is unseen; a ``learned`` expert may then hand over there, and its data
-    shows the go expert turning right without the cue in view (results/memory-held-out/)."""
+    shows the go expert taking the correct turn without the cue in view (results/memory-held-out/)."""
     temperatures: tuple[float, ...] = (1.0, 0.0)
     """Look temperature of round k's expert (the last one repeats)."""
     memory_cap: int = DEFAULT_MEMORY_CAP

@@ -10,6 +10,7 @@ import collections
 import json
 from pathlib import Path
 
+from collect.envs import make_env
 from eval.cue_window import task_cue_cell
 from eval.replay import replay_episodes
 from pomdp_datasets.loader import EpisodeTensors
@@ -32,8 +33,6 @@ def unseen_by_end(store: LocalStore, ref: str) -> tuple[int, int, dict[int, int]
     manifest = store.manifest(ref)
     tensors = EpisodeTensors.from_folder(store.path(ref))
     cue = task_cue_cell(manifest)
-    from collect.envs import make_env
-
     env = make_env(manifest.env, manifest.start)
     by_end: dict[int, int] = collections.Counter()
     replays = replay_episodes(manifest, tensors, [cue])

@@ -184,8 +184,8 @@ def test_a2d_expert_on_a_learned_reward_sees_the_cue_and_succeeds(start, tmp_pat
 
 def test_a_guess_expert_never_hands_over_before_the_cue_is_seen(tmp_path):
     """A learner that looks by itself earns a high return even where the cue is still unseen; a
-    ``learned`` expert then hands over at once, and go turns right without the cue ever in view. With
-    ``guess`` the same table makes the expert show the cue first."""
+    ``learned`` expert then hands over at once, and go takes the correct turn without the cue ever in
+    view. With ``guess`` the same table makes the expert show the cue first."""
     table = LearnedReward(WIDTH, memory_cap=2)
     for x in range(WIDTH):
         for y in range(WIDTH):
