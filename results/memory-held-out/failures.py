@@ -34,6 +34,11 @@ def group(base) -> tuple[int, int, str]:
     return hallway_end, int(base.agent_pos[0]), cue
 
 
+def upper_object(base) -> str:
+    """The upper choice object of the env's current layout (``key`` or ``ball``)."""
+    return type(base.grid.get(int(base.success_pos[0]), base.height // 2 - 2)).__name__.lower()
+
+
 def groups(task: str, records: list[dict]) -> dict[tuple, list[int]]:
     env = make_env(task, "default")
     by: dict[tuple, list[int]] = collections.defaultdict(lambda: [0, 0])
@@ -56,8 +61,7 @@ def layout_splits(task: str, seeds: int = 20_000) -> dict[tuple, str]:
         base = env.unwrapped
         layout = layout_id(initial_state(base))
         seen.add(layout)
-        upper = type(base.grid.get(int(base.success_pos[0]), base.height // 2 - 2)).__name__.lower()
-        splits[(*group(base), upper)] = layout_split(layout)
+        splits[(*group(base), upper_object(base))] = layout_split(layout)
     assert seen == task_layouts(task, "default"), "the seeds did not reach every layout"
     return splits
 

@@ -10,6 +10,8 @@ import collections
 import json
 from pathlib import Path
 
+from failures import group  # this folder's script (run as a script, its folder is on the path)
+
 from collect.envs import make_env
 from eval.cue_window import task_cue_cell
 from eval.replay import replay_episodes
@@ -39,7 +41,7 @@ def unseen_by_end(store: LocalStore, ref: str) -> tuple[int, int, dict[int, int]
     for seed, replay in zip(manifest.episode_seeds, replays, strict=True):
         if not replay.visible.any():
             env.reset(seed=seed)
-            by_end[int(env.unwrapped.success_pos[0]) - 1] += 1  # the choice objects: one past the end
+            by_end[group(env.unwrapped)[0]] += 1
     return len(replays), sum(by_end.values()), dict(sorted(by_end.items()))
 
 

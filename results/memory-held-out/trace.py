@@ -5,15 +5,15 @@
 runs the policy (greedy) from the first reset seed ``0, 1, 2, ...`` whose layout has that hallway end,
 start column, cue and upper choice object (``key`` or ``ball``), and prints per step the action, the
 belief head's probability that the cue is the key, and the action head's probabilities of turning left
-and right. With no arguments, writes ``trace.txt`` for the
-``runs-guess`` S13Random seed-0 learner on the two test layouts of (end 5, start 5), which it fails, and
-the two train layouts beside them.
+and right. With no arguments, writes ``trace.txt`` for the ``runs-guess`` S13Random seed-0 learner on
+the two test layouts of (end 5, start 5), which it fails, and the two train layouts beside them.
 """
 
 import sys
 from pathlib import Path
 
 import torch
+from failures import group, upper_object  # this folder's script (run as a script, its folder is on the path)
 from minigrid.core.constants import OBJECT_TO_IDX
 
 from collect.envs import make_env
@@ -30,14 +30,7 @@ DEFAULT_CASES = ((5, 5, "ball", "key"), (5, 5, "key", "ball"), (5, 5, "ball", "b
 def find_seed(env, end: int, start: int, cue: str, upper: str, tries: int = 20_000) -> int:
     for seed in range(tries):
         env.reset(seed=seed)
-        u = env.unwrapped
-        here = (
-            int(u.success_pos[0]) - 1,  # the choice objects stand one column past the hallway's end
-            int(u.agent_pos[0]),
-            type(u.grid.get(1, u.height // 2 - 1)).__name__.lower(),
-            type(u.grid.get(int(u.success_pos[0]), u.height // 2 - 2)).__name__.lower(),
-        )
-        if here == (end, start, cue, upper):
+        if (*group(env.unwrapped), upper_object(env.unwrapped)) == (end, start, cue, upper):
             return seed
     raise SystemExit(f"no layout with end {end}, start {start}, cue {cue}, upper {upper} in {tries} seeds")
 
