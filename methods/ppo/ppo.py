@@ -247,7 +247,7 @@ class ActorCritic(nn.Module):
     def get_action_and_value(self, obs: dict[str, Tensor], action: Tensor | None = None):
         """Sample (or score ``action``): action, log-prob, entropy, value, each (B,)."""
         features = self._encode(self.actor.encoder, obs)
-        logits = self.actor.head(features)  # (B, D) -> (B, 7)
+        logits = self.actor.action_logits(features)  # (B, D) -> (B, 7)
         dist = torch.distributions.Categorical(logits=logits)
         if action is None:
             action = dist.sample()

@@ -8,7 +8,9 @@ pose and carried object where they vary; and, with ``belief_entries="relations"`
 the grid are of the same type (Memory's turn is whether the cue matches the upper choice object).
 Its cross-entropy, weighted by ``belief_weight``, is added to behaviour cloning's, so the encoder is pushed
 to keep what the task hides (Memory's cue) before the action head has learned to use it (belief
-regularization; Gangwani et al.). Actions never read the head or the full state: it shapes training only.
+regularization; Gangwani et al.). Actions never read the full state. By default they do not read the head
+either (it shapes training only); with ``head_input="belief"`` the action head reads its probabilities
+(policies/common/policy.py), so memory reaches the action only through what the belief loss asks for.
 """
 
 from dataclasses import dataclass, field

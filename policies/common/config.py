@@ -12,6 +12,8 @@ from pomdp_datasets.schema import ACTION, DIRECTION, GRID
 from .batch import VIEW_SHAPE
 from .belief import BeliefTarget, check_belief_entries
 
+HEAD_INPUTS = ("features", "belief")  # what the action head reads (PomdpConfig.head_input)
+
 
 def _identity_mapping() -> dict[str, NormalizationMode]:
     return {kind.value: NormalizationMode.IDENTITY for kind in FeatureType}
@@ -32,8 +34,11 @@ class PomdpConfig(PreTrainedConfig):
     feature_dim: int = 128
     direction_embed_dim: int = 8
 
-    # Head.
+    # Head. ``head_input`` is what the action head reads: ``features`` (the encoder's, memory included)
+    # or ``belief`` (the step's own view encoding and the belief head's class probabilities, so memory
+    # reaches the action only through the belief; needs the belief loss; policy.py).
     head_hidden_dim: int = 128
+    head_input: str = "features"
 
     # Training.
     optimizer_lr: float = 1e-3
@@ -87,6 +92,13 @@ class PomdpConfig(PreTrainedConfig):
         if not isinstance(hidden, int) or isinstance(hidden, bool) or hidden < 0:
             raise ValueError(f"belief_hidden_dim must be an integer >= 0 (0 = linear), got {hidden!r}")
         check_belief_entries(self.belief_entries)
+        if self.head_input not in HEAD_INPUTS:
+            raise ValueError(f"head_input must be one of {', '.join(HEAD_INPUTS)}, got {self.head_input!r}")
+        if self.head_input == "belief" and not self.belief_active:
+            raise ValueError(
+                "head_input='belief' reads the belief head, which only the belief loss trains: "
+                f"it needs belief_weight > 0, got {self.belief_weight!r}"
+            )
         if self.belief_targets is not None:
             targets = [t if isinstance(t, BeliefTarget) else BeliefTarget(**t) for t in self.belief_targets]
             if not targets:

@@ -5,7 +5,10 @@ implements three hooks: :meth:`PomdpPolicy.sequence_features` (batched, causal, 
 :class:`StepBatch`), :meth:`PomdpPolicy.step_features` (one step, advancing the per-episode state) and
 :meth:`PomdpPolicy.reset`. It may override :meth:`PomdpPolicy.last_features` where the last step alone is
 cheaper than the whole sequence. A step's features are its belief: the action head reads them, and so
-does the training-only belief head (:mod:`.belief`).
+does the belief head (:mod:`.belief`), which the belief loss trains on the privileged full state. With
+``head_input="belief"`` the action head reads the step's own view encoding and the belief head's
+probabilities instead (:meth:`PomdpPolicy.action_logits`); the sequence models append that view encoding
+after their features (:meth:`PomdpPolicy.with_view`).
 """
 
 import abc
@@ -54,15 +57,55 @@ class PomdpPolicy(PreTrainedPolicy):
         }
         config.output_features = {key: PolicyFeature(ft.type, tuple(ft.shape)) for key, ft in outputs.items()}
 
-    def build_heads(self, feature_dim: int) -> None:
-        """The action head, and the belief head where the config has targets; built after the encoder."""
+    def build_heads(self, feature_dim: int, view_dim: int = 0) -> None:
+        """The action head, and the belief head where the config has targets; built after the encoder.
+
+        Args:
+            feature_dim: The width of the encoder's features (its memory, for the sequence models).
+            view_dim: With ``head_input="belief"``, the width of the step's own view encoding, which the
+                model appends after its features (:meth:`with_view`); 0 where the features are the
+                view's own (single state, frame stack).
+        """
         config = self.config
-        self.head = MLPHead(feature_dim, config.head_hidden_dim, NUM_ACTIONS)
+        self.memory_dim, self.view_dim = feature_dim, view_dim if config.head_input == "belief" else 0
+        head_dim = feature_dim
+        if config.head_input == "belief":
+            if not config.belief_targets:
+                raise ValueError("head_input='belief' needs belief_targets (found from the training data)")
+            n_classes = max(len(t.classes) for t in config.belief_targets)
+            head_dim = (self.view_dim or feature_dim) + len(config.belief_targets) * n_classes
+        self.head = MLPHead(head_dim, config.head_hidden_dim, NUM_ACTIONS)
         self.belief: BeliefHead | None = None
         if config.belief_targets:
             self.belief = BeliefHead(
                 feature_dim, config.belief_targets, config.belief_hidden_dim, config.belief_entries
             )
+
+    def with_view(self, memory: Tensor, view: Tensor) -> Tensor:
+        """The features the heads read: the encoder's, then, where the action head reads the belief
+        (``head_input="belief"``), the step's own view encoding after them."""
+        return torch.cat([memory, view], -1) if self.view_dim else memory
+
+    def memory(self, features: Tensor) -> Tensor:
+        """The encoder's part of :meth:`with_view`'s features: what the belief head reads."""
+        return features[..., : self.memory_dim]
+
+    def belief_logits(self, features: Tensor) -> Tensor:
+        """The belief head's logits of a step's features: (..., F) -> (..., K, C)."""
+        return self.belief(self.memory(features))
+
+    def action_logits(self, features: Tensor) -> Tensor:
+        """Action logits of a step's features: (..., F) -> (..., 7).
+
+        With ``head_input="belief"`` the action head reads the step's view encoding (the features
+        themselves where the model has no memory apart from them) and the belief head's class
+        probabilities, not detached: behaviour cloning shapes the belief too.
+        """
+        if self.config.head_input != "belief":
+            return self.head(features)
+        view = features[..., self.memory_dim :] if self.view_dim else features
+        belief = self.belief_logits(features).softmax(-1).flatten(-2)  # impossible classes: 0
+        return self.head(torch.cat([view, belief], -1))
 
     # Hooks.
 
@@ -82,15 +125,15 @@ class PomdpPolicy(PreTrainedPolicy):
 
     def sequence_logits(self, steps: StepBatch) -> Tensor:
         """Causal logits of every step: (B, T, 7)."""
-        return self.head(self.sequence_features(steps))
+        return self.action_logits(self.sequence_features(steps))
 
     def last_logits(self, steps: StepBatch) -> Tensor:
         """Logits of each row's last non-pad step: (B, 7)."""
-        return self.head(self.last_features(steps))
+        return self.action_logits(self.last_features(steps))
 
     def step_logits(self, grid: Tensor, direction: Tensor) -> Tensor:
         """Logits for the current step: (B, 7), advancing the episode state."""
-        return self.head(self.step_features(grid, direction))
+        return self.action_logits(self.step_features(grid, direction))
 
     def _fps(self) -> float | None:
         """Frames per second to read ``timestamp`` with; None where no step index is needed."""
@@ -129,7 +172,7 @@ class PomdpPolicy(PreTrainedPolicy):
             mask = torch.ones_like(target, dtype=torch.bool)
         else:
             features, target, mask = self.sequence_features(steps), steps.target, steps.target_mask
-        logits = self.head(features)  # (B, T, F) -> (B, T, 7)
+        logits = self.action_logits(features)  # (B, T, F) -> (B, T, 7)
         ce = F.cross_entropy(logits.flatten(0, 1), target.flatten(), reduction="none").view_as(target)
         ce = ce * mask
         counted = mask.sum()
@@ -139,7 +182,7 @@ class PomdpPolicy(PreTrainedPolicy):
             info = {"ce_loss": loss.item(), "accuracy": (correct / counted.clamp(min=1)).item()}
         extra = 0.0
         if belief:
-            belief_loss, hits, seen = self.belief.loss(features, steps.target_state(), mask)
+            belief_loss, hits, seen = self.belief.loss(self.memory(features), steps.target_state(), mask)
             extra = self.config.belief_weight * belief_loss
             info.update(_belief_info(belief_loss, hits, seen, self.belief.names))
         if reduction == "none":
@@ -183,7 +226,7 @@ class PomdpPolicy(PreTrainedPolicy):
         if self.belief is None:
             raise ValueError(f"{self.name} has no belief head (it was trained with belief_weight=0)")
         steps = parse_batch(batch, fps=self._fps())
-        return steps.unalign(self.belief(self.sequence_features(steps)).softmax(-1))
+        return steps.unalign(self.belief_logits(self.sequence_features(steps)).softmax(-1))
 
     def _check_batch_size(self, state_batch_size: int | None, batch_size: int) -> None:
         if state_batch_size is not None and state_batch_size != batch_size:

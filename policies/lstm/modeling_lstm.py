@@ -41,7 +41,7 @@ class LstmPolicy(PomdpPolicy):
         )
         if config.lstm_forget_bias is not None:
             init_forget_gate(self.lstm, config.lstm_forget_bias)
-        self.build_heads(config.lstm_hidden_dim)
+        self.build_heads(config.lstm_hidden_dim, self.encoder.out_dim)
         self._state: tuple[Tensor, Tensor] | None = None
 
     def sequence_features(self, steps: StepBatch) -> Tensor:
@@ -49,13 +49,13 @@ class LstmPolicy(PomdpPolicy):
         # and the end padding comes after every real step: no packing needed.
         features = self.norm(self.encoder(steps.grid, steps.direction))  # (B, T, 7, 7, 3) -> (B, T, D)
         hidden, _ = self.lstm(features)  # -> (B, T, H)
-        return hidden
+        return self.with_view(hidden, features)
 
     def step_features(self, grid: Tensor, direction: Tensor) -> Tensor:
         self._check_batch_size(None if self._state is None else self._state[0].shape[1], grid.shape[0])
         features = self.norm(self.encoder(grid[:, None], direction[:, None]))  # (B, 1, D)
         hidden, self._state = self.lstm(features, self._state)
-        return hidden[:, 0]
+        return self.with_view(hidden[:, 0], features[:, 0])
 
     def reset(self) -> None:
         """Back to zero state."""

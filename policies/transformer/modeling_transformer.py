@@ -44,15 +44,15 @@ class TransformerPolicy(PomdpPolicy):
             for _ in range(config.n_layers)
         )
         self.norm = nn.LayerNorm(config.d_model)
-        self.build_heads(config.d_model)
+        self.build_heads(config.d_model, self.encoder.out_dim)
         self.reset()
 
     def _fps(self) -> float:
         return self.config.fps
 
-    def _embed(self, grid: Tensor, direction: Tensor, position: Tensor) -> Tensor:
-        """(B, T, 7, 7, 3), (B, T), positions (B, T) -> (B, T, d_model)."""
-        x = self.input(self.encoder(grid, direction))
+    def _embed(self, view: Tensor, position: Tensor) -> Tensor:
+        """The steps' view encodings (B, T, D) and positions (B, T) -> tokens (B, T, d_model)."""
+        x = self.input(view)
         if self.config.positional_encoding == "learned":
             return x + self.position(position)
         return x + self.sinusoid[position]
@@ -68,23 +68,25 @@ class TransformerPolicy(PomdpPolicy):
         self._check_positions(steps.first_step + steps.lengths - 1)
         position = steps.first_step[:, None] + torch.arange(t, device=steps.grid.device)  # (B, T)
         # Padding only follows a row's real steps, so the causal mask alone keeps it out of them.
-        x = self._embed(steps.grid, steps.direction, position.clamp(max=self.config.max_len - 1))
+        view = self.encoder(steps.grid, steps.direction)  # (B, T, 7, 7, 3) -> (B, T, D)
+        x = self._embed(view, position.clamp(max=self.config.max_len - 1))
         for block in self.blocks:
             x, _ = block(x)
-        return self.norm(x)  # (B, T, d_model)
+        return self.with_view(self.norm(x), view)  # (B, T, d_model [+ D])
 
     def step_features(self, grid: Tensor, direction: Tensor) -> Tensor:
         cached = None if not self._cache else self._cache[0][0].shape[0]
         self._check_batch_size(cached, grid.shape[0])
         position = torch.full((grid.shape[0], 1), self._step, dtype=torch.long, device=grid.device)
         self._check_positions(position)
-        x = self._embed(grid[:, None], direction[:, None], position)  # (B, 1, d_model)
+        view = self.encoder(grid[:, None], direction[:, None])  # (B, 1, D)
+        x = self._embed(view, position)  # (B, 1, d_model)
         caches: list[KVCache] = []
         for i, block in enumerate(self.blocks):
             x, cache = block(x, self._cache[i] if self._cache else None)
             caches.append(cache)
         self._cache, self._step = caches, self._step + 1
-        return self.norm(x[:, 0])
+        return self.with_view(self.norm(x[:, 0]), view[:, 0])
 
     def reset(self) -> None:
         """Forget the episode: empty cache, back to step 0."""

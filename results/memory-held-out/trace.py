@@ -52,8 +52,8 @@ def trace(policy, task: str, end: int, start: int, cue: str, upper: str) -> list
                 DIRECTION: torch.tensor([obs["direction"]]),
             }
             features = policy.step_features(*parse_step(batch))
-            actions = policy.head(features)[0].softmax(-1)
-            p_key = policy.belief(features)[0, cue_target].softmax(-1)[key_class]
+            actions = policy.action_logits(features)[0].softmax(-1)
+            p_key = policy.belief_logits(features)[0, cue_target].softmax(-1)[key_class]
             action = int(actions.argmax())
             lines.append(
                 f"  step {t}: {ACTIONS[action] if action < 3 else action:>7}  P(cue is key) {p_key:.2f}  "

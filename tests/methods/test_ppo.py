@@ -123,7 +123,7 @@ def test_frame_stack_is_cleared_where_an_episode_ends_and_matches_select_action(
     # The policy's own select_action after reset() sees the same stacks, so it gives the same logits.
     with torch.no_grad():
         features = agent._encode(actor.encoder, obs)
-        ppo_logits = actor.head(features)
+        ppo_logits = actor.action_logits(features)
     actor.reset()
     for image, direction in steps[done_at:]:
         batch = {GRID: torch.as_tensor(image[:1]), DIRECTION: torch.as_tensor(direction[:1]).view(1, 1)}

@@ -21,8 +21,8 @@ from policies.common.belief import (
 from policies.train.data import load_training_data
 from pomdp_datasets.env_state import StateLayout
 from pomdp_datasets.sampling import EpisodeSampler, WindowSampler
-from pomdp_datasets.schema import ACTION, ENV_STATE
-from tests.policies.synthetic import POLICY_IDS, POLICY_TYPES, random_episodes, step
+from pomdp_datasets.schema import ACTION, ENV_STATE, GRID
+from tests.policies.synthetic import POLICY_IDS, POLICY_TYPES, memory_episodes, random_episodes, step
 
 # A target on each of two entries of a 198-long (8x8) state, as random_episodes draws it (0..254).
 TARGETS = [
@@ -241,13 +241,17 @@ def test_save_load_rebuilds_the_same_belief_head(make_policy, policy_type, tmp_p
     torch.testing.assert_close(loaded.predict_belief(episodes), policy.eval().predict_belief(episodes))
 
 
+@pytest.mark.parametrize("head_input", ["features", "belief"])
 @pytest.mark.parametrize("policy_type", POLICY_TYPES, ids=POLICY_IDS)
-def test_actions_never_read_the_full_state(memory_states, policy_type, make_config):
+def test_actions_never_read_the_full_state(memory_states, policy_type, head_input, make_config):
     """A policy trained a few steps with the belief loss on real data acts the same on the dataset's
-    episodes with the full state given, scrambled, or removed, batched and step by step."""
+    episodes with the full state given, scrambled, or removed, batched and step by step; also where the
+    action head reads the belief head (``head_input="belief"``)."""
     data = memory_states.tensors
     targets = find_belief_targets(data.environment_state.numpy())
-    config = make_config(policy_type, belief_weight=2.0, belief_targets=[t.__dict__ for t in targets])
+    config = make_config(
+        policy_type, belief_weight=2.0, belief_targets=[t.__dict__ for t in targets], head_input=head_input
+    )
     torch.manual_seed(0)
     policy = get_policy_class(policy_type)(config)
     optimizer = torch.optim.AdamW(policy.parameters(), lr=3e-3)
@@ -281,3 +285,69 @@ def test_actions_never_read_the_full_state(memory_states, policy_type, make_conf
     assert parse_batch(episodes).state is None  # only the belief loss asks for it
     probabilities = policy.predict_belief(removed)  # (B, T, K, C)
     assert torch.allclose(probabilities.sum(-1), torch.ones(()))
+
+
+def test_head_input_is_checked_by_the_config(make_config):
+    with pytest.raises(ValueError, match="head_input must be one of features, belief, got 'memory'"):
+        make_config("pomdp_lstm", belief_weight=1.0, head_input="memory")
+    with pytest.raises(ValueError, match="head_input='belief' .* needs belief_weight > 0, got 0.0"):
+        make_config("pomdp_lstm", belief_weight=0.0, head_input="belief")
+
+
+# Cue episodes (memory_episodes) with the cue as the full state's first entry: key 5, ball 6.
+CUE_TARGET = [{"index": 0, "name": "cue", "classes": [5, 6]}]
+
+
+def cue_episodes(batch: int, steps: int) -> dict[str, torch.Tensor]:
+    episodes = memory_episodes(batch, steps)
+    episodes[ENV_STATE][..., 0] = episodes[GRID][:, :1, 0, 0, 0]  # the cue, in every frame
+    return episodes
+
+
+@pytest.mark.parametrize("policy_type", ["pomdp_lstm", "pomdp_transformer"], ids=["lstm", "transformer"])
+def test_a_belief_reading_head_gets_memory_only_through_the_belief(make_policy, policy_type):
+    """Two episodes that differ only in their first frame (the cue): a memory model's action head reads
+    the belief head's probabilities and the step's own view, so with the belief head silenced the two
+    last steps act alike; with the default head, or the belief head on, they do not."""
+    episodes = cue_episodes(batch=2, steps=4)
+    config = {"belief_weight": 1.0, "belief_targets": CUE_TARGET}
+    reading = make_policy(policy_type, seed=3, head_input="belief", **config).eval()
+    default = make_policy(policy_type, seed=3, **config).eval()
+    last = default.predict_logits(episodes)[:, -1]
+    assert not torch.allclose(last[0], last[1])
+    last = reading.predict_logits(episodes)[:, -1]
+    assert not torch.allclose(last[0], last[1])
+    with torch.no_grad():
+        for weight in reading.belief.net.parameters():
+            weight.zero_()
+    last = reading.predict_logits(episodes)[:, -1]
+    torch.testing.assert_close(last[0], last[1])
+    reading.reset()
+    for t in range(4):
+        stepped = reading.select_action_logits(step(episodes, t))
+    torch.testing.assert_close(stepped, last)
+
+
+@pytest.mark.parametrize("policy_type", POLICY_TYPES, ids=POLICY_IDS)
+def test_behaviour_cloning_through_the_belief_learns_the_cue(make_policy, policy_type, tmp_path):
+    """With ``head_input="belief"`` the action loss trains the belief head too (not detached), and a
+    memory model learns cue episodes whose later views are all alike; every model saves and reloads it."""
+    episodes = cue_episodes(batch=8, steps=4)
+    policy = make_policy(
+        policy_type, seed=0, head_input="belief", belief_weight=1.0, belief_targets=CUE_TARGET
+    )
+    steps = parse_batch(episodes, fps=policy._fps())
+    policy.action_logits(policy.sequence_features(steps)).sum().backward()
+    assert policy.belief.net.weight.grad.abs().sum() > 0
+    if policy_type in ("pomdp_lstm", "pomdp_transformer"):
+        optimizer = torch.optim.AdamW(policy.parameters(), lr=1e-2)
+        for _ in range(60):
+            loss, info = policy.forward(episodes)
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+        assert info["accuracy"] == 1.0 and info["belief_target_accuracy"]["cue"] == 1.0
+    policy.eval().save_pretrained(tmp_path)
+    loaded = get_policy_class(policy_type).from_pretrained(tmp_path)
+    assert loaded.config.head_input == "belief"
+    torch.testing.assert_close(loaded.predict_logits(episodes), policy.predict_logits(episodes))
