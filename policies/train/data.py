@@ -114,6 +114,7 @@ def check_policy_options(config: TrainConfig) -> None:
     overrides = {"push_to_hub": False, "device": config.device, **config.policy_overrides}
     if config.lr is not None:
         overrides["optimizer_lr"] = config.lr
+    overrides["belief_weight"] = config.resolved_belief_weight
     try:
         make_policy_config(config.policy_type, **overrides)
     except (TypeError, ValueError) as err:

@@ -326,7 +326,8 @@ def test_a_train_layouts_run_never_meets_a_test_layout(tmp_path, loop_seeds):
         env="memory-s13-random",
         start="default",
         eval_starts=("default",),
-        policy_overrides={"belief_entries": "relations"},  # the held-out study's other learner
+        # The held-out study's last learner: the turn as a target, an action head reading the belief.
+        policy_overrides={"belief_entries": "relations", "head_input": "belief"},
         unseen_handover="guess",
     )
     records = run_a2d(dataclasses.replace(config, layouts="train", episodes=20), store)
@@ -339,11 +340,17 @@ def test_a_train_layouts_run_never_meets_a_test_layout(tmp_path, loop_seeds):
         assert manifest.extra["layout_split"]["skipped_seeds"] > 0
         assert manifest.expert_params["unseen_handover"] == "guess"
     learner = json.loads((tmp_path / "out" / "round-0" / "policy" / "final" / "config.json").read_text())
-    assert learner["belief_entries"] == "relations"
+    assert learner["belief_entries"] == "relations" and learner["head_input"] == "belief"
     assert "same_type[0,1]" in {t["name"] for t in learner["belief_targets"]}
     # Without a split the same loop meets test layouts too: the filter is what keeps them out.
     every = reset_layouts("memory-s13-random", "default", a2d_eval_seeds(0, 0, 200))
     assert "test" in {layout_split(layout) for layout in every}
+
+
+def test_an_action_head_reading_the_belief_without_the_belief_loss_is_refused_when_built(tmp_path):
+    with pytest.raises(BadInputError, match="head_input='belief' .* needs belief_weight > 0, got 0"):
+        tiny_a2d(tmp_path, belief_weight=0.0, policy_overrides={"head_input": "belief"})
+    assert not (tmp_path / "out").exists()
 
 
 def test_a_split_with_no_layout_for_a_start_is_refused_when_the_run_is_built(tmp_path):

@@ -105,6 +105,27 @@ def test_belief_weight_zero_is_plain_behaviour_cloning(capsys, tmp_path, ref):
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
 
 
+def test_an_action_head_that_reads_the_belief_trains_and_needs_the_belief_loss(capsys, tmp_path, ref):
+    out = tmp_path / "belief-head"
+    argv = ["--policy", "lstm", "--dataset", ref, "--epochs", "1", "--eval-every", "0", "--quiet", *TINY_ARGS]
+    code, _, stderr = pomdp(capsys, *argv, "--policy-arg", "head_input=belief", "--out", str(out))
+    assert code == 0, stderr
+    config = json.loads((out / "final" / "config.json").read_text())
+    assert config["head_input"] == "belief" and config["belief_weight"] == DEFAULT_BELIEF_WEIGHT
+    code, _, err = pomdp(
+        capsys,
+        *argv,
+        "--policy-arg",
+        "head_input=belief",
+        "--belief-weight",
+        "0",
+        "--out",
+        str(tmp_path / "x"),
+    )
+    assert code == 2 and "needs belief_weight > 0, got 0.0" in one_line_error(err)
+    assert not (tmp_path / "x").exists()
+
+
 def test_default_out_folder(capsys, tmp_path, monkeypatch, ref):
     monkeypatch.chdir(tmp_path)
     code, stdout, stderr = pomdp(
