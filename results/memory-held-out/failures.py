@@ -23,6 +23,7 @@ RUNS = (
     "runs-guess",
     "runs-relations-e40-guess",
     "runs-relations-e40-guess-t1.01",
+    "runs-relations-e40-guess-head-belief",
     "runs-fixed-data",
 )
 

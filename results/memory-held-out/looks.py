@@ -27,6 +27,7 @@ RUNS = {
     "runs-guess": "outputs/memory-held-out-guess",
     "runs-relations-e40-guess": "outputs/memory-held-out-relations-e40-guess",
     "runs-relations-e40-guess-t1.01": "outputs/memory-held-out-relations-e40-guess-t1.01",
+    "runs-relations-e40-guess-head-belief": "outputs/memory-held-out-relations-e40-guess-head-belief",
 }
 
 

@@ -5,7 +5,8 @@ Reads what ``run_a2d.sh``, ``run_ppo.sh`` and ``run_transfer.sh`` keep in ``runs
 learner), each PPO run's ``log-seed*.csv``, ``wall.json`` and ``eval-test-seed*.json``, and the transfer
 evaluations; the same A2D records with the ``relations`` belief targets from ``runs-relations/`` (and
 with 40 epochs a round from ``runs-relations-e40/``), with the expert's ``--unseen-handover guess`` from
-``runs-guess/`` and ``runs-relations-e40-guess[-t1.01]/`` (``-t1.01``: every round), and
+``runs-guess/`` and ``runs-relations-e40-guess[-t1.01]/`` (``-t1.01``: every round), with the action head
+that reads the belief (``head_input=belief``) from ``runs-relations-e40-guess-head-belief/``, and
 ``run_fixed_data.sh``'s evaluations from ``runs-fixed-data/``. Writes ``table.md`` and ``curves.png``
 (success against env steps: the A2D loop's own evaluations per round and its last learner's test-layout
 success, PPO's training success and its test-layout success) beside this file.
@@ -27,6 +28,7 @@ RELATIONS_40 = HERE / "runs-relations-e40"  # and with 40 epochs a round
 GUESS = HERE / "runs-guess"  # the main runs with the expert's --unseen-handover guess
 RELATIONS_40_GUESS = HERE / "runs-relations-e40-guess"  # relations, 40 epochs, guess
 EVERY_ROUND = HERE / "runs-relations-e40-guess-t1.01"  # the same, every round (--target 1.01)
+HEAD_BELIEF = HERE / "runs-relations-e40-guess-head-belief"  # relations, 40 epochs, guess, head_input=belief
 ABLATION = HERE / "runs-belief-weight-8"  # the same runs with --belief-weight 8 (seed 0 only)
 FIXED_DATA = HERE / "runs-fixed-data"  # BC on one run's final dataset, per belief targets and seed
 TASKS = ("memory-s13-random", "memory-s17-random")
@@ -56,6 +58,7 @@ def a2d_rows(runs: Path = RUNS) -> list[dict]:
                 "entries": config["policy_overrides"].get("belief_entries", "varying"),
                 "epochs": config["epochs"],
                 "handover": config.get("unseen_handover", "learned"),  # runs before the field: learned
+                "head": config["policy_overrides"].get("head_input", "features"),
                 "target": config["target"],
                 "seed": config["seed"],
                 "rounds": len(rounds),
@@ -129,7 +132,8 @@ def table(a2d: list[dict], ppo: list[dict]) -> str:
             f"| {row['task']} | A2D + BC ({row['policy']}, belief weight {row['belief_weight']:g}, "
             f"{row['entries']}, {row['epochs']} epochs a round"
             f"{', expert unseen handover ' + row['handover'] if row['handover'] != 'learned' else ''}"
-            f"{', every round' if row['target'] > 1 else ''}), "
+            f"{', every round' if row['target'] > 1 else ''}"
+            f"{', action head reads the belief' if row['head'] == 'belief' else ''}), "
             f"{row['rounds']} rounds | {row['seed']} | {success(row['result'])} | "
             f"{row['curve'][-1][1]:.1%} (loop's 200) | {row['env_steps']:,} | {row['wall_s']:.0f} |"
         )
@@ -158,10 +162,14 @@ def fixed_data_table() -> str:
     ]
     for path in sorted(FIXED_DATA.glob("*/eval-test.json")):
         result = read_json(path)
-        train = read_json(path.parent / "train_config.json")["train"]
+        run = read_json(path.parent / "train_config.json")
+        train, data_hash = run["train"], run["dataset"]["data_hash"].removeprefix("sha256:")[:8]
+        reads_belief = train["policy_overrides"].get("head_input") == "belief"
         lines.append(
-            f"| {result['task']} | {result['layouts']['training_data']} "
-            f"| {train['policy_overrides']['belief_entries']} | {train['epochs']} | {train['seed']} "
+            f"| {result['task']} | {result['layouts']['training_data']} (data {data_hash}…) "
+            f"| {train['policy_overrides']['belief_entries']}"
+            f"{', action head reads the belief' if reads_belief else ''}"
+            f" | {train['epochs']} | {train['seed']} "
             f"| {success(result)} "
             f"| {result['saw_cue_rate']:.1%} |"
         )
@@ -183,7 +191,10 @@ def smoothed(records: list[dict], episodes: int = 200) -> list[tuple[int, float]
 
 def plot(a2d: list[dict], ppo: list[dict]) -> None:
     """One panel per task (columns) and belief targets and expert (rows), PPO in every panel."""
-    entries = sorted({(r["entries"], r["handover"]) for r in a2d}, key=lambda e: (e[0], e[1] != "learned"))
+    entries = sorted(
+        {(r["entries"], r["handover"], r["head"]) for r in a2d},
+        key=lambda e: (e[0], e[1] != "learned", e[2] != "features"),
+    )
     fig, axes = plt.subplots(
         len(entries), len(TASKS), figsize=(11, 4 * len(entries)), sharey=True, squeeze=False
     )
@@ -192,7 +203,8 @@ def plot(a2d: list[dict], ppo: list[dict]) -> None:
             for row in (
                 r
                 for r in a2d
-                if (r["task"], (r["entries"], r["handover"]), r["belief_weight"]) == (task, targets, 2)
+                if (r["task"], (r["entries"], r["handover"], r["head"]), r["belief_weight"])
+                == (task, targets, 2)
             ):
                 steps, rates = zip(*row["curve"], strict=True)
                 style = "--" if row["epochs"] != 20 else "-"
@@ -214,7 +226,8 @@ def plot(a2d: list[dict], ppo: list[dict]) -> None:
                     )
             ax.axhline(0.95, color="grey", lw=0.8, ls="--")
             ax.set_xscale("log")
-            ax.set_title(f"{task}: belief targets {targets[0]}, unseen handover {targets[1]}", fontsize=9)
+            head = ", head reads belief" if targets[2] == "belief" else ""
+            ax.set_title(f"{task}: targets {targets[0]}, unseen handover {targets[1]}{head}", fontsize=9)
             ax.set_xlabel("env steps")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7)
@@ -225,7 +238,7 @@ def plot(a2d: list[dict], ppo: list[dict]) -> None:
 
 def main() -> None:
     a2d, ppo = a2d_rows(), ppo_rows()
-    for extra in (RELATIONS, RELATIONS_40, GUESS, RELATIONS_40_GUESS, EVERY_ROUND, ABLATION):
+    for extra in (RELATIONS, RELATIONS_40, GUESS, RELATIONS_40_GUESS, EVERY_ROUND, HEAD_BELIEF, ABLATION):
         if extra.is_dir():
             a2d += a2d_rows(extra)
     text = table(a2d, ppo)
