@@ -105,18 +105,27 @@ def load_training_data(ref: str, store: LocalStore | None = None, device: str = 
     return TrainingData(manifest, folder, parsed.name if parsed.hub else None, features, tensors)
 
 
+def _run_overrides(config: TrainConfig) -> dict:
+    """The policy config fields a run sets: pushing off, its ``policy_overrides``, its learning rate and
+    its belief weight."""
+    # Runs save locally; pushing is a separate, explicit step (and LeRobot refuses push_to_hub without a
+    # repo_id when the saved config is fine-tuned with lerobot-train --policy.path).
+    overrides = {"push_to_hub": False, **config.policy_overrides}
+    if config.lr is not None:
+        overrides["optimizer_lr"] = config.lr
+    overrides["belief_weight"] = config.resolved_belief_weight
+    return overrides
+
+
 def check_policy_options(config: TrainConfig) -> None:
-    """The run's policy fields (``policy_overrides``, ``lr``), checked before any data is read or made.
+    """The run's policy fields (``policy_overrides``, ``lr``, the belief weight), checked before any data
+    is read or made.
 
     Raises:
         BadInputError: An unknown policy field or a value its config refuses.
     """
-    overrides = {"push_to_hub": False, "device": config.device, **config.policy_overrides}
-    if config.lr is not None:
-        overrides["optimizer_lr"] = config.lr
-    overrides["belief_weight"] = config.resolved_belief_weight
     try:
-        make_policy_config(config.policy_type, **overrides)
+        make_policy_config(config.policy_type, **{"device": config.device, **_run_overrides(config)})
     except (TypeError, ValueError) as err:
         raise BadInputError(f"bad policy option for {config.policy_type}: {err}") from err
 
@@ -135,12 +144,7 @@ def build_policy_config(config: TrainConfig, data: TrainingData) -> PomdpConfig:
     features = dataset_to_policy_features(data.features)
     outputs = {key: ft for key, ft in features.items() if ft.type is FeatureType.ACTION}
     inputs = {key: ft for key, ft in features.items() if key not in outputs}
-    # Runs save locally; pushing is a separate, explicit step (and LeRobot refuses push_to_hub without a
-    # repo_id when the saved config is fine-tuned with lerobot-train --policy.path).
-    overrides = {"push_to_hub": False, **config.policy_overrides}
-    if config.lr is not None:
-        overrides["optimizer_lr"] = config.lr
-    overrides["belief_weight"] = config.resolved_belief_weight
+    overrides = _run_overrides(config)
     if overrides["belief_weight"] and overrides.get("belief_targets") is None:
         overrides["belief_targets"] = belief_targets(data, overrides.get("belief_entries", "varying"))
     try:
