@@ -175,7 +175,7 @@ class BeliefHead(nn.Module):
         self.names = [t.name for t in targets]
         self.n_targets = len(targets)
         self.n_classes = max(len(t.classes) for t in targets)
-        out = self.n_targets * self.n_classes
+        out = self.width(targets)
         if hidden_dim:
             self.net = nn.Sequential(nn.Linear(in_dim, hidden_dim), nn.ReLU(), nn.Linear(hidden_dim, out))
         else:
@@ -189,6 +189,11 @@ class BeliefHead(nn.Module):
         self.register_buffer("entries", torch.tensor([t.index for t in targets]), persistent=False)
         self.register_buffer("lookup", lookup, persistent=False)
         self.register_buffer("invalid", invalid, persistent=False)
+
+    @staticmethod
+    def width(targets: list[BeliefTarget]) -> int:
+        """``K * C``: how many logits (and, flattened, probabilities) a head of ``targets`` gives."""
+        return len(targets) * max(len(t.classes) for t in targets)
 
     def forward(self, features: Tensor) -> Tensor:
         """Logits of every target's classes: (..., F) -> (..., K, C), impossible classes at -inf."""

@@ -72,8 +72,7 @@ class PomdpPolicy(PreTrainedPolicy):
         if config.head_input == "belief":
             if not config.belief_targets:
                 raise ValueError("head_input='belief' needs belief_targets (found from the training data)")
-            n_classes = max(len(t.classes) for t in config.belief_targets)
-            head_dim = (self.view_dim or feature_dim) + len(config.belief_targets) * n_classes
+            head_dim = (self.view_dim or feature_dim) + BeliefHead.width(config.belief_targets)
         self.head = MLPHead(head_dim, config.head_hidden_dim, NUM_ACTIONS)
         self.belief: BeliefHead | None = None
         if config.belief_targets:
