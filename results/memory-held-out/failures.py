@@ -51,20 +51,27 @@ def groups(task: str, records: list[dict]) -> dict[tuple, list[int]]:
     return by
 
 
-def layout_splits(task: str, seeds: int = 20_000) -> dict[tuple, str]:
-    """The split of every layout, keyed (hallway end, start column, cue, upper choice object); each layout
-    reached by seeded resets, checked against the enumerated count."""
+def layouts(task: str, seeds: int = 20_000) -> dict[tuple, tuple[int, str]]:
+    """Every layout of the task from the default start, keyed (hallway end, start column, cue, upper choice
+    object): its first reset seed and its layout id; reached by seeded resets, checked against the
+    enumerated layouts."""
     env = make_env(task, "default")
-    splits: dict[tuple, str] = {}
+    found: dict[tuple, tuple[int, str]] = {}
     seen: set[str] = set()
     for seed in range(seeds):
         env.reset(seed=seed)
         base = env.unwrapped
         layout = layout_id(initial_state(base))
         seen.add(layout)
-        splits[(*group(base), upper_object(base))] = layout_split(layout)
+        found.setdefault((*group(base), upper_object(base)), (seed, layout))
     assert seen == task_layouts(task, "default"), "the seeds did not reach every layout"
-    return splits
+    assert len(found) == len(seen), "two layouts have the same (end, start, cue, upper)"
+    return found
+
+
+def layout_splits(task: str, seeds: int = 20_000) -> dict[tuple, str]:
+    """The split of every layout, keyed as :func:`layouts`."""
+    return {key: layout_split(layout) for key, (_, layout) in layouts(task, seeds).items()}
 
 
 def groups_without_train_layouts(splits: dict[tuple, str]) -> list[tuple]:

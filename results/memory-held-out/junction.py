@@ -14,12 +14,12 @@ import json
 from pathlib import Path
 
 import torch
-from failures import group, layout_splits, upper_object  # this folder's script
+from failures import group, layouts  # this folder's scripts
+from learner import observe
 
 from collect.envs import make_env
-from policies.common.batch import parse_step
 from policies.loading import load_policy
-from pomdp_datasets.schema import DIRECTION, GRID
+from pomdp_datasets.layouts import layout_split
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
@@ -38,11 +38,7 @@ def episode(policy, env, seed: int) -> tuple[bool, float | None]:
     belief, done = None, False
     with torch.no_grad():
         while not done:
-            batch = {
-                GRID: torch.as_tensor(obs["image"])[None].long(),
-                DIRECTION: torch.tensor([obs["direction"]]),
-            }
-            features = policy.step_features(*parse_step(batch))
+            features = observe(policy, obs)
             if belief is None and env.unwrapped.agent_pos[0] == junction:
                 belief = float(policy.belief_logits(features)[0, target].softmax(-1)[match])
             action = int(policy.action_logits(features)[0].argmax())
@@ -51,19 +47,20 @@ def episode(policy, env, seed: int) -> tuple[bool, float | None]:
     return reward > 0, belief
 
 
-def learner_lines(policy_path: Path, splits: dict[tuple, str], seeds: dict[tuple, int]) -> list[str]:
+def learner_lines(policy_path: Path, found: dict[tuple, tuple[int, str]]) -> list[str]:
     policy = load_policy(policy_path).eval()
     env = make_env(TASK, "default")
     counts = {split: [0, 0, 0, 0] for split in ("train", "test")}  # layouts, solved, belief right, both
     failed = []
-    for layout, seed in sorted(seeds.items()):
+    for layout, (seed, digest) in sorted(found.items()):
         solved, belief = episode(policy, env, seed)
         up = layout[2] == layout[3]
         right = belief is not None and (belief > 0.5) == up
-        count = counts[splits[layout]]
+        split = layout_split(digest)
+        count = counts[split]
         for i, add in enumerate((1, solved, right, right and not solved)):
             count[i] += add
-        if splits[layout] == "test" and not solved:
+        if split == "test" and not solved:
             at = "never in the junction's column" if belief is None else f"P(match) {belief:.2f} there"
             turn = "up" if up else "down"
             failed.append(
@@ -79,19 +76,13 @@ def learner_lines(policy_path: Path, splits: dict[tuple, str], seeds: dict[tuple
 
 
 def main() -> None:
-    splits = layout_splits(TASK)
-    env = make_env(TASK, "default")
-    seeds: dict[tuple, int] = {}
-    for seed in range(20_000):
-        env.reset(seed=seed)
-        seeds.setdefault((*group(env.unwrapped), upper_object(env.unwrapped)), seed)
-    assert set(seeds) == set(splits)
+    found = layouts(TASK)
     lines = []
     for runs in RUNS:
         for folder in sorted((HERE / runs).glob(f"{TASK}-lstm-s*")):
             last = (folder / "rounds.jsonl").read_text().splitlines()[-1]
             policy = ROOT / json.loads(last)["policy"]
-            lines += learner_lines(policy, splits, seeds)
+            lines += learner_lines(policy, found)
     (HERE / "junction.txt").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

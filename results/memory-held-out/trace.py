@@ -13,13 +13,12 @@ import sys
 from pathlib import Path
 
 import torch
-from failures import group, upper_object  # this folder's script (run as a script, its folder is on the path)
+from failures import group, upper_object  # this folder's scripts (run as a script, its folder is on the path)
+from learner import observe
 from minigrid.core.constants import OBJECT_TO_IDX
 
 from collect.envs import make_env
-from policies.common.batch import parse_step
 from policies.loading import load_policy
-from pomdp_datasets.schema import DIRECTION, GRID
 
 HERE = Path(__file__).resolve().parent
 ACTIONS = ("left", "right", "forward")
@@ -47,11 +46,7 @@ def trace(policy, task: str, end: int, start: int, cue: str, upper: str) -> list
     done, t = False, 0
     with torch.no_grad():
         while not done:
-            batch = {
-                GRID: torch.as_tensor(obs["image"])[None].long(),
-                DIRECTION: torch.tensor([obs["direction"]]),
-            }
-            features = policy.step_features(*parse_step(batch))
+            features = observe(policy, obs)
             actions = policy.action_logits(features)[0].softmax(-1)
             p_key = policy.belief_logits(features)[0, cue_target].softmax(-1)[key_class]
             action = int(actions.argmax())
