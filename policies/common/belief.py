@@ -5,7 +5,8 @@ The belief head reads what the encoder holds at a step (the LSTM state, the tran
 the frame-stack or single-state embedding) and predicts, per *target*, the value of one entry of that
 state: the full-grid cells whose object, color or state varies within the training data, and the agent's
 pose and carried object where they vary; and, with ``belief_entries="relations"``, whether two objects of
-the grid are of the same type (Memory's turn is whether the cue matches the upper choice object).
+the grid are of the same type (Memory's turn is whether the cue matches the upper choice object), and
+with ``"types"`` also each object's type.
 Its cross-entropy, weighted by ``belief_weight``, is added to behaviour cloning's, so the encoder is pushed
 to keep what the task hides (Memory's cue) before the action head has learned to use it (belief
 regularization; Gangwani et al.). Actions never read the full state. By default they do not read the head
@@ -24,7 +25,7 @@ from torch import Tensor, nn
 from pomdp_datasets.env_state import StateLayout, varying_entries
 from pomdp_datasets.schema import GRID_CHANNELS
 
-BELIEF_ENTRIES = ("varying", "objects", "relations")
+BELIEF_ENTRIES = ("varying", "objects", "relations", "types")
 MAX_STRUCTURE = OBJECT_TO_IDX["floor"]  # unseen, empty, wall, floor: what the objects choice leaves out
 IGNORE = -100  # a value the head has no class for (unseen when the targets were found): not counted
 MAX_VALUE = 256  # entries are uint8
@@ -67,8 +68,8 @@ def check_belief_entries(entries: str) -> None:
 def find_belief_targets(states: np.ndarray, entries: str = "varying") -> list[BeliefTarget]:
     """The belief targets of a dataset: every full-state entry whose value varies over its frames
     (``entries="varying"``); only those of the cells that hold an object (not unseen, empty, wall or
-    floor) in every frame, and the agent's (``"objects"``); or those and the :func:`relations` that vary
-    (``"relations"``).
+    floor) in every frame, and the agent's (``"objects"``); those and the :func:`relations` that vary
+    (``"relations"``); or those and the :func:`object_types` that vary (``"types"``).
 
     ``objects`` is for layouts whose structure varies. On random-length Memory (S13Random) the hallway's
     walls and the cells the choice objects move between make 164 of 167 varying entries, so the mean
@@ -81,27 +82,58 @@ def find_belief_targets(states: np.ndarray, entries: str = "varying") -> list[Be
     the turn at the junction itself, the XOR of the cue and the choice objects' order, asked for in every
     frame of every layout alike (results/memory-held-out/).
 
+    ``types`` adds each object's type, so the upper choice object's type is asked for wherever the hallway
+    ends. Where the hallway is short the learner sees the choice objects before the cue, and the turn
+    (a relation) cannot be known until the cue is seen; what the learner has to keep until then is the
+    order, which only ``types`` asks for (results/memory-held-out/).
+
     Args:
         states: (N, S) uint8 full states of the training frames.
-        entries: ``varying``, ``objects`` or ``relations`` (:data:`BELIEF_ENTRIES`).
+        entries: ``varying``, ``objects``, ``relations`` or ``types`` (:data:`BELIEF_ENTRIES`).
 
     Returns:
-        One target per chosen entry, in index order (empty when nothing varies); a relation's index counts
-        on from the state's last entry (:func:`with_relations`).
+        One target per chosen entry, in index order (empty when nothing varies); a relation's or an
+        object type's index counts on from the state's last entry (:func:`with_relations`).
 
     Raises:
-        ValueError: An unknown ``entries``, or ``relations`` for states that are not a square grid's.
+        ValueError: An unknown ``entries``, or ``relations``/``types`` for states that are not a square
+            grid's.
     """
     check_belief_entries(entries)
     layout = StateLayout.from_size(states.shape[1])
-    if entries == "relations":
-        states = (
-            with_relations(torch.from_numpy(np.ascontiguousarray(states)).long()).numpy().astype(np.uint8)
-        )
+    if entries in ("relations", "types"):
+        extended = with_relations(torch.from_numpy(np.ascontiguousarray(states)).long(), entries == "types")
+        states = extended.numpy().astype(np.uint8)
     varying = varying_entries(states)
     if entries != "varying":
         varying = [(i, values) for i, values in varying if _holds_an_object(states, layout, i)]
     return [BeliefTarget(i, entry_name(layout, i), values) for i, values in varying]
+
+
+def _ranked_objects(state: Tensor) -> Tensor:
+    """Each full state's objects' types, counted column by column: (..., S) int -> (..., MAX_OBJECTS) long,
+    -1 past the grid's last object."""
+    layout = StateLayout.from_size(state.shape[-1])
+    if layout.side is None:
+        raise ValueError(
+            f"belief_entries=relations or types needs a square grid's full state, not one of {layout.size}"
+        )
+    kind = state[..., : layout.grid_entries : GRID_CHANNELS].long()  # (..., cells): each cell's object
+    is_object = kind > MAX_STRUCTURE
+    rank = torch.where(is_object, is_object.cumsum(-1) - 1, MAX_OBJECTS).clamp(max=MAX_OBJECTS)
+    ranked = torch.full((*rank.shape[:-1], MAX_OBJECTS + 1), -1, dtype=torch.long, device=state.device)
+    return ranked.scatter(-1, rank, kind)[..., :MAX_OBJECTS]  # rank MAX_OBJECTS collects the rest
+
+
+def object_types(state: Tensor) -> Tensor:
+    """The type of each full state's objects: (..., S) int -> (..., MAX_OBJECTS) long.
+
+    The objects are those of :func:`relations`, in its order; :data:`ABSENT` where the grid has no such
+    object. On random-length Memory object 1 is the upper choice object, which a learner that sees the
+    choice objects before the cue has to keep until it has seen the cue.
+    """
+    ranked = _ranked_objects(state)
+    return ranked.masked_fill(ranked < 0, ABSENT)
 
 
 def relations(state: Tensor) -> Tensor:
@@ -115,24 +147,17 @@ def relations(state: Tensor) -> Tensor:
     Raises:
         ValueError: For states that are not a square grid's (:class:`StateLayout`).
     """
-    layout = StateLayout.from_size(state.shape[-1])
-    if layout.side is None:
-        raise ValueError(
-            f"belief_entries=relations needs a square grid's full state, not one of {layout.size}"
-        )
-    kind = state[..., : layout.grid_entries : GRID_CHANNELS].long()  # (..., cells): each cell's object
-    is_object = kind > MAX_STRUCTURE
-    rank = torch.where(is_object, is_object.cumsum(-1) - 1, MAX_OBJECTS).clamp(max=MAX_OBJECTS)
-    ranked = torch.full((*rank.shape[:-1], MAX_OBJECTS + 1), -1, dtype=torch.long, device=state.device)
-    ranked = ranked.scatter(-1, rank, kind)[..., :MAX_OBJECTS]  # rank MAX_OBJECTS collects the rest
+    ranked = _ranked_objects(state)
     first, second = (torch.tensor(side, device=state.device) for side in zip(*PAIRS, strict=True))
     same = (ranked[..., first] == ranked[..., second]).long()
     return same.masked_fill(ranked[..., second] < 0, ABSENT)
 
 
-def with_relations(state: Tensor) -> Tensor:
-    """The full state with its :func:`relations` after its last entry: (..., S) -> (..., S + 28)."""
-    return torch.cat([state.long(), relations(state)], -1)
+def with_relations(state: Tensor, types: bool = False) -> Tensor:
+    """The full state with its :func:`relations` after its last entry: (..., S) -> (..., S + 28), and
+    with ``types`` its :func:`object_types` after those: (..., S + 36)."""
+    extra = [relations(state), object_types(state)] if types else [relations(state)]
+    return torch.cat([state.long(), *extra], -1)
 
 
 def entry_name(layout: StateLayout, index: int) -> str:
@@ -140,11 +165,15 @@ def entry_name(layout: StateLayout, index: int) -> str:
     (``same_type[0,1]``)."""
     if index < layout.size:
         return layout.name(index)
-    if not 0 <= index - layout.size < len(PAIRS):
+    extra = index - layout.size
+    if not 0 <= extra < len(PAIRS) + MAX_OBJECTS:
         raise ValueError(
-            f"entry {index} is outside a full state of {layout.size} and its {len(PAIRS)} relations"
+            f"entry {index} is outside a full state of {layout.size}, its {len(PAIRS)} relations and "
+            f"{MAX_OBJECTS} object types"
         )
-    return "same_type[{},{}]".format(*PAIRS[index - layout.size])
+    if extra >= len(PAIRS):
+        return f"object[{extra - len(PAIRS)}].type"
+    return "same_type[{},{}]".format(*PAIRS[extra])
 
 
 def _holds_an_object(states: np.ndarray, layout: StateLayout, index: int) -> bool:
@@ -171,7 +200,8 @@ class BeliefHead(nn.Module):
         if not targets:
             raise ValueError("a belief head needs at least one target")
         check_belief_entries(entries)
-        self.relations = entries == "relations"
+        self.relations = entries in ("relations", "types")
+        self.types = entries == "types"
         self.names = [t.name for t in targets]
         self.n_targets = len(targets)
         self.n_classes = max(len(t.classes) for t in targets)
@@ -203,7 +233,7 @@ class BeliefHead(nn.Module):
     def classes_of(self, state: Tensor) -> Tensor:
         """The class index of every target in full states: (..., S) int -> (..., K), IGNORE where unknown."""
         if self.relations:
-            state = with_relations(state)
+            state = with_relations(state, self.types)
         values = state.index_select(-1, self.entries).clamp(0, MAX_VALUE - 1)  # (..., K)
         rows = torch.arange(self.n_targets, device=state.device)
         return self.lookup[rows, values]

@@ -52,8 +52,9 @@ class PomdpConfig(PreTrainedConfig):
     belief_targets: list[BeliefTarget] | None = None
     belief_hidden_dim: int = 0
     # Which entries the targets are found among: ``varying`` (all that vary), ``objects`` (those of the
-    # cells that always hold an object, and the agent's: for layouts whose walls vary) or ``relations``
-    # (those, and which objects are of the same type: for objects that move with the layout; belief.py).
+    # cells that always hold an object, and the agent's: for layouts whose walls vary), ``relations``
+    # (those, and which objects are of the same type: for objects that move with the layout) or ``types``
+    # (those, and each object's type; belief.py).
     belief_entries: str = "varying"
 
     # Processors. LeRobot's field, kept so lerobot-train can override its processors; the grid and the

@@ -15,6 +15,7 @@ from policies.common.belief import (
     BeliefTarget,
     entry_name,
     find_belief_targets,
+    object_types,
     relations,
     with_relations,
 )
@@ -81,7 +82,7 @@ def test_objects_leaves_out_the_varying_walls_of_a_random_length_hallway(random_
     assert all(states[:, t.index - t.index % 3].min() > 3 for t in kept)
     assert {t.name for t in objects if not t.name.startswith("cell")} == {"agent.x", "agent.direction"}
     with pytest.raises(
-        ValueError, match="belief_entries must be one of varying, objects, relations, got 'all'"
+        ValueError, match="belief_entries must be one of varying, objects, relations, types, got 'all'"
     ):
         find_belief_targets(states, "all")
 
@@ -104,16 +105,26 @@ def test_relations_pair_the_objects_column_by_column():
     assert both[:, :2].tolist() == [[0, 0], [1, 0]]
     extended = with_relations(state)
     assert torch.equal(extended[:198], state) and torch.equal(extended[198:], relations(state))
+    assert object_types(state).tolist() == [6, 4, 5] + [ABSENT] * (MAX_OBJECTS - 3)
+    assert object_types(ball_door)[1] == 6
+    typed = with_relations(state, types=True)
+    assert torch.equal(typed[: 198 + len(PAIRS)], extended) and torch.equal(
+        typed[-MAX_OBJECTS:], object_types(state)
+    )
     layout = StateLayout.from_size(198)
-    assert [entry_name(layout, i) for i in (45, 192, 198, 199, 198 + len(PAIRS) - 1)] == [
+    named = (45, 192, 198, 199, 198 + len(PAIRS) - 1, 198 + len(PAIRS), 198 + len(PAIRS) + MAX_OBJECTS - 1)
+    assert [entry_name(layout, i) for i in named] == [
         "cell(1,7).object",
         "agent.x",
         "same_type[0,1]",
         "same_type[0,2]",
         f"same_type[{MAX_OBJECTS - 2},{MAX_OBJECTS - 1}]",
+        "object[0].type",
+        f"object[{MAX_OBJECTS - 1}].type",
     ]
-    with pytest.raises(ValueError, match="entry 226 is outside a full state of 198 and its 28 relations"):
-        entry_name(layout, 198 + len(PAIRS))
+    message = "entry 234 is outside a full state of 198, its 28 relations and 8 object types"
+    with pytest.raises(ValueError, match=message):
+        entry_name(layout, 198 + len(PAIRS) + MAX_OBJECTS)
     # Objects past MAX_OBJECTS are left out: x = 0 holds keys in every row, then the ball and the door.
     crowded = state.clone()
     crowded[0 : 3 * side : 3] = 5
@@ -140,6 +151,23 @@ def test_relations_ask_for_the_turn_wherever_the_hallway_ends(random_length_stat
     assert (classes[:, -2].numpy() == (cue == upper)).all()  # the cue matches the upper object
     assert (classes[:, -1].numpy() == (cue != upper)).all()
     assert {(int(c), int(u)) for c, u in zip(cue, upper, strict=True)} == {(5, 5), (5, 6), (6, 5), (6, 6)}
+
+
+def test_types_ask_for_the_choice_objects_wherever_the_hallway_ends(random_length_states):
+    states = random_length_states
+    targets = find_belief_targets(states, "types")
+    assert targets[:-3] == find_belief_targets(states, "relations")  # then the objects' types
+    assert [t.name for t in targets[-3:]] == ["object[0].type", "object[1].type", "object[2].type"]
+    h = 13  # object 1 is the upper choice object at (hallway end + 1, 4), object 2 the lower at (.., 8)
+    upper_x = [np.flatnonzero(s[4 * 3 : h * h * 3 : h * 3] > 3)[0] for s in states]
+    upper = states[np.arange(len(states)), [(x * h + 4) * 3 for x in upper_x]]
+    lower = states[np.arange(len(states)), [(x * h + 8) * 3 for x in upper_x]]
+    head = BeliefHead(4, targets, entries="types")
+    assert head.relations and head.types
+    classes = head.classes_of(torch.from_numpy(states).long())
+    assert (classes >= 0).all() and all(t.classes == [5, 6] for t in targets[-3:])  # a key or a ball
+    assert (classes[:, -2].numpy() == upper - 5).all() and (classes[:, -1].numpy() == lower - 5).all()
+    assert (upper != lower).all()
 
 
 def test_relations_on_fixed_layouts_add_the_match_to_the_objects_targets(memory_states):
@@ -196,7 +224,7 @@ def test_belief_needs_the_full_state_in_the_batch(make_policy):
 
 
 def test_unknown_belief_entries_are_refused_by_the_config_and_the_head(make_config):
-    message = "belief_entries must be one of varying, objects, relations, got 'cells'"
+    message = "belief_entries must be one of varying, objects, relations, types, got 'cells'"
     with pytest.raises(ValueError, match=message):
         make_config("pomdp_lstm", belief_weight=1.0, belief_entries="cells")
     with pytest.raises(ValueError, match=message):
@@ -209,14 +237,15 @@ def test_belief_weight_without_targets_or_dataset_is_refused(make_config):
         get_policy_class("pomdp_lstm")(config)
 
 
-def test_relations_belief_loss_trains_and_reloads(random_length_states, make_config, tmp_path):
-    targets = find_belief_targets(random_length_states, "relations")
+@pytest.mark.parametrize("entries", ["relations", "types"])
+def test_relations_belief_loss_trains_and_reloads(random_length_states, make_config, tmp_path, entries):
+    targets = find_belief_targets(random_length_states, entries)
     episodes = random_episodes(batch=3, steps=6)
     episodes[ENV_STATE] = torch.from_numpy(random_length_states[:18]).view(3, 6, -1)  # real 13x13 states
     config = make_config(
         "pomdp_lstm",
         belief_weight=1.0,
-        belief_entries="relations",
+        belief_entries=entries,
         belief_targets=[t.__dict__ for t in targets],
     )
     policy = get_policy_class("pomdp_lstm")(config)
@@ -224,7 +253,8 @@ def test_relations_belief_loss_trains_and_reloads(random_length_states, make_con
     assert set(info["belief_target_accuracy"]) == {t.name for t in targets}
     policy.save_pretrained(tmp_path)
     loaded = get_policy_class("pomdp_lstm").from_pretrained(tmp_path)
-    assert loaded.config.belief_entries == "relations" and loaded.belief.relations
+    assert loaded.config.belief_entries == entries and loaded.belief.relations
+    assert loaded.belief.types == (entries == "types")
     assert loaded.forward(episodes)[1]["belief_loss"] == pytest.approx(info["belief_loss"], rel=1e-6)
 
 
