@@ -6,7 +6,8 @@ the frame-stack or single-state embedding) and predicts, per *target*, the value
 state: the full-grid cells whose object, color or state varies within the training data, and the agent's
 pose and carried object where they vary; and, with ``belief_entries="relations"``, whether two objects of
 the grid are of the same type (Memory's turn is whether the cue matches the upper choice object), and
-with ``"types"`` also each object's type.
+with ``"types"``, instead, each object's type, so the action head (``head_input="belief"``) is left to
+combine them.
 Its cross-entropy, weighted by ``belief_weight``, is added to behaviour cloning's, so the encoder is pushed
 to keep what the task hides (Memory's cue) before the action head has learned to use it (belief
 regularization; Gangwani et al.). Actions never read the full state. By default they do not read the head
@@ -82,10 +83,11 @@ def find_belief_targets(states: np.ndarray, entries: str = "varying") -> list[Be
     the turn at the junction itself, the XOR of the cue and the choice objects' order, asked for in every
     frame of every layout alike (results/memory-held-out/).
 
-    ``types`` adds each object's type, so the upper choice object's type is asked for wherever the hallway
-    ends. Where the hallway is short the learner sees the choice objects before the cue, and the turn
-    (a relation) cannot be known until the cue is seen; what the learner has to keep until then is the
-    order, which only ``types`` asks for (results/memory-held-out/).
+    ``types`` asks for each object's type instead of the relations: on random-length Memory the cue's and
+    the upper choice object's, wherever the hallway ends. Where it is short the learner sees the choice
+    objects before the cue; what it has to keep until then is their order, which only ``types`` asks for,
+    and the turn is left to the action head. With ``belief_seen_only`` (:meth:`BeliefHead.known`) each
+    is asked for only once its cell has been in view (results/memory-held-out/).
 
     Args:
         states: (N, S) uint8 full states of the training frames.
@@ -107,12 +109,14 @@ def find_belief_targets(states: np.ndarray, entries: str = "varying") -> list[Be
     varying = varying_entries(states)
     if entries != "varying":
         varying = [(i, values) for i, values in varying if _holds_an_object(states, layout, i)]
+    if entries == "types":  # the objects' types instead of their relations (which keep their indices)
+        varying = [(i, values) for i, values in varying if not _is_relation(layout, i)]
     return [BeliefTarget(i, entry_name(layout, i), values) for i, values in varying]
 
 
-def _ranked_objects(state: Tensor) -> Tensor:
-    """Each full state's objects' types, counted column by column: (..., S) int -> (..., MAX_OBJECTS) long,
-    -1 past the grid's last object."""
+def _ranked_objects(state: Tensor) -> tuple[Tensor, Tensor]:
+    """Each full state's objects counted column by column: their types and their cells (``x * side + y``),
+    (..., S) int -> two (..., MAX_OBJECTS) long, -1 past the grid's last object."""
     layout = StateLayout.from_size(state.shape[-1])
     if layout.side is None:
         raise ValueError(
@@ -122,7 +126,11 @@ def _ranked_objects(state: Tensor) -> Tensor:
     is_object = kind > MAX_STRUCTURE
     rank = torch.where(is_object, is_object.cumsum(-1) - 1, MAX_OBJECTS).clamp(max=MAX_OBJECTS)
     ranked = torch.full((*rank.shape[:-1], MAX_OBJECTS + 1), -1, dtype=torch.long, device=state.device)
-    return ranked.scatter(-1, rank, kind)[..., :MAX_OBJECTS]  # rank MAX_OBJECTS collects the rest
+    cells = torch.arange(kind.shape[-1], device=state.device).expand_as(kind)
+    # Rank MAX_OBJECTS collects the rest.
+    return ranked.scatter(-1, rank, kind)[..., :MAX_OBJECTS], ranked.scatter(-1, rank, cells)[
+        ..., :MAX_OBJECTS
+    ]
 
 
 def object_types(state: Tensor) -> Tensor:
@@ -132,7 +140,7 @@ def object_types(state: Tensor) -> Tensor:
     object. On random-length Memory object 1 is the upper choice object, which a learner that sees the
     choice objects before the cue has to keep until it has seen the cue.
     """
-    ranked = _ranked_objects(state)
+    ranked, _ = _ranked_objects(state)
     return ranked.masked_fill(ranked < 0, ABSENT)
 
 
@@ -147,10 +155,16 @@ def relations(state: Tensor) -> Tensor:
     Raises:
         ValueError: For states that are not a square grid's (:class:`StateLayout`).
     """
-    ranked = _ranked_objects(state)
-    first, second = (torch.tensor(side, device=state.device) for side in zip(*PAIRS, strict=True))
+    ranked, _ = _ranked_objects(state)
+    first, second = _pair_sides(state.device)
     same = (ranked[..., first] == ranked[..., second]).long()
     return same.masked_fill(ranked[..., second] < 0, ABSENT)
+
+
+def _pair_sides(device: torch.device) -> tuple[Tensor, Tensor]:
+    """The first and the second object of every pair of :data:`PAIRS`: two (28,) long."""
+    first, second = (torch.tensor(side, device=device) for side in zip(*PAIRS, strict=True))
+    return first, second
 
 
 def with_relations(state: Tensor, types: bool = False) -> Tensor:
@@ -176,9 +190,13 @@ def entry_name(layout: StateLayout, index: int) -> str:
     return "same_type[{},{}]".format(*PAIRS[extra])
 
 
+def _is_relation(layout: StateLayout, index: int) -> bool:
+    return layout.size <= index < layout.size + len(PAIRS)
+
+
 def _holds_an_object(states: np.ndarray, layout: StateLayout, index: int) -> bool:
-    """Whether entry ``index`` is the agent's (or a relation), or of a cell that holds more than structure
-    in every frame."""
+    """Whether entry ``index`` is the agent's (or a relation or an object's type), or of a cell that holds
+    more than structure in every frame."""
     if index >= layout.grid_entries:
         return True
     cell = index - index % GRID_CHANNELS  # the cell's object channel
@@ -190,7 +208,8 @@ class BeliefHead(nn.Module):
 
     All targets share one output layer of ``K * C`` logits (``C`` the most classes of any target); the
     classes a target does not have are masked out, so one cross-entropy covers them all. With
-    ``entries="relations"`` the targets index the full state :func:`with_relations`.
+    ``entries="relations"`` (or ``"types"``) the targets index the full state :func:`with_relations` (with
+    the object types after the relations).
     """
 
     def __init__(
@@ -238,20 +257,46 @@ class BeliefHead(nn.Module):
         rows = torch.arange(self.n_targets, device=state.device)
         return self.lookup[rows, values]
 
-    def loss(self, features: Tensor, state: Tensor, mask: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    def known(self, state: Tensor, seen: Tensor) -> Tensor:
+        """Whether each target could be known from what its episode has shown: (..., S), (..., cells) bool
+        -> (..., K) bool.
+
+        A cell's entry is known once the cell has been in view, a relation once both its objects' cells
+        have, an object's type once its cell has; the agent's entries always are.
+        """
+        layout = StateLayout.from_size(state.shape[-1])
+        cells = seen.shape[-1]
+        on_grid = self.entries < layout.grid_entries
+        known = seen[..., (self.entries // GRID_CHANNELS).clamp(max=cells - 1)] | ~on_grid
+        if self.relations:
+            _, object_cells = _ranked_objects(state)
+            object_seen = seen.gather(-1, object_cells.clamp(min=0)) & (object_cells >= 0)  # (..., 8)
+            first, second = _pair_sides(state.device)
+            extra = torch.cat([object_seen[..., first] & object_seen[..., second], object_seen], -1)
+            offset = self.entries - layout.size
+            known = torch.where(offset >= 0, extra[..., offset.clamp(min=0)], known)
+        return known
+
+    def loss(
+        self, features: Tensor, state: Tensor, mask: Tensor, seen: Tensor | None = None
+    ) -> tuple[Tensor, Tensor, Tensor]:
         """Mean cross-entropy over targets and counted steps, and what the accuracies need.
 
         Args:
             features: (B, T, F) the steps' features.
             state: (B, T, S) long full states of the same steps.
             mask: (B, T) bool, the steps that count.
+            seen: (B, T, cells) bool, the full-grid cells each step's episode has shown so far
+                (:func:`policies.common.seen.seen_so_far`): a target counts only where it is
+                :meth:`known`. None: every target at every counted step.
 
         Returns:
             The loss (a scalar), and per target the correct predictions (K,) and counted steps (K,).
         """
         # Every step is decoded and the uncounted ones ignored: cheaper than gathering the counted ones.
         logits = self.forward(features)  # (B, T, K, C)
-        target = self.classes_of(state).masked_fill(~mask[..., None], IGNORE)  # (B, T, K)
+        counts = mask[..., None] if seen is None else mask[..., None] & self.known(state, seen)
+        target = self.classes_of(state).masked_fill(~counts, IGNORE)  # (B, T, K)
         counted = target != IGNORE
         ce = F.cross_entropy(logits.flatten(0, 2), target.flatten(), ignore_index=IGNORE, reduction="sum")
         loss = ce / counted.sum().clamp(min=1)

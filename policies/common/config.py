@@ -56,6 +56,10 @@ class PomdpConfig(PreTrainedConfig):
     # (those, and which objects are of the same type: for objects that move with the layout) or ``types``
     # (those, and each object's type; belief.py).
     belief_entries: str = "varying"
+    # Ask for an entry only from the step its cells have first been in the agent's view (the agent's own
+    # entries always): the belief is then a memory of what was seen, never a guess from the layouts the
+    # data holds. Needs whole episodes, so the sequence models only (policies/common/seen.py).
+    belief_seen_only: bool = False
 
     # Processors. LeRobot's field, kept so lerobot-train can override its processors; the grid and the
     # actions are categorical, so every feature type must stay IDENTITY.
@@ -93,6 +97,13 @@ class PomdpConfig(PreTrainedConfig):
         if not isinstance(hidden, int) or isinstance(hidden, bool) or hidden < 0:
             raise ValueError(f"belief_hidden_dim must be an integer >= 0 (0 = linear), got {hidden!r}")
         check_belief_entries(self.belief_entries)
+        if not isinstance(self.belief_seen_only, bool):
+            raise ValueError(f"belief_seen_only must be true or false, got {self.belief_seen_only!r}")
+        if self.belief_seen_only and not type(self).per_step_targets:
+            raise ValueError(
+                f"belief_seen_only needs whole episodes (what each step's episode has shown so far), which "
+                f"{self.type} is not trained on; use it with lstm or transformer"
+            )
         if self.head_input not in HEAD_INPUTS:
             raise ValueError(f"head_input must be one of {', '.join(HEAD_INPUTS)}, got {self.head_input!r}")
         if self.head_input == "belief" and not self.belief_active:

@@ -28,6 +28,7 @@ from .batch import StepBatch, gather_steps, parse_batch, parse_step
 from .belief import BeliefHead, find_belief_targets
 from .blocks import MLPHead
 from .config import PomdpConfig
+from .seen import seen_so_far
 
 
 class PomdpPolicy(PreTrainedPolicy):
@@ -181,7 +182,9 @@ class PomdpPolicy(PreTrainedPolicy):
             info = {"ce_loss": loss.item(), "accuracy": (correct / counted.clamp(min=1)).item()}
         extra = 0.0
         if belief:
-            belief_loss, hits, seen = self.belief.loss(self.memory(features), steps.target_state(), mask)
+            state = steps.target_state()
+            shown = seen_so_far(steps.grid, state) if self.config.belief_seen_only else None
+            belief_loss, hits, seen = self.belief.loss(self.memory(features), state, mask, shown)
             extra = self.config.belief_weight * belief_loss
             info.update(_belief_info(belief_loss, hits, seen, self.belief.names))
         if reduction == "none":

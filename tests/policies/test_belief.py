@@ -156,7 +156,7 @@ def test_relations_ask_for_the_turn_wherever_the_hallway_ends(random_length_stat
 def test_types_ask_for_the_choice_objects_wherever_the_hallway_ends(random_length_states):
     states = random_length_states
     targets = find_belief_targets(states, "types")
-    assert targets[:-3] == find_belief_targets(states, "relations")  # then the objects' types
+    assert targets[:-3] == find_belief_targets(states, "objects")  # then the objects' types, no relation
     assert [t.name for t in targets[-3:]] == ["object[0].type", "object[1].type", "object[2].type"]
     h = 13  # object 1 is the upper choice object at (hallway end + 1, 4), object 2 the lower at (.., 8)
     upper_x = [np.flatnonzero(s[4 * 3 : h * h * 3 : h * 3] > 3)[0] for s in states]
