@@ -1,31 +1,24 @@
 """Where the held-out failures are: ``python results/memory-held-out/failures.py``.
 
-For each run's ``eval-test.json`` in ``runs/`` (and ``runs-relations*/``, ``runs-guess/``,
-``runs-fixed-data/``), re-creates each episode's layout from its reset seed and groups the episodes by
-hallway end, start column and cue; prints the groups that have failures. Then, per task, the (end, start,
-cue) groups that have no train layout at all, and how many (end, start) contexts hold 4, 3, 2, 1 or 0
-train layouts of their 4 (each layout reached by seeded resets, checked against the enumerated count).
+For each run's ``eval-test.json`` in the A2D runs' folders (``runs.py``) and ``runs-fixed-data/``,
+re-creates each episode's layout from its reset seed and groups the episodes by hallway end, start column
+and cue; prints the groups that have failures. Then, per task, the (end, start, cue) groups that have no
+train layout at all, and how many (end, start) contexts hold 4, 3, 2, 1 or 0 train layouts of their 4
+(each layout reached by seeded resets, checked against the enumerated count).
 """
 
 import collections
 import json
 from pathlib import Path
 
+from runs import A2D_RUNS  # this folder's module (run as a script, its folder is on the path)
+
 from collect.envs import make_env
 from collect.envs.layouts import initial_state, task_layouts
 from pomdp_datasets.layouts import layout_id, layout_split
 
 HERE = Path(__file__).resolve().parent
-RUNS = (
-    "runs",
-    "runs-relations",
-    "runs-relations-e40",
-    "runs-guess",
-    "runs-relations-e40-guess",
-    "runs-relations-e40-guess-t1.01",
-    "runs-relations-e40-guess-head-belief",
-    "runs-fixed-data",
-)
+RUNS = (*A2D_RUNS, "runs-fixed-data")
 
 
 def group(base) -> tuple[int, int, str]:

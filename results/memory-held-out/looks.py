@@ -1,16 +1,17 @@
 """How often each round's expert never showed the cue: ``python results/memory-held-out/looks.py``.
 
-For every A2D run kept in the folders below whose store ``run_a2d.sh`` left under ``outputs/``, replays each
-round's version (its reset seeds and stored actions, :mod:`eval.replay`) and counts the episodes in which the
-cue was never in the agent's view, by hallway end. The go expert acts on the cue: such an episode shows a
-turn that no learner that has not seen the cue can imitate. Writes ``looks.txt`` beside this file.
+For every LSTM A2D run kept in the folders of ``runs.py`` whose store ``run_a2d.sh`` left under
+``outputs/``, replays each round's version (its reset seeds and stored actions, :mod:`eval.replay`) and
+counts the episodes in which the cue was never in the agent's view, by hallway end. The go expert acts on
+the cue: such an episode shows a turn that no learner that has not seen the cue can imitate. Writes ``looks.txt`` beside this file.
 """
 
 import collections
 import json
 from pathlib import Path
 
-from failures import group  # this folder's script (run as a script, its folder is on the path)
+from failures import group  # this folder's scripts (run as a script, its folder is on the path)
+from runs import A2D_RUNS
 
 from collect.envs import make_env
 from eval.cue_window import task_cue_cell
@@ -20,15 +21,6 @@ from pomdp_datasets.store import LocalStore
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
-# Kept records -> the outputs folder their stores are in (run_a2d.sh's KEEP and OUTROOT).
-RUNS = {
-    "runs-relations": "outputs/memory-held-out-relations",
-    "runs-relations-e40": "outputs/memory-held-out-relations-e40",
-    "runs-guess": "outputs/memory-held-out-guess",
-    "runs-relations-e40-guess": "outputs/memory-held-out-relations-e40-guess",
-    "runs-relations-e40-guess-t1.01": "outputs/memory-held-out-relations-e40-guess-t1.01",
-    "runs-relations-e40-guess-head-belief": "outputs/memory-held-out-relations-e40-guess-head-belief",
-}
 
 
 def unseen_by_end(store: LocalStore, ref: str) -> tuple[int, int, dict[int, int]]:
@@ -48,7 +40,7 @@ def unseen_by_end(store: LocalStore, ref: str) -> tuple[int, int, dict[int, int]
 
 def main() -> None:
     lines = []
-    for runs, outputs in RUNS.items():
+    for runs, outputs in A2D_RUNS.items():
         for folder in sorted((HERE / runs).glob("*-lstm-s*")):
             config = json.loads((folder / "config.json").read_text())
             store_path = ROOT / outputs / f"store-{config['env']}"

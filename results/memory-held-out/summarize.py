@@ -3,13 +3,11 @@
 Reads what ``run_a2d.sh``, ``run_ppo.sh`` and ``run_transfer.sh`` keep in ``runs/``: each A2D run's
 ``rounds.jsonl``, ``wall.json`` and ``eval-test.json`` (``pomdp eval --layouts test --json`` of its last
 learner), each PPO run's ``log-seed*.csv``, ``wall.json`` and ``eval-test-seed*.json``, and the transfer
-evaluations; the same A2D records with the ``relations`` belief targets from ``runs-relations/`` (and
-with 40 epochs a round from ``runs-relations-e40/``), with the expert's ``--unseen-handover guess`` from
-``runs-guess/`` and ``runs-relations-e40-guess[-t1.01]/`` (``-t1.01``: every round), with the action head
-that reads the belief (``head_input=belief``) from ``runs-relations-e40-guess-head-belief/``, and
-``run_fixed_data.sh``'s evaluations from ``runs-fixed-data/``. Writes ``table.md`` and ``curves.png``
-(success against env steps: the A2D loop's own evaluations per round and its last learner's test-layout
-success, PPO's training success and its test-layout success) beside this file.
+evaluations; the same A2D records from every other folder of ``runs.py`` (other belief targets, epochs,
+expert handovers, loop targets and action heads), and ``run_fixed_data.sh``'s evaluations from
+``runs-fixed-data/``. Writes ``table.md`` and ``curves.png`` (success against env steps: the A2D loop's
+own evaluations per round and its last learner's test-layout success, PPO's training success and its
+test-layout success) beside this file.
 """
 
 import csv
@@ -20,16 +18,10 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from runs import A2D_RUNS  # noqa: E402  (this folder's module: run as a script, its folder is on the path)
 
 HERE = Path(__file__).resolve().parent
 RUNS = HERE / "runs"
-RELATIONS = HERE / "runs-relations"  # the same runs with belief_entries=relations (LSTM)
-RELATIONS_40 = HERE / "runs-relations-e40"  # and with 40 epochs a round
-GUESS = HERE / "runs-guess"  # the main runs with the expert's --unseen-handover guess
-RELATIONS_40_GUESS = HERE / "runs-relations-e40-guess"  # relations, 40 epochs, guess
-EVERY_ROUND = HERE / "runs-relations-e40-guess-t1.01"  # the same, every round (--target 1.01)
-HEAD_BELIEF = HERE / "runs-relations-e40-guess-head-belief"  # relations, 40 epochs, guess, head_input=belief
-ABLATION = HERE / "runs-belief-weight-8"  # the same runs with --belief-weight 8 (seed 0 only)
 FIXED_DATA = HERE / "runs-fixed-data"  # BC on one run's final dataset, per belief targets and seed
 TASKS = ("memory-s13-random", "memory-s17-random")
 
@@ -59,6 +51,7 @@ def a2d_rows(runs: Path = RUNS) -> list[dict]:
                 "epochs": config["epochs"],
                 "handover": config.get("unseen_handover", "learned"),  # runs before the field: learned
                 "head": config["policy_overrides"].get("head_input", "features"),
+                "seen_only": config["policy_overrides"].get("belief_seen_only", False),
                 "target": config["target"],
                 "seed": config["seed"],
                 "rounds": len(rounds),
@@ -133,7 +126,8 @@ def table(a2d: list[dict], ppo: list[dict]) -> str:
             f"{row['entries']}, {row['epochs']} epochs a round"
             f"{', expert unseen handover ' + row['handover'] if row['handover'] != 'learned' else ''}"
             f"{', every round' if row['target'] > 1 else ''}"
-            f"{', action head reads the belief' if row['head'] == 'belief' else ''}), "
+            f"{', action head reads the belief' if row['head'] == 'belief' else ''}"
+            f"{', belief asked once seen' if row['seen_only'] else ''}), "
             f"{row['rounds']} rounds | {row['seed']} | {success(row['result'])} | "
             f"{row['curve'][-1][1]:.1%} (loop's 200) | {row['env_steps']:,} | {row['wall_s']:.0f} |"
         )
@@ -165,10 +159,12 @@ def fixed_data_table() -> str:
         run = read_json(path.parent / "train_config.json")
         train, data_hash = run["train"], run["dataset"]["data_hash"].removeprefix("sha256:")[:8]
         reads_belief = train["policy_overrides"].get("head_input") == "belief"
+        seen_only = train["policy_overrides"].get("belief_seen_only", False)
         lines.append(
             f"| {result['task']} | {result['layouts']['training_data']} (data {data_hash}…) "
             f"| {train['policy_overrides']['belief_entries']}"
             f"{', action head reads the belief' if reads_belief else ''}"
+            f"{', asked once seen' if seen_only else ''}"
             f" | {train['epochs']} | {train['seed']} "
             f"| {success(result)} "
             f"| {result['saw_cue_rate']:.1%} |"
@@ -192,8 +188,8 @@ def smoothed(records: list[dict], episodes: int = 200) -> list[tuple[int, float]
 def plot(a2d: list[dict], ppo: list[dict]) -> None:
     """One panel per task (columns) and belief targets and expert (rows), PPO in every panel."""
     entries = sorted(
-        {(r["entries"], r["handover"], r["head"]) for r in a2d},
-        key=lambda e: (e[0], e[1] != "learned", e[2] != "features"),
+        {(r["entries"], r["handover"], r["head"], r["seen_only"]) for r in a2d},
+        key=lambda e: (e[0], e[1] != "learned", e[2] != "features", e[3]),
     )
     fig, axes = plt.subplots(
         len(entries), len(TASKS), figsize=(11, 4 * len(entries)), sharey=True, squeeze=False
@@ -203,7 +199,7 @@ def plot(a2d: list[dict], ppo: list[dict]) -> None:
             for row in (
                 r
                 for r in a2d
-                if (r["task"], (r["entries"], r["handover"], r["head"]), r["belief_weight"])
+                if (r["task"], (r["entries"], r["handover"], r["head"], r["seen_only"]), r["belief_weight"])
                 == (task, targets, 2)
             ):
                 steps, rates = zip(*row["curve"], strict=True)
@@ -226,7 +222,9 @@ def plot(a2d: list[dict], ppo: list[dict]) -> None:
                     )
             ax.axhline(0.95, color="grey", lw=0.8, ls="--")
             ax.set_xscale("log")
-            head = ", head reads belief" if targets[2] == "belief" else ""
+            head = (", head reads belief" if targets[2] == "belief" else "") + (
+                ", once seen" if targets[3] else ""
+            )
             ax.set_title(f"{task}: targets {targets[0]}, unseen handover {targets[1]}{head}", fontsize=9)
             ax.set_xlabel("env steps")
             ax.grid(alpha=0.3)
@@ -237,10 +235,8 @@ def plot(a2d: list[dict], ppo: list[dict]) -> None:
 
 
 def main() -> None:
-    a2d, ppo = a2d_rows(), ppo_rows()
-    for extra in (RELATIONS, RELATIONS_40, GUESS, RELATIONS_40_GUESS, EVERY_ROUND, HEAD_BELIEF, ABLATION):
-        if extra.is_dir():
-            a2d += a2d_rows(extra)
+    a2d = [row for runs in A2D_RUNS if (HERE / runs).is_dir() for row in a2d_rows(HERE / runs)]
+    ppo = ppo_rows()
     text = table(a2d, ppo)
     if FIXED_DATA.is_dir():
         text += "\nBehaviour cloning on a fixed dataset (`run_fixed_data.sh`):\n\n" + fixed_data_table()
