@@ -126,6 +126,19 @@ def test_an_action_head_that_reads_the_belief_trains_and_needs_the_belief_loss(c
     assert not (tmp_path / "x").exists()
 
 
+def test_a_belief_asked_once_seen_trains_a_sequence_model_and_is_refused_for_windows(capsys, tmp_path, ref):
+    out = tmp_path / "seen-only"
+    argv = ["--dataset", ref, "--epochs", "1", "--eval-every", "0", "--quiet"]
+    seen_only = ("--policy-arg", "belief_seen_only=true", "--policy-arg", "belief_entries=types")
+    code, _, stderr = pomdp(capsys, "--policy", "lstm", *argv, *TINY_ARGS, *seen_only, "--out", str(out))
+    assert code == 0, stderr
+    config = json.loads((out / "final" / "config.json").read_text())
+    assert config["belief_seen_only"] is True and config["belief_entries"] == "types"
+    code, _, err = pomdp(capsys, "--policy", "framestack", *argv, *seen_only, "--out", str(tmp_path / "x"))
+    assert code == 2 and "belief_seen_only needs whole episodes" in one_line_error(err)
+    assert not (tmp_path / "x").exists()
+
+
 def test_default_out_folder(capsys, tmp_path, monkeypatch, ref):
     monkeypatch.chdir(tmp_path)
     code, stdout, stderr = pomdp(
