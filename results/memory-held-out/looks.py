@@ -3,7 +3,8 @@
 For every LSTM A2D run kept in the folders of ``runs.py`` whose store ``run_a2d.sh`` left under
 ``outputs/``, replays each round's version (its reset seeds and stored actions, :mod:`eval.replay`) and
 counts the episodes in which the cue was never in the agent's view, by hallway end. The go expert acts on
-the cue: such an episode shows a turn that no learner that has not seen the cue can imitate. Writes ``looks.txt`` beside this file.
+the cue: such an episode shows a turn that no learner that has not seen the cue can imitate. Writes
+``looks.txt`` beside this file.
 """
 
 import collections

@@ -150,9 +150,9 @@ def table(a2d: list[dict], ppo: list[dict]) -> str:
 def fixed_data_table() -> str:
     """BC on a fixed dataset: success on the test layouts per task, belief targets and training seed."""
     lines = [
-        "| task | dataset | belief targets | epochs | training seed "
+        "| task | dataset | learner | belief targets | epochs | training seed "
         "| success on 500 test-layout episodes [95% CI] | saw cue |",
-        "|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for path in sorted(FIXED_DATA.glob("*/eval-test.json")):
         result = read_json(path)
@@ -162,7 +162,7 @@ def fixed_data_table() -> str:
         seen_only = train["policy_overrides"].get("belief_seen_only", False)
         lines.append(
             f"| {result['task']} | {result['layouts']['training_data']} (data {data_hash}…) "
-            f"| {train['policy_overrides']['belief_entries']}"
+            f"| {train['policy']} | {train['policy_overrides']['belief_entries']}"
             f"{', action head reads the belief' if reads_belief else ''}"
             f"{', asked once seen' if seen_only else ''}"
             f" | {train['epochs']} | {train['seed']} "

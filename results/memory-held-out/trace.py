@@ -3,10 +3,12 @@
     python results/memory-held-out/trace.py POLICY TASK END START CUE UPPER
 
 runs the policy (greedy) from the first reset seed ``0, 1, 2, ...`` whose layout has that hallway end,
-start column, cue and upper choice object (``key`` or ``ball``), and prints per step the action, the
-belief head's probability that the cue is the key, and the action head's probabilities of turning left
-and right. With no arguments, writes ``trace.txt`` for the ``runs-guess`` S13Random seed-0 learner on
-the two test layouts of (end 5, start 5), which it fails, and the two train layouts beside them.
+start column, cue and upper choice object (``key`` or ``ball``), and prints per step the action, whether
+the cue is in the agent's view, the belief head's probability that the cue is the key, and the action
+head's probabilities of turning left and right. With no arguments, writes ``trace.txt`` for the
+``runs-guess`` S13Random seed-0 learner on the two test layouts of (end 5, start 5), which it fails, and
+the two train layouts beside them, then for the seed-0 learner of ``runs-types-e40-guess-head-belief-seen``
+(whose belief is asked for only once seen) on the same four.
 """
 
 import sys
@@ -22,7 +24,10 @@ from policies.loading import load_policy
 
 HERE = Path(__file__).resolve().parent
 ACTIONS = ("left", "right", "forward")
-DEFAULT_POLICY = "outputs/memory-held-out-guess/memory-s13-random-lstm-s0/round-2/policy/final"
+DEFAULT_POLICIES = (
+    "outputs/memory-held-out-guess/memory-s13-random-lstm-s0/round-2/policy/final",
+    "outputs/memory-held-out-types-e40-guess-head-belief-seen/memory-s13-random-lstm-s0/round-1/policy/final",
+)
 DEFAULT_CASES = ((5, 5, "ball", "key"), (5, 5, "key", "ball"), (5, 5, "ball", "ball"), (5, 5, "key", "key"))
 
 
@@ -43,6 +48,7 @@ def trace(policy, task: str, end: int, start: int, cue: str, upper: str) -> list
     policy.reset()
     right_turn = "up" if cue == upper else "down"
     lines = [f"{task} seed {seed}: end {end}, start {start}, cue {cue}, upper {upper} (right: {right_turn})"]
+    cue_cell = (1, env.unwrapped.height // 2 - 1)
     done, t = False, 0
     with torch.no_grad():
         while not done:
@@ -50,9 +56,10 @@ def trace(policy, task: str, end: int, start: int, cue: str, upper: str) -> list
             actions = policy.action_logits(features)[0].softmax(-1)
             p_key = policy.belief_logits(features)[0, cue_target].softmax(-1)[key_class]
             action = int(actions.argmax())
+            seen = "cue in view" if env.unwrapped.agent_sees(*cue_cell) else "           "
             lines.append(
-                f"  step {t}: {ACTIONS[action] if action < 3 else action:>7}  P(cue is key) {p_key:.2f}  "
-                f"P(left) {actions[0]:.2f} P(right) {actions[1]:.2f}"
+                f"  step {t}: {ACTIONS[action] if action < 3 else action:>7}  {seen}  "
+                f"P(cue is key) {p_key:.2f}  P(left) {actions[0]:.2f} P(right) {actions[1]:.2f}"
             )
             obs, reward, terminated, truncated, _ = env.step(action)
             done, t = terminated or truncated, t + 1
@@ -67,10 +74,12 @@ def main(argv: list[str]) -> None:
         policy = load_policy(policy_path).eval()
         print("\n".join(line for case in cases for line in trace(policy, task, *case)))
         return
-    policy = load_policy(HERE.parent.parent / DEFAULT_POLICY).eval()
-    lines = [f"policy {DEFAULT_POLICY}"]
-    for case in DEFAULT_CASES:
-        lines += trace(policy, "memory-s13-random", *case)
+    lines = []
+    for path in DEFAULT_POLICIES:
+        policy = load_policy(HERE.parent.parent / path).eval()
+        lines.append(f"policy {path}")
+        for case in DEFAULT_CASES:
+            lines += trace(policy, "memory-s13-random", *case)
     (HERE / "trace.txt").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
