@@ -125,12 +125,10 @@ def _ranked_objects(state: Tensor) -> tuple[Tensor, Tensor]:
     kind = state[..., : layout.grid_entries : GRID_CHANNELS].long()  # (..., cells): each cell's object
     is_object = kind > MAX_STRUCTURE
     rank = torch.where(is_object, is_object.cumsum(-1) - 1, MAX_OBJECTS).clamp(max=MAX_OBJECTS)
-    ranked = torch.full((*rank.shape[:-1], MAX_OBJECTS + 1), -1, dtype=torch.long, device=state.device)
+    empty = torch.full((*rank.shape[:-1], MAX_OBJECTS + 1), -1, dtype=torch.long, device=state.device)
     cells = torch.arange(kind.shape[-1], device=state.device).expand_as(kind)
-    # Rank MAX_OBJECTS collects the rest.
-    return ranked.scatter(-1, rank, kind)[..., :MAX_OBJECTS], ranked.scatter(-1, rank, cells)[
-        ..., :MAX_OBJECTS
-    ]
+    types, where = empty.scatter(-1, rank, kind), empty.scatter(-1, rank, cells)
+    return types[..., :MAX_OBJECTS], where[..., :MAX_OBJECTS]  # rank MAX_OBJECTS collects the rest
 
 
 def object_types(state: Tensor) -> Tensor:

@@ -54,7 +54,7 @@ class PomdpConfig(PreTrainedConfig):
     # Which entries the targets are found among: ``varying`` (all that vary), ``objects`` (those of the
     # cells that always hold an object, and the agent's: for layouts whose walls vary), ``relations``
     # (those, and which objects are of the same type: for objects that move with the layout) or ``types``
-    # (those, and each object's type; belief.py).
+    # (the objects' entries, and each object's type instead of the relations; belief.py).
     belief_entries: str = "varying"
     # Ask for an entry only from the step its cells have first been in the agent's view (the agent's own
     # entries always): the belief is then a memory of what was seen, never a guess from the layouts the
