@@ -42,7 +42,7 @@ def unseen_by_end(store: LocalStore, ref: str) -> tuple[int, int, dict[int, int]
 def main() -> None:
     lines = []
     for runs, outputs in A2D_RUNS.items():
-        for folder in sorted((HERE / runs).glob("*-lstm-s*")):
+        for folder in sorted(p for p in (HERE / runs).glob("*-lstm-s*") if (p / "rounds.jsonl").is_file()):
             config = json.loads((folder / "config.json").read_text())
             store_path = ROOT / outputs / f"store-{config['env']}"
             if not store_path.is_dir():

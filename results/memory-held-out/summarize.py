@@ -225,7 +225,7 @@ def plot(a2d: list[dict], ppo: list[dict]) -> None:
             head = (", head reads belief" if targets[2] == "belief" else "") + (
                 ", once seen" if targets[3] else ""
             )
-            ax.set_title(f"{task}: targets {targets[0]}, unseen handover {targets[1]}{head}", fontsize=9)
+            ax.set_title(f"{task}: targets {targets[0]}, handover {targets[1]}{head}", fontsize=8)
             ax.set_xlabel("env steps")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7)
