@@ -1,6 +1,6 @@
 """Which full-grid cells a step's view shows, and which its episode has shown so far.
 
-A step's view (``observation.image``, MiniGrid's egocentric ``agent_view_size`` square, the agent at the
+A step's view (``observation.grid``: MiniGrid's egocentric ``agent_view_size`` square, the agent at the
 middle of its last row, facing up) shows the cells MiniGrid found visible; the rest are encoded
 ``unseen``. With the agent's pose from the full state, each shown view cell is a cell of the full grid.
 The belief loss uses this to ask for an entry only once the agent could have seen it
@@ -33,8 +33,8 @@ def visible_cells(view: Tensor, state: Tensor) -> Tensor:
     forward_x, forward_y = DIRECTIONS.to(state.device)[pose[..., 2].clamp(0, 3)].unbind(-1)
     forward_x, forward_y = forward_x[..., None, None], forward_y[..., None, None]
     columns = torch.arange(size, device=state.device)
-    ahead = (size - 1 - columns)[None, :]  # view (i, j): j rows ahead of the agent's row counted back
-    right = (columns - size // 2)[:, None]  # i columns right of the agent's
+    ahead = (size - 1 - columns)[None, :]  # view cell (i, j) is size - 1 - j cells ahead of the agent
+    right = (columns - size // 2)[:, None]  # and i - size // 2 cells to its right
     cell_x = x + ahead * forward_x - right * forward_y  # the right of (dx, dy) is (-dy, dx)
     cell_y = y + ahead * forward_y + right * forward_x
     inside = (cell_x >= 0) & (cell_x < side) & (cell_y >= 0) & (cell_y < side)
