@@ -207,11 +207,18 @@ class BeliefHead(nn.Module):
     All targets share one output layer of ``K * C`` logits (``C`` the most classes of any target); the
     classes a target does not have are masked out, so one cross-entropy covers them all. With
     ``entries="relations"`` (or ``"types"``) the targets index the full state :func:`with_relations` (with
-    the object types after the relations).
+    the object types after the relations). With ``unseen_class`` every target has one more class, the
+    last (:attr:`unseen`): "not seen yet", which :meth:`loss` asks for where a target is not yet
+    :meth:`known`.
     """
 
     def __init__(
-        self, in_dim: int, targets: list[BeliefTarget], hidden_dim: int = 0, entries: str = "varying"
+        self,
+        in_dim: int,
+        targets: list[BeliefTarget],
+        hidden_dim: int = 0,
+        entries: str = "varying",
+        unseen_class: bool = False,
     ):
         super().__init__()
         if not targets:
@@ -221,8 +228,9 @@ class BeliefHead(nn.Module):
         self.types = entries == "types"
         self.names = [t.name for t in targets]
         self.n_targets = len(targets)
-        self.n_classes = max(len(t.classes) for t in targets)
-        out = self.width(targets)
+        out = self.width(targets, unseen_class)
+        self.n_classes = out // self.n_targets
+        self.unseen = self.n_classes - 1 if unseen_class else None  # the class "not seen yet"
         if hidden_dim:
             self.net = nn.Sequential(nn.Linear(in_dim, hidden_dim), nn.ReLU(), nn.Linear(hidden_dim, out))
         else:
@@ -232,15 +240,17 @@ class BeliefHead(nn.Module):
         for k, target in enumerate(targets):
             lookup[k, target.classes] = torch.arange(len(target.classes))
             invalid[k, : len(target.classes)] = False
+        if self.unseen is not None:
+            invalid[:, self.unseen] = False
         # Derived from the config's targets, so not saved with the weights.
         self.register_buffer("entries", torch.tensor([t.index for t in targets]), persistent=False)
         self.register_buffer("lookup", lookup, persistent=False)
         self.register_buffer("invalid", invalid, persistent=False)
 
     @staticmethod
-    def width(targets: list[BeliefTarget]) -> int:
+    def width(targets: list[BeliefTarget], unseen_class: bool = False) -> int:
         """``K * C``: how many logits (and, flattened, probabilities) a head of ``targets`` gives."""
-        return len(targets) * max(len(t.classes) for t in targets)
+        return len(targets) * (max(len(t.classes) for t in targets) + unseen_class)
 
     def forward(self, features: Tensor) -> Tensor:
         """Logits of every target's classes: (..., F) -> (..., K, C), impossible classes at -inf."""
@@ -275,6 +285,17 @@ class BeliefHead(nn.Module):
             known = torch.where(offset >= 0, extra[..., offset.clamp(min=0)], known)
         return known
 
+    def targets(self, state: Tensor, mask: Tensor, seen: Tensor | None = None) -> Tensor:
+        """The class :meth:`loss` asks for of every target at every step: (B, T, S), (B, T), (B, T, cells)
+        -> (B, T, K) long, IGNORE where it asks for none (its arguments are :meth:`loss`'s)."""
+        target = self.classes_of(state)
+        counts = mask[..., None]
+        if seen is not None and self.unseen is not None:
+            target = target.masked_fill(~self.known(state, seen), self.unseen)
+        elif seen is not None:
+            counts = counts & self.known(state, seen)
+        return target.masked_fill(~counts, IGNORE)
+
     def loss(
         self, features: Tensor, state: Tensor, mask: Tensor, seen: Tensor | None = None
     ) -> tuple[Tensor, Tensor, Tensor]:
@@ -286,15 +307,15 @@ class BeliefHead(nn.Module):
             mask: (B, T) bool, the steps that count.
             seen: (B, T, cells) bool, the full-grid cells each step's episode has shown so far
                 (:func:`policies.common.seen.seen_so_far`): a target counts only where it is
-                :meth:`known`. None: every target at every counted step.
+                :meth:`known`, or, with the :attr:`unseen` class, is that class where it is not. None:
+                every target's value at every counted step.
 
         Returns:
             The loss (a scalar), and per target the correct predictions (K,) and counted steps (K,).
         """
         # Every step is decoded and the uncounted ones ignored: cheaper than gathering the counted ones.
         logits = self.forward(features)  # (B, T, K, C)
-        counts = mask[..., None] if seen is None else mask[..., None] & self.known(state, seen)
-        target = self.classes_of(state).masked_fill(~counts, IGNORE)  # (B, T, K)
+        target = self.targets(state, mask, seen)
         counted = target != IGNORE
         ce = F.cross_entropy(logits.flatten(0, 2), target.flatten(), ignore_index=IGNORE, reduction="sum")
         loss = ce / counted.sum().clamp(min=1)

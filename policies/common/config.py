@@ -60,6 +60,10 @@ class PomdpConfig(PreTrainedConfig):
     # entries always): the belief is then a memory of what was seen, never a guess from the layouts the
     # data holds. Needs whole episodes, so the sequence models only (policies/common/seen.py).
     belief_seen_only: bool = False
+    # With ``belief_seen_only``: ask for a target not yet seen too, as one more class, "not seen yet",
+    # so the belief also says what is still to be looked at (the action head reads it with
+    # ``head_input="belief"``), instead of leaving the head's output there untrained.
+    belief_unseen_class: bool = False
 
     # Processors. LeRobot's field, kept so lerobot-train can override its processors; the grid and the
     # actions are categorical, so every feature type must stay IDENTITY.
@@ -103,6 +107,13 @@ class PomdpConfig(PreTrainedConfig):
             raise ValueError(
                 f"belief_seen_only needs whole episodes (what each step's episode has shown so far), which "
                 f"{self.type} is not trained on; use it with lstm or transformer"
+            )
+        if not isinstance(self.belief_unseen_class, bool):
+            raise ValueError(f"belief_unseen_class must be true or false, got {self.belief_unseen_class!r}")
+        if self.belief_unseen_class and not self.belief_seen_only:
+            raise ValueError(
+                "belief_unseen_class is the class of a target not seen yet, which only belief_seen_only "
+                "tells apart: set belief_seen_only=true too"
             )
         if self.head_input not in HEAD_INPUTS:
             raise ValueError(f"head_input must be one of {', '.join(HEAD_INPUTS)}, got {self.head_input!r}")

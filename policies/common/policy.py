@@ -73,12 +73,17 @@ class PomdpPolicy(PreTrainedPolicy):
         if config.head_input == "belief":
             if not config.belief_targets:
                 raise ValueError("head_input='belief' needs belief_targets (found from the training data)")
-            head_dim = (self.view_dim or feature_dim) + BeliefHead.width(config.belief_targets)
+            width = BeliefHead.width(config.belief_targets, config.belief_unseen_class)
+            head_dim = (self.view_dim or feature_dim) + width
         self.head = MLPHead(head_dim, config.head_hidden_dim, NUM_ACTIONS)
         self.belief: BeliefHead | None = None
         if config.belief_targets:
             self.belief = BeliefHead(
-                feature_dim, config.belief_targets, config.belief_hidden_dim, config.belief_entries
+                feature_dim,
+                config.belief_targets,
+                config.belief_hidden_dim,
+                config.belief_entries,
+                config.belief_unseen_class,
             )
 
     def with_view(self, memory: Tensor, view: Tensor) -> Tensor:
@@ -220,7 +225,8 @@ class PomdpPolicy(PreTrainedPolicy):
     def predict_belief(self, batch: dict[str, Tensor]) -> Tensor:
         """The belief head's class probabilities at every step, in the batch's time layout: (B, T, K, C).
 
-        Class ``c`` of target ``k`` is ``config.belief_targets[k].classes[c]``. Needs no full state.
+        Class ``c`` of target ``k`` is ``config.belief_targets[k].classes[c]``; with
+        ``belief_unseen_class`` the last class is "not seen yet". Needs no full state.
 
         Raises:
             ValueError: If the policy has no belief head.

@@ -371,7 +371,7 @@ def test_behaviour_cloning_through_the_belief_learns_the_cue(make_policy, policy
     assert policy.belief.net.weight.grad.abs().sum() > 0
     if policy_type in ("pomdp_lstm", "pomdp_transformer"):
         optimizer = torch.optim.AdamW(policy.parameters(), lr=1e-2)
-        for _ in range(60):
+        for _ in range(150):  # the transformer of seed 0 is right on every step from about 80 on here
             loss, info = policy.forward(episodes)
             optimizer.zero_grad()
             loss.backward()

@@ -8,7 +8,7 @@ from lerobot.policies.factory import get_policy_class
 from collect.collector import CollectRequest, collect
 from collect.envs import make_env
 from collect.envs.layouts import initial_state
-from policies.common.belief import BeliefHead, find_belief_targets
+from policies.common.belief import IGNORE, BeliefHead, find_belief_targets
 from policies.common.seen import seen_so_far, visible_cells
 from policies.train.data import load_training_data
 from pomdp_datasets.env_state import StateLayout
@@ -109,6 +109,56 @@ def test_the_seen_only_loss_counts_only_known_steps(random_length):
     )
 
 
+def test_the_unseen_class_is_asked_for_where_a_target_is_not_yet_seen(random_length):
+    data, episodes = random_length
+    view, state = episodes[GRID].long(), episodes[ENV_STATE].long()
+    targets = find_belief_targets(data.environment_state.numpy(), "types")
+    masked = BeliefHead(4, targets, entries="types")
+    unseen = BeliefHead(4, targets, entries="types", unseen_class=True)
+    assert masked.unseen is None and unseen.unseen == masked.n_classes == unseen.n_classes - 1
+    mask, seen = ~episodes["action_is_pad"], seen_so_far(view, state)
+    steps = mask[..., None].expand(*mask.shape, len(targets))
+    known = masked.known(state, seen) & steps
+    asked = unseen.targets(state, mask, seen)
+    assert torch.equal(asked != IGNORE, steps)  # every target at every counted step
+    assert torch.equal(asked[known], masked.targets(state, mask, seen)[known])
+    assert (asked[steps & ~known] == unseen.unseen).all() and (steps & ~known).any()
+    assert torch.equal(unseen.targets(state, mask), masked.targets(state, mask))  # no seen: no class
+    logits = unseen(torch.randn(*mask.shape, 4))
+    assert logits.shape[-1] == unseen.n_classes and logits[..., unseen.unseen].isfinite().all()
+    _, _, counted = unseen.loss(torch.randn(*mask.shape, 4), state, mask, seen)
+    assert torch.equal(counted, steps.sum((0, 1)))
+
+
+def test_a_memory_learns_what_it_has_not_seen_yet(random_length, make_policy):
+    """An LSTM trained on the belief loss alone says the cue is not seen yet before its first look and
+    names it after."""
+    data, episodes = random_length
+    targets = [t.__dict__ for t in find_belief_targets(data.environment_state.numpy(), "types")]
+    policy = make_policy(
+        "pomdp_lstm",
+        belief_weight=1.0,
+        belief_entries="types",
+        belief_targets=targets,
+        belief_seen_only=True,
+        belief_unseen_class=True,
+    )
+    optimizer = torch.optim.Adam(policy.parameters(), lr=1e-2)
+    for _ in range(150):
+        optimizer.zero_grad()
+        policy.forward(episodes)[0].backward()
+        optimizer.step()
+    view, state = episodes[GRID].long(), episodes[ENV_STATE].long()
+    seen = seen_so_far(view, state)
+    cue = [t["name"] for t in targets].index("cell(1,5).object")
+    asked = policy.belief.targets(state, ~episodes["action_is_pad"], seen)[..., cue]
+    said = policy.predict_belief(episodes)[..., cue, :].argmax(-1)
+    before, after = asked == policy.belief.unseen, (asked != IGNORE) & (asked != policy.belief.unseen)
+    assert before.any() and after.any()
+    assert (said[before] == policy.belief.unseen).float().mean() > 0.9
+    assert (said[after] == asked[after]).float().mean() > 0.9
+
+
 @pytest.mark.parametrize("policy_type", POLICY_TYPES, ids=POLICY_IDS)
 def test_belief_seen_only_is_for_whole_episodes(make_config, policy_type):
     config = make_config(policy_type, belief_weight=1.0, belief_entries="types")
@@ -119,6 +169,10 @@ def test_belief_seen_only_is_for_whole_episodes(make_config, policy_type):
         assert make_config(policy_type, belief_weight=1.0, belief_seen_only=True).belief_seen_only
     with pytest.raises(ValueError, match="belief_seen_only must be true or false, got 'yes'"):
         make_config(policy_type, belief_seen_only="yes")
+    with pytest.raises(ValueError, match="belief_unseen_class .* set belief_seen_only=true too"):
+        make_config(policy_type, belief_weight=1.0, belief_unseen_class=True)
+    with pytest.raises(ValueError, match="belief_unseen_class must be true or false, got 1"):
+        make_config(policy_type, belief_unseen_class=1)
 
 
 @pytest.mark.parametrize("policy_type", ["pomdp_lstm", "pomdp_transformer"])
@@ -142,3 +196,32 @@ def test_seen_only_forward_asks_less_and_reloads(random_length, make_config, pol
     loaded = get_policy_class(policy_type).from_pretrained(tmp_path)
     assert loaded.config.belief_seen_only
     assert loaded.forward(episodes)[1]["belief_loss"] == pytest.approx(info[True]["belief_loss"], rel=1e-6)
+
+
+@pytest.mark.parametrize("policy_type", ["pomdp_lstm", "pomdp_transformer"])
+def test_the_unseen_class_reaches_the_action_head_and_reloads(
+    random_length, make_config, policy_type, tmp_path
+):
+    data, episodes = random_length
+    targets = find_belief_targets(data.environment_state.numpy(), "types")
+    config = make_config(
+        policy_type,
+        belief_weight=1.0,
+        belief_entries="types",
+        belief_targets=[t.__dict__ for t in targets],
+        belief_seen_only=True,
+        belief_unseen_class=True,
+        head_input="belief",
+    )
+    torch.manual_seed(0)
+    policy = get_policy_class(policy_type)(config)
+    loss, info = policy.forward(episodes)
+    width = len(targets) * (max(len(t.classes) for t in targets) + 1)
+    assert policy.head.net[0].in_features == policy.view_dim + width
+    belief = policy.predict_belief(episodes)
+    assert belief.shape[-2:] == (len(targets), policy.belief.n_classes)
+    assert torch.allclose(belief.sum(-1), torch.ones(belief.shape[:-1]))
+    policy.save_pretrained(tmp_path)
+    loaded = get_policy_class(policy_type).from_pretrained(tmp_path)
+    assert loaded.config.belief_unseen_class and loaded.belief.unseen == policy.belief.unseen
+    assert loaded.forward(episodes)[0].item() == pytest.approx(loss.item(), rel=1e-6)
