@@ -33,6 +33,7 @@ MAX_VALUE = 256  # entries are uint8
 MAX_OBJECTS = 8  # objects the relations are found among; a grid's later objects are left out
 PAIRS = tuple((i, j) for i in range(MAX_OBJECTS) for j in range(i + 1, MAX_OBJECTS))
 ABSENT = MAX_VALUE - 1  # a relation's value where the grid lacks one of its objects
+OBJECT_TYPE = "object["  # how the name of an object type's target starts (entry_name)
 
 
 @dataclass
@@ -209,7 +210,7 @@ class BeliefHead(nn.Module):
     ``entries="relations"`` (or ``"types"``) the targets index the full state :func:`with_relations` (with
     the object types after the relations). With ``unseen_class`` every target has one more class, the
     last (:attr:`unseen`): "not seen yet", which :meth:`loss` asks for where a target is not yet
-    :meth:`known`.
+    :meth:`known`. :meth:`same_type` compares the object types' predictions, two by two.
     """
 
     def __init__(
@@ -242,10 +243,28 @@ class BeliefHead(nn.Module):
             invalid[k, : len(target.classes)] = False
         if self.unseen is not None:
             invalid[:, self.unseen] = False
+        pairs = self.type_pairs_of(targets)
+        alike = torch.zeros(len(pairs), self.n_classes, self.n_classes)
+        for p, (a, b) in enumerate(pairs):
+            for i, value in enumerate(targets[a].classes):
+                if value != ABSENT and value in targets[b].classes:
+                    alike[p, i, targets[b].classes.index(value)] = 1.0
+        self.n_type_pairs = len(pairs)
         # Derived from the config's targets, so not saved with the weights.
         self.register_buffer("entries", torch.tensor([t.index for t in targets]), persistent=False)
         self.register_buffer("lookup", lookup, persistent=False)
         self.register_buffer("invalid", invalid, persistent=False)
+        self.register_buffer(
+            "type_pairs", torch.tensor(pairs, dtype=torch.long).view(-1, 2).T, persistent=False
+        )
+        self.register_buffer("alike", alike, persistent=False)
+
+    @staticmethod
+    def type_pairs_of(targets: list[BeliefTarget]) -> list[tuple[int, int]]:
+        """Every two object-type targets (``object[k].type``), as indices into ``targets``: what
+        :meth:`same_type` compares."""
+        kinds = [k for k, t in enumerate(targets) if t.name.startswith(OBJECT_TYPE)]
+        return [(a, b) for i, a in enumerate(kinds) for b in kinds[i + 1 :]]
 
     @staticmethod
     def width(targets: list[BeliefTarget], unseen_class: bool = False) -> int:
@@ -256,6 +275,18 @@ class BeliefHead(nn.Module):
         """Logits of every target's classes: (..., F) -> (..., K, C), impossible classes at -inf."""
         logits = self.net(features).unflatten(-1, (self.n_targets, self.n_classes))
         return logits.masked_fill(self.invalid, float("-inf"))
+
+    def same_type(self, probabilities: Tensor) -> Tensor:
+        """For each two object-type targets, the probability that the two objects are of the same type if
+        each is of the type the belief gives it, independently: (..., K, C) class probabilities ->
+        (..., n_type_pairs); "not seen yet" and an absent object match nothing.
+
+        On random-length Memory the pair of object 0 (the cue) and object 1 (the upper choice object)
+        is the turn at the junction, the same function of the two beliefs in every layout.
+        """
+        first = probabilities[..., self.type_pairs[0], :]
+        second = probabilities[..., self.type_pairs[1], :]
+        return torch.einsum("...pi,pij,...pj->...p", first, self.alike, second)
 
     def classes_of(self, state: Tensor) -> Tensor:
         """The class index of every target in full states: (..., S) int -> (..., K), IGNORE where unknown."""

@@ -12,7 +12,11 @@ from pomdp_datasets.schema import ACTION, DIRECTION, GRID
 from .batch import VIEW_SHAPE
 from .belief import BeliefTarget, check_belief_entries
 
-HEAD_INPUTS = ("features", "belief")  # what the action head reads (PomdpConfig.head_input)
+HEAD_INPUTS = (
+    "features",
+    "belief",
+    "belief_relations",
+)  # what the action head reads (PomdpConfig.head_input)
 
 
 def _identity_mapping() -> dict[str, NormalizationMode]:
@@ -36,7 +40,9 @@ class PomdpConfig(PreTrainedConfig):
 
     # Head. ``head_input`` is what the action head reads: ``features`` (the encoder's, memory included)
     # or ``belief`` (the step's own view encoding and the belief head's class probabilities, so memory
-    # reaches the action only through the belief; needs the belief loss; policy.py).
+    # reaches the action only through the belief; needs the belief loss; policy.py), or
+    # ``belief_relations`` (those, and for each two objects the probability that the belief gives them
+    # the same type, computed from its type probabilities; needs ``belief_entries="types"``).
     head_hidden_dim: int = 128
     head_input: str = "features"
 
@@ -117,16 +123,26 @@ class PomdpConfig(PreTrainedConfig):
             )
         if self.head_input not in HEAD_INPUTS:
             raise ValueError(f"head_input must be one of {', '.join(HEAD_INPUTS)}, got {self.head_input!r}")
-        if self.head_input == "belief" and not self.belief_active:
+        if self.reads_belief and not self.belief_active:
             raise ValueError(
-                "head_input='belief' reads the belief head, which only the belief loss trains: "
+                f"head_input={self.head_input!r} reads the belief head, which only the belief loss trains: "
                 f"it needs belief_weight > 0, got {self.belief_weight!r}"
+            )
+        if self.head_input == "belief_relations" and self.belief_entries != "types":
+            raise ValueError(
+                "head_input='belief_relations' compares the objects' believed types, which only "
+                f"belief_entries='types' asks for, got belief_entries={self.belief_entries!r}"
             )
         if self.belief_targets is not None:
             targets = [t if isinstance(t, BeliefTarget) else BeliefTarget(**t) for t in self.belief_targets]
             if not targets:
                 raise ValueError("belief_targets must name at least one entry, or be None")
             self.belief_targets = targets
+
+    @property
+    def reads_belief(self) -> bool:
+        """Whether the action head reads the belief head's probabilities (``head_input`` not ``features``)."""
+        return self.head_input in ("belief", "belief_relations")
 
     @property
     def belief_active(self) -> bool:

@@ -7,8 +7,9 @@ implements three hooks: :meth:`PomdpPolicy.sequence_features` (batched, causal, 
 cheaper than the whole sequence. A step's features are its belief: the action head reads them, and so
 does the belief head (:mod:`.belief`), which the belief loss trains on the privileged full state. With
 ``head_input="belief"`` the action head reads the step's own view encoding and the belief head's
-probabilities instead (:meth:`PomdpPolicy.action_logits`); the sequence models append that view encoding
-after their features (:meth:`PomdpPolicy.with_view`).
+probabilities instead (:meth:`PomdpPolicy.action_logits`), with ``"belief_relations"`` also whether those
+give two objects the same type; the sequence models append that view encoding after their features
+(:meth:`PomdpPolicy.with_view`).
 """
 
 import abc
@@ -63,24 +64,33 @@ class PomdpPolicy(PreTrainedPolicy):
 
         Args:
             feature_dim: The width of the encoder's features (its memory, for the sequence models).
-            view_dim: With ``head_input="belief"``, the width of the step's own view encoding, which the
-                model appends after its features (:meth:`with_view`); 0 where the features are the
-                view's own (single state, frame stack).
+            view_dim: Where the action head reads the belief, the width of the step's own view
+                encoding, which the model appends after its features (:meth:`with_view`); 0 where the
+                features are the view's own (single state, frame stack).
         """
-        config = self.config
-        self.memory_dim, self.view_dim = feature_dim, view_dim if config.head_input == "belief" else 0
+        config, targets = self.config, self.config.belief_targets
+        self.memory_dim, self.view_dim = feature_dim, view_dim if config.reads_belief else 0
         head_dim = feature_dim
-        if config.head_input == "belief":
-            if not config.belief_targets:
-                raise ValueError("head_input='belief' needs belief_targets (found from the training data)")
-            width = BeliefHead.width(config.belief_targets, config.belief_unseen_class)
-            head_dim = (self.view_dim or feature_dim) + width
+        if config.reads_belief:
+            if not targets:
+                raise ValueError(
+                    f"head_input={config.head_input!r} needs belief_targets (found from the training data)"
+                )
+            head_dim = (self.view_dim or feature_dim) + BeliefHead.width(targets, config.belief_unseen_class)
+            if config.head_input == "belief_relations":
+                pairs = BeliefHead.type_pairs_of(targets)
+                if not pairs:
+                    raise ValueError(
+                        "head_input='belief_relations' needs two object types among the belief targets, "
+                        f"got {[t.name for t in targets]}"
+                    )
+                head_dim += len(pairs)
         self.head = MLPHead(head_dim, config.head_hidden_dim, NUM_ACTIONS)
         self.belief: BeliefHead | None = None
-        if config.belief_targets:
+        if targets:
             self.belief = BeliefHead(
                 feature_dim,
-                config.belief_targets,
+                targets,
                 config.belief_hidden_dim,
                 config.belief_entries,
                 config.belief_unseen_class,
@@ -88,7 +98,7 @@ class PomdpPolicy(PreTrainedPolicy):
 
     def with_view(self, memory: Tensor, view: Tensor) -> Tensor:
         """The features the heads read: the encoder's, then, where the action head reads the belief
-        (``head_input="belief"``), the step's own view encoding after them."""
+        (``head_input`` ``belief`` or ``belief_relations``), the step's own view encoding after them."""
         return torch.cat([memory, view], -1) if self.view_dim else memory
 
     def memory(self, features: Tensor) -> Tensor:
@@ -104,13 +114,17 @@ class PomdpPolicy(PreTrainedPolicy):
 
         With ``head_input="belief"`` the action head reads the step's view encoding (the features
         themselves where the model has no memory apart from them) and the belief head's class
-        probabilities, not detached: behaviour cloning shapes the belief too.
+        probabilities, not detached: behaviour cloning shapes the belief too. With
+        ``"belief_relations"`` it also reads :meth:`BeliefHead.same_type` of those probabilities.
         """
-        if self.config.head_input != "belief":
+        if not self.config.reads_belief:
             return self.head(features)
         view = features[..., self.memory_dim :] if self.view_dim else features
-        belief = self.belief_logits(features).softmax(-1).flatten(-2)  # impossible classes: 0
-        return self.head(torch.cat([view, belief], -1))
+        probabilities = self.belief_logits(features).softmax(-1)  # impossible classes: 0
+        inputs = [view, probabilities.flatten(-2)]
+        if self.config.head_input == "belief_relations":
+            inputs.append(self.belief.same_type(probabilities))
+        return self.head(torch.cat(inputs, -1))
 
     # Hooks.
 

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import torch
+import torch.nn.functional as F
 from lerobot.policies.factory import get_policy_class
 
 from collect.collector import CollectRequest, collect
@@ -170,6 +171,46 @@ def test_types_ask_for_the_choice_objects_wherever_the_hallway_ends(random_lengt
     assert (upper != lower).all()
 
 
+@pytest.mark.parametrize("unseen_class", [False, True])
+def test_same_type_of_sure_beliefs_is_the_relation(random_length_states, unseen_class):
+    """Given each object's true type for certain, ``same_type`` is :func:`relations` of the state; an
+    object not seen yet matches nothing, and an even belief about two kinds matches half the time."""
+    states = torch.from_numpy(random_length_states).long()
+    targets = find_belief_targets(random_length_states, "types")
+    head = BeliefHead(4, targets, entries="types", unseen_class=unseen_class)
+    assert head.n_type_pairs == 3  # the cue, the upper and the lower choice object, two by two
+    sure = F.one_hot(head.classes_of(states), head.n_classes).float()
+    same = head.same_type(sure)
+    truth = relations(states)[:, [PAIRS.index(p) for p in ((0, 1), (0, 2), (1, 2))]]
+    assert torch.equal(same, truth.float()) and (truth[:, 0] == 1).any() and (truth[:, 0] == 0).any()
+    even = torch.zeros_like(sure)
+    even[..., :2] = 0.5
+    torch.testing.assert_close(head.same_type(even), torch.full_like(same, 0.5))
+    if unseen_class:
+        unknown = sure.clone()
+        unknown[:, -3] = F.one_hot(torch.tensor(head.unseen), head.n_classes).float()  # the cue's type
+        assert (head.same_type(unknown)[:, :2] == 0).all()
+        assert torch.equal(head.same_type(unknown)[:, 2], same[:, 2])
+
+
+@pytest.mark.parametrize("policy_type", ["pomdp_lstm", "pomdp_transformer"], ids=["lstm", "transformer"])
+def test_a_head_reading_the_belief_relations_needs_object_types_and_reloads(
+    random_length_states, make_policy, policy_type, tmp_path
+):
+    types = [t.__dict__ for t in find_belief_targets(random_length_states, "types")]
+    config = {"belief_weight": 1.0, "belief_entries": "types", "head_input": "belief_relations"}
+    policy = make_policy(policy_type, belief_targets=types, **config)
+    width = len(types) * max(len(t["classes"]) for t in types)  # every target's classes, then 3 pairs
+    assert policy.head.net[0].in_features == policy.view_dim + width + 3
+    episodes = random_episodes(batch=2, steps=5)
+    policy.eval().save_pretrained(tmp_path)
+    loaded = get_policy_class(policy_type).from_pretrained(tmp_path)
+    assert loaded.config.head_input == "belief_relations"
+    torch.testing.assert_close(loaded.predict_logits(episodes), policy.predict_logits(episodes))
+    with pytest.raises(ValueError, match="needs two object types among the belief targets, got"):
+        make_policy(policy_type, belief_targets=types[:-3], **config)
+
+
 def test_relations_on_fixed_layouts_add_the_match_to_the_objects_targets(memory_states):
     states = memory_states.tensors.environment_state.numpy()
     targets = find_belief_targets(states, "relations")
@@ -318,10 +359,18 @@ def test_actions_never_read_the_full_state(memory_states, policy_type, head_inpu
 
 
 def test_head_input_is_checked_by_the_config(make_config):
-    with pytest.raises(ValueError, match="head_input must be one of features, belief, got 'memory'"):
+    with pytest.raises(
+        ValueError, match="head_input must be one of features, belief, belief_relations, got 'memory'"
+    ):
         make_config("pomdp_lstm", belief_weight=1.0, head_input="memory")
     with pytest.raises(ValueError, match="head_input='belief' .* needs belief_weight > 0, got 0.0"):
         make_config("pomdp_lstm", belief_weight=0.0, head_input="belief")
+    with pytest.raises(ValueError, match="head_input='belief_relations' .* needs belief_weight > 0"):
+        make_config("pomdp_lstm", belief_weight=0.0, head_input="belief_relations", belief_entries="types")
+    with pytest.raises(
+        ValueError, match="only belief_entries='types' asks for, got belief_entries='objects'"
+    ):
+        make_config("pomdp_lstm", belief_weight=1.0, head_input="belief_relations", belief_entries="objects")
 
 
 # Cue episodes (memory_episodes) with the cue as the full state's first entry: key 5, ball 6.
