@@ -11,5 +11,12 @@ A2D_RUNS = {
     "runs-relations-e40-guess-t1.01": "outputs/memory-held-out-relations-e40-guess-t1.01",
     "runs-relations-e40-guess-head-belief": "outputs/memory-held-out-relations-e40-guess-head-belief",
     "runs-types-e40-guess-head-belief-seen": "outputs/memory-held-out-types-e40-guess-head-belief-seen",
+    "runs-relations-e40-guess-head-belief-seen": (
+        "outputs/memory-held-out-relations-e40-guess-head-belief-seen"
+    ),
+    "runs-types-e40-guess-head-belief_relations-seen-unseen-class": (
+        "outputs/memory-held-out-types-e40-guess-head-belief_relations-seen-unseen-class"
+    ),
+    "runs-types-e40-guess-head-belief_relations-seen": "outputs/memory-held-out-types-e40-guess-head-belief_relations-seen",
     "runs-belief-weight-8": "outputs/memory-held-out",  # BELIEF_WEIGHT=8 KEEP=...: the main runs' OUTROOT
 }

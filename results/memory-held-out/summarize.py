@@ -52,6 +52,8 @@ def a2d_rows(runs: Path = RUNS) -> list[dict]:
                 "handover": config.get("unseen_handover", "learned"),  # runs before the field: learned
                 "head": config["policy_overrides"].get("head_input", "features"),
                 "seen_only": config["policy_overrides"].get("belief_seen_only", False),
+                "unseen_class": config["policy_overrides"].get("belief_unseen_class", False),
+                "learner": learner_label(config["policy_overrides"]),
                 "target": config["target"],
                 "seed": config["seed"],
                 "rounds": len(rounds),
@@ -103,6 +105,23 @@ def ppo_rows() -> list[dict]:
     return rows
 
 
+HEAD_LABELS = {
+    "belief": ", action head reads the belief",
+    "belief_relations": ", action head reads the belief and its same-type probabilities",
+}
+
+
+def learner_label(overrides: dict) -> str:
+    """What a learner's policy overrides change beyond its belief targets: its head and how its belief
+    is asked for (empty for the defaults)."""
+    seen_only, unseen_class = overrides.get("belief_seen_only"), overrides.get("belief_unseen_class")
+    return (
+        HEAD_LABELS.get(overrides.get("head_input", "features"), "")
+        + (", belief asked once seen" if seen_only else "")
+        + (", else as not seen yet" if unseen_class else "")
+    )
+
+
 def success(result: dict | None) -> str:
     if result is None:
         return "not evaluated"
@@ -125,9 +144,7 @@ def table(a2d: list[dict], ppo: list[dict]) -> str:
             f"| {row['task']} | A2D + BC ({row['policy']}, belief weight {row['belief_weight']:g}, "
             f"{row['entries']}, {row['epochs']} epochs a round"
             f"{', expert unseen handover ' + row['handover'] if row['handover'] != 'learned' else ''}"
-            f"{', every round' if row['target'] > 1 else ''}"
-            f"{', action head reads the belief' if row['head'] == 'belief' else ''}"
-            f"{', belief asked once seen' if row['seen_only'] else ''}), "
+            f"{', every round' if row['target'] > 1 else ''}{row['learner']}), "
             f"{row['rounds']} rounds | {row['seed']} | {success(row['result'])} | "
             f"{row['curve'][-1][1]:.1%} (loop's 200) | {row['env_steps']:,} | {row['wall_s']:.0f} |"
         )
@@ -158,13 +175,10 @@ def fixed_data_table() -> str:
         result = read_json(path)
         run = read_json(path.parent / "train_config.json")
         train, data_hash = run["train"], run["dataset"]["data_hash"].removeprefix("sha256:")[:8]
-        reads_belief = train["policy_overrides"].get("head_input") == "belief"
-        seen_only = train["policy_overrides"].get("belief_seen_only", False)
         lines.append(
             f"| {result['task']} | {result['layouts']['training_data']} (data {data_hash}…) "
             f"| {train['policy']} | {train['policy_overrides']['belief_entries']}"
-            f"{', action head reads the belief' if reads_belief else ''}"
-            f"{', asked once seen' if seen_only else ''}"
+            f"{learner_label(train['policy_overrides'])}"
             f" | {train['epochs']} | {train['seed']} "
             f"| {success(result)} "
             f"| {result['saw_cue_rate']:.1%} |"
@@ -188,8 +202,8 @@ def smoothed(records: list[dict], episodes: int = 200) -> list[tuple[int, float]
 def plot(a2d: list[dict], ppo: list[dict]) -> None:
     """One panel per task (columns) and belief targets and expert (rows), PPO in every panel."""
     entries = sorted(
-        {(r["entries"], r["handover"], r["head"], r["seen_only"]) for r in a2d},
-        key=lambda e: (e[0], e[1] != "learned", e[2] != "features", e[3]),
+        {(r["entries"], r["handover"], r["head"], r["seen_only"], r["unseen_class"]) for r in a2d},
+        key=lambda e: (e[0], e[1] != "learned", e[2] != "features", e[3], e[4]),
     )
     fig, axes = plt.subplots(
         len(entries), len(TASKS), figsize=(11, 4 * len(entries)), sharey=True, squeeze=False
@@ -199,8 +213,9 @@ def plot(a2d: list[dict], ppo: list[dict]) -> None:
             for row in (
                 r
                 for r in a2d
-                if (r["task"], (r["entries"], r["handover"], r["head"], r["seen_only"]), r["belief_weight"])
-                == (task, targets, 2)
+                if (r["task"], (r["entries"], r["handover"], r["head"], r["seen_only"], r["unseen_class"]))
+                == (task, targets)
+                and r["belief_weight"] == 2
             ):
                 steps, rates = zip(*row["curve"], strict=True)
                 style = "--" if row["epochs"] != 20 else "-"
@@ -222,8 +237,11 @@ def plot(a2d: list[dict], ppo: list[dict]) -> None:
                     )
             ax.axhline(0.95, color="grey", lw=0.8, ls="--")
             ax.set_xscale("log")
-            head = (", head reads belief" if targets[2] == "belief" else "") + (
-                ", once seen" if targets[3] else ""
+            head = {"belief": ", head reads belief", "belief_relations": ", head reads belief + same type"}
+            head = (
+                head.get(targets[2], "")
+                + (", once seen" if targets[3] else "")
+                + (" else unseen" if targets[4] else "")
             )
             ax.set_title(f"{task}: targets {targets[0]}, handover {targets[1]}{head}", fontsize=8)
             ax.set_xlabel("env steps")
