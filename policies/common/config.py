@@ -12,11 +12,8 @@ from pomdp_datasets.schema import ACTION, DIRECTION, GRID
 from .batch import VIEW_SHAPE
 from .belief import BeliefTarget, check_belief_entries
 
-HEAD_INPUTS = (
-    "features",
-    "belief",
-    "belief_relations",
-)  # what the action head reads (PomdpConfig.head_input)
+# What the action head reads (PomdpConfig.head_input).
+HEAD_INPUTS = ("features", "belief", "belief_relations")
 
 
 def _identity_mapping() -> dict[str, NormalizationMode]:
@@ -67,8 +64,8 @@ class PomdpConfig(PreTrainedConfig):
     # data holds. Needs whole episodes, so the sequence models only (policies/common/seen.py).
     belief_seen_only: bool = False
     # With ``belief_seen_only``: ask for a target not yet seen too, as one more class, "not seen yet",
-    # so the belief also says what is still to be looked at (the action head reads it with
-    # ``head_input="belief"``), instead of leaving the head's output there untrained.
+    # so the belief also says what is still to be looked at (for an action head that reads the belief),
+    # instead of leaving the head's output there untrained.
     belief_unseen_class: bool = False
 
     # Processors. LeRobot's field, kept so lerobot-train can override its processors; the grid and the
@@ -142,7 +139,7 @@ class PomdpConfig(PreTrainedConfig):
     @property
     def reads_belief(self) -> bool:
         """Whether the action head reads the belief head's probabilities (``head_input`` not ``features``)."""
-        return self.head_input in ("belief", "belief_relations")
+        return self.head_input != "features"
 
     @property
     def belief_active(self) -> bool:

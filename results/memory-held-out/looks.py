@@ -4,7 +4,7 @@ For every LSTM A2D run kept in the folders of ``runs.py`` whose store ``run_a2d.
 ``outputs/``, replays each round's version (its reset seeds and stored actions, :mod:`eval.replay`) and
 counts the episodes in which the cue was never in the agent's view, by hallway end. The go expert acts on
 the cue: such an episode shows a turn that no learner that has not seen the cue can imitate. Writes
-``looks.txt`` beside this file.
+``looks.txt`` beside this file, keeping the counts it held for runs whose stores are not here.
 """
 
 import collections
@@ -39,14 +39,23 @@ def unseen_by_end(store: LocalStore, ref: str) -> tuple[int, int, dict[int, int]
     return len(replays), sum(by_end.values()), dict(sorted(by_end.items()))
 
 
+def earlier_counts(path: Path) -> dict[str, str]:
+    """The counts ``path`` (an earlier ``looks.txt``) holds, by run (``folder/run``)."""
+    if not path.is_file():
+        return {}
+    lines = path.read_text().splitlines()
+    return {line.split(" (cue never in view)")[0]: line for line in lines if "(cue never in view)" in line}
+
+
 def main() -> None:
-    lines = []
+    lines, earlier = [], earlier_counts(HERE / "looks.txt")
     for runs, outputs in A2D_RUNS.items():
         for folder in sorted(p for p in (HERE / runs).glob("*-lstm-s*") if (p / "rounds.jsonl").is_file()):
             config = json.loads((folder / "config.json").read_text())
             store_path = ROOT / outputs / f"store-{config['env']}"
             if not store_path.is_dir():
-                lines.append(f"{runs}/{folder.name}: its store {store_path.relative_to(ROOT)} is not here")
+                missing = f"{runs}/{folder.name}: its store {store_path.relative_to(ROOT)} is not here"
+                lines.append(earlier.get(f"{runs}/{folder.name}", missing))
                 continue
             store = LocalStore(store_path)
             rounds = [json.loads(line) for line in (folder / "rounds.jsonl").read_text().splitlines()]
