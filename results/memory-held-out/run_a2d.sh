@@ -5,7 +5,8 @@
 # unless set; weight BELIEF_WEIGHT, 2 unless set: the default; see README.md) for EPOCHS a round (20 unless
 # set), the expert's `--unseen-handover UNSEEN_HANDOVER` (learned unless set) and the loop's `--target
 # TARGET` (0.95 unless set; above 1: every round) and the learner's `head_input=HEAD_INPUT` (features
-# unless set; belief: the action head reads the belief head), with SEEN_ONLY=1 the learner's
+# unless set; belief: the action head reads the belief head; belief_relations: and whether it gives two
+# objects the same type), with SEEN_ONLY=1 the learner's
 # `belief_seen_only=true` (each target asked for only once the agent has seen it) and with UNSEEN_CLASS=1
 # its `belief_unseen_class=true` as well (before that, asked for as "not seen yet"), then `pomdp eval
 # --layouts test` of each run's last learner on 500 episodes. Records go to KEEP (runs/; runs-relations/
@@ -19,7 +20,10 @@
 #   UNSEEN_HANDOVER=guess BELIEF_ENTRIES=relations EPOCHS=40 [TARGET=1.01] POLICIES=lstm run_a2d.sh
 #   UNSEEN_HANDOVER=guess BELIEF_ENTRIES=relations EPOCHS=40 HEAD_INPUT=belief POLICIES=lstm run_a2d.sh
 #   UNSEEN_HANDOVER=guess BELIEF_ENTRIES=types EPOCHS=40 HEAD_INPUT=belief SEEN_ONLY=1 run_a2d.sh
-#   UNSEEN_HANDOVER=guess BELIEF_ENTRIES=relations EPOCHS=40 HEAD_INPUT=belief SEEN_ONLY=1 UNSEEN_CLASS=1 run_a2d.sh
+#   UNSEEN_HANDOVER=guess BELIEF_ENTRIES=relations EPOCHS=40 HEAD_INPUT=belief SEEN_ONLY=1 POLICIES=lstm \
+#     [SEEDS="3 4 5"] run_a2d.sh
+#   UNSEEN_HANDOVER=guess BELIEF_ENTRIES=types EPOCHS=40 HEAD_INPUT=belief_relations SEEN_ONLY=1 \
+#     [UNSEEN_CLASS=1] POLICIES=lstm run_a2d.sh
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 export OMP_NUM_THREADS=1

@@ -17,6 +17,8 @@ A2D_RUNS = {
     "runs-types-e40-guess-head-belief_relations-seen-unseen-class": (
         "outputs/memory-held-out-types-e40-guess-head-belief_relations-seen-unseen-class"
     ),
-    "runs-types-e40-guess-head-belief_relations-seen": "outputs/memory-held-out-types-e40-guess-head-belief_relations-seen",
+    "runs-types-e40-guess-head-belief_relations-seen": (
+        "outputs/memory-held-out-types-e40-guess-head-belief_relations-seen"
+    ),
     "runs-belief-weight-8": "outputs/memory-held-out",  # BELIEF_WEIGHT=8 KEEP=...: the main runs' OUTROOT
 }

@@ -131,8 +131,8 @@ def test_the_unseen_class_is_asked_for_where_a_target_is_not_yet_seen(random_len
 
 
 def test_a_memory_learns_what_it_has_not_seen_yet(random_length, make_policy):
-    """An LSTM trained on the belief loss alone says the cue is not seen yet before its first look and
-    names it after."""
+    """An LSTM trained on real episodes (behaviour cloning and the belief loss) says the cue is not seen
+    yet before its first look and names it after."""
     data, episodes = random_length
     targets = [t.__dict__ for t in find_belief_targets(data.environment_state.numpy(), "types")]
     policy = make_policy(
