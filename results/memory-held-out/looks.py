@@ -22,6 +22,7 @@ from pomdp_datasets.store import LocalStore
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
+COUNTED = " (cue never in view): "  # between a run's name and its counts in looks.txt
 
 
 def unseen_by_end(store: LocalStore, ref: str) -> tuple[int, int, dict[int, int]]:
@@ -44,7 +45,7 @@ def earlier_counts(path: Path) -> dict[str, str]:
     if not path.is_file():
         return {}
     lines = path.read_text().splitlines()
-    return {line.split(" (cue never in view)")[0]: line for line in lines if "(cue never in view)" in line}
+    return {line.split(COUNTED)[0]: line for line in lines if COUNTED in line}
 
 
 def main() -> None:
@@ -64,7 +65,7 @@ def main() -> None:
                 episodes, unseen, by_end = unseen_by_end(store, record["dataset"])
                 ends = ", ".join(f"end {end}: {n}" for end, n in by_end.items())
                 counts.append(f"round {record['round']} {unseen}/{episodes}" + (f" ({ends})" if ends else ""))
-            lines.append(f"{runs}/{folder.name} (cue never in view): " + "; ".join(counts))
+            lines.append(f"{runs}/{folder.name}{COUNTED}" + "; ".join(counts))
     (HERE / "looks.txt").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
