@@ -38,7 +38,8 @@ from lerobot.policies.factory import get_policy_class
 from torch.nn.utils import clip_grad_norm_
 
 from collect.collector import CollectRequest, collect
-from policies.train.config import DEFAULT_BELIEF_WEIGHT, ENCODERS, TrainConfig
+from policies.common.configuration_belief import DEFAULT_BELIEF_WEIGHT
+from policies.train.config import ENCODERS, TrainConfig
 from policies.train.data import build_policy_config, load_training_data, make_sampler, resolved_batch_size
 from policies.train.loop import train_step
 from pomdp_datasets.allocator import keep_freed_memory
@@ -143,7 +144,7 @@ def make_loops(encoder: str, store: LocalStore, ref: str, steps: int) -> tuple[d
         "batch_size": batch_size,
         "batch_shape": list(shape),
         "sampler": type(sampler).__name__,
-        "belief_targets": len(belief_config.belief_targets),
+        "belief_targets": len(belief_config.belief.targets),
     }
     return {"ours": ours, "plain": plain, "belief": belief}, info
 

@@ -32,7 +32,7 @@ def belief_probe(policy: PomdpPolicy, manifest: Manifest, tensors: EpisodeTensor
     """The belief head's accuracy per target on every step of a version's episodes.
 
     Args:
-        policy: A policy with a belief head (trained with ``belief_weight > 0``).
+        policy: A policy with a belief head (trained with the belief loss).
         manifest: The version the episodes come from (its env and start, for the replay).
         tensors: Its frames, full states included.
 
@@ -45,8 +45,8 @@ def belief_probe(policy: PomdpPolicy, manifest: Manifest, tensors: EpisodeTensor
         ValueError: A policy without a belief head.
     """
     if policy.belief is None:
-        raise ValueError(f"{policy.name} has no belief head: it was trained with belief_weight=0")
-    targets = policy.config.belief_targets
+        raise ValueError(f"{policy.name} has no belief head: it was trained with belief.weight=0")
+    targets = policy.config.belief.targets
     cells = {t.name: tuple(int(v) for v in m.groups()) for t in targets if (m := CELL.match(t.name))}
     replays = replay_episodes(manifest, tensors, list(cells.values()))
     (batch,) = list(EpisodeSampler(tensors, batch_size=tensors.num_episodes, shuffle=False, state=True))

@@ -7,6 +7,7 @@ Importing this package registers their configs with LeRobot's ``PreTrainedConfig
 ``--discover_packages_path=policies`` (this top-level form also works with ``--policy.path``).
 """
 
+from .common import BeliefConfig
 from .framestack import FramestackConfig, FramestackPolicy
 from .lstm import LstmConfig, LstmPolicy
 from .single import SingleConfig, SinglePolicy
@@ -16,6 +17,7 @@ POLICY_TYPES = ("pomdp_single", "pomdp_framestack", "pomdp_lstm", "pomdp_transfo
 
 __all__ = [
     "POLICY_TYPES",
+    "BeliefConfig",
     "FramestackConfig",
     "FramestackPolicy",
     "LstmConfig",

@@ -18,9 +18,9 @@ from eval.belief_probe import belief_probe, probe_rows
 from eval.cue_window import task_analysis
 from eval.curves import load_run
 from eval.plots import plot_arms
+from policies.common.configuration_belief import DEFAULT_BELIEF_WEIGHT
 from policies.loading import load_policy
 from policies.train.checkpoint import FINAL
-from policies.train.config import DEFAULT_BELIEF_WEIGHT
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.loader import EpisodeTensors
 from pomdp_datasets.store import LocalStore

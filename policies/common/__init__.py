@@ -3,12 +3,14 @@
 from .batch import StepBatch, gather_steps, parse_batch, parse_step
 from .blocks import GridCNN, MLPHead, StepEncoder, TileEmbedding
 from .config import PomdpConfig
+from .configuration_belief import BeliefConfig
 from .history import FrameBuffer
 from .policy import PomdpPolicy
 from .processor import AddGridBatchDimStep, make_pomdp_pre_post_processors
 
 __all__ = [
     "AddGridBatchDimStep",
+    "BeliefConfig",
     "FrameBuffer",
     "GridCNN",
     "MLPHead",

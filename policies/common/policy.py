@@ -4,12 +4,11 @@ A subclass builds its encoder, then calls :meth:`PomdpPolicy.build_heads` with i
 implements three hooks: :meth:`PomdpPolicy.sequence_features` (batched, causal, over a left-aligned
 :class:`StepBatch`), :meth:`PomdpPolicy.step_features` (one step, advancing the per-episode state) and
 :meth:`PomdpPolicy.reset`. It may override :meth:`PomdpPolicy.last_features` where the last step alone is
-cheaper than the whole sequence. A step's features are its belief: the action head reads them, and so
-does the belief head (:mod:`.belief`), which the belief loss trains on the privileged full state. With
-``head_input="belief"`` the action head reads the step's own view encoding and the belief head's
-probabilities instead (:meth:`PomdpPolicy.action_logits`), with ``"belief_relations"`` also whether those
-give two objects the same type; the sequence models append that view encoding after their features
-(:meth:`PomdpPolicy.with_view`).
+cheaper than the whole sequence. A step's features are its belief: the belief head (:mod:`.belief`)
+reads them, which the belief loss trains on the privileged full state, and so does the action head, or,
+with ``belief.head_reads_belief`` (the sequence models' default), the step's own view encoding and the
+belief head's probabilities instead (:meth:`PomdpPolicy.action_logits`); the sequence models append that
+view encoding after their features (:meth:`PomdpPolicy.with_view`).
 """
 
 import abc
@@ -41,16 +40,16 @@ class PomdpPolicy(PreTrainedPolicy):
     def __init__(self, config: PomdpConfig, **kwargs: Any):
         """Check the features; find the belief targets from ``dataset_meta`` where they are still needed.
 
-        ``make_policy`` (lerobot-train) passes ``dataset_meta``: with ``belief_weight > 0`` and no
-        ``belief_targets`` yet, they are found from that dataset's full states. ``dataset_stats`` is unused.
+        ``make_policy`` (lerobot-train) passes ``dataset_meta``: with the belief loss on and no
+        ``belief.targets`` yet, they are found from that dataset's full states. ``dataset_stats`` is unused.
 
         Raises:
             ValueError: Features the policies cannot read, or a belief weight with no way to its targets.
         """
         super().__init__(config)
         config.validate_features()
-        if config.belief_active and config.belief_targets is None:
-            config.belief_targets = _targets_from_meta(kwargs.get("dataset_meta"), config.belief_entries)
+        if config.belief_active and config.belief.targets is None:
+            config.belief.targets = _targets_from_meta(kwargs.get("dataset_meta"), config.belief.objects)
         # The full state is privileged: keep only the inputs the policy reads, so neither the processors
         # nor a saved config claim it. Shapes as tuples, as a saved config reloads them.
         inputs, outputs = config.input_features, config.output_features
@@ -68,37 +67,23 @@ class PomdpPolicy(PreTrainedPolicy):
                 encoding, which the model appends after its features (:meth:`with_view`); 0 where the
                 features are the view's own (single state, frame stack).
         """
-        config, targets = self.config, self.config.belief_targets
+        config, targets = self.config, self.config.belief.targets
         self.memory_dim, self.view_dim = feature_dim, view_dim if config.reads_belief else 0
         head_dim = feature_dim
         if config.reads_belief:
             if not targets:
                 raise ValueError(
-                    f"head_input={config.head_input!r} needs belief_targets (found from the training data)"
+                    "belief.head_reads_belief needs belief.targets (found from the training data)"
                 )
-            head_dim = (self.view_dim or feature_dim) + BeliefHead.width(targets, config.belief_unseen_class)
-            if config.head_input == "belief_relations":
-                pairs = BeliefHead.type_pairs_of(targets)
-                if not pairs:
-                    raise ValueError(
-                        "head_input='belief_relations' needs two object types among the belief targets, "
-                        f"got {[t.name for t in targets]}"
-                    )
-                head_dim += len(pairs)
+            head_dim = (self.view_dim or feature_dim) + BeliefHead.width(targets)
         self.head = MLPHead(head_dim, config.head_hidden_dim, NUM_ACTIONS)
         self.belief: BeliefHead | None = None
         if targets:
-            self.belief = BeliefHead(
-                feature_dim,
-                targets,
-                config.belief_hidden_dim,
-                config.belief_entries,
-                config.belief_unseen_class,
-            )
+            self.belief = BeliefHead(feature_dim, targets, config.belief.objects)
 
     def with_view(self, memory: Tensor, view: Tensor) -> Tensor:
         """The features the heads read: the encoder's, then, where the action head reads the belief
-        (``head_input`` ``belief`` or ``belief_relations``), the step's own view encoding after them."""
+        (``belief.head_reads_belief``), the step's own view encoding after them."""
         return torch.cat([memory, view], -1) if self.view_dim else memory
 
     def memory(self, features: Tensor) -> Tensor:
@@ -112,19 +97,15 @@ class PomdpPolicy(PreTrainedPolicy):
     def action_logits(self, features: Tensor) -> Tensor:
         """Action logits of a step's features: (..., F) -> (..., 7).
 
-        With ``head_input="belief"`` the action head reads the step's view encoding (the features
+        With ``belief.head_reads_belief`` the action head reads the step's view encoding (the features
         themselves where the model has no memory apart from them) and the belief head's class
-        probabilities, not detached: behaviour cloning shapes the belief too. With
-        ``"belief_relations"`` it also reads :meth:`BeliefHead.same_type` of those probabilities.
+        probabilities, not detached: behaviour cloning shapes the belief too.
         """
         if not self.config.reads_belief:
             return self.head(features)
         view = features[..., self.memory_dim :] if self.view_dim else features
         probabilities = self.belief_logits(features).softmax(-1)  # impossible classes: 0
-        inputs = [view, probabilities.flatten(-2)]
-        if self.config.head_input == "belief_relations":
-            inputs.append(self.belief.same_type(probabilities))
-        return self.head(torch.cat(inputs, -1))
+        return self.head(torch.cat([view, probabilities.flatten(-2)], -1))
 
     # Hooks.
 
@@ -165,7 +146,7 @@ class PomdpPolicy(PreTrainedPolicy):
         return self.parameters()
 
     def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict]:
-        """Cross-entropy behaviour-cloning loss, plus ``belief_weight`` times the belief loss.
+        """Cross-entropy behaviour-cloning loss, plus ``belief.weight`` times the belief loss.
 
         Args:
             batch: A batch following :mod:`policies.common.batch`, with ``action`` (and, with a belief
@@ -202,9 +183,9 @@ class PomdpPolicy(PreTrainedPolicy):
         extra = 0.0
         if belief:
             state = steps.target_state()
-            shown = seen_so_far(steps.grid, state) if self.config.belief_seen_only else None
+            shown = seen_so_far(steps.grid, state) if self.config.belief.seen_only else None
             belief_loss, hits, seen = self.belief.loss(self.memory(features), state, mask, shown)
-            extra = self.config.belief_weight * belief_loss
+            extra = self.config.belief.weight * belief_loss
             info.update(_belief_info(belief_loss, hits, seen, self.belief.names))
         if reduction == "none":
             return ce.sum(1) / mask.sum(1).clamp(min=1) + extra, info
@@ -239,14 +220,13 @@ class PomdpPolicy(PreTrainedPolicy):
     def predict_belief(self, batch: dict[str, Tensor]) -> Tensor:
         """The belief head's class probabilities at every step, in the batch's time layout: (B, T, K, C).
 
-        Class ``c`` of target ``k`` is ``config.belief_targets[k].classes[c]``; with
-        ``belief_unseen_class`` the last class is "not seen yet". Needs no full state.
+        Class ``c`` of target ``k`` is ``config.belief.targets[k].classes[c]``. Needs no full state.
 
         Raises:
             ValueError: If the policy has no belief head.
         """
         if self.belief is None:
-            raise ValueError(f"{self.name} has no belief head (it was trained with belief_weight=0)")
+            raise ValueError(f"{self.name} has no belief head (it was trained with belief.weight=0)")
         steps = parse_batch(batch, fps=self._fps())
         return steps.unalign(self.belief_logits(self.sequence_features(steps)).softmax(-1))
 
@@ -268,7 +248,7 @@ def _belief_info(loss: Tensor, hits: Tensor, seen: Tensor, names: list[str]) -> 
     }
 
 
-def _targets_from_meta(meta, entries: str) -> list:
+def _targets_from_meta(meta, objects: str) -> list:
     """The belief targets of the dataset ``make_policy`` was given (lerobot-train), from its full states.
 
     Raises:
@@ -276,9 +256,9 @@ def _targets_from_meta(meta, entries: str) -> list:
     """
     if meta is None or getattr(meta, "root", None) is None:
         raise ValueError(
-            "belief_weight > 0 needs belief_targets: pomdp train and lerobot-train find them from the "
-            "dataset; give them (or a dataset) when building the policy by hand"
+            "the belief loss needs belief.targets: pomdp train and lerobot-train find them from the "
+            "dataset; give them (or a dataset) when building the policy by hand, or set belief.weight=0"
         )
     if ENV_STATE not in meta.features:
-        raise ValueError(f"belief_weight > 0 needs the dataset's {ENV_STATE}; {meta.root} has none")
-    return find_belief_targets(read_feature(meta.root, ENV_STATE), entries)
+        raise ValueError(f"the belief loss needs the dataset's {ENV_STATE}; {meta.root} has none")
+    return find_belief_targets(read_feature(meta.root, ENV_STATE), objects)

@@ -4,7 +4,7 @@ A step's view (``observation.grid``: MiniGrid's egocentric ``agent_view_size`` s
 middle of its last row, facing up) shows the cells MiniGrid found visible; the rest are encoded
 ``unseen``. With the agent's pose from the full state, each shown view cell is a cell of the full grid.
 The belief loss uses this to ask for an entry only once the agent could have seen it
-(``belief_seen_only``, policies/common/belief.py).
+(``belief.seen_only``, policies/common/configuration_belief.py).
 """
 
 import torch

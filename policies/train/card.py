@@ -35,21 +35,29 @@ def metrics_rows(metrics: dict) -> str:
 
 def belief_section(policy_config: dict, metrics: dict) -> str:
     """The card's belief paragraph: the weight, and each target's training accuracy in the last epoch."""
-    weight = policy_config.get("belief_weight") or 0
-    targets = policy_config.get("belief_targets") or []
+    belief = policy_config.get("belief") or {}
+    weight, targets = belief.get("weight") or 0, belief.get("targets") or []
     if not weight or not targets:
-        return "Trained by plain behaviour cloning (`belief_weight=0`): no belief head."
+        return "Trained by plain behaviour cloning (`belief.weight=0`): no belief head."
     accuracy = metrics.get("belief_target_accuracy", {})
     rows = [
         f"| `{t['name']}` | {t['index']} | {', '.join(map(str, t['classes']))} | "
         + (f"{accuracy[t['name']]:.1%} |" if t["name"] in accuracy else "— |")
         for t in targets
     ]
+    seen = " each from the step its cells were first in view," if belief.get("seen_only") else ""
+    reads = (
+        "The action head reads the step's view and these beliefs, not the encoder's memory; it never "
+        "reads the full state."
+        if belief.get("head_reads_belief")
+        else "Actions never read it or the full state."
+    )
     return "\n".join(
         [
-            f"Trained with the belief loss, weight `belief_weight={weight:g}`: a training-only head decodes "
-            f"these {len(targets)} entries of `observation.environment_state` (the ones that vary in the "
-            "training data) from each step's features. Actions never read it or the full state.",
+            f"Trained with the belief loss, weight `belief.weight={weight:g}`: a training-only head decodes "
+            f"these {len(targets)} entries of `observation.environment_state` (the agent's and the objects' "
+            f"that vary in the training data; objects: `{belief.get('objects')}`){seen} from each step's "
+            f"features. {reads}",
             "",
             "| target | entry | classes | training accuracy (last epoch) |",
             "|---|---|---|---|",

@@ -13,12 +13,7 @@ ENCODERS = ("single", "framestack", "lstm", "transformer")
 DEFAULT_OUT_ROOT = Path("outputs/train")
 # Items per batch when none is given: windows for the frame-based encoders, whole episodes otherwise.
 DEFAULT_WINDOW_BATCH = 256
-DEFAULT_EPISODE_BATCH = 32
-# The belief loss's weight when a run sets none; 0 = plain BC. Measured (results/belief-memory-s11/): on
-# Memory S11 weights 1 / 2 / 5 took the LSTM to 95% in 15-20 / 15 / 15 epochs and the transformer in
-# 20-25 / 15-20 / 15; on DoorKey-8x8 weight 5 slowed the LSTM (0% at epoch 10) and the frame stack (92%
-# at the end), weight 2 much less (LSTM 89% at epoch 10, 100% from 15, as plain BC from 8).
-DEFAULT_BELIEF_WEIGHT = 2.0
+DEFAULT_EPISODE_BATCH = 8
 # Fields a resumed run may change: they decide how long it runs and what it measures on the way, not
 # the weights of the epochs it shares with the first run.
 RESUMABLE_CHANGES = (
@@ -61,8 +56,8 @@ class TrainConfig:
     lr: float | None = None
     """AdamW learning rate; None: the policy's preset (optimizer_lr)."""
     belief_weight: float | None = None
-    """Weight of the belief loss, which decodes the privileged full state; 0: plain behaviour cloning;
-    None: the policy field belief_weight if given, else 2."""
+    """Weight of the belief loss, which decodes the privileged full state (the policy field belief.weight;
+    its default is 2); 0: plain behaviour cloning."""
     seed: int = 0
     """Seeds the weights' initialization, the epochs' shuffles and the torch RNG."""
     out: str | None = None
@@ -82,7 +77,7 @@ class TrainConfig:
     device: str = "cpu"
     """Torch device of the weights and the in-memory dataset."""
     policy_overrides: dict = field(default_factory=dict)
-    """Policy config fields to set, e.g. feature_dim=64."""
+    """Policy config fields to set, e.g. feature_dim=64 or belief.objects=relations."""
 
     def __post_init__(self) -> None:
         self.policy = policy_type(self.policy).removeprefix("pomdp_")
@@ -99,19 +94,27 @@ class TrainConfig:
             raise BadInputError(f"bad lr {self.lr!r}; it must be > 0")
         if self.belief_weight is not None and not 0 <= self.belief_weight < float("inf"):
             raise BadInputError(f"bad belief_weight {self.belief_weight!r}; it must be >= 0 (0 = plain BC)")
-        for name, flag in (("lr", "optimizer_lr"), ("belief_weight", "belief_weight")):
-            given, override = getattr(self, name), self.policy_overrides.get(flag)
+        nested = nest_overrides(self.policy_overrides)
+        belief = nested.get("belief", {})
+        for name, flag, override in (
+            ("lr", "optimizer_lr", nested.get("optimizer_lr")),
+            ("belief_weight", "belief.weight", belief.get("weight") if isinstance(belief, dict) else None),
+        ):
+            given = getattr(self, name)
             if given is not None and override is not None and given != override:
                 raise BadInputError(
                     f"{name} {given!r} and policy override {flag}={override!r} disagree; give one of them"
                 )
 
-    @property
-    def resolved_belief_weight(self) -> float:
-        """The belief weight the run trains with."""
+    def policy_fields(self) -> dict:
+        """The policy config fields the run sets (:func:`nest_overrides` of ``policy_overrides``), its
+        learning rate and belief weight among them where given."""
+        nested = nest_overrides(self.policy_overrides)
+        if self.lr is not None:
+            nested["optimizer_lr"] = self.lr
         if self.belief_weight is not None:
-            return self.belief_weight
-        return self.policy_overrides.get("belief_weight", DEFAULT_BELIEF_WEIGHT)
+            nested.setdefault("belief", {})["weight"] = self.belief_weight
+        return nested
 
     @property
     def policy_type(self) -> str:
@@ -127,6 +130,32 @@ class TrainConfig:
         """Inverse of :meth:`to_dict`; unknown keys are ignored."""
         known = set(cls.__dataclass_fields__)
         return cls(**{key: value for key, value in data.items() if key in known})
+
+
+def nest_overrides(overrides: dict) -> dict:
+    """Policy config fields as a config takes them: a dotted key names a sub-config's field
+    (``belief.weight=0`` -> ``{"belief": {"weight": 0}}``), beside or merged into a ``belief={...}`` dict.
+
+    Raises:
+        BadInputError: A dotted key under a field that is not a sub-config, or a key set twice.
+    """
+    nested: dict = {}
+    for key, value in overrides.items():
+        head, dot, rest = key.partition(".")
+        if not dot:
+            if isinstance(value, dict) and isinstance(nested.get(head), dict):
+                value = {**value, **nested[head]}
+            elif head in nested:
+                raise BadInputError(f"policy field {head!r} is given twice; give it once")
+            nested[head] = value
+            continue
+        part = nested.setdefault(head, {})
+        if not isinstance(part, dict) or rest in part or not rest:
+            raise BadInputError(
+                f"bad policy field {key!r}: give {head}.FIELD once, for a sub-config such as belief"
+            )
+        part[rest] = value
+    return nested
 
 
 def default_out(dataset_name: str, version: str, encoder: str, seed: int) -> Path:

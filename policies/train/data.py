@@ -106,15 +106,10 @@ def load_training_data(ref: str, store: LocalStore | None = None, device: str = 
 
 
 def _run_overrides(config: TrainConfig) -> dict:
-    """The policy config fields a run sets: pushing off, its ``policy_overrides``, its learning rate and
-    its belief weight."""
+    """The policy config fields a run sets: pushing off, then :meth:`TrainConfig.policy_fields`."""
     # Runs save locally; pushing is a separate, explicit step (and LeRobot refuses push_to_hub without a
     # repo_id when the saved config is fine-tuned with lerobot-train --policy.path).
-    overrides = {"push_to_hub": False, **config.policy_overrides}
-    if config.lr is not None:
-        overrides["optimizer_lr"] = config.lr
-    overrides["belief_weight"] = config.resolved_belief_weight
-    return overrides
+    return {"push_to_hub": False, **config.policy_fields()}
 
 
 def check_policy_options(config: TrainConfig) -> None:
@@ -145,8 +140,6 @@ def build_policy_config(config: TrainConfig, data: TrainingData) -> PomdpConfig:
     outputs = {key: ft for key, ft in features.items() if ft.type is FeatureType.ACTION}
     inputs = {key: ft for key, ft in features.items() if key not in outputs}
     overrides = _run_overrides(config)
-    if overrides["belief_weight"] and overrides.get("belief_targets") is None:
-        overrides["belief_targets"] = belief_targets(data, overrides.get("belief_entries", "varying"))
     try:
         config_class = PreTrainedConfig.get_choice_class(config.policy_type)
         # A policy that reads timestamps must read them at the dataset's rate.
@@ -164,14 +157,14 @@ def build_policy_config(config: TrainConfig, data: TrainingData) -> PomdpConfig:
         raise BadInputError(f"bad policy option for {config.policy_type}: {err}") from err
     except ValueError as err:
         raise BadInputError(f"{config.policy_type} cannot train on {data.manifest.ref}: {err}") from err
+    if policy_config.belief_active and policy_config.belief.targets is None:
+        policy_config.belief.targets = belief_targets(data, policy_config.belief.objects)
     check_episode_lengths(policy_config, data)
     return policy_config
 
 
-def belief_targets(data: TrainingData, entries: str = "varying") -> list:
-    """The belief targets of a training version: the full-state entries that vary within it (all;
-    ``entries="objects"``: those of the cells that hold objects, and the agent's; ``"relations"``: those
-    and which objects are of the same type).
+def belief_targets(data: TrainingData, objects: str = "types") -> list:
+    """The belief targets of a training version (:func:`policies.common.belief.find_belief_targets`).
 
     Raises:
         BadInputError: If the version has no full state, or nothing in it varies.
@@ -183,7 +176,7 @@ def belief_targets(data: TrainingData, entries: str = "varying") -> list:
             "--belief-weight 0 (plain behaviour cloning)"
         )
     try:
-        targets = find_belief_targets(state.cpu().numpy(), entries)
+        targets = find_belief_targets(state.cpu().numpy(), objects)
     except ValueError as err:
         raise BadInputError(str(err)) from None
     if not targets:

@@ -283,7 +283,7 @@ def _set_up(
         out=str(out),
         batch_size=batch_size,
         lr=policy_config.optimizer_lr,
-        belief_weight=policy_config.belief_weight,
+        belief_weight=policy_config.belief.weight,
     )
     torch.manual_seed(config.seed)
     try:
