@@ -1,19 +1,23 @@
 """What an ``pomdp a2d`` run is: the :class:`A2DConfig` (the CLI is generated from its fields)."""
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import ClassVar
 
-from collect.envs import check_start, get_task
+from collect.envs import check_start, get_task, make_env
 from collect.envs.layouts import check_eligible
 from collect.experts.a2d import DEFAULT_LOOK_STEPS
 from collect.experts.learnable_env import DEFAULT_MEMORY_CAP
 from collect.experts.look_planner import UNSEEN_HANDOVERS
-from policies.train.config import ENCODERS, TrainConfig
+from policies.common.configuration_belief import OBJECT_FACTS
+from policies.train.config import ENCODERS, TrainConfig, nest_overrides
+from policies.transformer.configuration_transformer import TransformerConfig
 from pomdp_datasets.errors import BadInputError, check_number, check_whole
 from pomdp_datasets.layouts import DEFAULT_TEST_SHARE, SPLITS, check_split, in_split
 from pomdp_datasets.limits import check_episodes, check_workers
 from pomdp_datasets.paths import check_output_folder
+
+TRANSFORMER_MAX_LEN = TransformerConfig.max_len
 
 
 @dataclass(frozen=True)
@@ -23,6 +27,7 @@ class A2DConfig:
     CHOICES: ClassVar[dict] = {
         "chooser": ("stop", "fixed"),
         "unseen_handover": UNSEEN_HANDOVERS,
+        "round_objects": OBJECT_FACTS,
         "policy": ENCODERS,
         "layouts": SPLITS,
     }
@@ -48,12 +53,13 @@ class A2DConfig:
     """The expert's look horizon."""
     chooser: str = "stop"
     """The expert's chooser: ``stop`` or ``fixed``."""
-    unseen_handover: str = "learned"
-    """What the expert's look planner takes ending the look before the cue is seen to be worth: ``learned``
-    (the learned reward there) or ``guess`` (what a learner that has not seen the cue can get from the go
-    expert's data). The learned reward is the learner's own return, and a learner that looks by itself
-    earns it even from where the cue is unseen; a ``learned`` expert may then hand over there, and its data
-    shows the go expert taking the correct turn without the cue in view (results/memory-held-out/)."""
+    unseen_handover: str = "guess"
+    """What the expert's look planner takes ending the look before the cue is seen to be worth: ``guess``
+    (what a learner that has not seen the cue can get from the go expert's data) or ``learned`` (the
+    learned reward there). The learned reward is the learner's own return, and a learner that looks by
+    itself earns it even from where the cue is unseen; a ``learned`` expert may then hand over there, and
+    its data shows the go expert taking the correct turn without the cue in view: 12 of 19 later rounds
+    collected such episodes with ``learned``, none of 29 with ``guess`` (results/memory-held-out/)."""
     temperatures: tuple[float, ...] = (1.0, 0.0)
     """Look temperature of round k's expert (the last one repeats)."""
     memory_cap: int = DEFAULT_MEMORY_CAP
@@ -68,16 +74,25 @@ class A2DConfig:
     """A reward table (JSON file) to start from instead of all zero."""
     policy: str = "lstm"
     """Learner encoder."""
-    epochs: int = 10
-    """Behaviour-cloning epochs per round."""
-    batch_size: int | None = None
-    """Training batch size (None: the trainer's default)."""
+    epochs: int = 40
+    """Behaviour-cloning epochs per round, and of the final pass (40: results/memory-held-out/)."""
+    batch_size: int | None = 32
+    """Episodes per training batch of the rounds and the final pass (32: results/memory-held-out/; None:
+    the trainer's default)."""
     lr: float | None = None
     """Learning rate (None: the policy's preset)."""
     belief_weight: float | None = None
     """Weight of each round's belief loss (None: ``pomdp train``'s default; 0: plain behaviour cloning)."""
     policy_overrides: dict = field(default_factory=dict)
-    """Policy config fields, as ``pomdp train --policy-arg``."""
+    """Policy config fields, as ``pomdp train --policy-arg``, for the rounds' learners and the final one."""
+    round_objects: str = "relations"
+    """What the rounds' learners' belief says of the objects (their belief.objects, unless
+    ``policy_overrides`` sets it): ``relations`` asks for the turn itself, which makes the learner whose
+    returns adapt the expert look at the cue (results/memory-held-out/)."""
+    final_pass: bool = True
+    """After the last round, train the policy to deploy by behaviour cloning on the last round's dataset
+    with the policy's own belief defaults (belief.objects=types), into OUT/final/: on held-out layouts
+    this reached >= 95% for 12 of 12 LSTM learners where the rounds' own learners reached 4 of 6."""
     eval_starts: tuple[str, ...] = ("default", "aisle")
     """Starts the learner is evaluated from (greedy) each round."""
     eval_episodes: int = 200
@@ -150,6 +165,7 @@ class A2DConfig:
         from policies.train.data import check_policy_options  # torch: only once a config is built
 
         check_policy_options(self.learner_config("validation@r1", "validation"))
+        check_policy_options(self.final_config("validation@r1", "validation"))
 
     def in_layouts(self, layout: str) -> bool:
         """Whether the run may start an episode from ``layout``."""
@@ -163,7 +179,23 @@ class A2DConfig:
         return float(self.temperatures[min(k, len(self.temperatures) - 1)])
 
     def learner_config(self, dataset: str, out: str) -> TrainConfig:
-        """Behaviour cloning of a round's learner on ``dataset`` alone, no evaluations on the way."""
+        """Behaviour cloning of a round's learner on ``dataset`` alone, no evaluations on the way: the
+        final learner's settings (:meth:`final_config`) with ``round_objects`` as its belief's objects."""
+        final = self.final_config(dataset, out)
+        overrides = dict(final.policy_overrides)
+        belief = nest_overrides(overrides).get("belief", {})
+        plain = self.belief_weight == 0 or belief.get("weight") == 0
+        if not plain and "objects" not in belief:
+            overrides["belief.objects"] = self.round_objects
+        return replace(final, policy_overrides=overrides)
+
+    def final_config(self, dataset: str, out: str) -> TrainConfig:
+        """Behaviour cloning of the policy to deploy on ``dataset``, the last round's version; a transformer
+        attends to up to the task's ``max_steps`` unless ``policy_overrides`` sets its ``max_len``."""
+        overrides = dict(self.policy_overrides)
+        if self.policy == "transformer" and "max_len" not in overrides:
+            max_steps = int(make_env(self.env, self.start).unwrapped.max_steps)
+            overrides["max_len"] = max(max_steps, TRANSFORMER_MAX_LEN)
         return TrainConfig(
             policy=self.policy,
             dataset=dataset,
@@ -175,5 +207,5 @@ class A2DConfig:
             out=out,
             eval_every=0,
             save_every=0,
-            policy_overrides=dict(self.policy_overrides),
+            policy_overrides=overrides,
         )

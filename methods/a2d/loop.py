@@ -19,10 +19,16 @@ Round ``k`` (``k = 0, 1, ...``):
 
 The loop stops after ``rounds`` rounds or once every evaluation start reaches ``target``. Every
 environment step it takes (collection, evaluation, update rollouts) is counted in the round records.
+Then (``final_pass``) the policy to deploy is trained by behaviour cloning on the last round's version
+with the policy's own belief defaults, evaluated on the last round's evaluation seeds, and written to
+``OUT/final/`` (a ``save_pretrained`` folder with its card; its training run in ``OUT/final-bc/``, its
+record in ``OUT/final.json``).
 """
 
 import functools
 import json
+import os
+import shutil
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict
@@ -48,6 +54,8 @@ from pomdp_datasets.seeds import a2d_eval_seeds, a2d_mixture_seed, a2d_round_see
 from pomdp_datasets.store import LocalStore
 
 ROUNDS_FILE = "rounds.jsonl"
+FINAL_FILE = "final.json"
+FINAL = "final"  # OUT/final/: the policy to deploy
 
 
 def choose_seeds(
@@ -234,7 +242,49 @@ def run_a2d(
         parent = record["dataset"]
         if all(m["success_rate"] >= config.target for m in record["eval"].values()):
             break
+    if config.final_pass:
+        final = _final_pass(config, store, records[-1], out, progress, [*command, "(final)"])
+        if echo is not None:
+            echo(describe_final(final))
     return records
+
+
+def describe_final(final: dict) -> str:
+    """One line: the deployed policy, what it was trained on, its success per start."""
+    evals = ", ".join(f"{start} {m['success_rate']:.1%}" for start, m in final["eval"].items())
+    return f"final: {final['policy']} (behaviour cloning on {final['dataset']}): {evals}"
+
+
+def _final_pass(
+    config: A2DConfig, store: LocalStore, last: dict, out: Path, progress: bool, command: Sequence[str]
+) -> dict:
+    """Train the policy to deploy on the last round's version (:meth:`A2DConfig.final_config`), copy its
+    ``final/`` to ``OUT/final/`` whole (written beside it, then renamed), evaluate it on the last round's
+    evaluation seeds, and record it in ``OUT/final.json``."""
+    began = time.perf_counter()
+    k = last["round"]
+    learner = config.final_config(last["dataset"], str(out / "final-bc"))
+    result = train(learner, store, progress=progress, command=command)
+    staged = out / f".{FINAL}.partial"
+    shutil.rmtree(staged, ignore_errors=True)
+    shutil.copytree(result.final, staged)
+    os.replace(staged, out / FINAL)
+    policy = load_policy(out / FINAL)
+    reward_file = out / f"round-{k}" / "reward.json"
+    reward = LearnedReward.from_dict(json.loads(reward_file.read_text()))
+    params = _round_params(config, k, reward_file)
+    metrics, _ = evaluate_learner(policy, config, reward, params, k)
+    final = {
+        "policy": str(out / FINAL),
+        "dataset": last["dataset"],
+        "training_run": str(out / "final-bc"),
+        "epochs": learner.epochs,
+        "train_loss": result.metrics.get("loss"),
+        "eval": metrics,
+        "seconds": round(time.perf_counter() - began, 1),
+    }
+    (out / FINAL_FILE).write_text(json.dumps(final, indent=2) + "\n")
+    return final
 
 
 def _open_run(config: A2DConfig) -> Path:
@@ -307,6 +357,11 @@ def _expert_params(config: A2DConfig, k: int, reward: LearnedReward, folder: Pat
     """Round ``k``'s a2d expert parameters, its reward written to ``folder/reward.json``."""
     reward_file = folder / "reward.json"
     reward_file.write_text(reward.to_json())
+    return _round_params(config, k, reward_file)
+
+
+def _round_params(config: A2DConfig, k: int, reward_file: Path) -> dict:
+    """Round ``k``'s a2d expert parameters, on the reward in ``reward_file``."""
     return {
         "reward": str(reward_file.resolve()),
         "look_steps": config.look_steps,
