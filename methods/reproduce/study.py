@@ -75,7 +75,8 @@ class EncoderStudy:
         policy_args: Policy config overrides for every encoder, e.g. feature_dim=16.
         workers: Env processes for the evaluations.
         lr: AdamW learning rate of every encoder; None = the policies' preset (1e-3).
-        episode_batch: Whole episodes per batch for ``lstm`` and ``transformer``; None = the trainer's 32.
+        episode_batch: Whole episodes per batch for ``lstm`` and ``transformer``: the study's 32; None =
+            the trainer's default (8).
         jobs: Training runs at once, each in its own process with one torch thread (1 = in this process).
         belief_weight: Weight of the belief loss of every run; 0 (the default here) = the study's plain
             behaviour cloning.
@@ -96,7 +97,7 @@ class EncoderStudy:
     policy_args: dict = field(default_factory=dict)
     workers: int = 1
     lr: float | None = None
-    episode_batch: int | None = None
+    episode_batch: int | None = 32
     jobs: int = 1
     belief_weight: float = 0.0
 
