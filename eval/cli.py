@@ -1,7 +1,6 @@
 """The ``pomdp eval`` command: parse, call ``eval.rollout.evaluate``, print a short table."""
 
 import argparse
-import dataclasses
 import sys
 from collections.abc import Sequence
 
@@ -31,27 +30,12 @@ def add_parser(subparsers, help_text: str) -> None:
 def run_eval(args) -> int:
     from eval.agents import make_agent
     from eval.config import EvalConfig
-    from eval.layouts import draw_episodes, layout_report, load_filter, training_layouts
     from eval.render import render_gif
-    from eval.rollout import eval_seeds, evaluate
+    from eval.rollout import eval_seeds
+    from eval.run import run_evaluation
 
     config = config_from_args(EvalConfig, args)  # bad input fails here, before a policy is loaded
-    store = LocalStore(args.store)
-    layouts = load_filter(config.layouts, config.test_share, config.held_out_from, store)
-    draw = draw_episodes(config.env, config.start, config.episodes, config.seed, layouts)
-    agent = make_agent(config.policy, seed=config.seed, device=config.device)
-    result = evaluate(
-        agent,
-        config.env,
-        config.start,
-        seeds=draw.seeds,
-        workers=config.workers,
-        batch_size=config.batch_size,
-        progress=not args.quiet,
-    )
-    named = draw.named(config.env, config.start)
-    report = layout_report(named, layouts, training_layouts(config.policy, store))
-    result = dataclasses.replace(result, seed=config.seed, layouts=report)
+    result = run_evaluation(config, LocalStore(args.store), progress=not args.quiet)
     width = max(len(label) for label, _ in result.summary_rows())
     for label, value in result.summary_rows():
         print(f"{label:<{width}}  {value}")
@@ -59,6 +43,7 @@ def run_eval(args) -> int:
         result.write_json(config.json)
         print(f"wrote {config.json}")
     if config.gif:
+        agent = make_agent(config.policy, seed=config.seed, device=config.device)
         render_gif(agent, config.env, config.start, eval_seeds(config.seed, config.gif_episodes), config.gif)
         print(f"wrote {config.gif}")
     return 0
