@@ -1,4 +1,4 @@
-"""``pomdp plot`` (learning curves of run folders) and ``pomdp reproduce encoders`` (the encoder study)."""
+"""``pomdp plot`` (learning curves of run folders) and ``pomdp reproduce encoders|belief|held-out``."""
 
 from dataclasses import asdict
 
@@ -21,8 +21,10 @@ PARSERS = {"encoders": (str, "ENCODER", "+")}
 
 
 def add_reproduce_parser(subparsers, help_text: str) -> None:
-    """Register ``pomdp reproduce`` (``encoders``, ``belief``): options generated from the study configs."""
+    """Register ``pomdp reproduce`` (``encoders``, ``belief``, ``held-out``): options generated from the
+    study configs."""
     from .belief import BeliefStudy
+    from .held_out import HeldOutStudy
     from .study import EncoderStudy
 
     reproduce = subparsers.add_parser("reproduce", help=help_text)
@@ -39,6 +41,12 @@ def add_reproduce_parser(subparsers, help_text: str) -> None:
     belief.add_argument("--out", default=None, help="results folder (default results/belief-TASK)")
     _add_run_options(belief)
     belief.set_defaults(func=run_reproduce_belief)
+    held_out = experiments.add_parser(
+        "held-out", help="pomdp a2d --layouts train with its defaults, per seed, on layouts it never saw"
+    )
+    add_config_arguments(held_out, HeldOutStudy, flags={"a2d_args": "--a2d-arg"})
+    held_out.add_argument("--progress", action="store_true", help="show progress bars")
+    held_out.set_defaults(func=run_reproduce_held_out)
 
 
 BELIEF_OWN = ("belief_weight", "out")  # set by the belief study itself, per arm
@@ -95,4 +103,18 @@ def run_reproduce_belief(args) -> int:
         study, LocalStore(args.store), progress=args.progress, command=["pomdp", *args.argv]
     )
     print(summary["study"]["out"])
+    return 0
+
+
+def run_reproduce_held_out(args) -> int:
+    """Run ``pomdp reproduce held-out``; prints a line per run, the table and where it is."""
+    import torch
+
+    from .held_out import HeldOutStudy, held_out_table, run_held_out
+
+    torch.set_num_threads(1)
+    study = config_from_args(HeldOutStudy, args)
+    summary = run_held_out(study, progress=args.progress, echo=print)
+    print(held_out_table(summary))
+    print(study.out_folder)
     return 0
