@@ -99,7 +99,9 @@ def summaries(runs: Path, per_round: list[dict]) -> list[dict]:
             "rounds_to_95_both": reached,
             **{f"loop_{s}_success": last.get(f"{s}_success") for s in STARTS},
             "env_steps_total": last["env_steps_total"],
-            "seconds_rounds": round(sum(v for r in mine for k, v in r.items() if k.startswith("seconds_")), 1),
+            "seconds_rounds": round(
+                sum(v for r in mine for k, v in r.items() if k.startswith("seconds_")), 1
+            ),
         }
         wall = runs / name / "wall.json"
         if wall.is_file():
