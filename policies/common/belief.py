@@ -63,7 +63,7 @@ def find_belief_targets(states: np.ndarray, objects: str = "types") -> list[Beli
     """
     check_object_facts(objects)
     layout = StateLayout.from_size(states.shape[1])
-    extended = with_relations(torch.from_numpy(np.ascontiguousarray(states)).long(), objects == "types")
+    extended = with_relations(torch.from_numpy(states.astype(np.int64)), objects == "types")
     states = extended.numpy().astype(np.uint8)
     varying = [(i, values) for i, values in varying_entries(states) if _holds_an_object(states, layout, i)]
     if objects == "types":  # the objects' types instead of their relations (which keep their indices)

@@ -241,25 +241,27 @@ def test_choose_seeds_skews_the_order_of_the_choice_objects():
 @pytest.fixture
 def loop_seeds(monkeypatch) -> list[int]:
     """The reset seeds of every episode the A2D loop runs itself (evaluations, reward updates), in order."""
-    from methods.a2d import loop as a2d_loop
+    from methods.a2d import learner_rollouts
 
     used: list[int] = []
-    real = a2d_loop._rollouts
+    real = learner_rollouts._rollouts
 
     def recording(agent, config, start, seeds):
         used.extend(seeds)
         return real(agent, config, start, seeds)
 
-    monkeypatch.setattr(a2d_loop, "_rollouts", recording)
+    monkeypatch.setattr(learner_rollouts, "_rollouts", recording)
     return used
 
 
 def test_the_loops_seeds_are_never_pomdp_evals(tmp_path, loop_seeds):
-    """Every episode the loop runs itself (evaluations, reward updates) is on a seed that ``pomdp eval``
-    does not use, with the run's own root seed or its default, 0."""
+    """Every episode the loop runs itself (evaluations, reward updates, the final policy's evaluation) is
+    on a seed that ``pomdp eval`` does not use, with the run's own root seed or its default, 0."""
     used = loop_seeds
-    run_a2d(tiny_a2d(tmp_path, seed=3, rounds=2), LocalStore(tmp_path / "store"))
-    assert len(used) == 2 * (2 + 2)  # two rounds of 2 evaluation and 2 update episodes
+    run_a2d(tiny_a2d(tmp_path, seed=3, rounds=2, final_pass=True), LocalStore(tmp_path / "store"))
+    # Two rounds of 2 evaluation and 2 update episodes, then the final policy on the last round's 2.
+    assert len(used) == 2 * (2 + 2) + 2
+    assert used[-2:] == a2d_eval_seeds(3, 1, 2) and set(used[-2:]) < set(used[4:8])
     for root in (3, 0):
         assert not set(used) & set(eval_seeds(root, EVAL_RESERVED))
     # By construction, not by luck: the streams skip the reserved seeds at every size.
@@ -284,6 +286,7 @@ def tiny_a2d(tmp_path, **changes) -> A2DConfig:
         eval_episodes=2,
         update_episodes=2,
         target=1.1,
+        final_pass=False,  # the tests of the final pass ask for it
     )
     return A2DConfig(**{**settings, **changes})
 
@@ -303,7 +306,8 @@ def test_a2d_rounds_publish_versions_with_lineage(tmp_path):
     policy_config = json.loads(
         (tmp_path / "out" / "round-0" / "policy" / "final" / "config.json").read_text()
     )
-    assert policy_config["belief_weight"] == 2.0 and policy_config["belief_targets"]
+    belief = policy_config["belief"]
+    assert belief["weight"] == 2.0 and belief["targets"] and belief["objects"] == "relations"
     assert adapted["policy"] == records[0]["policy"]
     assert (
         second.expert == "a2d"
@@ -326,9 +330,6 @@ def test_a_train_layouts_run_never_meets_a_test_layout(tmp_path, loop_seeds):
         env="memory-s13-random",
         start="default",
         eval_starts=("default",),
-        # The held-out study's last learner: the turn as a target, an action head reading the belief.
-        policy_overrides={"belief_entries": "relations", "head_input": "belief"},
-        unseen_handover="guess",
     )
     records = run_a2d(dataclasses.replace(config, layouts="train", episodes=20), store)
     loop_layouts = reset_layouts("memory-s13-random", "default", used)
@@ -339,18 +340,62 @@ def test_a_train_layouts_run_never_meets_a_test_layout(tmp_path, loop_seeds):
         assert manifest.extra["layout_split"]["split"] == "train"
         assert manifest.extra["layout_split"]["skipped_seeds"] > 0
         assert manifest.expert_params["unseen_handover"] == "guess"
+    # The held-out study's learner, by default: the turn as a target, an action head reading the belief.
     learner = json.loads((tmp_path / "out" / "round-0" / "policy" / "final" / "config.json").read_text())
-    assert learner["belief_entries"] == "relations" and learner["head_input"] == "belief"
-    assert "same_type[0,1]" in {t["name"] for t in learner["belief_targets"]}
+    belief = learner["belief"]
+    assert belief["objects"] == "relations" and belief["head_reads_belief"] and belief["seen_only"]
+    assert "same_type[0,1]" in {t["name"] for t in belief["targets"]}
     # Without a split the same loop meets test layouts too: the filter is what keeps them out.
     every = reset_layouts("memory-s13-random", "default", a2d_eval_seeds(0, 0, 200))
     assert "test" in {layout_split(layout) for layout in every}
 
 
 def test_an_action_head_reading_the_belief_without_the_belief_loss_is_refused_when_built(tmp_path):
-    with pytest.raises(BadInputError, match="head_input='belief' .* needs belief_weight > 0, got 0"):
-        tiny_a2d(tmp_path, belief_weight=0.0, policy_overrides={"head_input": "belief"})
+    message = "belief.weight=0 is plain behaviour cloning, .* so belief.head_reads_belief would do nothing"
+    with pytest.raises(BadInputError, match=message):
+        tiny_a2d(tmp_path, belief_weight=0.0, policy_overrides={"belief.head_reads_belief": True})
+    with pytest.raises(BadInputError, match="belief.objects must be one of types, relations, got 'cells'"):
+        tiny_a2d(tmp_path, round_objects="cells")
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("changes", "learner_objects", "final_objects"),
+    [
+        ({}, "relations", None),
+        ({"round_objects": "types"}, "types", None),
+        ({"policy_overrides": {"belief.objects": "types"}}, "types", "types"),
+        ({"policy_overrides": {"belief": {"objects": "relations"}}}, "relations", "relations"),
+        ({"belief_weight": 0.0}, None, None),
+        ({"policy_overrides": {"belief.weight": 0}}, None, None),
+    ],
+    ids=["default", "round-types", "overrides-dotted", "overrides-whole", "plain", "plain-override"],
+)
+def test_the_rounds_learners_ask_for_round_objects_unless_told_otherwise(
+    tmp_path, changes, learner_objects, final_objects
+):
+    """The rounds' learners get ``belief.objects=round_objects`` unless the policy overrides set it or the
+    belief loss is off; the final learner keeps the policy's own settings (None: its default, types)."""
+    config = tiny_a2d(tmp_path, **changes)
+    learner, final = config.learner_config("d@r1", "a"), config.final_config("d@r1", "b")
+    learned, deployed = learner.policy_fields(), final.policy_fields()
+    assert learned.get("belief", {}).get("objects") == learner_objects
+    assert deployed.get("belief", {}).get("objects") == final_objects
+    # Everything else is the same run: the other policy fields, the belief weight, the epochs, the batch.
+    assert {k: v for k, v in learned.get("belief", {}).items() if k != "objects"} == {
+        k: v for k, v in deployed.get("belief", {}).items() if k != "objects"
+    }
+    assert {k: v for k, v in learned.items() if k != "belief"} == {
+        k: v for k, v in deployed.items() if k != "belief"
+    }
+    assert (learner.epochs, learner.batch_size, learner.dataset) == (final.epochs, final.batch_size, "d@r1")
+    assert (learner.out, final.out) == ("a", "b")
+
+
+def test_the_run_defaults_are_the_held_out_recipe(tmp_path):
+    config = A2DConfig(env=TASK, out=str(tmp_path / "out"))
+    assert (config.epochs, config.batch_size, config.unseen_handover) == (40, 32, "guess")
+    assert config.round_objects == "relations" and config.final_pass is True
 
 
 def test_a_split_with_no_layout_for_a_start_is_refused_when_the_run_is_built(tmp_path):

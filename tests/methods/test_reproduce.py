@@ -4,7 +4,7 @@ import json
 
 from collect.collector import CollectRequest, collect
 from methods.reproduce.study import EncoderStudy, dataset_request, find_dataset
-from policies.train.config import DEFAULT_BELIEF_WEIGHT
+from policies.common.configuration_belief import DEFAULT_BELIEF_WEIGHT
 from pomdp_cli import main
 
 TINY_ARGS = [
@@ -98,7 +98,9 @@ def test_reproduce_belief_compares_the_arms_and_probes_the_heads(store, tmp_path
     for arm in ("plain", "belief"):
         assert (out / arm / "table.md").is_file() and (out / arm / "runs" / "lstm-s0" / "log.jsonl").is_file()
     plain_run = json.loads((tmp_path / "runs" / "plain" / "lstm-s0" / "final" / "config.json").read_text())
-    assert plain_run["belief_targets"] is None
+    assert plain_run["belief"]["weight"] == 0 and plain_run["belief"]["targets"] is None
+    belief_run = json.loads((tmp_path / "runs" / "belief" / "lstm-s0" / "final" / "config.json").read_text())
+    assert belief_run["belief"]["weight"] == DEFAULT_BELIEF_WEIGHT and belief_run["belief"]["targets"]
     probe = summary["probe"]["runs"]["lstm"][0]
     assert probe["episodes"] == 3 and summary["probe"]["dataset"] == "memory-s11-dp-left_room-probe@r1"
     cue = probe["targets"]["cell(1,4).object"]

@@ -1,9 +1,11 @@
 """The belief head: targets found from real data, the loss it adds, saved with the policy, never acting."""
 
+import json
+from dataclasses import asdict
+
 import numpy as np
 import pytest
 import torch
-import torch.nn.functional as F
 from lerobot.policies.factory import get_policy_class
 
 from collect.collector import CollectRequest, collect
@@ -20,8 +22,9 @@ from policies.common.belief import (
     relations,
     with_relations,
 )
+from policies.common.configuration_belief import BeliefConfig
 from policies.train.data import load_training_data
-from pomdp_datasets.env_state import StateLayout
+from pomdp_datasets.env_state import StateLayout, varying_entries
 from pomdp_datasets.sampling import EpisodeSampler, WindowSampler
 from pomdp_datasets.schema import ACTION, ENV_STATE, GRID
 from tests.policies.synthetic import POLICY_IDS, POLICY_TYPES, memory_episodes, random_episodes, step
@@ -31,6 +34,15 @@ TARGETS = [
     {"index": 45, "name": "cell(2,7).object", "classes": list(range(0, 255, 2))},
     {"index": 196, "name": "carried.color", "classes": list(range(255))},
 ]
+# The belief loss of TARGETS with every option off: the head reads the encoder's features, and every
+# target counts at every step (random episodes' views do not show the full grid's cells).
+BELIEF = {"weight": 0.5, "targets": TARGETS, "seen_only": False, "head_reads_belief": False}
+
+
+def without(targets: list[BeliefTarget], prefix: str) -> list[BeliefTarget]:
+    """The targets whose names do not start with ``prefix``: the objects' cells and the agent's entries
+    for ``object[`` (types) or ``same_type`` (relations)."""
+    return [t for t in targets if not t.name.startswith(prefix)]
 
 
 @pytest.fixture(scope="module")
@@ -54,8 +66,11 @@ def test_memory_targets_are_the_cue_the_choices_and_the_agent_pose(memory_states
         "agent.x",
         "agent.y",
         "agent.direction",
+        "object[0].type",
+        "object[1].type",
+        "object[2].type",
     ]
-    assert [t.classes for t in targets[:3]] == [[5, 6]] * 3
+    assert [t.classes for t in targets[:3]] == [[5, 6]] * 3 == [t.classes for t in targets[-3:]]
     assert targets[0].index == 45 and targets[3].index == 11 * 11 * 3
 
 
@@ -69,23 +84,21 @@ def random_length_states(tmp_path_factory):
     return load_training_data("memory-s13-random-dp-default@r1", store).tensors.environment_state.numpy()
 
 
-def test_objects_leaves_out_the_varying_walls_of_a_random_length_hallway(random_length_states):
+def test_targets_leave_out_the_varying_walls_of_a_random_length_hallway(random_length_states):
     states = random_length_states
-    varying, objects = find_belief_targets(states), find_belief_targets(states, "objects")
-    assert {t.name for t in objects} < {t.name for t in varying} and len(objects) < len(varying) / 3
+    varying = {i for i, _ in varying_entries(states)}
+    objects = without(find_belief_targets(states), "object[")
+    assert {t.index for t in objects} < varying and len(objects) < len(varying) / 3
     assert objects[0].name == "cell(1,5).object" and objects[0].classes == [5, 6]  # the cue
     # Left out: every cell that holds structure (unseen, empty, wall, floor) in some frame: the walls, and
     # the cells the choice objects move between with the hallway's length. Kept: an object in every frame.
-    left_out = [t for t in varying if t not in objects and t.name.startswith("cell")]
-    assert left_out and all(states[:, t.index - t.index % 3].min() <= 3 for t in left_out)
-    assert any(states[:, t.index - t.index % 3].max() > 3 for t in left_out)  # the choice cells
+    layout = StateLayout.from_size(states.shape[1])
+    left_out = sorted(i for i in varying - {t.index for t in objects} if i < layout.grid_entries)
+    assert left_out and all(states[:, i - i % 3].min() <= 3 for i in left_out)
+    assert any(states[:, i - i % 3].max() > 3 for i in left_out)  # the choice cells
     kept = [t for t in objects if t.name.startswith("cell")]
     assert all(states[:, t.index - t.index % 3].min() > 3 for t in kept)
     assert {t.name for t in objects if not t.name.startswith("cell")} == {"agent.x", "agent.direction"}
-    with pytest.raises(
-        ValueError, match="belief_entries must be one of varying, objects, relations, types, got 'all'"
-    ):
-        find_belief_targets(states, "all")
 
 
 def test_relations_pair_the_objects_column_by_column():
@@ -130,14 +143,14 @@ def test_relations_pair_the_objects_column_by_column():
     crowded = state.clone()
     crowded[0 : 3 * side : 3] = 5
     assert relations(crowded).tolist() == [1] * len(PAIRS)
-    with pytest.raises(ValueError, match="needs a square grid's full state, not one of 50"):
+    with pytest.raises(ValueError, match="need a square grid's full state, not one of 50 entries"):
         relations(torch.zeros(50, dtype=torch.long))
 
 
 def test_relations_ask_for_the_turn_wherever_the_hallway_ends(random_length_states):
     states = random_length_states
     targets = find_belief_targets(states, "relations")
-    objects = find_belief_targets(states, "objects")
+    objects = without(find_belief_targets(states), "object[")
     assert targets[: len(objects)] == objects  # the cue and the agent's entries, then the relations
     assert [t.name for t in targets[len(objects) :]] == ["same_type[0,1]", "same_type[0,2]"]
     # Object 0 is the cue at (1, 5), object 1 the upper choice object at (hallway end + 1, 4): it moves.
@@ -146,7 +159,8 @@ def test_relations_ask_for_the_turn_wherever_the_hallway_ends(random_length_stat
     assert len(set(upper_x)) > 3
     upper = states[np.arange(len(states)), [(x * h + 4) * 3 for x in upper_x]]
     cue = states[:, (1 * h + 5) * 3]
-    head = BeliefHead(4, targets, entries="relations")
+    head = BeliefHead(4, targets, objects="relations")
+    assert not head.types
     classes = head.classes_of(torch.from_numpy(states).long())
     assert (classes >= 0).all()
     assert (classes[:, -2].numpy() == (cue == upper)).all()  # the cue matches the upper object
@@ -157,66 +171,45 @@ def test_relations_ask_for_the_turn_wherever_the_hallway_ends(random_length_stat
 def test_types_ask_for_the_choice_objects_wherever_the_hallway_ends(random_length_states):
     states = random_length_states
     targets = find_belief_targets(states, "types")
-    assert targets[:-3] == find_belief_targets(states, "objects")  # then the objects' types, no relation
+    assert targets == find_belief_targets(states)  # the default
+    # The objects' cells and the agent's entries, then the objects' types, no relation.
+    assert targets[:-3] == without(find_belief_targets(states, "relations"), "same_type")
     assert [t.name for t in targets[-3:]] == ["object[0].type", "object[1].type", "object[2].type"]
     h = 13  # object 1 is the upper choice object at (hallway end + 1, 4), object 2 the lower at (.., 8)
     upper_x = [np.flatnonzero(s[4 * 3 : h * h * 3 : h * 3] > 3)[0] for s in states]
     upper = states[np.arange(len(states)), [(x * h + 4) * 3 for x in upper_x]]
     lower = states[np.arange(len(states)), [(x * h + 8) * 3 for x in upper_x]]
-    head = BeliefHead(4, targets, entries="types")
-    assert head.relations and head.types
+    head = BeliefHead(4, targets, objects="types")
+    assert head.types
     classes = head.classes_of(torch.from_numpy(states).long())
     assert (classes >= 0).all() and all(t.classes == [5, 6] for t in targets[-3:])  # a key or a ball
     assert (classes[:, -2].numpy() == upper - 5).all() and (classes[:, -1].numpy() == lower - 5).all()
     assert (upper != lower).all()
 
 
-@pytest.mark.parametrize("unseen_class", [False, True])
-def test_same_type_of_sure_beliefs_is_the_relation(random_length_states, unseen_class):
-    """Given each object's true type for certain, ``same_type`` is :func:`relations` of the state; an
-    object not seen yet matches nothing, and an even belief about two kinds matches half the time."""
-    states = torch.from_numpy(random_length_states).long()
-    targets = find_belief_targets(random_length_states, "types")
-    head = BeliefHead(4, targets, entries="types", unseen_class=unseen_class)
-    assert head.n_type_pairs == 3  # the cue, the upper and the lower choice object, two by two
-    sure = F.one_hot(head.classes_of(states), head.n_classes).float()
-    same = head.same_type(sure)
-    truth = relations(states)[:, [PAIRS.index(p) for p in ((0, 1), (0, 2), (1, 2))]]
-    assert torch.equal(same, truth.float()) and (truth[:, 0] == 1).any() and (truth[:, 0] == 0).any()
-    even = torch.zeros_like(sure)
-    even[..., :2] = 0.5
-    torch.testing.assert_close(head.same_type(even), torch.full_like(same, 0.5))
-    if unseen_class:
-        unknown = sure.clone()
-        unknown[:, -3] = F.one_hot(torch.tensor(head.unseen), head.n_classes).float()  # the cue's type
-        assert (head.same_type(unknown)[:, :2] == 0).all()
-        assert torch.equal(head.same_type(unknown)[:, 2], same[:, 2])
-
-
 @pytest.mark.parametrize("policy_type", ["pomdp_lstm", "pomdp_transformer"], ids=["lstm", "transformer"])
-def test_a_head_reading_the_belief_relations_needs_object_types_and_reloads(
+def test_a_head_reading_the_belief_of_object_types_reloads(
     random_length_states, make_policy, policy_type, tmp_path
 ):
     types = [t.__dict__ for t in find_belief_targets(random_length_states, "types")]
-    config = {"belief_weight": 1.0, "belief_entries": "types", "head_input": "belief_relations"}
-    policy = make_policy(policy_type, belief_targets=types, **config)
-    width = len(types) * max(len(t["classes"]) for t in types)  # every target's classes, then 3 pairs
-    assert policy.head.net[0].in_features == policy.view_dim + width + 3
+    policy = make_policy(policy_type, belief={"weight": 1.0, "targets": types})
+    assert policy.config.reads_belief  # the sequence models' default
+    width = len(types) * max(len(t["classes"]) for t in types)  # every target's classes
+    assert policy.head.net[0].in_features == policy.view_dim + width
     episodes = random_episodes(batch=2, steps=5)
     policy.eval().save_pretrained(tmp_path)
     loaded = get_policy_class(policy_type).from_pretrained(tmp_path)
-    assert loaded.config.head_input == "belief_relations"
+    assert loaded.config.belief.head_reads_belief is True and loaded.config.belief.objects == "types"
     torch.testing.assert_close(loaded.predict_logits(episodes), policy.predict_logits(episodes))
-    with pytest.raises(ValueError, match="needs two object types among the belief targets, got"):
-        make_policy(policy_type, belief_targets=types[:-3], **config)
 
 
 def test_relations_on_fixed_layouts_add_the_match_to_the_objects_targets(memory_states):
     states = memory_states.tensors.environment_state.numpy()
     targets = find_belief_targets(states, "relations")
-    assert targets[:-2] == find_belief_targets(states, "objects")
+    assert targets[:-2] == without(find_belief_targets(states), "object[")
+    assert [t.name for t in targets[-2:]] == ["same_type[0,1]", "same_type[0,2]"]  # choices never match
     cue, upper = states[:, targets[0].index], states[:, targets[1].index]  # cells (1,4) and (9,3)
-    match = BeliefHead(4, targets, entries="relations").classes_of(torch.from_numpy(states).long())[:, -2]
+    match = BeliefHead(4, targets, objects="relations").classes_of(torch.from_numpy(states).long())[:, -2]
     assert (match.numpy() == (cue == upper)).all()
 
 
@@ -225,7 +218,7 @@ def test_belief_loss_is_added_with_its_weight(make_policy, policy_type):
     episodes = random_episodes(batch=3, steps=6)
     plain = make_policy(policy_type, seed=1)
     assert plain.belief is None and not any(k.startswith("belief.") for k in plain.state_dict())
-    policy = make_policy(policy_type, seed=1, belief_weight=0.5, belief_targets=TARGETS)
+    policy = make_policy(policy_type, seed=1, belief=BELIEF)
     # The belief head is built last: every other weight is plain BC's, drawn from the same seed.
     for key, value in plain.state_dict().items():
         assert torch.equal(policy.state_dict()[key], value), key
@@ -254,57 +247,69 @@ def test_belief_loss_is_added_with_its_weight(make_policy, policy_type):
 
 
 def test_belief_needs_the_full_state_in_the_batch(make_policy):
-    policy = make_policy("pomdp_lstm", belief_weight=1.0, belief_targets=TARGETS)
+    policy = make_policy("pomdp_lstm", belief={"weight": 1.0, "targets": TARGETS})
     episodes = random_episodes(batch=2, steps=4)
     del episodes[ENV_STATE]
     with pytest.raises(ValueError, match="belief loss needs observation.environment_state"):
         policy.forward(episodes)
-    # With weight 0 a saved head stays (for reloading) but adds nothing, and needs no state.
-    unweighted = make_policy("pomdp_lstm", belief_weight=0.0, belief_targets=TARGETS)
-    assert unweighted.belief is not None and "belief_loss" not in unweighted.forward(episodes)[1]
+    # Plain behaviour cloning has no belief head and needs no state.
+    plain = make_policy("pomdp_lstm")
+    assert plain.belief is None and "belief_loss" not in plain.forward(episodes)[1]
+    with pytest.raises(ValueError, match="has no belief head \\(it was trained with belief.weight=0\\)"):
+        plain.predict_belief(episodes)
 
 
-def test_unknown_belief_entries_are_refused_by_the_config_and_the_head(make_config):
-    message = "belief_entries must be one of varying, objects, relations, types, got 'cells'"
-    with pytest.raises(ValueError, match=message):
-        make_config("pomdp_lstm", belief_weight=1.0, belief_entries="cells")
-    with pytest.raises(ValueError, match=message):
-        BeliefHead(4, [BeliefTarget(**t) for t in TARGETS], entries="cells")
-
-
-def test_belief_weight_without_targets_or_dataset_is_refused(make_config):
-    config = make_config("pomdp_lstm", belief_weight=1.0)
-    with pytest.raises(ValueError, match="belief_weight > 0 needs belief_targets"):
+@pytest.mark.parametrize("belief", [{"weight": 1.0}, BeliefConfig()], ids=["weight-1", "default"])
+def test_belief_weight_without_targets_or_dataset_is_refused(make_config, belief):
+    config = make_config("pomdp_lstm", belief=belief)
+    with pytest.raises(ValueError, match="the belief loss needs belief.targets: .* or set belief.weight=0"):
         get_policy_class("pomdp_lstm")(config)
 
 
-@pytest.mark.parametrize("entries", ["relations", "types"])
-def test_relations_belief_loss_trains_and_reloads(random_length_states, make_config, tmp_path, entries):
-    targets = find_belief_targets(random_length_states, entries)
+@pytest.mark.parametrize("objects", ["relations", "types"])
+def test_relations_belief_loss_trains_and_reloads(random_length_states, make_config, tmp_path, objects):
+    targets = find_belief_targets(random_length_states, objects)
     episodes = random_episodes(batch=3, steps=6)
     episodes[ENV_STATE] = torch.from_numpy(random_length_states[:18]).view(3, 6, -1)  # real 13x13 states
     config = make_config(
         "pomdp_lstm",
-        belief_weight=1.0,
-        belief_entries=entries,
-        belief_targets=[t.__dict__ for t in targets],
+        belief={
+            "weight": 1.0,
+            "objects": objects,
+            "targets": [t.__dict__ for t in targets],
+            "seen_only": False,
+        },
     )
     policy = get_policy_class("pomdp_lstm")(config)
     _, info = policy.forward(episodes)
     assert set(info["belief_target_accuracy"]) == {t.name for t in targets}
     policy.save_pretrained(tmp_path)
     loaded = get_policy_class("pomdp_lstm").from_pretrained(tmp_path)
-    assert loaded.config.belief_entries == entries and loaded.belief.relations
-    assert loaded.belief.types == (entries == "types")
+    assert loaded.config.belief.objects == objects and loaded.belief.types == (objects == "types")
     assert loaded.forward(episodes)[1]["belief_loss"] == pytest.approx(info["belief_loss"], rel=1e-6)
 
 
+# Belief settings a saved config must give back exactly: the defaults, and every field changed.
+SAVED_BELIEFS = {
+    "defaults": {"weight": 1.0, "targets": TARGETS},
+    "changed": {"weight": 0.25, "objects": "relations", "head_reads_belief": True, "targets": TARGETS},
+}
+
+
+@pytest.mark.parametrize("belief", SAVED_BELIEFS.values(), ids=SAVED_BELIEFS.keys())
 @pytest.mark.parametrize("policy_type", POLICY_TYPES, ids=POLICY_IDS)
-def test_save_load_rebuilds_the_same_belief_head(make_policy, policy_type, tmp_path):
-    policy = make_policy(policy_type, seed=2, belief_weight=1.0, belief_targets=TARGETS)
+def test_save_load_rebuilds_the_same_belief_head(make_policy, policy_type, tmp_path, belief):
+    policy = make_policy(policy_type, seed=2, belief=belief)
+    sequence = policy.config.per_step_targets
+    assert policy.config.belief.seen_only is sequence  # resolved before saving
+    assert policy.config.belief.head_reads_belief is (sequence or "head_reads_belief" in belief)
     policy.save_pretrained(tmp_path)
+    saved = json.loads((tmp_path / "config.json").read_text())["belief"]
+    assert saved == asdict(policy.config.belief)
     loaded = get_policy_class(policy_type).from_pretrained(tmp_path)
-    assert loaded.config.belief_targets == [BeliefTarget(**t) for t in TARGETS]
+    assert isinstance(loaded.config.belief, BeliefConfig)
+    assert loaded.config.belief == policy.config.belief
+    assert loaded.config.belief.targets == [BeliefTarget(**t) for t in TARGETS]
     assert loaded.config == policy.config
     for key, value in policy.state_dict().items():
         torch.testing.assert_close(loaded.state_dict()[key], value, rtol=0, atol=0, msg=key)
@@ -312,17 +317,27 @@ def test_save_load_rebuilds_the_same_belief_head(make_policy, policy_type, tmp_p
     torch.testing.assert_close(loaded.predict_belief(episodes), policy.eval().predict_belief(episodes))
 
 
-@pytest.mark.parametrize("head_input", ["features", "belief"])
 @pytest.mark.parametrize("policy_type", POLICY_TYPES, ids=POLICY_IDS)
-def test_actions_never_read_the_full_state(memory_states, policy_type, head_input, make_config):
+def test_a_plain_policy_reloads_plain(make_policy, policy_type, tmp_path):
+    policy = make_policy(policy_type)
+    assert policy.config.belief == BeliefConfig(weight=0, seen_only=False, head_reads_belief=False)
+    policy.save_pretrained(tmp_path)
+    loaded = get_policy_class(policy_type).from_pretrained(tmp_path)
+    assert loaded.config.belief == policy.config.belief and loaded.belief is None
+
+
+@pytest.mark.parametrize("reads_belief", [False, True], ids=["features", "belief"])
+@pytest.mark.parametrize("policy_type", POLICY_TYPES, ids=POLICY_IDS)
+def test_actions_never_read_the_full_state(memory_states, policy_type, reads_belief, make_config):
     """A policy trained a few steps with the belief loss on real data acts the same on the dataset's
     episodes with the full state given, scrambled, or removed, batched and step by step; also where the
-    action head reads the belief head (``head_input="belief"``)."""
+    action head reads the belief head (``belief.head_reads_belief``)."""
     data = memory_states.tensors
-    targets = find_belief_targets(data.environment_state.numpy())
+    targets = [t.__dict__ for t in find_belief_targets(data.environment_state.numpy())]
     config = make_config(
-        policy_type, belief_weight=2.0, belief_targets=[t.__dict__ for t in targets], head_input=head_input
+        policy_type, belief={"weight": 2.0, "targets": targets, "head_reads_belief": reads_belief}
     )
+    assert config.reads_belief is reads_belief
     torch.manual_seed(0)
     policy = get_policy_class(policy_type)(config)
     optimizer = torch.optim.AdamW(policy.parameters(), lr=3e-3)
@@ -358,21 +373,6 @@ def test_actions_never_read_the_full_state(memory_states, policy_type, head_inpu
     assert torch.allclose(probabilities.sum(-1), torch.ones(()))
 
 
-def test_head_input_is_checked_by_the_config(make_config):
-    with pytest.raises(
-        ValueError, match="head_input must be one of features, belief, belief_relations, got 'memory'"
-    ):
-        make_config("pomdp_lstm", belief_weight=1.0, head_input="memory")
-    with pytest.raises(ValueError, match="head_input='belief' .* needs belief_weight > 0, got 0.0"):
-        make_config("pomdp_lstm", belief_weight=0.0, head_input="belief")
-    with pytest.raises(ValueError, match="head_input='belief_relations' .* needs belief_weight > 0"):
-        make_config("pomdp_lstm", belief_weight=0.0, head_input="belief_relations", belief_entries="types")
-    with pytest.raises(
-        ValueError, match="only belief_entries='types' asks for, got belief_entries='objects'"
-    ):
-        make_config("pomdp_lstm", belief_weight=1.0, head_input="belief_relations", belief_entries="objects")
-
-
 # Cue episodes (memory_episodes) with the cue as the full state's first entry: key 5, ball 6.
 CUE_TARGET = [{"index": 0, "name": "cue", "classes": [5, 6]}]
 
@@ -389,10 +389,11 @@ def test_a_belief_reading_head_gets_memory_only_through_the_belief(make_policy, 
     the belief head's probabilities and the step's own view, so with the belief head silenced the two
     last steps act alike; with the default head, or the belief head on, they do not."""
     episodes = cue_episodes(batch=2, steps=4)
-    config = {"belief_weight": 1.0, "belief_targets": CUE_TARGET}
-    reading = make_policy(policy_type, seed=3, head_input="belief", **config).eval()
-    default = make_policy(policy_type, seed=3, **config).eval()
-    last = default.predict_logits(episodes)[:, -1]
+    belief = {"weight": 1.0, "targets": CUE_TARGET}
+    reading = make_policy(policy_type, seed=3, belief=belief).eval()  # the sequence models' default
+    assert reading.config.reads_belief
+    features = make_policy(policy_type, seed=3, belief={**belief, "head_reads_belief": False}).eval()
+    last = features.predict_logits(episodes)[:, -1]
     assert not torch.allclose(last[0], last[1])
     last = reading.predict_logits(episodes)[:, -1]
     assert not torch.allclose(last[0], last[1])
@@ -409,12 +410,12 @@ def test_a_belief_reading_head_gets_memory_only_through_the_belief(make_policy, 
 
 @pytest.mark.parametrize("policy_type", POLICY_TYPES, ids=POLICY_IDS)
 def test_behaviour_cloning_through_the_belief_learns_the_cue(make_policy, policy_type, tmp_path):
-    """With ``head_input="belief"`` the action loss trains the belief head too (not detached), and a
+    """With ``belief.head_reads_belief`` the action loss trains the belief head too (not detached), and a
     memory model learns cue episodes whose later views are all alike; every model saves and reloads it."""
     episodes = cue_episodes(batch=8, steps=4)
-    policy = make_policy(
-        policy_type, seed=0, head_input="belief", belief_weight=1.0, belief_targets=CUE_TARGET
-    )
+    # Every step asks for the cue (seen_only off): the cue episodes' views are not the full grid's.
+    belief = {"weight": 1.0, "targets": CUE_TARGET, "head_reads_belief": True, "seen_only": False}
+    policy = make_policy(policy_type, seed=0, belief=belief)
     steps = parse_batch(episodes, fps=policy._fps())
     policy.action_logits(policy.sequence_features(steps)).sum().backward()
     assert policy.belief.net.weight.grad.abs().sum() > 0
@@ -428,5 +429,5 @@ def test_behaviour_cloning_through_the_belief_learns_the_cue(make_policy, policy
         assert info["accuracy"] == 1.0 and info["belief_target_accuracy"]["cue"] == 1.0
     policy.eval().save_pretrained(tmp_path)
     loaded = get_policy_class(policy_type).from_pretrained(tmp_path)
-    assert loaded.config.head_input == "belief"
+    assert loaded.config.belief == policy.config.belief and loaded.config.reads_belief
     torch.testing.assert_close(loaded.predict_logits(episodes), policy.predict_logits(episodes))

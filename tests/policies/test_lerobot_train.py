@@ -15,6 +15,8 @@ from pomdp_datasets.loader import read_feature
 from pomdp_datasets.schema import ENV_STATE, FPS, INDEX_COLUMNS, episode_features
 from tests.policies.synthetic import random_episodes, step
 
+OBJECT_CELL = (1 * 8 + 7) * 3  # cell (1,7)'s object channel in an 8x8 full state
+
 
 def write_tiny_dataset(root: Path) -> None:
     """Three short episodes through LeRobot's own writer (no video)."""
@@ -25,11 +27,14 @@ def write_tiny_dataset(root: Path) -> None:
     rng = np.random.default_rng(0)
     for length in (6, 9, 12):
         for t in range(length):
+            # Structure (unseen, empty, wall) everywhere but cell (1,7), a key or a ball in every frame.
+            state = rng.integers(0, 3, (198,)).astype(np.uint8)
+            state[OBJECT_CELL] = rng.integers(5, 7)
             dataset.add_frame(
                 {
                     "observation.grid": rng.integers(0, 3, (7, 7, 3)).astype(np.uint8),
                     "observation.direction": np.array([t % 4]),
-                    "observation.environment_state": rng.integers(0, 3, (198,)).astype(np.uint8),
+                    "observation.environment_state": state,
                     "action": np.array([rng.integers(0, 7)]),
                     "next.reward": np.array([0.0], dtype=np.float32),
                     "next.done": np.array([t == length - 1]),
@@ -85,15 +90,26 @@ def test_lerobot_train_runs_offline(tmp_path, policy_type):
 @pytest.mark.slow
 @pytest.mark.parametrize("policy_type", ["pomdp_single", "pomdp_lstm"], ids=["single", "lstm"])
 def test_lerobot_train_adds_the_belief_loss(tmp_path, policy_type):
-    """--policy.belief_weight: the targets come from the dataset's full states, the loss is logged."""
+    """--policy.belief.weight: the targets come from the dataset's full states, the loss is logged."""
     write_tiny_dataset(tmp_path / "dataset")
-    checkpoint, output = lerobot_train(tmp_path, policy_type, "--policy.belief_weight=2.0", "--log_freq=1")
+    checkpoint, output = lerobot_train(tmp_path, policy_type, "--policy.belief.weight=1.5", "--log_freq=1")
     assert "belief_loss" in output and "belief_accuracy" in output
     policy = get_policy_class(policy_type).from_pretrained(checkpoint)
-    assert policy.config.belief_weight == 2.0
+    belief, sequence = policy.config.belief, policy_type == "pomdp_lstm"
+    assert belief.weight == 1.5 and belief.objects == "types"
+    assert belief.seen_only is sequence and belief.head_reads_belief is sequence
     states = read_feature(tmp_path / "dataset", ENV_STATE)
-    assert policy.config.belief_targets == find_belief_targets(states)  # random states: every entry varies
-    assert [t.index for t in policy.config.belief_targets] == list(range(198))
+    assert belief.targets == find_belief_targets(states)
+    # The object's cell (its three entries), the agent's six entries, the object's type: not the
+    # structure that varies everywhere else.
+    cell, agent = ("object", "color", "state"), ("x", "y", "direction")
+    assert [t.name for t in belief.targets] == [
+        *(f"cell(1,7).{name}" for name in cell),
+        *(f"agent.{name}" for name in agent),
+        *(f"carried.{name}" for name in cell),
+        "object[0].type",
+    ]
+    assert [t.index for t in belief.targets][:9] == [*range(OBJECT_CELL, OBJECT_CELL + 3), *range(192, 198)]
     assert sorted(policy.config.input_features) == ["observation.direction", "observation.grid"]
     episodes = random_episodes(batch=2, steps=3)
-    assert policy.predict_belief(episodes).shape[:3] == (2, 3, 198)
+    assert policy.predict_belief(episodes).shape[:3] == (2, 3, len(belief.targets))

@@ -27,12 +27,22 @@ BAD = [
     ("pomdp_transformer", {"max_len": 16, "n_obs_steps": 32}, "max_len", "16"),
     ("pomdp_transformer", {"dropout": 1.0}, "dropout", "1.0"),
     ("pomdp_single", {"normalization_mapping": {"STATE": "MEAN_STD"}}, "normalization_mapping", "MEAN_STD"),
-    ("pomdp_lstm", {"belief_weight": -1.0}, "belief_weight", "-1.0"),
-    ("pomdp_lstm", {"belief_weight": float("nan")}, "belief_weight", "nan"),
-    ("pomdp_single", {"belief_hidden_dim": -1}, "belief_hidden_dim", "-1"),
-    ("pomdp_single", {"belief_targets": [{"index": 3, "name": "c", "classes": [5]}]}, "belief target", "[5]"),
-    ("pomdp_single", {"belief_targets": [{"index": -1, "name": "c", "classes": [5, 6]}]}, "index", "-1"),
-    ("pomdp_single", {"belief_targets": []}, "belief_targets", "None"),
+    ("pomdp_lstm", {"belief": {"weight": -1.0}}, "belief.weight", "-1.0"),
+    ("pomdp_lstm", {"belief": {"weight": float("nan")}}, "belief.weight", "nan"),
+    ("pomdp_lstm", {"belief": {"weight": True}}, "belief.weight", "True"),
+    (
+        "pomdp_single",
+        {"belief": {"targets": [{"index": 3, "name": "c", "classes": [5]}]}},
+        "belief target",
+        "[5]",
+    ),
+    ("pomdp_single", {"belief": {"targets": [{"index": -1, "name": "c", "classes": [5, 6]}]}}, "index", "-1"),
+    ("pomdp_single", {"belief": {"targets": []}}, "belief.targets", "None"),
+    ("pomdp_single", {"belief": {"objects": "cells"}}, "belief.objects", "types, relations"),
+    ("pomdp_framestack", {"belief": {"seen_only": True}}, "belief.seen_only", "lstm and transformer"),
+    ("pomdp_lstm", {"belief": {"head_reads_belief": 1}}, "belief.head_reads_belief", "1"),
+    ("pomdp_lstm", {"belief": {"weight": 0, "objects": "relations"}}, "belief.objects", "belief.weight > 0"),
+    ("pomdp_lstm", {"belief": "heavy"}, "belief", "heavy"),
 ]
 
 

@@ -63,12 +63,12 @@ def test_seen_so_far_keeps_what_each_episode_has_shown(random_length):
     assert not seen[:, 0, cue].all() and seen[:, -1, cue].any() and not seen[:, -1, cue].all()
 
 
-@pytest.mark.parametrize("entries", ["objects", "relations", "types"])
-def test_a_target_is_known_once_its_cells_have_been_seen(random_length, entries):
+@pytest.mark.parametrize("objects", ["relations", "types"])
+def test_a_target_is_known_once_its_cells_have_been_seen(random_length, objects):
     data, episodes = random_length
     view, state = episodes[GRID].long(), episodes[ENV_STATE].long()
-    targets = find_belief_targets(data.environment_state.numpy(), entries)
-    head = BeliefHead(4, targets, entries=entries)
+    targets = find_belief_targets(data.environment_state.numpy(), objects)
+    head = BeliefHead(4, targets, objects=objects)
     seen = seen_so_far(view, state)
     known = head.known(state, seen)
     names = [t.name for t in targets]
@@ -81,14 +81,12 @@ def test_a_target_is_known_once_its_cells_have_been_seen(random_length, entries)
         nothing,
         torch.tensor([not t.name.startswith(("cell", "same", "object")) for t in targets]).expand_as(nothing),
     )
-    if entries == "objects":
-        return
     # Object 0 is the cue, object 1 the upper choice object: known once both (or it) have been in view.
     upper = next(i for i, n in enumerate(names) if n in ("same_type[0,1]", "object[1].type"))
     h = 13
     upper_x = (state[..., 4 * 3 : h * h * 3 : h * 3] > 3).long().argmax(-1)  # its column
     upper_seen = seen.gather(-1, (upper_x * h + 4)[..., None])[..., 0]
-    both = upper_seen & seen[..., cue] if entries == "relations" else upper_seen
+    both = upper_seen & seen[..., cue] if objects == "relations" else upper_seen
     assert torch.equal(known[..., upper], both)
     assert (both != seen[..., cue]).any()  # the choice objects are seen at other steps than the cue
 
@@ -97,7 +95,7 @@ def test_the_seen_only_loss_counts_only_known_steps(random_length):
     data, episodes = random_length
     view, state = episodes[GRID].long(), episodes[ENV_STATE].long()
     targets = find_belief_targets(data.environment_state.numpy(), "types")
-    head = BeliefHead(4, targets, entries="types")
+    head = BeliefHead(4, targets, objects="types")
     features, mask = torch.randn(*state.shape[:2], 4), ~episodes["action_is_pad"]
     seen = seen_so_far(view, state)
     _, _, counted = head.loss(features, state, mask, seen)
@@ -109,40 +107,13 @@ def test_the_seen_only_loss_counts_only_known_steps(random_length):
     )
 
 
-def test_the_unseen_class_is_asked_for_where_a_target_is_not_yet_seen(random_length):
-    data, episodes = random_length
-    view, state = episodes[GRID].long(), episodes[ENV_STATE].long()
-    targets = find_belief_targets(data.environment_state.numpy(), "types")
-    masked = BeliefHead(4, targets, entries="types")
-    unseen = BeliefHead(4, targets, entries="types", unseen_class=True)
-    assert masked.unseen is None and unseen.unseen == masked.n_classes == unseen.n_classes - 1
-    mask, seen = ~episodes["action_is_pad"], seen_so_far(view, state)
-    steps = mask[..., None].expand(*mask.shape, len(targets))
-    known = masked.known(state, seen) & steps
-    asked = unseen.targets(state, mask, seen)
-    assert torch.equal(asked != IGNORE, steps)  # every target at every counted step
-    assert torch.equal(asked[known], masked.targets(state, mask, seen)[known])
-    assert (asked[steps & ~known] == unseen.unseen).all() and (steps & ~known).any()
-    assert torch.equal(unseen.targets(state, mask), masked.targets(state, mask))  # no seen: no class
-    logits = unseen(torch.randn(*mask.shape, 4))
-    assert logits.shape[-1] == unseen.n_classes and logits[..., unseen.unseen].isfinite().all()
-    _, _, counted = unseen.loss(torch.randn(*mask.shape, 4), state, mask, seen)
-    assert torch.equal(counted, steps.sum((0, 1)))
-
-
-def test_a_memory_learns_what_it_has_not_seen_yet(random_length, make_policy):
-    """An LSTM trained on real episodes (behaviour cloning and the belief loss) says the cue is not seen
-    yet before its first look and names it after."""
+def test_a_memory_names_the_cue_once_it_has_seen_it(random_length, make_policy):
+    """An LSTM trained on real episodes (behaviour cloning and the belief loss, asked only for what was
+    seen: the sequence models' default) names the cue at the steps after its first look."""
     data, episodes = random_length
     targets = [t.__dict__ for t in find_belief_targets(data.environment_state.numpy(), "types")]
-    policy = make_policy(
-        "pomdp_lstm",
-        belief_weight=1.0,
-        belief_entries="types",
-        belief_targets=targets,
-        belief_seen_only=True,
-        belief_unseen_class=True,
-    )
+    policy = make_policy("pomdp_lstm", belief={"weight": 1.0, "targets": targets})
+    assert policy.config.belief.seen_only
     optimizer = torch.optim.Adam(policy.parameters(), lr=1e-2)
     for _ in range(150):
         optimizer.zero_grad()
@@ -153,26 +124,24 @@ def test_a_memory_learns_what_it_has_not_seen_yet(random_length, make_policy):
     cue = [t["name"] for t in targets].index("cell(1,5).object")
     asked = policy.belief.targets(state, ~episodes["action_is_pad"], seen)[..., cue]
     said = policy.predict_belief(episodes)[..., cue, :].argmax(-1)
-    before, after = asked == policy.belief.unseen, (asked != IGNORE) & (asked != policy.belief.unseen)
-    assert before.any() and after.any()
-    assert (said[before] == policy.belief.unseen).float().mean() > 0.9
+    after, before = asked != IGNORE, ~seen[..., StateLayout.from_size(state.shape[-1]).cell_index(1, 5) // 3]
+    assert after.any() and (before & ~episodes["action_is_pad"]).any()  # steps before the first look
+    assert torch.equal(after, ~before & ~episodes["action_is_pad"])  # asked for only once seen
     assert (said[after] == asked[after]).float().mean() > 0.9
 
 
 @pytest.mark.parametrize("policy_type", POLICY_TYPES, ids=POLICY_IDS)
 def test_belief_seen_only_is_for_whole_episodes(make_config, policy_type):
-    config = make_config(policy_type, belief_weight=1.0, belief_entries="types")
+    config = make_config(policy_type, belief={"weight": 1.0})
+    assert config.belief.seen_only is config.per_step_targets  # the default: on for whole episodes
     if not config.per_step_targets:
-        with pytest.raises(ValueError, match="belief_seen_only needs whole episodes"):
-            make_config(policy_type, belief_weight=1.0, belief_seen_only=True)
+        with pytest.raises(ValueError, match="belief.seen_only needs whole episodes"):
+            make_config(policy_type, belief={"weight": 1.0, "seen_only": True})
     else:
-        assert make_config(policy_type, belief_weight=1.0, belief_seen_only=True).belief_seen_only
-    with pytest.raises(ValueError, match="belief_seen_only must be true or false, got 'yes'"):
-        make_config(policy_type, belief_seen_only="yes")
-    with pytest.raises(ValueError, match="belief_unseen_class .* set belief_seen_only=true too"):
-        make_config(policy_type, belief_weight=1.0, belief_unseen_class=True)
-    with pytest.raises(ValueError, match="belief_unseen_class must be true or false, got 1"):
-        make_config(policy_type, belief_unseen_class=1)
+        assert make_config(policy_type, belief={"weight": 1.0, "seen_only": True}).belief.seen_only
+        assert not make_config(policy_type, belief={"weight": 1.0, "seen_only": False}).belief.seen_only
+    with pytest.raises(ValueError, match="belief.seen_only must be true or false, got 'yes'"):
+        make_config(policy_type, belief={"seen_only": "yes"})
 
 
 @pytest.mark.parametrize("policy_type", ["pomdp_lstm", "pomdp_transformer"])
@@ -183,10 +152,7 @@ def test_seen_only_forward_asks_less_and_reloads(random_length, make_config, pol
     for seen_only in (False, True):
         config = make_config(
             policy_type,
-            belief_weight=1.0,
-            belief_entries="types",
-            belief_targets=targets,
-            belief_seen_only=seen_only,
+            belief={"weight": 1.0, "objects": "types", "targets": targets, "seen_only": seen_only},
         )
         torch.manual_seed(0)
         policy = get_policy_class(policy_type)(config)
@@ -194,34 +160,5 @@ def test_seen_only_forward_asks_less_and_reloads(random_length, make_config, pol
     assert info[True]["belief_loss"] != info[False]["belief_loss"]
     policy.save_pretrained(tmp_path)
     loaded = get_policy_class(policy_type).from_pretrained(tmp_path)
-    assert loaded.config.belief_seen_only
+    assert loaded.config.belief.seen_only is True
     assert loaded.forward(episodes)[1]["belief_loss"] == pytest.approx(info[True]["belief_loss"], rel=1e-6)
-
-
-@pytest.mark.parametrize("policy_type", ["pomdp_lstm", "pomdp_transformer"])
-def test_the_unseen_class_reaches_the_action_head_and_reloads(
-    random_length, make_config, policy_type, tmp_path
-):
-    data, episodes = random_length
-    targets = find_belief_targets(data.environment_state.numpy(), "types")
-    config = make_config(
-        policy_type,
-        belief_weight=1.0,
-        belief_entries="types",
-        belief_targets=[t.__dict__ for t in targets],
-        belief_seen_only=True,
-        belief_unseen_class=True,
-        head_input="belief",
-    )
-    torch.manual_seed(0)
-    policy = get_policy_class(policy_type)(config)
-    loss, info = policy.forward(episodes)
-    width = len(targets) * (max(len(t.classes) for t in targets) + 1)
-    assert policy.head.net[0].in_features == policy.view_dim + width
-    belief = policy.predict_belief(episodes)
-    assert belief.shape[-2:] == (len(targets), policy.belief.n_classes)
-    assert torch.allclose(belief.sum(-1), torch.ones(belief.shape[:-1]))
-    policy.save_pretrained(tmp_path)
-    loaded = get_policy_class(policy_type).from_pretrained(tmp_path)
-    assert loaded.config.belief_unseen_class and loaded.belief.unseen == policy.belief.unseen
-    assert loaded.forward(episodes)[0].item() == pytest.approx(loss.item(), rel=1e-6)

@@ -60,11 +60,15 @@ MEMORY, DOORKEY, SMALL = "memory-s11-dp-left_room@r1", "doorkey-8x8-dp-default@r
 # left it at epoch 275-390 on seeds 1, 3, 5, not within 400 on seeds 0, 2, 4); with the belief loss
 # (weight 2) the tiny models fit every episode within 100 epochs (seeds 0 and 1 of both, measured). On
 # another machine's CPU the tiny LSTM was at 98.6% of the frames at epoch 100 (seed 0): it gets 120.
+# With the belief defaults of the sequence models (seen_only, head_reads_belief) the tiny LSTM is right
+# on every frame from epoch 68-69 (seeds 0, 1) and succeeds on every episode at 120; the tiny transformer
+# from epoch 62-81 (seeds 0-2), but at 100 epochs seed 0 still failed 3 of 30 episodes, at 150 none of
+# seeds 0-2 failed one (measured): it gets 150.
 OVERFIT = {
     "single": (DOORKEY, dict(epochs=120, batch_size=64, seed=0, belief_weight=0.0)),
     "framestack": (DOORKEY, dict(epochs=120, batch_size=64, seed=0, belief_weight=0.0)),
     "lstm": (MEMORY, dict(epochs=120, batch_size=8, seed=0, belief_weight=2.0)),
-    "transformer": (MEMORY, dict(epochs=100, batch_size=8, seed=0, belief_weight=2.0)),
+    "transformer": (MEMORY, dict(epochs=150, batch_size=8, seed=0, belief_weight=2.0)),
 }
 
 

@@ -6,7 +6,7 @@ import pytest
 
 import pomdp_cli
 from collect.collector import CollectRequest, collect
-from policies.train.config import DEFAULT_BELIEF_WEIGHT
+from policies.common.configuration_belief import DEFAULT_BELIEF_WEIGHT
 from pomdp_datasets import schema
 from pomdp_datasets.store import LocalStore
 from tests.policies.test_train import publish
@@ -60,15 +60,20 @@ def test_tiny_run_writes_log_checkpoints_and_card(capsys, tmp_path, store, ref):
     card = (out / "final" / "README.md").read_text()
     assert card.startswith("---\nlibrary_name: lerobot\n") and ref in card
     assert store.manifest(ref).content_hash in card
-    # The belief loss is on by default: logged, saved with its targets, and on the card per target.
+    # The belief loss is on by default: logged, saved with its targets, and on the card per target; an
+    # LSTM asks only for what was seen and acts through the belief.
     config = json.loads((out / "final" / "config.json").read_text())
-    assert config["belief_weight"] == DEFAULT_BELIEF_WEIGHT > 0
-    targets = [t["name"] for t in config["belief_targets"]]
+    belief = config["belief"]
+    assert belief["weight"] == DEFAULT_BELIEF_WEIGHT > 0 and belief["objects"] == "types"
+    assert belief["seen_only"] is True and belief["head_reads_belief"] is True
+    targets = [t["name"] for t in belief["targets"]]
     assert targets[:3] == ["cell(1,4).object", "cell(9,3).object", "cell(9,7).object"]
+    assert targets[-3:] == ["object[0].type", "object[1].type", "object[2].type"]
     assert all(set(r) >= {"belief_loss", "belief_accuracy", "belief_target_accuracy"} for r in records)
     assert set(records[-1]["belief_target_accuracy"]) == set(targets)
     assert csv_lines[0].startswith("epoch,step,loss,accuracy,belief_loss,belief_accuracy,")
     assert "| `cell(1,4).object` | 45 | 5, 6 |" in card and "belief loss (last epoch)" in card
+    assert "`belief.weight=2`" in card and "objects: `types`" in card and "first in view" in card
 
     code, stdout, stderr = pomdp(
         capsys,
@@ -92,50 +97,108 @@ def test_belief_weight_zero_is_plain_behaviour_cloning(capsys, tmp_path, ref):
     )
     assert code == 0, stderr
     config = json.loads((out / "final" / "config.json").read_text())
-    assert config["belief_weight"] == 0 and config["belief_targets"] is None
+    assert config["belief"] == {
+        "weight": 0,
+        "objects": "types",
+        "seen_only": False,
+        "head_reads_belief": False,
+        "targets": None,
+    }
     record = json.loads((out / "log.jsonl").read_text().splitlines()[-1])
     assert "belief_loss" not in record
-    assert "plain behaviour cloning (`belief_weight=0`)" in (out / "final" / "README.md").read_text()
+    assert "plain behaviour cloning (`belief.weight=0`)" in (out / "final" / "README.md").read_text()
     code, _, err = pomdp(
-        capsys, *argv, "--belief-weight", "1", "--policy-arg", "belief_weight=2", "--out", str(tmp_path / "x")
+        capsys, *argv, "--belief-weight", "1", "--policy-arg", "belief.weight=2", "--out", str(tmp_path / "x")
     )
-    assert code == 2 and "disagree" in one_line_error(err)
+    assert code == 2 and "belief_weight 1.0 and policy override belief.weight=2 disagree" in one_line_error(
+        err
+    )
     code, _, err = pomdp(capsys, *argv, "--belief-weight", "-1", "--out", str(tmp_path / "y"))
     assert code == 2 and "bad belief_weight -1.0" in one_line_error(err)
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
 
 
-def test_an_action_head_that_reads_the_belief_trains_and_needs_the_belief_loss(capsys, tmp_path, ref):
-    out = tmp_path / "belief-head"
+def test_a_policy_arg_reaches_the_belief_sub_config(capsys, tmp_path, ref):
+    """``--policy-arg belief.weight=0`` (a dotted key) trains a plain policy; ``belief={...}`` sets the
+    same fields; an unknown belief field is refused in one line."""
+    from policies.loading import load_policy
+
     argv = ["--policy", "lstm", "--dataset", ref, "--epochs", "1", "--eval-every", "0", "--quiet", *TINY_ARGS]
-    code, _, stderr = pomdp(capsys, *argv, "--policy-arg", "head_input=belief", "--out", str(out))
+    out = tmp_path / "dotted"
+    code, _, stderr = pomdp(capsys, *argv, "--policy-arg", "belief.weight=0", "--out", str(out))
     assert code == 0, stderr
-    config = json.loads((out / "final" / "config.json").read_text())
-    assert config["head_input"] == "belief" and config["belief_weight"] == DEFAULT_BELIEF_WEIGHT
+    policy = load_policy(out / "final")
+    assert policy.belief is None and policy.config.belief.weight == 0 and not policy.config.reads_belief
+    assert "belief_loss" not in json.loads((out / "log.jsonl").read_text().splitlines()[-1])
+    # No --batch-size: a sequence model's default batch, 8 whole episodes.
+    assert json.loads((out / "final" / "train_config.json").read_text())["train"]["batch_size"] == 8
+    out = tmp_path / "whole"
+    whole = '{"weight": 1, "objects": "relations"}'
+    code, _, stderr = pomdp(capsys, *argv, "--policy-arg", f"belief={whole}", "--out", str(out))
+    assert code == 0, stderr
+    belief = json.loads((out / "final" / "config.json").read_text())["belief"]
+    assert belief["weight"] == 1 and belief["objects"] == "relations"
+    assert "same_type[0,1]" in {t["name"] for t in belief["targets"]}
+    cases = [
+        (("--belief-weight", "1", "--policy-arg", "belief.weight=2"), "disagree; give one of them"),
+        (
+            ("--policy-arg", "belief.nothing=1"),
+            "bad policy option for pomdp_lstm: "
+            + "BeliefConfig.__init__() got an unexpected keyword argument 'nothing'",
+        ),
+        (
+            ("--policy-arg", "belief.objects=cells"),
+            "belief.objects must be one of types, relations, got 'cells'",
+        ),
+        (("--policy-arg", "feature_dim.x=1"), "bad policy field 'feature_dim.x'"),
+    ]
+    for extra, message in cases:
+        code, _, err = pomdp(capsys, *argv, *extra, "--out", str(tmp_path / "x"))
+        assert code == 2 and message in one_line_error(err), (extra, err)
+    assert not (tmp_path / "x").exists()
+
+
+def test_an_action_head_that_reads_the_belief_trains_and_needs_the_belief_loss(capsys, tmp_path, ref):
+    """A frame stack's action head reads the features unless asked; an LSTM's reads the belief unless
+    told not to; reading the belief without the belief loss is refused."""
+    argv = ["--dataset", ref, "--epochs", "1", "--eval-every", "0", "--quiet", *TINY_ARGS[:4]]
+    runs = {"framestack": ["belief.head_reads_belief=true"], "lstm": ["belief.head_reads_belief=false"]}
+    runs["lstm"].append(TINY_ARGS[-1])
+    for policy, args in runs.items():
+        out = tmp_path / policy
+        extra = [word for arg in args for word in ("--policy-arg", arg)]
+        code, _, stderr = pomdp(capsys, "--policy", policy, *argv, *extra, "--out", str(out))
+        assert code == 0, stderr
+        belief = json.loads((out / "final" / "config.json").read_text())["belief"]
+        assert belief["head_reads_belief"] is (policy == "framestack")
+        assert belief["weight"] == DEFAULT_BELIEF_WEIGHT
     code, _, err = pomdp(
         capsys,
+        "--policy",
+        "framestack",
         *argv,
         "--policy-arg",
-        "head_input=belief",
+        "belief.head_reads_belief=true",
         "--belief-weight",
         "0",
         "--out",
         str(tmp_path / "x"),
     )
-    assert code == 2 and "needs belief_weight > 0, got 0.0" in one_line_error(err)
+    assert code == 2 and "so belief.head_reads_belief would do nothing" in one_line_error(err)
     assert not (tmp_path / "x").exists()
 
 
 def test_a_belief_asked_once_seen_trains_a_sequence_model_and_is_refused_for_windows(capsys, tmp_path, ref):
     out = tmp_path / "seen-only"
     argv = ["--dataset", ref, "--epochs", "1", "--eval-every", "0", "--quiet"]
-    seen_only = ("--policy-arg", "belief_seen_only=true", "--policy-arg", "belief_entries=types")
-    code, _, stderr = pomdp(capsys, "--policy", "lstm", *argv, *TINY_ARGS, *seen_only, "--out", str(out))
+    off = ("--policy-arg", "belief.seen_only=false")
+    code, _, stderr = pomdp(capsys, "--policy", "lstm", *argv, *TINY_ARGS, *off, "--out", str(out))
     assert code == 0, stderr
-    config = json.loads((out / "final" / "config.json").read_text())
-    assert config["belief_seen_only"] is True and config["belief_entries"] == "types"
+    belief = json.loads((out / "final" / "config.json").read_text())["belief"]
+    assert belief["seen_only"] is False and belief["head_reads_belief"] is True  # on by default
+    seen_only = ("--policy-arg", "belief.seen_only=true")
     code, _, err = pomdp(capsys, "--policy", "framestack", *argv, *seen_only, "--out", str(tmp_path / "x"))
-    assert code == 2 and "belief_seen_only needs whole episodes" in one_line_error(err)
+    assert code == 2 and "belief.seen_only needs whole episodes" in one_line_error(err)
     assert not (tmp_path / "x").exists()
 
 
