@@ -43,6 +43,7 @@ from policies.common.batch import VIEW_SHAPE
 from policies.common.blocks import MLPHead, StepEncoder
 from policies.framestack import FramestackPolicy
 from policies.loading import load_policy
+from policies.train.config import nest_overrides
 from pomdp_datasets.errors import BadInputError, bad_choice, check_number, check_whole
 from pomdp_datasets.limits import MAX_EPISODES, check_seed
 from pomdp_datasets.paths import check_output_folder
@@ -191,13 +192,15 @@ def layer_init(layer: nn.Linear, std: float = math.sqrt(2), bias: float = 0.0) -
 
 
 def fresh_actor(overrides: dict, seed: int) -> FramestackPolicy:
-    """An untrained frame-stack policy, last layer scaled down (CleanRL: std 0.01) to start near uniform."""
+    """An untrained frame-stack policy, last layer scaled down (CleanRL: std 0.01) to start near uniform;
+    no belief head (PPO trains on rewards, with no full state to decode)."""
     features = dataset_to_policy_features(episode_features(8, 8))  # the env state is dropped by the policy
     inputs = {key: ft for key, ft in features.items() if key != ACTION}
+    fields = {"belief": {"weight": 0}, **nest_overrides(overrides)}
     try:
         config = make_policy_config(
             "pomdp_framestack", input_features=inputs, output_features={ACTION: features[ACTION]},
-            device="cpu", **overrides,
+            device="cpu", **fields,
         )  # fmt: skip
     except (TypeError, ValueError) as err:
         raise BadInputError(f"bad policy option for pomdp_framestack: {err}") from err
