@@ -2,6 +2,7 @@
 
 import math
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import ClassVar
 
 from collect.envs import check_start, get_task, make_env
@@ -177,6 +178,17 @@ class A2DConfig:
 
     def temperature(self, k: int) -> float:
         return float(self.temperatures[min(k, len(self.temperatures) - 1)])
+
+    def expert_params(self, k: int, reward_file: Path) -> dict:
+        """Round ``k``'s a2d expert parameters, on the reward in ``reward_file``."""
+        return {
+            "reward": str(reward_file.resolve()),
+            "look_steps": self.look_steps,
+            "chooser": self.chooser,
+            "unseen_handover": self.unseen_handover,
+            "temperature": self.temperature(k),
+            "seed": self.seed,
+        }
 
     def learner_config(self, dataset: str, out: str) -> TrainConfig:
         """Behaviour cloning of a round's learner on ``dataset`` alone, no evaluations on the way: the

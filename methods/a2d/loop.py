@@ -25,37 +25,29 @@ with the policy's own belief defaults, evaluated on the last round's evaluation 
 record in ``OUT/final.json``).
 """
 
-import functools
 import json
-import os
-import shutil
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
 from collect.collector import CollectRequest, collect, episode_seeds
 from collect.envs import get_task, make_env
-from collect.envs.layouts import draw_seeds, initial_state
+from collect.envs.layouts import initial_state
 from collect.experts.a2d import load_reward
-from collect.experts.learnable_env import LearnedReward, Trajectory
-from eval.metrics import EvalResult
-from eval.rollout import rollout
+from collect.experts.learnable_env import LearnedReward
 from methods.a2d.config import A2DConfig
-from methods.a2d.mixture import LearnerRollouts
+from methods.a2d.final import describe_final, final_pass
+from methods.a2d.learner_rollouts import evaluate_learner, update_reward
+from methods.a2d.resume import FINAL_FILE, ROUNDS_FILE, RunState, open_run, published_round
 from policies.loading import load_policy
 from policies.train import TrainResult, train
-from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.errors import InterruptedByUser
 from pomdp_datasets.layouts import layout_id
 from pomdp_datasets.manifest import Manifest
-from pomdp_datasets.seeds import a2d_eval_seeds, a2d_mixture_seed, a2d_round_seed, a2d_update_seeds
+from pomdp_datasets.seeds import a2d_round_seed
 from pomdp_datasets.store import LocalStore
-
-ROUNDS_FILE = "rounds.jsonl"
-FINAL_FILE = "final.json"
-FINAL = "final"  # OUT/final/: the policy to deploy
 
 
 def choose_seeds(
@@ -101,97 +93,6 @@ def reward_summary(reward: LearnedReward) -> dict:
     }
 
 
-def _rollouts(agent: LearnerRollouts, config: A2DConfig, start: str, seeds: list[int]):
-    """Run ``agent`` on ``seeds`` from ``start`` in this process, recording its trajectories."""
-    probe = make_env(config.env, start)
-    max_steps = int(probe.unwrapped.max_steps)
-    agent.prepare(config.env, probe.observation_space, probe.action_space, max_steps, True)
-    return rollout(agent, config.env, start, seeds, observer=agent.observe), max_steps
-
-
-def _loop_seeds(config: A2DConfig, start: str, stream: Callable[[int], list[int]]) -> list[int]:
-    """The loop's rollout seeds of ``stream`` from ``start``: its first ``update_episodes`` or
-    ``eval_episodes`` (the larger), only those of the run's layouts."""
-    episodes = max(config.update_episodes, config.eval_episodes)
-    if config.layouts == "all":
-        return stream(episodes)
-    return list(draw_seeds(config.env, start, stream, episodes, config.in_layouts).seeds)
-
-
-def update_reward(
-    policy,
-    config: A2DConfig,
-    reward: LearnedReward,
-    expert_params: dict,
-    k: int,
-    own: Sequence[Trajectory] = (),
-) -> tuple[LearnedReward, dict]:
-    """``R_{k+1}``: ``R_k`` updated on the learner's handover episodes under round ``k``'s expert and on
-    ``own`` (the learner's episodes alone), in one update.
-
-    Returns:
-        The new table (``R_k`` is left as it was) and the rollouts' statistics.
-    """
-    new = LearnedReward.from_dict({**reward.to_dict(), "alpha": config.alpha})
-    if config.update_episodes == 0:
-        new.update(own)
-        return new, {"episodes": 0, "steps": 0}
-    params = dict(expert_params)
-    if config.update_temperature is not None:
-        params["temperature"] = config.update_temperature
-    agent = LearnerRollouts(
-        policy,
-        config.env,
-        params,
-        handover=True,
-        beta=config.update_beta,
-        sample=config.update_sample,
-        seed=a2d_mixture_seed(config.seed, k),
-    )
-    seeds = _loop_seeds(config, config.start, functools.partial(a2d_update_seeds, config.seed, k))
-    records, _ = _rollouts(agent, config, config.start, seeds[: config.update_episodes])
-    new.update([*agent.trajectories(records, new.wrong_reward), *own])
-    return new, {
-        "episodes": len(records),
-        "steps": sum(r.length for r in records),
-        "temperature": params["temperature"],
-        "success_rate": sum(r.success for r in records) / len(records),
-        "saw_cue_rate": sum(bool(r.saw_cue) for r in records) / len(records),
-    }
-
-
-def evaluate_learner(
-    policy, config: A2DConfig, reward: LearnedReward, expert_params: dict, k: int
-) -> tuple[dict, list[Trajectory]]:
-    """Round ``k``'s learner alone, greedy, on every eval start, on the loop's own evaluation seeds
-    (:func:`pomdp_datasets.seeds.a2d_eval_seeds`: never ``pomdp eval``'s).
-
-    Returns:
-        Metrics per start, and the learner's trajectories from the collection start (if evaluated).
-    """
-    metrics, trajectories = {}, []
-    for start in config.eval_starts:
-        seeds = _loop_seeds(config, start, functools.partial(a2d_eval_seeds, config.seed, k))
-        seeds = seeds[: config.eval_episodes]
-        agent = LearnerRollouts(policy, config.env, expert_params, handover=False)
-        records, max_steps = _rollouts(agent, config, start, seeds)
-        result = EvalResult.from_records(
-            records, agent=agent.name, task=config.env, start=start, seed=config.seed, max_steps=max_steps
-        )
-        metrics[start] = {
-            "success_rate": result.success_rate,
-            "success_ci95": list(result.success_ci95),
-            "saw_cue_rate": result.saw_cue_rate,
-            "wrong_rate": result.wrong_rate,
-            "mean_length": result.mean_length,
-            "episodes": result.episodes,
-            "steps": sum(r.length for r in records),
-        }
-        if start == config.start:
-            trajectories = agent.trajectories(records, reward.wrong_reward)
-    return metrics, trajectories
-
-
 def describe_round(record: dict) -> str:
     """One line: the round, its dataset, the learner's success per start, the env steps so far."""
     evals = ", ".join(
@@ -211,6 +112,7 @@ def run_a2d(
     progress: bool = False,
     echo: Callable[[str], None] | None = None,
     command: Sequence[str] = ("pomdp", "a2d"),
+    resume: bool = False,
 ) -> list[dict]:
     """Run the rounds (module docstring); returns one record per round (also in ``out/rounds.jsonl``).
 
@@ -220,85 +122,60 @@ def run_a2d(
         progress: Show the collectors' and trainers' progress bars.
         echo: Called with a one-line summary after each round.
         command: The command line recorded in the manifests and training runs (the round is appended).
+        resume: Continue the run already in ``out`` after its last finished round (:mod:`.resume`).
 
     Raises:
-        BadInputError: A bad configuration, or an ``out`` folder that already holds a run.
+        BadInputError: A bad configuration, an ``out`` folder that already holds a run (without
+            ``resume``), or one of other settings (with it).
+        InterruptedByUser: Ctrl-C or SIGTERM; what is finished stays, and the message says how to resume.
     """
-    out = _open_run(config)
-    reward = _initial_reward(config)
-    versions = store.versions(config.dataset_name) if config.dataset_name in store.names() else []
-    parent = f"{config.dataset_name}@{versions[-1]}" if versions else None
-    adapted_to = None
-    records: list[dict] = []
-    total_steps = 0
-    for k in range(config.rounds):
+    state = open_run(config, store, _initial_reward(config), resume)
+    stopped: BaseException | None = None
+    try:
+        _run_rounds(config, store, state, progress, echo, command)
+    except (KeyboardInterrupt, InterruptedByUser) as err:
+        stopped = err
+    if stopped is not None:
+        raise _stopped(config, state, stopped)
+    return state.records
+
+
+def _run_rounds(
+    config: A2DConfig,
+    store: LocalStore,
+    state: RunState,
+    progress: bool,
+    echo: Callable[[str], None] | None,
+    command: Sequence[str],
+) -> None:
+    """The rounds still to run from ``state`` (advanced in place), then the final pass if not yet made."""
+    out = Path(config.out)
+    while not state.done(config):
+        k = len(state.records)
         round_command = [*command, f"(round {k})"]
-        record, reward, adapted_to = _run_round(
-            config, store, k, reward, parent, adapted_to, total_steps, out, progress, round_command
+        record, state.reward, state.adapted_to = _run_round(
+            config, store, k, state, out, progress, round_command
         )
-        total_steps = record["env_steps"]["total_so_far"]
-        records.append(record)
-        _log_round(out, k, record, reward, echo)
-        parent = record["dataset"]
-        if all(m["success_rate"] >= config.target for m in record["eval"].values()):
-            break
-    if config.final_pass:
-        final = _final_pass(config, store, records[-1], out, progress, [*command, "(final)"])
+        state.records.append(record)
+        _log_round(out, k, record, state.reward, echo)
+        state.parent = record["dataset"]
+    if config.final_pass and not (out / FINAL_FILE).exists():
+        final = final_pass(config, store, state.records[-1], out, progress, [*command, "(final)"])
         if echo is not None:
             echo(describe_final(final))
-    return records
 
 
-def describe_final(final: dict) -> str:
-    """One line: the deployed policy, what it was trained on, its success per start."""
-    evals = ", ".join(f"{start} {m['success_rate']:.1%}" for start, m in final["eval"].items())
-    return f"final: {final['policy']} (behaviour cloning on {final['dataset']}): {evals}"
-
-
-def _final_pass(
-    config: A2DConfig, store: LocalStore, last: dict, out: Path, progress: bool, command: Sequence[str]
-) -> dict:
-    """Train the policy to deploy on the last round's version (:meth:`A2DConfig.final_config`), copy its
-    ``final/`` to ``OUT/final/`` whole (written beside it, then renamed), evaluate it on the last round's
-    evaluation seeds, and record it in ``OUT/final.json``."""
-    began = time.perf_counter()
-    k = last["round"]
-    learner = config.final_config(last["dataset"], str(out / "final-bc"))
-    result = train(learner, store, progress=progress, command=command)
-    staged = out / f".{FINAL}.partial"
-    shutil.rmtree(staged, ignore_errors=True)
-    shutil.copytree(result.final, staged)
-    os.replace(staged, out / FINAL)
-    policy = load_policy(out / FINAL)
-    reward_file = out / f"round-{k}" / "reward.json"
-    reward = LearnedReward.from_dict(json.loads(reward_file.read_text()))
-    params = _round_params(config, k, reward_file)
-    metrics, _ = evaluate_learner(policy, config, reward, params, k)
-    final = {
-        "policy": str(out / FINAL),
-        "dataset": last["dataset"],
-        "training_run": str(out / "final-bc"),
-        "epochs": learner.epochs,
-        "train_loss": result.metrics.get("loss"),
-        "eval": metrics,
-        "seconds": round(time.perf_counter() - began, 1),
-    }
-    (out / FINAL_FILE).write_text(json.dumps(final, indent=2) + "\n")
-    return final
-
-
-def _open_run(config: A2DConfig) -> Path:
-    """The run's ``out`` folder, made, with its ``config.json``.
-
-    Raises:
-        BadInputError: If it already holds a run.
-    """
-    out = Path(config.out)
-    if (out / ROUNDS_FILE).exists():
-        raise BadInputError(f"{out} already holds an a2d run ({ROUNDS_FILE}); pick another --out")
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps(asdict(config), indent=2) + "\n")
-    return out
+def _stopped(config: A2DConfig, state: RunState, err: BaseException) -> InterruptedByUser:
+    """What an interrupt leaves: the finished rounds, and the command that continues the run."""
+    k = len(state.records)
+    kept = f"rounds 0-{k - 1} are kept in {config.out}" if k else f"nothing finished is lost in {config.out}"
+    where = "the final pass" if state.done(config) else f"round {k}"
+    stopped = InterruptedByUser(
+        f"a2d stopped in {where} ({kept}); run the same command with --resume to continue from there"
+    )
+    # The exit code tells SIGTERM (143) from Ctrl-C (130) by what the interrupt came from.
+    stopped.__context__ = err if isinstance(err, KeyboardInterrupt) else err.__context__
+    return stopped
 
 
 def _initial_reward(config: A2DConfig) -> LearnedReward:
@@ -313,25 +190,26 @@ def _run_round(
     config: A2DConfig,
     store: LocalStore,
     k: int,
-    reward: LearnedReward,
-    parent: str | None,
-    adapted_to: dict | None,
-    steps_before: int,
+    state: RunState,
     out: Path,
     progress: bool,
     command: Sequence[str],
 ) -> tuple[dict, LearnedReward, dict]:
-    """Round ``k``: collect on ``reward``, train, evaluate, update the reward.
+    """Round ``k``: collect on ``state.reward`` (or take the version a stopped run published for it),
+    train, evaluate, update the reward.
 
     Returns:
         The round's record, ``R_{k+1}``, and what the next round's expert is adapted to.
     """
     began = time.perf_counter()
+    reward, steps_before = state.reward, state.total_steps
     folder = out / f"round-{k}"
     folder.mkdir(exist_ok=True)
     expert_params = _expert_params(config, k, reward, folder)
-    request = _round_request(config, k, expert_params, reward, parent, adapted_to)
-    manifest = collect(request, store, progress=progress, command=command)
+    manifest = published_round(config, store, k, state.parent, reward)
+    if manifest is None:
+        request = _round_request(config, k, expert_params, reward, state.parent, state.adapted_to)
+        manifest = collect(request, store, progress=progress, command=command)
     collected = time.perf_counter()
     result = _train_learner(config, store, manifest.ref, folder, progress, command)
     trained = time.perf_counter()
@@ -357,31 +235,20 @@ def _expert_params(config: A2DConfig, k: int, reward: LearnedReward, folder: Pat
     """Round ``k``'s a2d expert parameters, its reward written to ``folder/reward.json``."""
     reward_file = folder / "reward.json"
     reward_file.write_text(reward.to_json())
-    return _round_params(config, k, reward_file)
-
-
-def _round_params(config: A2DConfig, k: int, reward_file: Path) -> dict:
-    """Round ``k``'s a2d expert parameters, on the reward in ``reward_file``."""
-    return {
-        "reward": str(reward_file.resolve()),
-        "look_steps": config.look_steps,
-        "chooser": config.chooser,
-        "unseen_handover": config.unseen_handover,
-        "temperature": config.temperature(k),
-        "seed": config.seed,
-    }
+    return config.expert_params(k, reward_file)
 
 
 def _log_round(
     out: Path, k: int, record: dict, reward: LearnedReward, echo: Callable[[str], None] | None
 ) -> None:
-    """Append the round's record to ``rounds.jsonl``, echo it, and write ``R_{k+1}`` for round ``k + 1``."""
+    """Write ``R_{k+1}`` for round ``k + 1``, then append the round's record to ``rounds.jsonl`` (a
+    finished round's next reward is always there), and echo it."""
+    (out / f"round-{k + 1}").mkdir(exist_ok=True)
+    (out / f"round-{k + 1}" / "reward.json").write_text(reward.to_json())
     with (out / ROUNDS_FILE).open("a") as f:
         f.write(json.dumps(record) + "\n")
     if echo is not None:
         echo(describe_round(record))
-    (out / f"round-{k + 1}").mkdir(exist_ok=True)
-    (out / f"round-{k + 1}" / "reward.json").write_text(reward.to_json())
 
 
 def _round_request(

@@ -20,7 +20,9 @@ from collect.envs import get_task
 from eval.config import EvalConfig
 from eval.run import run_evaluation
 from methods.a2d.config import A2DConfig
-from methods.a2d.loop import FINAL, FINAL_FILE, ROUNDS_FILE, run_a2d
+from methods.a2d.final import FINAL
+from methods.a2d.loop import run_a2d
+from methods.a2d.resume import FINAL_FILE, ROUNDS_FILE
 from policies.train.config import ENCODERS
 from pomdp_datasets.errors import BadInputError, bad_choice, check_whole
 from pomdp_datasets.limits import check_episodes, check_seed

@@ -6,9 +6,11 @@ import pytest
 
 from pomdp_cli import main as pomdp_main
 
+SMALL = '{"lstm_hidden_dim": 16, "feature_dim": 16, "head_hidden_dim": 16}'
 TINY = [
-    "--a2d-arg", "rounds=1", "--a2d-arg", "episodes=40", "--a2d-arg", "epochs=1",
-    "--a2d-arg", "eval_episodes=8", "--a2d-arg", "update_episodes=8", "--a2d-arg", 'eval_starts=["default"]',
+    "--a2d-arg", "rounds=1", "--a2d-arg", "episodes=20", "--a2d-arg", "epochs=1",
+    "--a2d-arg", "eval_episodes=4", "--a2d-arg", "update_episodes=4", "--a2d-arg", 'eval_starts=["default"]',
+    "--a2d-arg", f"policy_overrides={SMALL}",
 ]  # fmt: skip
 
 
@@ -16,7 +18,7 @@ TINY = [
 def test_held_out_table_is_what_a2d_and_eval_give(tmp_path, capsys):
     out = tmp_path / "held-out"
     args = ["reproduce", "held-out", "--task", "memory-s13-random", "--seeds", "1", "--first-seed", "3"]
-    assert pomdp_main([*args, "--test-episodes", "12", *TINY, "--out", str(out)]) == 0
+    assert pomdp_main([*args, "--test-episodes", "6", *TINY, "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
     (row,) = summary["runs"]
     run = out / "work" / "memory-s13-random-lstm-s3"
@@ -27,7 +29,7 @@ def test_held_out_table_is_what_a2d_and_eval_give(tmp_path, capsys):
     capsys.readouterr()
     eval_json = tmp_path / "eval.json"
     store = out / "work" / "store-memory-s13-random-lstm-s3"
-    eval_args = ["eval", "--policy", str(run / "final"), "--env", "memory-s13-random", "--episodes", "12"]
+    eval_args = ["eval", "--policy", str(run / "final"), "--env", "memory-s13-random", "--episodes", "6"]
     eval_args += [
         "--layouts",
         "test",
