@@ -100,7 +100,7 @@ def test_every_command_and_at_least_100_cases_are_generated():
 @pytest.fixture(scope="module")
 def bc_policy(tmp_path_factory):
     """A tiny frame-stack policy folder, what ppo and gail start from (outside every test's store)."""
-    from methods.ppo.ppo import fresh_actor
+    from methods.ppo.actor import fresh_actor
 
     folder = tmp_path_factory.mktemp("bc") / "framestack"
     fresh_actor(dict(TINY), seed=0).save_pretrained(folder)

@@ -50,7 +50,7 @@ def long_functions() -> dict[str, int]:
 
 def test_the_walk_finds_the_library():
     assert len(library_files()) > 50
-    assert function_lengths(ROOT / "methods" / "ppo" / "ppo.py")["Rollouts.collect"] > 1
+    assert function_lengths(ROOT / "methods" / "ppo" / "rollouts.py")["Rollouts.collect"] > 1
 
 
 def test_no_function_is_longer_than_60_lines():

@@ -2,7 +2,7 @@
 
 The generator is PPO's :class:`~methods.ppo.ppo.ActorCritic` started from a BC frame-stack policy (``init``);
 it never sees the env's reward. Its reward is a discriminator's: a small MLP on the *embedding* of a
-history (the last ``n_obs_steps`` views, laid out as :class:`~methods.ppo.ppo.FrameStack` lays them out)
+history (the last ``n_obs_steps`` views, laid out as :class:`~methods.ppo.rollouts.FrameStack` lays them out)
 by a frozen copy of the BC policy's encoder (``encoder_lr > 0`` tunes that copy slowly), plus the action
 taken. ``D`` is the probability that a (history, action) pair is the expert's; the reward is
 ``-log(1 - D)`` (clipped), as in Ho & Ermon (2016).
@@ -11,9 +11,9 @@ A discriminator that wins outright gives the generator no signal, so it can be l
 and ``disc_updates_per_iter`` slow it, and ``disc_max_accuracy`` skips an iteration's updates while its
 accuracy on the fresh rollout (against as many expert pairs) is already above that threshold.
 
-The rollouts, GAE, the PPO update, the env pieces, the agent and the loop
-(:func:`~methods.ppo.ppo.run_updates`) are ``methods/ppo/ppo.py``'s own; only the rewards differ (the
-discriminator's, not the env's).
+PPO's ``Args``, env factory and agent (:mod:`methods.ppo.ppo`), its rollouts (:mod:`methods.ppo.rollouts`),
+GAE and update (:mod:`methods.ppo.update`), iterations (:mod:`methods.ppo.driver`) and run folder
+(:mod:`methods.ppo.run_log`) are GAIL's too; only the rewards differ (the discriminator's, not the env's).
 """
 
 import copy
@@ -32,22 +32,11 @@ from eval.agents import PolicyAgent
 from eval.metrics import EvalResult
 from eval.rollout import eval_seeds, evaluate, rollout
 from methods.ppo import ppo
-from methods.ppo.ppo import (
-    ActorCritic,
-    Rollouts,
-    RunLog,
-    greedy_summary,
-    load_actor,
-    make_learner,
-    make_training_envs,
-    returns_to_go,
-    run_result,
-    run_updates,
-    save_run,
-    start_rollouts,
-    torch_threads,
-    write_result,
-)
+from methods.ppo.actor import load_actor
+from methods.ppo.driver import run_updates, torch_threads
+from methods.ppo.ppo import ActorCritic, make_learner, make_training_envs
+from methods.ppo.rollouts import Rollouts, returns_to_go, start_rollouts
+from methods.ppo.run_log import RunLog, greedy_summary, run_result, save_run, write_result
 from methods.ppo.update import ppo_update
 from policies.common.blocks import StepEncoder
 from pomdp_datasets.errors import BadInputError, check_number, check_whole

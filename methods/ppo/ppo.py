@@ -1,27 +1,21 @@
 """PPO on the frame-stack policy, CleanRL style (``ppo.py``), importable: ``main(Args(...))``.
 
-The actor *is* a :class:`~policies.framestack.FramestackPolicy`: its encoder and MLP head give the logits,
-so a BC checkpoint (``init``) starts PPO and the result saves back as a policy folder that ``from_pretrained``
-and ``eval`` load. The critic is a separate encoder + MLP on the same frame stack by default (``critic``):
-a value head on the actor's features would send the untrained critic's large early gradients into the
-BC encoder and wreck the behaviour it starts from. ``critic="shared"`` puts the value head on the actor's
-encoder features instead (CleanRL's Atari layout), for comparison.
+The actor is a frame-stack policy (:mod:`methods.ppo.actor`): a BC checkpoint (``init``) starts PPO and the
+result saves back as a policy folder. The critic is a separate encoder + MLP on the same frame stack by
+default (``critic``): a value head on the actor's features would send the untrained critic's large early
+gradients into the BC encoder and wreck the behaviour it starts from. ``critic="shared"`` puts the value head
+on the actor's encoder features instead (CleanRL's Atari layout), for comparison.
 
-Vector envs reset in the same step (``AutoresetMode.SAME_STEP``): the observation returned with
-``done`` is the next episode's first, so the frame stack is masked with ``(1 - done)`` before it is
-pushed, and GAE reads ``dones[t + 1]`` as CleanRL does. Truncation is treated as termination (as CleanRL).
-:class:`Rollouts` runs the envs and :func:`run_updates` the iterations; GAE and the clipped update are in
-:mod:`methods.ppo.update` (GAIL uses all four).
+This file is PPO's: its ``Args``, env factory, agent and loop. What GAIL runs too lives beside it: the
+rollouts and their returns (:mod:`methods.ppo.rollouts`), GAE and the clipped update
+(:mod:`methods.ppo.update`), the iterations (:mod:`methods.ppo.driver`) and the run folder
+(:mod:`methods.ppo.run_log`).
 """
 
-import contextlib
 import functools
-import json
 import math
 import sys
-import time
-from collections.abc import Callable, Iterator, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
 
@@ -30,23 +24,22 @@ import numpy as np
 import torch
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from gymnasium.wrappers import FilterObservation
-from lerobot.policies.factory import make_policy_config
-from lerobot.utils.feature_utils import dataset_to_policy_features
 from torch import Tensor, nn
 
 from collect.envs import TASKS, check_start, make_env, task_names
 from eval.agents import PolicyAgent
-from eval.metrics import EvalResult
 from eval.rollout import evaluate
-from methods.ppo.update import gae, ppo_update
-from policies.common.batch import VIEW_SHAPE
+from methods.ppo.actor import fresh_actor, layer_init, load_actor
+from methods.ppo.driver import run_updates, torch_threads
+from methods.ppo.rollouts import Rollouts, returns_to_go, start_rollouts
+from methods.ppo.run_log import RunLog, greedy_summary, run_result, save_run, write_result
+from methods.ppo.update import ppo_update
 from policies.common.blocks import MLPHead, StepEncoder
 from policies.framestack import FramestackPolicy
-from policies.loading import load_policy
 from pomdp_datasets.errors import BadInputError, bad_choice, check_number, check_whole
 from pomdp_datasets.limits import MAX_EPISODES, check_seed
 from pomdp_datasets.paths import check_output_folder
-from pomdp_datasets.schema import ACTION, NUM_ACTIONS, episode_features
+from pomdp_datasets.schema import NUM_ACTIONS
 
 CRITICS = ("separate", "shared")
 LOG_FIELDS = (
@@ -147,7 +140,8 @@ class Args:
 
 
 def make_training_envs(env: str, start: str, num_envs: int) -> SyncVectorEnv:
-    """``num_envs`` copies of a task (or gymnasium id), auto-reset in the step that ends an episode."""
+    """``num_envs`` copies of a task (or gymnasium id), auto-reset in the step that ends an episode (the
+    frame stacks of :mod:`methods.ppo.rollouts` mask what it returns with ``(1 - done)``)."""
 
     def thunk() -> gym.Env:
         made = make_env(env, start) if env in TASKS else gym.make(env)
@@ -156,69 +150,7 @@ def make_training_envs(env: str, start: str, num_envs: int) -> SyncVectorEnv:
     return SyncVectorEnv([thunk] * num_envs, autoreset_mode=AutoresetMode.SAME_STEP)
 
 
-class FrameStack:
-    """The last ``k`` views of each env, oldest first; an env's frames are cleared when its episode ends.
-
-    The layout is :class:`~policies.common.history.FrameBuffer`'s (absent frames lead and are flagged),
-    so the actor reads the stacks exactly as ``FramestackPolicy.select_action`` would.
-    """
-
-    def __init__(self, num_envs: int, k: int):
-        self.grid = torch.zeros(num_envs, k, *VIEW_SHAPE, dtype=torch.uint8)  # (N, K, 7, 7, 3)
-        self.direction = torch.zeros(num_envs, k, dtype=torch.long)  # (N, K)
-        self.valid = torch.zeros(num_envs, k, dtype=torch.bool)  # (N, K)
-
-    def push(self, image: np.ndarray, direction: np.ndarray, done: Tensor | None = None) -> dict[str, Tensor]:
-        """Append each env's new view; where ``done`` (N,) is 1 the view starts a new episode."""
-        if done is not None:
-            keep = 1 - done.long()  # (N,): (1 - done) masking of the previous episode's frames
-            self.grid *= keep.view(-1, 1, 1, 1, 1).to(torch.uint8)
-            self.direction *= keep.view(-1, 1)
-            self.valid &= keep.view(-1, 1).bool()
-        self.grid = torch.cat([self.grid[:, 1:], torch.as_tensor(image, dtype=torch.uint8)[:, None]], 1)
-        self.direction = torch.cat([self.direction[:, 1:], torch.as_tensor(direction).long()[:, None]], 1)
-        self.valid = torch.cat([self.valid[:, 1:], self.valid.new_ones(self.valid.shape[0], 1)], 1)
-        return {"grid": self.grid, "direction": self.direction, "valid": self.valid}
-
-
 # Actor-critic.
-
-
-def layer_init(layer: nn.Linear, std: float = math.sqrt(2), bias: float = 0.0) -> nn.Linear:
-    nn.init.orthogonal_(layer.weight, std)
-    nn.init.constant_(layer.bias, bias)
-    return layer
-
-
-def fresh_actor(overrides: dict, seed: int) -> FramestackPolicy:
-    """An untrained frame-stack policy, last layer scaled down (CleanRL: std 0.01) to start near uniform."""
-    features = dataset_to_policy_features(episode_features(8, 8))  # the env state is dropped by the policy
-    inputs = {key: ft for key, ft in features.items() if key != ACTION}
-    try:
-        config = make_policy_config(
-            "pomdp_framestack", input_features=inputs, output_features={ACTION: features[ACTION]},
-            device="cpu", **overrides,
-        )  # fmt: skip
-    except (TypeError, ValueError) as err:
-        raise BadInputError(f"bad policy option for pomdp_framestack: {err}") from err
-    torch.manual_seed(seed)
-    actor = FramestackPolicy(config)
-    layer_init(actor.head.net[-1], std=0.01)
-    return actor
-
-
-def load_actor(path: str) -> FramestackPolicy:
-    """A saved frame-stack policy, to fine-tune.
-
-    Raises:
-        BadInputError: A missing folder or a policy of another type.
-    """
-    actor = load_policy(path, device="cpu")
-    if not isinstance(actor, FramestackPolicy):
-        raise BadInputError(
-            f"--init {path!r} is a {actor.config.type} policy; PPO fine-tunes pomdp_framestack"
-        )
-    return actor
 
 
 class ActorCritic(nn.Module):
@@ -256,224 +188,13 @@ class ActorCritic(nn.Module):
         return action, dist.log_prob(action), dist.entropy(), value
 
 
-# Rollouts.
-
-
-class Rollouts:
-    """The vector envs' running episodes, and the buffers of one rollout of ``t_len`` steps per env.
-
-    Attributes:
-        obs: (T, N, k, ...) frame stacks the actions were chosen from (``grid``, ``direction``, ``valid``).
-        actions, logprobs, values, rewards: (T, N) per step; ``rewards`` are the env's.
-        dones: (T, N), 1 where the step's observation began a new episode.
-        next_obs, next_done: The stacks and done flags after the last step (for bootstrapping).
-        steps: Env steps taken so far, all envs together.
-    """
-
-    def __init__(self, envs, t_len: int, k: int, seeds: list[int]):
-        n = envs.num_envs
-        self.envs, self.t_len, self.steps = envs, t_len, 0
-        self.obs = {
-            "grid": torch.zeros(t_len, n, k, *VIEW_SHAPE, dtype=torch.uint8),
-            "direction": torch.zeros(t_len, n, k, dtype=torch.long),
-            "valid": torch.zeros(t_len, n, k, dtype=torch.bool),
-        }
-        self.actions, self.logprobs, self.rewards, self.dones, self.values = (
-            torch.zeros(t_len, n) for _ in range(5)
-        )
-        self.stack = FrameStack(n, k)
-        obs, _ = envs.reset(seed=seeds)
-        self.next_obs = self.stack.push(obs["image"], obs["direction"])
-        self.next_done = torch.zeros(n)
-        self._return, self._length = np.zeros(n), np.zeros(n, np.int64)
-
-    def collect(self, agent: ActorCritic) -> list[tuple[float, int, bool]]:
-        """Step every env ``t_len`` times with ``agent``; returns (return, length, success) of each episode
-        that ended."""
-        n, finished = self.envs.num_envs, []
-        for step in range(self.t_len):
-            self.steps += n
-            for key in self.obs:
-                self.obs[key][step] = self.next_obs[key]
-            self.dones[step] = self.next_done
-            with torch.no_grad():
-                action, logprob, _, value = agent.get_action_and_value(self.next_obs)
-            self.values[step], self.actions[step], self.logprobs[step] = value, action, logprob
-
-            obs, reward, terminated, truncated, _ = self.envs.step(action.numpy())
-            done = np.logical_or(terminated, truncated)
-            self._return += reward
-            self._length += 1
-            for i in np.flatnonzero(done):
-                success = bool(terminated[i] and reward[i] > 0)
-                finished.append((self._return[i], int(self._length[i]), success))
-            self._return[done], self._length[done] = 0.0, 0
-            self.rewards[step] = torch.as_tensor(reward, dtype=torch.float32)
-            self.next_done = torch.as_tensor(done, dtype=torch.float32)
-            self.next_obs = self.stack.push(obs["image"], obs["direction"], self.next_done)
-        return finished
-
-    def flat(self) -> dict:
-        """The rollout flattened to (T * N, ...): ``obs``, ``actions``, ``logprobs``, ``values``; add
-        ``advantages`` and ``returns`` for :func:`~methods.ppo.update.ppo_update`."""
-        return {
-            "obs": {key: value.flatten(0, 1) for key, value in self.obs.items()},
-            "actions": self.actions.flatten().long(),
-            "logprobs": self.logprobs.flatten(),
-            "values": self.values.flatten(),
-        }
-
-
-class RunLog:
-    """A run folder's ``args.json`` and per-update ``log.jsonl`` (and ``log.csv`` of ``csv_fields``);
-    nothing when ``out`` is None."""
-
-    def __init__(self, out: Path | None, args, csv_fields: Sequence[str] = ()):
-        self.out, self.csv_fields = out, tuple(csv_fields)
-        self._jsonl = self._csv = None
-        if out is None:
-            return
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "args.json").write_text(json.dumps(asdict(args), indent=2) + "\n")
-        self._jsonl = (out / "log.jsonl").open("w")
-        if self.csv_fields:
-            self._csv = (out / "log.csv").open("w")
-            self._csv.write(",".join(self.csv_fields) + "\n")
-
-    def write(self, row: dict) -> None:
-        if self._jsonl is not None:
-            self._jsonl.write(json.dumps(row) + "\n")
-            self._jsonl.flush()
-        if self._csv is not None:
-            fields = self.csv_fields
-            self._csv.write(",".join("" if row[f] is None else f"{row[f]:.6g}" for f in fields) + "\n")
-            self._csv.flush()
-
-    def close(self) -> None:
-        for f in (self._jsonl, self._csv):
-            if f is not None:
-                f.close()
-
-
-def anneal_lr(optimizer: torch.optim.Optimizer, args: Args, update: int, num_updates: int) -> None:
-    """CleanRL's linear learning-rate decay, where ``args.anneal_lr`` asks for it."""
-    if args.anneal_lr:
-        optimizer.param_groups[0]["lr"] = (1.0 - (update - 1.0) / num_updates) * args.learning_rate
-
-
-def returns_to_go(
-    agent: ActorCritic, rollouts: Rollouts, rewards: Tensor, args: Args
-) -> tuple[Tensor, Tensor]:
-    """GAE ``advantages`` and ``returns`` of the last rollout under ``rewards`` (T, N), flattened."""
-    with torch.no_grad():
-        next_value = agent.get_value(rollouts.next_obs)
-        advantages, returns = gae(
-            rewards, rollouts.values, rollouts.dones, next_value, rollouts.next_done, args
-        )
-    return advantages.flatten(), returns.flatten()
-
-
-def episode_stats(finished: Sequence[tuple[float, int, bool]]) -> dict:
-    """Count, success rate, mean env return and mean length of the episodes an update finished."""
-    return {
-        "episodes": len(finished),
-        "success_rate": float(np.mean([f[2] for f in finished])) if finished else None,
-        "mean_return": float(np.mean([f[0] for f in finished])) if finished else None,
-        "mean_length": float(np.mean([f[1] for f in finished])) if finished else None,
-    }
-
-
-def explained_variance(returns: Tensor, values: Tensor) -> float | None:
-    """``1 - Var(returns - values) / Var(returns)``; None where the returns do not vary."""
-    var_y = returns.var().item()
-    explained = math.nan if var_y == 0 else 1 - (returns - values).var().item() / var_y
-    return None if math.isnan(explained) else explained
-
-
-def greedy_summary(ev: EvalResult) -> dict:
-    """The result file's entry for a greedy ``eval.rollout.evaluate``."""
-    keys = ("episodes", "success_rate", "mean_reward", "mean_length", "saw_cue_rate")
-    return {k: getattr(ev, k) for k in keys} | {"success_ci95": list(ev.success_ci95)}
-
-
-# Loop (GAIL runs it too, with its own iteration).
-
-
 def make_learner(actor: FramestackPolicy, args: Args) -> tuple[ActorCritic, torch.optim.Optimizer]:
     """The actor-critic on ``actor`` (put in training mode) and its Adam."""
     agent = ActorCritic(actor.train(), args.critic)
     return agent, torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
 
 
-def start_rollouts(envs: SyncVectorEnv, args: Args, k: int, rng: np.random.Generator) -> Rollouts:
-    """The envs reset on seeds drawn from ``rng``, with ``k``-frame stacks."""
-    return Rollouts(envs, args.num_steps, k, [int(s) for s in rng.integers(0, 2**31, args.num_envs)])
-
-
-def run_updates(
-    args: Args,
-    agent: ActorCritic,
-    optimizer: torch.optim.Optimizer,
-    rollouts: Rollouts,
-    log: RunLog,
-    learn: Callable[[int], dict],
-    progress: Callable[[dict, int], str],
-) -> tuple[dict, float]:
-    """The iterations: anneal the learning rate, collect a rollout, ``learn(update)`` from it (the row's
-    fields between the episodes' statistics and ``sps``), log the row, print ``progress(row, num_updates)``.
-
-    Returns:
-        The last row and the ``time.time()`` the iterations began at.
-    """
-    num_updates = max(1, args.total_timesteps // (args.num_envs * args.num_steps))
-    start_time, row = time.time(), {}
-    for update in range(1, num_updates + 1):
-        anneal_lr(optimizer, args, update, num_updates)
-        finished = rollouts.collect(agent)
-        row = {
-            "update": update,
-            "env_steps": rollouts.steps,
-            **episode_stats(finished),
-            **learn(update),
-            "sps": int(rollouts.steps / (time.time() - start_time)),
-        }
-        log.write(row)
-        if not args.quiet:
-            print(progress(row, num_updates), flush=True)
-    return row, start_time
-
-
-def run_result(args: Args, row: dict, start_time: float) -> dict:
-    """The result so far: args, last logged row, wall time since ``start_time``; ``eval`` still None."""
-    return {"args": asdict(args), "last": row, "wall_s": round(time.time() - start_time, 1), "eval": None}
-
-
-def save_run(actor: FramestackPolicy, log: RunLog, out: Path | None, files: dict[str, object]) -> None:
-    """Put ``actor`` in eval mode; with ``out``: close the log, save ``policy/`` and ``torch.save`` each of
-    ``files`` (name -> object)."""
-    actor.eval()
-    if out is None:
-        return
-    log.close()
-    actor.save_pretrained(out / "policy")
-    for name, obj in files.items():
-        torch.save(obj, out / name)
-
-
-def write_result(out: Path | None, result: dict) -> None:
-    if out is not None:
-        (out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
-
-
-@contextlib.contextmanager
-def torch_threads(threads: int) -> Iterator[None]:
-    """``torch.set_num_threads(threads)`` for the block; the process's own setting again after it."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(threads)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(before)
+# Loop.
 
 
 def main(args: Args) -> dict:
@@ -531,6 +252,13 @@ def _ppo_iteration(update: int, args: Args, agent: ActorCritic, optimizer, rollo
         "explained_variance": explained_variance(batch["returns"], batch["values"]),
         "lr": optimizer.param_groups[0]["lr"],
     }
+
+
+def explained_variance(returns: Tensor, values: Tensor) -> float | None:
+    """``1 - Var(returns - values) / Var(returns)``; None where the returns do not vary."""
+    var_y = returns.var().item()
+    explained = math.nan if var_y == 0 else 1 - (returns - values).var().item() / var_y
+    return None if math.isnan(explained) else explained
 
 
 def _progress_line(row: dict, num_updates: int) -> str:

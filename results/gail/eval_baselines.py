@@ -16,7 +16,7 @@ import torch
 from eval.agents import ExpertAgent, PolicyAgent
 from eval.rollout import eval_seeds, evaluate
 from methods.gail.gail import LEFT_MARGIN, explore_left_share
-from methods.ppo.ppo import load_actor
+from methods.ppo.actor import load_actor
 
 
 def measure(agent, env: str, start: str, episodes: int, seed: int) -> dict:
