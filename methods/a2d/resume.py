@@ -68,7 +68,7 @@ def open_run(config: A2DConfig, store: LocalStore, initial: LearnedReward, resum
             "--out"
         )
     if saved.exists():
-        _check_same_settings(config, json.loads(saved.read_text()), out)
+        check_same_settings(config, json.loads(saved.read_text()), out)
         return _saved_state(out, store, initial)
     out.mkdir(parents=True, exist_ok=True)
     versions = store.versions(config.dataset_name) if config.dataset_name in store.names() else []
@@ -98,7 +98,8 @@ def _where(out: Path) -> str:
     return f"stopped after {finished} finished round{'s' * (finished != 1)}"
 
 
-def _check_same_settings(config: A2DConfig, saved: dict, out: Path) -> None:
+def check_same_settings(config: A2DConfig, saved: dict, out: Path) -> None:
+    """Raises BadInputError naming every setting of ``config`` that differs from the run saved in ``out``."""
     now = json.loads(json.dumps(asdict(config)))  # tuples as the saved lists
     differ = [
         f"{key} {saved.get(key)!r} -> {value!r}" for key, value in now.items() if saved.get(key) != value

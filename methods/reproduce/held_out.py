@@ -7,7 +7,8 @@ workflow's "latest"), then ``OUT/final/`` evaluated on ``test_episodes`` episode
 the run's seed as the evaluation seed: what ``pomdp a2d --layouts train --seed S`` and ``pomdp eval
 --layouts test --seed S`` give, run by run. ``OUT`` gets ``table.md``, ``summary.json`` and each run's
 records (``runs/RUN/``: rounds, final pass, config, test evaluation); the run folders, policies and stores
-go to ``runs_root``.
+go to ``runs_root``. Run again, the study takes up its runs where they stopped (``pomdp a2d --resume``) and
+re-evaluates the finished ones.
 """
 
 import json
@@ -22,7 +23,7 @@ from eval.run import run_evaluation
 from methods.a2d.config import A2DConfig
 from methods.a2d.final import FINAL
 from methods.a2d.loop import run_a2d
-from methods.a2d.resume import FINAL_FILE, ROUNDS_FILE
+from methods.a2d.resume import CONFIG_FILE, FINAL_FILE, ROUNDS_FILE, check_same_settings
 from policies.train.config import ENCODERS
 from pomdp_datasets.errors import BadInputError, bad_choice, check_whole
 from pomdp_datasets.limits import check_episodes, check_seed
@@ -117,10 +118,11 @@ def _run_one(study: HeldOutStudy, seed: int, progress: bool, echo: Callable[[str
     config = study.run_config(seed)
     run = Path(config.out)
     store = LocalStore(study.runs_folder / f"store-{study.run_name(seed)}")
-    if not (run / FINAL_FILE).exists():
-        if (run / ROUNDS_FILE).exists():
-            raise BadInputError(f"{run} holds an unfinished a2d run; delete it to run seed {seed} again")
-        run_a2d(config, store, progress=progress, echo=echo, command=("pomdp", "reproduce", "held-out"))
+    if (run / CONFIG_FILE).exists():  # a run already there is taken up only if it is this study's
+        check_same_settings(config, json.loads((run / CONFIG_FILE).read_text()), run)
+    if not (run / FINAL_FILE).exists():  # a stopped run continues after its last finished round
+        command = ("pomdp", "reproduce", "held-out")
+        run_a2d(config, store, progress=progress, echo=echo, command=command, resume=True)
     evaluation = EvalConfig(
         policy=str(run / FINAL),
         env=study.task,
@@ -131,7 +133,7 @@ def _run_one(study: HeldOutStudy, seed: int, progress: bool, echo: Callable[[str
     result = run_evaluation(evaluation, store, progress=progress)
     keep = study.out_folder / "runs" / study.run_name(seed)
     keep.mkdir(parents=True, exist_ok=True)
-    for name in (ROUNDS_FILE, FINAL_FILE, "config.json"):
+    for name in (ROUNDS_FILE, FINAL_FILE, CONFIG_FILE):
         (keep / name).write_bytes((run / name).read_bytes())
     result.write_json(str(keep / "eval-test.json"))
     rounds = [json.loads(line) for line in (run / ROUNDS_FILE).read_text().splitlines()]

@@ -3,6 +3,7 @@ is published twice."""
 
 import pytest
 
+import methods.a2d.final as final
 import methods.a2d.loop as loop
 from methods.a2d.config import A2DConfig
 from methods.a2d.loop import run_a2d
@@ -30,7 +31,8 @@ def tiny(out) -> A2DConfig:
 
 
 def stop_at_training(monkeypatch, call: int) -> None:
-    """Make the ``call``-th training of the run raise Ctrl-C's KeyboardInterrupt."""
+    """Make the ``call``-th training of the run (the rounds' and the final pass's) raise Ctrl-C's
+    KeyboardInterrupt."""
     calls = []
     real = loop.train
 
@@ -40,7 +42,8 @@ def stop_at_training(monkeypatch, call: int) -> None:
             raise KeyboardInterrupt
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(loop, "train", train)
+    for module in (loop, final):
+        monkeypatch.setattr(module, "train", train)
 
 
 def test_resume_finishes_the_run_as_if_never_stopped(tmp_path, monkeypatch):
