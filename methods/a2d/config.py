@@ -195,7 +195,8 @@ class A2DConfig:
         final learner's settings (:meth:`final_config`) with ``round_objects`` as its belief's objects."""
         final = self.final_config(dataset, out)
         overrides = dict(final.policy_overrides)
-        belief = nest_overrides(overrides).get("belief", {})
+        belief = nest_overrides(overrides).get("belief")
+        belief = belief if isinstance(belief, dict) else {}  # another value is the config's to refuse
         plain = self.belief_weight == 0 or belief.get("weight") == 0
         if not plain and "objects" not in belief:
             overrides["belief.objects"] = self.round_objects
