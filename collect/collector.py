@@ -30,7 +30,7 @@ from pomdp_datasets.limits import check_episodes, check_seed, check_workers
 from pomdp_datasets.manifest import Manifest, package_version
 from pomdp_datasets.processes import watch_parent, worker_context
 from pomdp_datasets.progress import QuietBar
-from pomdp_datasets.refs import check_name, check_shard_name, shard_bounds, shard_name
+from pomdp_datasets.refs import check_name, check_reserved_name, shard_bounds, shard_name
 from pomdp_datasets.seeds import collection_seeds
 from pomdp_datasets.store import LocalStore, StagingInUse
 from pomdp_datasets.v3_writer import WRITER_FORMAT, V3Writer
@@ -167,7 +167,7 @@ def validate(request: CollectRequest) -> None:
                 f"bad --shard {index}/{count}; use I/N with 0 <= I < N and N <= --episodes "
                 f"({request.episodes})"
             )
-    check_shard_name(check_name(request.dataset_name), request.shard)
+    check_reserved_name(check_name(request.dataset_name), request.shard)
     _validate_layouts(request)
 
 

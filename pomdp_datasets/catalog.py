@@ -1,14 +1,17 @@
 """What ``pomdp datasets list`` shows: every version in a store, the ones that cannot be read set apart.
 
-A version is read, not hashed, here: its ``manifest.json`` must parse and its ``meta/info.json`` (what
-LeRobot opens first) must be there and parse. ``pomdp datasets verify`` is the full check.
+A version is read, not hashed, here: it must hold no symbolic link (nothing outside the store is read),
+its ``manifest.json`` must parse and agree with its own hash, its folder and ``meta/info.json`` (what
+LeRobot opens first), which must be there and parse. ``pomdp datasets verify`` is the full check.
 """
 
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
 from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.integrity import link_problem, manifest_problems
 from pomdp_datasets.manifest import MANIFEST_FILE, IntegrityError, Manifest, read_manifest
 from pomdp_datasets.refs import VERSION_PATTERN
 from pomdp_datasets.store import LocalStore
@@ -38,8 +41,12 @@ def version_problem(folder: Path) -> str | None:
     return read if isinstance(read, str) else None
 
 
-def _read_version(folder: Path) -> Manifest | str:
-    """The version's manifest, or why the version cannot be read."""
+def _read_version(folder: Path, root: Path | None = None) -> Manifest | str:
+    """The version's manifest, or why the version cannot be read (``root``: its store's real path)."""
+    expected = None if root is None else root / folder.parent.name / folder.name
+    link = link_problem(folder, expected)
+    if link is not None:
+        return link
     if not (folder / MANIFEST_FILE).is_file():
         return f"no {MANIFEST_FILE}"
     try:
@@ -49,9 +56,13 @@ def _read_version(folder: Path) -> Manifest | str:
     if not (folder / INFO_PATH).is_file():
         return f"no {INFO_PATH}"
     try:
-        json.loads((folder / INFO_PATH).read_bytes())
+        info = json.loads((folder / INFO_PATH).read_bytes())
     except (OSError, ValueError) as err:
         return f"{INFO_PATH} is unreadable ({getattr(err, 'strerror', None) or err})"
+    where = (folder.parent.name, folder.name) if root is not None else None
+    problems = manifest_problems(folder, manifest, info if isinstance(info, dict) else None, where)
+    if problems:
+        return f"its manifest cannot be trusted ({'; '.join(problems)})"
     return manifest
 
 
@@ -74,7 +85,7 @@ def read_catalog(store: LocalStore) -> Catalog:
     try:
         for folder in sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")):
             for version in _version_folders(folder):
-                read = _read_version(version)
+                read = _read_version(version, Path(os.path.realpath(root)))
                 if isinstance(read, str):
                     unreadable.append(Unreadable(f"{folder.name}@{version.name}", read))
                 else:

@@ -1,6 +1,7 @@
 """``pomdp datasets ...``: list, show, verify and view versions in the local store."""
 
 import argparse
+import contextlib
 import json
 import sys
 from dataclasses import asdict
@@ -8,10 +9,12 @@ from dataclasses import asdict
 from pomdp_datasets import hub
 from pomdp_datasets.catalog import read_catalog, version_problem
 from pomdp_datasets.cliutil import add_store_argument, positive_int
+from pomdp_datasets.errors import PomdpError
+from pomdp_datasets.integrity import UNPINNED_NOTE, is_pinned
 from pomdp_datasets.layouts import layouts_summary, version_layouts
 from pomdp_datasets.manifest import IntegrityError, Manifest
 from pomdp_datasets.merge import merge_shards
-from pomdp_datasets.resolve import resolve_dataset
+from pomdp_datasets.resolve import verified_dataset
 from pomdp_datasets.store import LocalStore
 
 
@@ -195,7 +198,8 @@ def verify_dataset(args) -> int:
         raise IntegrityError(f"{ref} does not match its manifest ({len(problems)} problem(s))")
     manifest = store.manifest(ref)
     data = f", data {manifest.data_hash}" if manifest.data_hash else " (no data hash: written before them)"
-    print(f"{ref}: ok, {len(manifest.files)} files match {manifest.content_hash}{data}")
+    pinned = "" if is_pinned(store.path(ref)) else f" ({UNPINNED_NOTE})"
+    print(f"{ref}: ok, {len(manifest.files)} files match {manifest.content_hash}{data}{pinned}")
     return 0
 
 
@@ -203,7 +207,7 @@ def view_dataset(args) -> int:
     """Draw one stored episode to a GIF (by default) or a PNG; prints what it drew, then the file's path."""
     from pomdp_datasets.view import read_episode, write_picture  # minigrid is loaded only to draw
 
-    manifest, root = resolve_dataset(args.ref, LocalStore(args.store), args.endpoint, args.token)
+    manifest, root = verified_dataset(args.ref, LocalStore(args.store), args.endpoint, args.token)
     fmt = "png" if args.png else "gif"
     path = args.png or args.gif or f"{manifest.name}-{manifest.version}-episode-{args.episode}.gif"
     episode = read_episode(root, args.episode, manifest.ref)
@@ -223,7 +227,14 @@ def list_remote(args) -> int:
         m = remote.manifest
         summary = f"{m.episodes} episodes, {m.frames} frames, {m.content_hash}" if m else "(no manifest)"
         print(f"hub:{args.repo}@{remote.version}  {remote.commit[:12]}  {summary}")
+    _warn_repo_problems(args.repo, args.endpoint, args.token)
     return 0
+
+
+def _warn_repo_problems(repo_id: str, endpoint: str | None, token: str | None) -> None:
+    """A warning on stderr for each way the repo's tags differ from what completed pushes leave."""
+    for problem in hub.repo_problems(repo_id, endpoint, token):
+        print(f"warning: hub:{repo_id}: {problem}", file=sys.stderr)
 
 
 def push_dataset(args) -> int:
@@ -237,6 +248,8 @@ def push_dataset(args) -> int:
         )
     else:
         print(f"pushed {where} (commit {result.commit[:12]})")
+    if result.repaired:
+        print(f"repaired hub:{result.repo_id}: {result.repaired}; its v3.0 tag is now on the newest version")
     print(where)
     return 0
 
@@ -244,6 +257,10 @@ def push_dataset(args) -> int:
 def pull_dataset(args) -> int:
     store = LocalStore(args.store)
     manifest = hub.pull(store, args.ref, args.endpoint, args.token, progress=not args.quiet)
+    if not hub.is_offline():
+        # Best effort: a version already in the store is pulled without the Hub, which may be down.
+        with contextlib.suppress(PomdpError):
+            _warn_repo_problems(manifest.extra["hub"]["repo_id"], args.endpoint, args.token)
     print(f"{args.ref}: {manifest.episodes} episodes, {manifest.content_hash}, verified")
     print(f"root {store.path(manifest.ref)}")
     print(manifest.ref)

@@ -34,26 +34,27 @@ from huggingface_hub.utils import tqdm as hf_tqdm
 
 from pomdp_datasets.card import CARD_PICTURE, render_dataset_card
 from pomdp_datasets.errors import BadInputError, PomdpError
+from pomdp_datasets.hub_origin import check_origin
+from pomdp_datasets.hub_tags import REPO_TYPE, is_version, repair_codebase_tag, tag_problems
 from pomdp_datasets.manifest import MANIFEST_FILE, IntegrityError, Manifest, read_manifest
 from pomdp_datasets.progress import library_bars
-from pomdp_datasets.refs import REPO_PATTERN, DatasetRef, check_name, version_number
-from pomdp_datasets.schema import CODEBASE_VERSION
+from pomdp_datasets.refs import REPO_PATTERN, DatasetRef, hub_local_name, version_number
 from pomdp_datasets.store import LocalStore
 from pomdp_datasets.verify import verify_folder
 
-REPO_TYPE = "dataset"
 CARD_FILE = "README.md"
-HUB_LOCAL_PREFIX = "hub--"
 
 
 @dataclass(frozen=True)
 class PushResult:
-    """What a push did: ``pushed`` a new commit and tag, or found the version ``already there``."""
+    """What a push did: ``pushed`` a new commit and tag, or found the version ``already there``;
+    ``repaired`` says what a cut earlier push had left wrong in the repo's tags, now put right."""
 
     repo_id: str
     version: str
     commit: str
     status: str
+    repaired: str | None = None
 
 
 @dataclass(frozen=True)
@@ -65,7 +66,7 @@ class RemoteVersion:
 
 def local_name(repo_id: str) -> str:
     """The local store name of a Hub repo's pulled versions."""
-    return check_name(HUB_LOCAL_PREFIX + repo_id.replace("/", "--").lower())
+    return hub_local_name(repo_id)
 
 
 def check_repo_id(repo_id: str) -> str:
@@ -138,7 +139,7 @@ def remote_versions(
     with hub_errors(f"hub:{repo_id}", endpoint, token):
         refs = api.list_repo_refs(repo_id, repo_type=REPO_TYPE)
         tags = sorted(
-            ((version_number(t.name), t.name, t.target_commit) for t in refs.tags if _is_version(t.name)),
+            ((version_number(t.name), t.name, t.target_commit) for t in refs.tags if is_version(t.name)),
         )
         return [
             RemoteVersion(name, commit, _remote_manifest(repo_id, commit, endpoint, token))
@@ -146,12 +147,30 @@ def remote_versions(
         ]
 
 
-def _is_version(tag: str) -> bool:
-    try:
-        version_number(tag)
-    except BadInputError:
-        return False
-    return True
+def repo_problems(repo_id: str, endpoint: str | None = None, token: str | None = None) -> list[str]:
+    """How a Hub dataset repo differs from what completed pushes leave: its ``v3.0`` tag not on the
+    newest version (:func:`~pomdp_datasets.hub_tags.tag_problems`), or ``main``'s newest commit holding a
+    version that has no tag. Each clause ends saying how to repair it.
+
+    Raises:
+        BadInputError: For a malformed or unknown repo.
+        PomdpError: If the Hub cannot be reached.
+    """
+    check_repo_id(repo_id)
+    api = HfApi(endpoint=endpoint, token=token)
+    with hub_errors(f"hub:{repo_id}", endpoint, token):
+        tags = {t.name: t.target_commit for t in api.list_repo_refs(repo_id, repo_type=REPO_TYPE).tags}
+        repush = "re-push its newest version (pomdp datasets push NAME@rN --repo ...) to repair it"
+        problems = [f"{problem}; {repush}" for problem in tag_problems(tags)]
+        head = api.repo_info(repo_id, repo_type=REPO_TYPE).sha
+        if head not in tags.values():
+            manifest = _remote_manifest(repo_id, head, endpoint, token)
+            if manifest is not None and manifest.version not in tags:
+                problems.append(
+                    f"main's newest commit {head[:12]} holds {manifest.ref} but no {manifest.version} tag "
+                    f"(a push was cut before tagging it); push {manifest.ref} again to tag it"
+                )
+    return problems
 
 
 def _remote_manifest(repo_id: str, revision: str, endpoint: str | None, token: str | None) -> Manifest | None:
@@ -201,7 +220,8 @@ def _push_verified(folder: Path, manifest: Manifest, repo_id: str, endpoint, tok
         for _attempt in range(3):
             tags = {t.name: t.target_commit for t in api.list_repo_refs(repo_id, repo_type=REPO_TYPE).tags}
             if manifest.version in tags:
-                return _already_there(repo_id, manifest, tags[manifest.version], endpoint, token)
+                found = _already_there(repo_id, manifest, tags[manifest.version], endpoint, token)
+                return replace(found, repaired=repair_codebase_tag(api, repo_id, tags))
             head = api.repo_info(repo_id, repo_type=REPO_TYPE).sha
             operations = _operations(folder, manifest, repo_id, head, endpoint, token)
             try:
@@ -223,7 +243,7 @@ def _push_verified(folder: Path, manifest: Manifest, repo_id: str, endpoint, tok
                 if err.response is not None and err.response.status_code == 409:
                     continue  # another push of this version tagged first: compare with it
                 raise
-            _move_codebase_tag(api, repo_id, manifest.version, commit.oid, tags)
+            repair_codebase_tag(api, repo_id, {**tags, manifest.version: commit.oid})  # v3.0 on the newest
             return PushResult(repo_id, manifest.version, commit.oid, "pushed")
     raise PomdpError(f"{what}: the Hub repo kept changing during the push; try again")
 
@@ -274,15 +294,6 @@ def _card_picture(folder: Path) -> bytes | None:
         return None
 
 
-def _move_codebase_tag(api: HfApi, repo_id: str, version: str, commit: str, tags: dict[str, str]) -> None:
-    newest = max([version_number(t) for t in tags if _is_version(t)] + [version_number(version)])
-    if version_number(version) != newest:
-        return
-    if CODEBASE_VERSION in tags:
-        api.delete_tag(repo_id, tag=CODEBASE_VERSION, repo_type=REPO_TYPE)
-    api.create_tag(repo_id, tag=CODEBASE_VERSION, revision=commit, repo_type=REPO_TYPE)
-
-
 def episode_lengths(folder: Path) -> np.ndarray:
     files = sorted((Path(folder) / "meta" / "episodes").rglob("*.parquet"))
     return np.concatenate([pq.read_table(f, columns=["length"]).column("length").to_numpy() for f in files])
@@ -294,10 +305,14 @@ def pull(
     endpoint: str | None = None,
     token: str | None = None,
     progress: bool = False,
+    verify_stored: bool = True,
 ) -> Manifest:
     """Fetch exactly ``hub:ORG/REPO@rN``, verify every file, register it in the local store.
 
-    A version already in the store is returned without network access. ``hub:ORG/REPO`` alone means the
+    A version already in the store is returned without network access, once it is shown to be that
+    repo's: the store's ``hub--ORG--REPO@rN`` must record it was pulled from this repo (its origin repo
+    and commit, pinned by its manifest hash), from the commit the Hub cache has for the tag (where the
+    cache has one), and (``verify_stored``) its files must verify. ``hub:ORG/REPO`` alone means the
     newest version on the Hub (online only). ``progress`` shows the download's bars and the hashing's
     on stderr.
 
@@ -316,7 +331,7 @@ def pull(
         version = ref.version or _latest_remote(repo_id, endpoint, token)
         name = local_name(repo_id)
         if version in store.versions(name):
-            return store.manifest(f"{name}@{version}")
+            return _stored_pull(store, f"{name}@{version}", repo_id, verify_stored, progress)
         with hub_errors(f"pull hub:{repo_id}@{version}", endpoint, token), library_bars(progress) as bars:
             snapshot = Path(
                 hf_snapshot_download(
@@ -330,6 +345,17 @@ def pull(
                 )
             )
     return _register(store, snapshot, repo_id, version, name, progress)
+
+
+def _stored_pull(store: LocalStore, ref: str, repo_id: str, verify: bool, progress: bool) -> Manifest:
+    """A version pulled earlier, once its recorded origin is ``repo_id`` (:func:`check_origin`) and
+    (``verify``) its files verify."""
+    manifest = store.manifest(ref)
+    check_origin(manifest, repo_id, store.path(ref))
+    problems = store.verify(ref, progress=progress) if verify else []
+    if problems:
+        raise IntegrityError(f"{ref} does not match its manifest: {'; '.join(problems)}")
+    return manifest
 
 
 def _latest_remote(repo_id: str, endpoint: str | None, token: str | None) -> str:

@@ -4,8 +4,11 @@
 Parquet files once with pyarrow into contiguous tensors, one row per frame in ``index`` order, and the
 samplers in :mod:`pomdp_datasets.sampling` build batches by index arithmetic on them.
 
-The bytes that are parsed are the bytes that are hashed: with a manifest beside ``meta/``, every file it
-lists is read, hashed and compared before anything is loaded, so a corrupted version is never trained on.
+The bytes that are parsed are the bytes that are hashed: with a manifest beside ``meta/``, the folder is
+checked as ``pomdp datasets verify`` checks it (:mod:`pomdp_datasets.verify`), on the bytes in memory: no
+symbolic link in it, every file it lists read, hashed and compared before anything is decoded, the
+manifest's fields against their hash and ``meta/info.json``, then the decoded columns (every feature)
+against the data hash, so a corrupted or edited version is never trained on.
 """
 
 import hashlib
@@ -20,11 +23,20 @@ import torch
 from torch import Tensor
 
 from pomdp_datasets import schema
+from pomdp_datasets.data_hash import DataHasher
 from pomdp_datasets.errors import PomdpError
-from pomdp_datasets.manifest import MANIFEST_FILE, IntegrityError, content_hash, dataset_files, read_manifest
+from pomdp_datasets.integrity import check_no_links, manifest_problems
+from pomdp_datasets.manifest import (
+    MANIFEST_FILE,
+    IntegrityError,
+    Manifest,
+    dataset_files,
+    read_manifest,
+)
 from pomdp_datasets.refs import DatasetRef
 from pomdp_datasets.store import LocalStore
-from pomdp_datasets.v3_writer import INFO_PATH, column_to_numpy
+from pomdp_datasets.v3_writer import INFO_PATH, TASKS_PATH, column_to_numpy
+from pomdp_datasets.verify import DECODE_ERRORS, data_hash_problems, file_problems, read_tasks
 
 COLUMNS = (schema.GRID, schema.DIRECTION, schema.ACTION, "timestamp", "episode_index", "frame_index", "index")
 OPTIONAL_COLUMNS = (schema.ENV_STATE,)
@@ -89,25 +101,31 @@ class EpisodeTensors:
 
         Args:
             folder: The dataset folder (LeRobot's ``root``).
-            verify: Hash every file against ``manifest.json`` first, when the folder has one.
+            verify: Check the folder against ``manifest.json``, when it has one: links, every file's
+                bytes, the manifest's fields, the decoded data's hash.
 
         Returns:
             The dataset's frames as tensors.
 
         Raises:
-            IntegrityError: If a file is missing, modified or unexpected with respect to the manifest
-                (the message names it), or the manifest itself is unreadable.
+            IntegrityError: If a file is a link, missing, modified or unexpected with respect to the
+                manifest (the message names it), the manifest is unreadable or disagrees with its hash or
+                the data's meta, or the decoded data does not match the data hash.
             PomdpError: If the folder is not a dataset, or its index columns are not one contiguous run
                 of frames per episode in order.
         """
         folder = Path(folder)
-        info_bytes, data_bytes = _read_files(folder, verify)
-        info = json.loads(info_bytes)
+        files = _read_files(folder, verify)
+        info = json.loads(files.info)
         features = info["features"]
-        columns = [*COLUMNS, *(key for key in OPTIONAL_COLUMNS if key in features)]
-        tables = [pq.read_table(pa.BufferReader(raw), columns=columns) for raw in data_bytes]
+        check_data = files.manifest is not None and bool(files.manifest.data_hash)
+        # The data hash covers every feature: decode them all, once, where it is checked.
+        columns = list(features) if check_data else _read_columns(features)
+        tables = [pq.read_table(pa.BufferReader(raw), columns=columns) for raw in files.data]
         table = pa.concat_tables(tables)
         arrays = {key: column_to_numpy(table.column(key), features[key]["shape"]) for key in columns}
+        if check_data:
+            _check_data_hash(folder, files, features, arrays)
         state = arrays.get(schema.ENV_STATE)
         starts, lengths = _episode_bounds(arrays, int(info["total_frames"]), folder)
         return cls(
@@ -142,6 +160,10 @@ class EpisodeTensors:
         return cls.from_folder(store.path(ref), verify=verify)
 
 
+def _read_columns(features: dict) -> list[str]:
+    return [*COLUMNS, *(key for key in OPTIONAL_COLUMNS if key in features)]
+
+
 def read_feature(folder: Path | str, key: str) -> np.ndarray:
     """One feature of every frame of a dataset folder (any LeRobot v3 one), in ``index`` order: (N, *shape).
 
@@ -151,57 +173,90 @@ def read_feature(folder: Path | str, key: str) -> np.ndarray:
         PomdpError: If the folder is not a dataset or has no such feature.
     """
     folder = Path(folder)
-    info_bytes, data_bytes = _read_files(folder, verify=False)
-    features = json.loads(info_bytes)["features"]
+    files = _read_files(folder, verify=False)
+    features = json.loads(files.info)["features"]
     if key not in features:
         raise PomdpError(f"{folder} has no {key!r} feature; it has {sorted(features)}")
-    tables = [pq.read_table(pa.BufferReader(raw), columns=[key, "index"]) for raw in data_bytes]
+    tables = [pq.read_table(pa.BufferReader(raw), columns=[key, "index"]) for raw in files.data]
     table = pa.concat_tables(tables).sort_by("index")
     return column_to_numpy(table.column(key), features[key]["shape"])
 
 
-def _read_files(folder: Path, verify: bool) -> tuple[bytes, list[bytes]]:
+@dataclass(frozen=True)
+class _Files:
+    """The bytes a load parses: ``meta/info.json``, every data file (sorted), ``meta/tasks.parquet`` (when
+    checked), and the manifest they were checked against (None: not checked)."""
+
+    info: bytes
+    data: list[bytes]
+    tasks: bytes | None
+    manifest: Manifest | None
+
+
+def _read_files(folder: Path, verify: bool) -> _Files:
     """The bytes of ``meta/info.json`` and of every data file (sorted), checked against the manifest.
 
-    With a manifest, the check comes first, so a missing or damaged file is named as such.
+    With a manifest, the check comes first, so a link or a missing or damaged file is named as such.
     """
-    present = dataset_files(folder)
+    manifest = None
     if verify and (folder / MANIFEST_FILE).is_file():
-        kept = _verified_bytes(folder, present)
+        check_no_links(folder, str(folder))
+        manifest = read_manifest(folder)
+        kept = _verified_bytes(folder, manifest, dataset_files(folder))
     else:
-        kept = {rel: (folder / rel).read_bytes() for rel in present if rel == INFO_PATH or _is_data(rel)}
+        kept = {rel: (folder / rel).read_bytes() for rel in dataset_files(folder) if _is_parsed(rel)}
     if INFO_PATH not in kept:
         raise PomdpError(f"{folder} is not a dataset folder: no {INFO_PATH}")
     data_files = sorted(rel for rel in kept if _is_data(rel))
     if not data_files:
         raise PomdpError(f"{folder} has no data files under data/")
-    return kept[INFO_PATH], [kept[rel] for rel in data_files]
+    return _Files(kept[INFO_PATH], [kept[rel] for rel in data_files], kept.get(TASKS_PATH), manifest)
 
 
 def _is_data(rel: str) -> bool:
     return rel.startswith("data/") and rel.endswith(".parquet")
 
 
-def _verified_bytes(folder: Path, present: list[str]) -> dict[str, bytes]:
-    """info.json and data files, read once and hashed: the bytes parsed are the bytes checked."""
-    manifest = read_manifest(folder)
-    problems = []
-    if content_hash(manifest.files) != manifest.content_hash:
-        problems.append(f"manifest: content hash {manifest.content_hash} does not match its file list")
+def _is_parsed(rel: str) -> bool:
+    return rel in (INFO_PATH, TASKS_PATH) or _is_data(rel)
+
+
+def _verified_bytes(folder: Path, manifest: Manifest, present: list[str]) -> dict[str, bytes]:
+    """info.json, tasks and data files, read once and hashed: the bytes parsed are the bytes checked; then
+    the manifest's own fields (:func:`~pomdp_datasets.integrity.manifest_problems`)."""
     kept: dict[str, bytes] = {}
-    for rel, expected in sorted(manifest.files.items()):
-        if rel not in present:
-            problems.append(f"missing: {rel}")
-            continue
+
+    def digest(rel: str) -> str:
         raw = (folder / rel).read_bytes()
-        if hashlib.sha256(raw).hexdigest() != expected["sha256"]:
-            problems.append(f"modified: {rel} (sha256 differs from the manifest)")
-        if rel == INFO_PATH or _is_data(rel):
+        if _is_parsed(rel):
             kept[rel] = raw
-    problems.extend(f"unexpected: {rel}" for rel in present if rel not in manifest.files)
+        return hashlib.sha256(raw).hexdigest()
+
+    problems = file_problems(manifest, set(present), digest)
+    if not problems:
+        info = json.loads(kept[INFO_PATH]) if INFO_PATH in kept else None
+        problems.extend(manifest_problems(folder, manifest, info if isinstance(info, dict) else None))
     if problems:
         raise IntegrityError(f"{folder} does not match its manifest: {'; '.join(problems)}")
     return kept
+
+
+def _check_data_hash(folder: Path, files: _Files, features: dict, arrays: dict[str, np.ndarray]) -> None:
+    """The decoded columns against the manifest's data hash, as ``verify`` checks the files.
+
+    Raises:
+        IntegrityError: If they differ, or the tasks cannot be decoded.
+    """
+    try:
+        if files.tasks is None:
+            raise ValueError(f"no {TASKS_PATH}")
+        hasher = DataHasher(features)
+        hasher.update(arrays)
+        problems = data_hash_problems(files.manifest.data_hash, hasher.hexdigest(read_tasks(files.tasks)))
+    except DECODE_ERRORS as err:
+        problems = [f"data: cannot decode ({type(err).__name__}: {err})"]
+    if problems:
+        raise IntegrityError(f"{folder} does not match its manifest: {'; '.join(problems)}")
 
 
 def _episode_bounds(arrays: dict[str, np.ndarray], total_frames: int, folder: Path) -> tuple[np.ndarray, ...]:

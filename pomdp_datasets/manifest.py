@@ -3,7 +3,10 @@
 The content hash covers the dataset's files (``data/`` and ``meta/``), not the manifest itself, so the
 same seed and parameters give the same hash whenever and wherever they are collected by the same writer
 format. The data hash (:mod:`pomdp_datasets.data_hash`) covers the decoded values only, so it stays the
-same across writer formats and encodings.
+same across writer formats and encodings. The manifest hash covers the manifest's own fields (all but
+itself, as canonical JSON), so an edited name, version, env, start or count is found like an edited file;
+manifests written before it existed have none and load as before, their fields checked against the data
+and the folder only (:mod:`pomdp_datasets.integrity`).
 """
 
 import hashlib
@@ -55,6 +58,7 @@ class Manifest:
     writer_format: int | None = None  # the writer's encoding (v3_writer.WRITER_FORMAT); None: older
     extra: dict = field(default_factory=dict)
     format: int = MANIFEST_FORMAT
+    manifest_hash: str = ""  # fields_hash of every other field; empty in manifests written before it
 
     @property
     def ref(self) -> str:
@@ -83,6 +87,18 @@ class Manifest:
 
     def write(self, folder: Path) -> None:
         write_file_synced(Path(folder) / MANIFEST_FILE, self.to_json().encode())
+
+    def pin(self) -> None:
+        """Set ``manifest_hash`` from the other fields, as they will read back from ``to_json``."""
+        self.manifest_hash = fields_hash(json.loads(self.to_json()))
+
+
+def fields_hash(data: dict) -> str:
+    """``sha256:...`` of a manifest's JSON object without its ``manifest_hash``, in canonical form (keys
+    sorted at every level, no spaces): the same fields give the same hash however the file is laid out."""
+    body = {key: value for key, value in data.items() if key != "manifest_hash"}
+    canonical = json.dumps(body, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
+    return "sha256:" + hashlib.sha256(canonical.encode()).hexdigest()
 
 
 def package_version() -> str:

@@ -20,7 +20,7 @@ from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.layouts import version_layouts
 from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.progress import bar as progress_bar
-from pomdp_datasets.refs import check_name, check_shard_name, shard_bounds, shard_name
+from pomdp_datasets.refs import check_name, check_reserved_name, shard_bounds, shard_name
 from pomdp_datasets.seeds import collection_seeds
 from pomdp_datasets.store import LocalStore
 from pomdp_datasets.v3_reader import read_episodes
@@ -91,9 +91,9 @@ def merge_shards(
             episodes its index says; nothing is written then.
     """
     if name is not None:
-        check_shard_name(check_name(name))  # the arguments before any shard is read
+        check_reserved_name(check_name(name))  # the arguments before any shard is read
     shards = check_shards(store, refs)
-    merged_name = name or check_shard_name(check_name(shards[0].info["base_name"]))
+    merged_name = name or check_reserved_name(check_name(shards[0].info["base_name"]))
     store.check_writable()
     return _write_merged(store, shards, merged_name, command, progress)
 

@@ -13,6 +13,8 @@ HUB_PREFIX = "hub:"
 REF_FORMS = "NAME@rN, NAME (latest) or hub:ORG/REPO@rN"
 # What ``collect --shard I/N`` appends to a dataset name; no other dataset may end in it.
 SHARD_SUFFIX = re.compile(r"\.shard-([0-9]+)-of-([0-9]+)$")
+# What a pulled version's local name starts with (``hub--ORG--REPO``); no other dataset may start with it.
+HUB_LOCAL_PREFIX = "hub--"
 
 
 @dataclass(frozen=True)
@@ -103,6 +105,47 @@ def check_shard_name(name: str, shard: tuple[int, int] | None = None) -> str:
         raise BadInputError(
             f"dataset name {chosen!r} is reserved: names ending in .shard-I-of-N belong to the shards "
             "collect --shard I/N makes; choose another name"
+        )
+    return name
+
+
+def hub_local_name(repo_id: str) -> str:
+    """The local store name of a Hub repo's pulled versions: ``hub--ORG--REPO``, lowercase."""
+    return check_name(HUB_LOCAL_PREFIX + repo_id.replace("/", "--").lower())
+
+
+def check_reserved_name(name: str, shard: tuple[int, int] | None = None) -> str:
+    """Return a name a user chose unless it takes a form reserved for other versions: a pull's
+    (:func:`check_pulled_name`) or a shard's (:func:`check_shard_name`).
+
+    Args:
+        name: The dataset name about to be published.
+        shard: ``(index, count)`` when the version is that shard of a collection; None otherwise.
+
+    Raises:
+        BadInputError: If ``name`` takes a reserved form that is not this version's own.
+    """
+    return check_shard_name(check_pulled_name(name), shard)
+
+
+def check_pulled_name(name: str, pulled_from: str | None = None) -> str:
+    """Return ``name`` unless it takes the pulled form ``hub--ORG--REPO`` without being that pull's name.
+
+    Names of the pulled form belong to the versions ``pomdp datasets pull`` registers, so that one in the
+    store is always what that repo holds.
+
+    Args:
+        name: The dataset name about to be published.
+        pulled_from: ``ORG/REPO`` when the version is being pulled from that Hub repo; None otherwise.
+
+    Raises:
+        BadInputError: If ``name`` starts with ``hub--`` and is not ``pulled_from``'s local name.
+    """
+    own = pulled_from is not None and hub_local_name(pulled_from) == name
+    if name.startswith(HUB_LOCAL_PREFIX) and not own:
+        raise BadInputError(
+            f"dataset name {name!r} is reserved: names starting with {HUB_LOCAL_PREFIX} belong to the "
+            "versions pomdp datasets pull hub:ORG/REPO@rN registers; choose another name"
         )
     return name
 

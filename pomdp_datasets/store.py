@@ -24,6 +24,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from pomdp_datasets.errors import BadInputError, InterruptedByUser, PomdpError
+from pomdp_datasets.integrity import check_no_links, manifest_problems, read_info
 from pomdp_datasets.manifest import (
     MANIFEST_FILE,
     IntegrityError,
@@ -35,7 +36,14 @@ from pomdp_datasets.manifest import (
     read_manifest,
 )
 from pomdp_datasets.processes import process_alive
-from pomdp_datasets.refs import DatasetRef, check_name, format_version, parse_ref, version_number
+from pomdp_datasets.refs import (
+    DatasetRef,
+    check_name,
+    check_pulled_name,
+    format_version,
+    parse_ref,
+    version_number,
+)
 from pomdp_datasets.verify import verify_folder
 
 STORE_ENV = "POMDP_STORE"
@@ -130,12 +138,36 @@ class LocalStore:
         return ref
 
     def path(self, ref: DatasetRef | str) -> Path:
-        """The folder of a published version: LeRobot's ``root`` for it."""
+        """The folder of a published version: LeRobot's ``root`` for it.
+
+        Raises:
+            BadInputError: If the reference names nothing in this store.
+            IntegrityError: If the folder, or anything in it, is a symbolic link: nothing outside the
+                store folder is read (:func:`~pomdp_datasets.integrity.link_problem`).
+        """
         ref = self.resolve(ref)
-        return self.root / ref.name / str(ref.version)
+        folder = self.root / ref.name / str(ref.version)
+        check_no_links(folder, str(ref), Path(os.path.realpath(self.root)) / ref.name / str(ref.version))
+        return folder
 
     def manifest(self, ref: DatasetRef | str) -> Manifest:
-        return read_manifest(self.path(ref))
+        """The manifest of a published version, once its fields agree with their manifest hash, their
+        folder and ``meta/info.json``'s counts (``pomdp datasets verify`` checks the files too).
+
+        Raises:
+            BadInputError: If the reference names nothing in this store.
+            IntegrityError: If the manifest is missing, unreadable, or disagrees (every way is named).
+        """
+        ref = self.resolve(ref)
+        folder = self.path(ref)
+        manifest = read_manifest(folder)
+        problems = manifest_problems(folder, manifest, read_info(folder), (ref.name, str(ref.version)))
+        if problems:
+            raise IntegrityError(
+                f"refused: {ref}'s manifest cannot be trusted: {'; '.join(problems)}; "
+                f"run pomdp datasets verify {ref}"
+            )
+        return manifest
 
     def verify(self, ref: DatasetRef | str, progress: bool = False) -> list[str]:
         """Problems found re-hashing a version against its manifest (empty when intact): every file that
@@ -150,7 +182,10 @@ class LocalStore:
             IntegrityError: If the version's manifest is missing (its folder is there) or unreadable.
         """
         self._check_manifest_present(ref)
-        return verify_folder(self.path(ref), every_file=True, progress=progress)
+        exact = self.resolve(ref)
+        return verify_folder(
+            self.path(exact), ref=(exact.name, str(exact.version)), every_file=True, progress=progress
+        )
 
     def _check_manifest_present(self, ref: DatasetRef | str) -> None:
         """A version folder without its manifest is not listed as a version: say so, not "no version"."""
@@ -277,7 +312,7 @@ class LocalStore:
         """
         files = hash_files(staged)
         probe = make_manifest(version or "r1")
-        name = check_name(probe.name)
+        name = check_pulled_name(check_name(probe.name), _pulled_from(probe))
         with self.lock(name):
             existing = self.versions(name)
             if version is None:
@@ -287,6 +322,7 @@ class LocalStore:
             manifest = make_manifest(version)
             manifest.files = files
             manifest.content_hash = content_hash(files)
+            manifest.pin()
             manifest.write(staged)
             fsync_tree(staged)
             # The bytes just hashed: decoding them again would cost a collection ~5% of its time.
@@ -299,6 +335,12 @@ class LocalStore:
             fsync_dir(target.parent)
             _make_read_only(target)
         return manifest
+
+
+def _pulled_from(manifest: Manifest) -> str | None:
+    """The Hub repo a pulled version's manifest records as its origin (``extra["hub"]``), else None."""
+    origin = manifest.extra.get("hub") if isinstance(manifest.extra, dict) else None
+    return origin.get("repo_id") if isinstance(origin, dict) else None
 
 
 def _make_read_only(folder: Path) -> None:

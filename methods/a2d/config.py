@@ -14,6 +14,7 @@ from pomdp_datasets.errors import BadInputError, check_number, check_whole
 from pomdp_datasets.layouts import DEFAULT_TEST_SHARE, SPLITS, check_split, in_split
 from pomdp_datasets.limits import check_episodes, check_workers
 from pomdp_datasets.paths import check_output_folder
+from pomdp_datasets.refs import check_name, check_reserved_name
 
 
 @dataclass(frozen=True)
@@ -114,6 +115,7 @@ class A2DConfig:
         if spec.family != "memory":
             raise BadInputError(f"a2d runs on Memory tasks, not {self.env!r}")
         check_start(self.env, self.start)
+        check_reserved_name(check_name(self.dataset_name))  # its rounds are published under it
         for start in self.eval_starts:
             check_start(self.env, start)
         check_split(self.layouts, self.test_share)

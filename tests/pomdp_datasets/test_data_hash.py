@@ -2,13 +2,9 @@
 
 import hashlib
 import json
-import shutil
-import stat
 from dataclasses import replace
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
 import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -17,27 +13,12 @@ from pomdp_datasets import v3_writer
 from pomdp_datasets.data_hash import DataHasher
 from pomdp_datasets.manifest import MANIFEST_FILE, IntegrityError
 from pomdp_datasets.verify import folder_data_hash, verify_folder
-from tests.fixtures.publish import publish_episodes
+from tests.fixtures.publish import publish_episodes, reencode
 
 
 @pytest.fixture
 def episodes(make_episode):
     return [make_episode(length, seed=i) for i, length in enumerate([4, 1, 7, 3, 5])]
-
-
-def _reencode(source, staged, change_action: bool = False) -> None:
-    """Copy a version's files into ``staged``, its Parquet files written again with other pyarrow settings."""
-    shutil.copytree(source, staged, dirs_exist_ok=True, ignore=shutil.ignore_patterns(MANIFEST_FILE))
-    for path in staged.rglob("*"):
-        path.chmod(path.stat().st_mode | stat.S_IWUSR)
-    for path in sorted(staged.rglob("*.parquet")):
-        table = pq.read_table(path)
-        if change_action and path.parts[-3] == "data":
-            actions = table.column("action").to_numpy().copy()
-            actions[0] = (actions[0] + 1) % 7
-            table = table.set_column(table.schema.get_field_index("action"), "action", pa.array(actions))
-            change_action = False
-        pq.write_table(table, path, compression="snappy", row_group_size=3, use_dictionary=True)
 
 
 def test_the_data_hash_is_the_documented_digest_of_what_lerobot_decodes(store, episodes):
@@ -92,7 +73,7 @@ def test_other_writer_settings_keep_the_data_hash_and_diff_says_so(store, episod
 def test_a_reencoded_copy_publishes_and_verifies_with_the_same_data_hash(store, episodes, capsys):
     original = publish_episodes(store, episodes)
     with store.staging() as staged:
-        _reencode(store.path(original.ref), staged)
+        reencode(store.path(original.ref), staged)
         copy = store.publish(staged, lambda v: replace(original, name="demo-copy", version=v))
     assert copy.content_hash != original.content_hash and copy.data_hash == original.data_hash
     assert pomdp_main(["datasets", "verify", copy.ref, "--quiet"]) == 0
@@ -102,7 +83,7 @@ def test_a_reencoded_copy_publishes_and_verifies_with_the_same_data_hash(store, 
 def test_verify_names_files_that_decode_to_other_data_than_the_manifest_says(store, episodes):
     original = publish_episodes(store, episodes)
     with store.staging() as staged:
-        _reencode(store.path(original.ref), staged, change_action=True)
+        reencode(store.path(original.ref), staged, change_action=True)
         changed = store.publish(staged, lambda v: replace(original, name="demo-copy", version=v))
     decoded = folder_data_hash(store.path(changed.ref))
     assert decoded != original.data_hash
@@ -115,6 +96,7 @@ def test_verify_names_a_data_hash_its_files_do_not_decode_to(store, episodes, ca
     manifest = publish_episodes(store, episodes)
     folder = store.path(manifest.ref)
     edited = replace(manifest, data_hash="sha256:" + "0" * 64)
+    edited.pin()  # a manifest written with a wrong data hash, not one edited after (its own hash finds that)
     (folder / MANIFEST_FILE).chmod(0o644)
     (folder / MANIFEST_FILE).write_text(edited.to_json())
     assert pomdp_main(["datasets", "verify", manifest.ref, "--quiet"]) == IntegrityError.exit_code

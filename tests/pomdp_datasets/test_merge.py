@@ -12,7 +12,7 @@ from collect.cli import main as collect_main
 from collect.collector import CollectRequest, collect
 from pomdp_cli import main as pomdp_main
 from pomdp_datasets.errors import BadInputError
-from pomdp_datasets.manifest import MANIFEST_FILE
+from pomdp_datasets.manifest import MANIFEST_FILE, fields_hash
 from pomdp_datasets.merge import merge_shards
 from pomdp_datasets.refs import check_shard_name
 from pomdp_datasets.store import LocalStore
@@ -57,6 +57,7 @@ def copy_version(store: LocalStore, ref: str, version: str, **shard_changes) -> 
     manifest = json.loads((target / MANIFEST_FILE).read_text())
     manifest["version"] = version
     manifest["extra"]["shard"].update(shard_changes)
+    manifest["manifest_hash"] = fields_hash(manifest)  # as a publish of those fields would pin them
     (target / MANIFEST_FILE).chmod(0o644)
     (target / MANIFEST_FILE).write_text(json.dumps(manifest))
     return f"{manifest['name']}@{version}"
