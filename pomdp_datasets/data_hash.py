@@ -36,9 +36,14 @@ class DataHasher:
         missing = sorted(set(self._digests) - set(columns))
         if missing:
             raise ValueError(f"frames without the features {missing}")
-        for key, digest in self._digests.items():
-            values = np.ascontiguousarray(columns[key], dtype=self._dtypes[key])
-            digest.update(values.view(np.uint8).reshape(-1))
+        for key in self._digests:
+            self.update_column(key, columns[key])
+
+    def update_column(self, key: str, values: np.ndarray) -> None:
+        """Add the next values of one feature alone; each feature's values must come in row order, but
+        the features need not keep pace with each other (the digest of each is its own)."""
+        values = np.ascontiguousarray(values, dtype=self._dtypes[key])
+        self._digests[key].update(values.view(np.uint8).reshape(-1))
 
     def hexdigest(self, tasks: list[str]) -> str:
         """``sha256:...`` of the frames added so far and ``tasks`` (task index order)."""

@@ -13,6 +13,7 @@ against the data hash, so a corrupted or edited version is never trained on.
 
 import hashlib
 import json
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
@@ -35,7 +36,7 @@ from pomdp_datasets.manifest import (
 )
 from pomdp_datasets.refs import DatasetRef
 from pomdp_datasets.store import LocalStore
-from pomdp_datasets.v3_writer import INFO_PATH, TASKS_PATH, column_to_numpy
+from pomdp_datasets.v3_writer import INFO_PATH, TASKS_PATH, array_to_numpy, column_to_numpy
 from pomdp_datasets.verify import DECODE_ERRORS, data_hash_problems, file_problems, read_tasks
 
 COLUMNS = (schema.GRID, schema.DIRECTION, schema.ACTION, "timestamp", "episode_index", "frame_index", "index")
@@ -118,27 +119,32 @@ class EpisodeTensors:
         files = _read_files(folder, verify)
         info = json.loads(files.info)
         features = info["features"]
-        check_data = files.manifest is not None and bool(files.manifest.data_hash)
+        hasher = DataHasher(features) if files.manifest is not None and files.manifest.data_hash else None
         # The data hash covers every feature: decode them all, once, where it is checked.
-        columns = list(features) if check_data else _read_columns(features)
-        tables = [pq.read_table(pa.BufferReader(raw), columns=columns) for raw in files.data]
-        table = pa.concat_tables(tables)
-        arrays = {key: column_to_numpy(table.column(key), features[key]["shape"]) for key in columns}
-        if check_data:
-            _check_data_hash(folder, files, features, arrays)
+        columns = list(features) if hasher else _read_columns(features)
+        with ThreadPoolExecutor(1) as hashing:  # hashing one file while the next decodes (GIL released)
+            tables, hashed = [], []
+            for raw in files.data:
+                tables.append(pq.read_table(pa.BufferReader(raw), columns=columns))
+                if hasher is not None:
+                    hashed.append(hashing.submit(_hash_table, hasher, tables[-1], features))
+            table = pa.concat_tables(tables)
+            arrays = {key: _decoded(table.column(key), features[key]) for key in columns}
+            if hasher is not None:
+                _check_data_hash(folder, files, hasher, [future.result for future in hashed])
         state = arrays.get(schema.ENV_STATE)
         starts, lengths = _episode_bounds(arrays, int(info["total_frames"]), folder)
         return cls(
-            grid=torch.from_numpy(arrays[schema.GRID].astype(np.uint8)),  # a copy: Arrow memory is read-only
-            direction=torch.from_numpy(arrays[schema.DIRECTION].astype(np.int64)),
-            action=torch.from_numpy(arrays[schema.ACTION].astype(np.int64)),
-            timestamp=torch.from_numpy(arrays["timestamp"].astype(np.float32)),
-            episode_index=torch.from_numpy(arrays["episode_index"].astype(np.int64)),
-            frame_index=torch.from_numpy(arrays["frame_index"].astype(np.int64)),
+            grid=_tensor(arrays[schema.GRID], np.uint8),
+            direction=_tensor(arrays[schema.DIRECTION], np.int64),
+            action=_tensor(arrays[schema.ACTION], np.int64),
+            timestamp=_tensor(arrays["timestamp"], np.float32),
+            episode_index=_tensor(arrays["episode_index"], np.int64),
+            frame_index=_tensor(arrays["frame_index"], np.int64),
             starts=torch.from_numpy(starts),
             lengths=torch.from_numpy(lengths),
             fps=int(info["fps"]),
-            environment_state=None if state is None else torch.from_numpy(state.astype(np.uint8)),
+            environment_state=None if state is None else _tensor(state, np.uint8),
         )
 
     @classmethod
@@ -158,6 +164,25 @@ class EpisodeTensors:
         """
         store = store if store is not None else LocalStore()
         return cls.from_folder(store.path(ref), verify=verify)
+
+
+def _decoded(column: pa.ChunkedArray, feature: dict) -> np.ndarray:
+    """A column as a writable (N, *shape) array of the feature's dtype ((N,) for shape (1,)), copied once
+    from its chunks: Arrow memory is read-only, and combining the chunks first would copy it twice."""
+    parts = [array_to_numpy(chunk, feature["shape"]) for chunk in column.chunks]
+    if not parts:
+        return column_to_numpy(column, feature["shape"]).astype(feature["dtype"])
+    out = np.empty((len(column), *parts[0].shape[1:]), np.dtype(feature["dtype"]))
+    start = 0
+    for part in parts:
+        out[start : start + len(part)] = part
+        start += len(part)
+    return out
+
+
+def _tensor(array: np.ndarray, dtype: type) -> Tensor:
+    """A tensor over ``array`` (writable, from :func:`_decoded`), cast only where its dtype differs."""
+    return torch.from_numpy(array.astype(dtype, copy=False))
 
 
 def _read_columns(features: dict) -> list[str]:
@@ -241,17 +266,30 @@ def _verified_bytes(folder: Path, manifest: Manifest, present: list[str]) -> dic
     return kept
 
 
-def _check_data_hash(folder: Path, files: _Files, features: dict, arrays: dict[str, np.ndarray]) -> None:
+def _hash_table(hasher: DataHasher, table: pa.Table, features: dict) -> None:
+    """Add one data file's decoded values to the data hash, chunk by chunk (views, not copies)."""
+    for key in features:
+        for chunk in table.column(key).chunks:
+            hasher.update_column(key, array_to_numpy(chunk, features[key]["shape"]))
+
+
+def _check_data_hash(folder: Path, files: _Files, hasher: DataHasher, waits: list) -> None:
     """The decoded columns against the manifest's data hash, as ``verify`` checks the files.
 
+    Args:
+        folder: The dataset folder (for messages).
+        files: What was read; its tasks and manifest.
+        hasher: The data hash of every data file, once ``waits`` (the hashing of each) have returned.
+        waits: Callables that return when each data file is hashed, re-raising what its hashing raised.
+
     Raises:
-        IntegrityError: If they differ, or the tasks cannot be decoded.
+        IntegrityError: If they differ, or the data or the tasks cannot be decoded.
     """
     try:
+        for wait in waits:
+            wait()
         if files.tasks is None:
             raise ValueError(f"no {TASKS_PATH}")
-        hasher = DataHasher(features)
-        hasher.update(arrays)
         problems = data_hash_problems(files.manifest.data_hash, hasher.hexdigest(read_tasks(files.tasks)))
     except DECODE_ERRORS as err:
         problems = [f"data: cannot decode ({type(err).__name__}: {err})"]

@@ -546,7 +546,11 @@ def column_to_numpy(column: pa.ChunkedArray, shape: Sequence[int]) -> np.ndarray
 
     Scalars (shape ``(1,)``) come back as (N,).
     """
-    array = column.combine_chunks()
+    return array_to_numpy(column.combine_chunks(), shape)
+
+
+def array_to_numpy(array: pa.Array, shape: Sequence[int]) -> np.ndarray:
+    """:func:`column_to_numpy` of one Arrow array; a view of its memory (read-only) where Arrow allows."""
     if isinstance(array, pa.ExtensionArray):
         array = array.storage
     depth = 0
