@@ -5,9 +5,8 @@ import json
 
 import pytest
 
-from pomdp_cli import main as pomdp_main
 from pomdp_datasets.manifest import MANIFEST_FILE
-from tests.fixtures.commands import TINY_TRAIN, collected
+from tests.fixtures.commands import TINY_TRAIN, collected, run
 
 EDITS = {
     "name": "other",
@@ -28,12 +27,6 @@ def edit_manifest(folder, drop_hash: bool = False, **fields) -> None:
         data.pop("manifest_hash")
     path.chmod(0o644)
     path.write_text(json.dumps(data, indent=2))
-
-
-def run(capsys, *argv) -> tuple[int, str, str]:
-    code = pomdp_main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.mark.parametrize("field", list(EDITS), ids=list(EDITS))

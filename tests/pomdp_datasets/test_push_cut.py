@@ -4,9 +4,8 @@
 import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from pomdp_cli import main as pomdp_main
 from pomdp_datasets.schema import CODEBASE_VERSION
-from tests.fixtures.commands import collected
+from tests.fixtures.commands import collected, run
 
 REPO = "pomdp/memory-demo"
 
@@ -23,12 +22,6 @@ WARNINGS = {
     "before-moving-v3.0": f"its {CODEBASE_VERSION} tag is on r1, not on the newest version r2",
     "between-deleting-and-recreating-v3.0": f"no {CODEBASE_VERSION} tag, so LeRobotDataset(repo_id) without",
 }
-
-
-def run(capsys, *argv) -> tuple[int, str, str]:
-    code = pomdp_main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.mark.parametrize("cut", list(CUTS), ids=list(CUTS))

@@ -6,21 +6,14 @@ import shutil
 
 import pytest
 
-from pomdp_cli import main as pomdp_main
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.manifest import MANIFEST_FILE, fields_hash
-from tests.fixtures.commands import collected
+from tests.fixtures.commands import collected, run
 from tests.fixtures.hub import hub_offline
 from tests.fixtures.publish import publish_episodes
 
 REPO = "pomdp/memory-demo"
 PULLED = "hub--pomdp--memory-demo"
-
-
-def run(capsys, *argv) -> tuple[int, str, str]:
-    code = pomdp_main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.mark.parametrize(
