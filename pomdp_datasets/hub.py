@@ -35,7 +35,7 @@ from huggingface_hub.utils import tqdm as hf_tqdm
 from pomdp_datasets.card import CARD_PICTURE, render_dataset_card
 from pomdp_datasets.errors import BadInputError, PomdpError
 from pomdp_datasets.hub_origin import check_origin
-from pomdp_datasets.hub_tags import REPO_TYPE, is_version, repair_codebase_tag, tag_problems
+from pomdp_datasets.hub_tags import REPO_TYPE, is_version, repair_codebase_tag, repo_tags, tag_problems
 from pomdp_datasets.manifest import MANIFEST_FILE, IntegrityError, Manifest, read_manifest
 from pomdp_datasets.progress import library_bars
 from pomdp_datasets.refs import REPO_PATTERN, DatasetRef, hub_local_name, version_number
@@ -159,7 +159,7 @@ def repo_problems(repo_id: str, endpoint: str | None = None, token: str | None =
     check_repo_id(repo_id)
     api = HfApi(endpoint=endpoint, token=token)
     with hub_errors(f"hub:{repo_id}", endpoint, token):
-        tags = {t.name: t.target_commit for t in api.list_repo_refs(repo_id, repo_type=REPO_TYPE).tags}
+        tags = repo_tags(api, repo_id)
         repush = "re-push its newest version (pomdp datasets push NAME@rN --repo ...) to repair it"
         problems = [f"{problem}; {repush}" for problem in tag_problems(tags)]
         head = api.repo_info(repo_id, repo_type=REPO_TYPE).sha
@@ -218,10 +218,10 @@ def _push_verified(folder: Path, manifest: Manifest, repo_id: str, endpoint, tok
     with hub_errors(what, endpoint, token):
         api.create_repo(repo_id, repo_type=REPO_TYPE, exist_ok=True)
         for _attempt in range(3):
-            tags = {t.name: t.target_commit for t in api.list_repo_refs(repo_id, repo_type=REPO_TYPE).tags}
+            tags = repo_tags(api, repo_id)
             if manifest.version in tags:
                 found = _already_there(repo_id, manifest, tags[manifest.version], endpoint, token)
-                return replace(found, repaired=repair_codebase_tag(api, repo_id, tags))
+                return replace(found, repaired=repair_codebase_tag(api, repo_id))
             head = api.repo_info(repo_id, repo_type=REPO_TYPE).sha
             operations = _operations(folder, manifest, repo_id, head, endpoint, token)
             try:
@@ -243,7 +243,7 @@ def _push_verified(folder: Path, manifest: Manifest, repo_id: str, endpoint, tok
                 if err.response is not None and err.response.status_code == 409:
                     continue  # another push of this version tagged first: compare with it
                 raise
-            repair_codebase_tag(api, repo_id, {**tags, manifest.version: commit.oid})  # v3.0 on the newest
+            repair_codebase_tag(api, repo_id)  # v3.0 onto the newest version: this one, or a newer one
             return PushResult(repo_id, manifest.version, commit.oid, "pushed")
     raise PomdpError(f"{what}: the Hub repo kept changing during the push; try again")
 

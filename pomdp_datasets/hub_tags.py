@@ -69,14 +69,21 @@ def tag_problems(tags: dict[str, str]) -> list[str]:
     return []
 
 
-def repair_codebase_tag(api: HfApi, repo_id: str, tags: dict[str, str]) -> str | None:
+def repo_tags(api: HfApi, repo_id: str) -> dict[str, str]:
+    """Every tag of a dataset repo, name to commit id."""
+    return {t.name: t.target_commit for t in api.list_repo_refs(repo_id, repo_type=REPO_TYPE).tags}
+
+
+def repair_codebase_tag(api: HfApi, repo_id: str) -> str | None:
     """Put ``v3.0`` on the newest version's commit if it is not there; returns what was wrong, or None.
+
+    The tags are read here, just before: a newer version another push tagged meanwhile is the newest.
 
     Args:
         api: A client for the repo's Hub.
         repo_id: ``ORG/REPO``.
-        tags: The repo's tags as they are now, name to commit id.
     """
+    tags = repo_tags(api, repo_id)
     problems = tag_problems(tags)
     if not problems:
         return None
@@ -87,4 +94,4 @@ def repair_codebase_tag(api: HfApi, repo_id: str, tags: dict[str, str]) -> str |
     return problems[0]
 
 
-__all__ = ["REPO_TYPE", "is_version", "newest_version", "repair_codebase_tag", "tag_problems"]
+__all__ = ["REPO_TYPE", "is_version", "newest_version", "repair_codebase_tag", "repo_tags", "tag_problems"]
