@@ -33,7 +33,8 @@ from pomdp_datasets import schema
 from pomdp_datasets.episode import EpisodeBatch
 from pomdp_datasets.store import STAGING, LocalStore
 from pomdp_datasets.v3_reader import read_episodes
-from pomdp_datasets.v3_writer import JOURNAL_FILE, WRITE_BATCH_EPISODES, V3Writer, durable_episodes
+from pomdp_datasets.v3_writer import WRITE_BATCH_EPISODES, V3Writer
+from pomdp_datasets.write_journal import JOURNAL_FILE, durable_episodes
 
 RESULTS = Path(__file__).parent / "results"
 

@@ -11,16 +11,13 @@ Layout under ``root``::
     data/chunk-000/file-000.parquet  (more files once one passes ``data_files_size_in_mb``)
 
 Data file ``k`` and meta/episodes file ``k`` hold the same episodes: both are complete when the writer
-moves on, which is what makes a long write resumable (``journal_dir``). Resuming never reads back an
-unfinished Parquet file (it has no footer yet): the episodes written since the last complete file are
-kept beside it, each write batch in its own fsynced file, and are written again on resume.
+moves on, which is what makes a long write resumable (``journal_dir``, :mod:`.write_journal`).
+Resuming never reads back an unfinished Parquet file (it has no footer yet): the episodes written since
+the last complete file are kept beside it, each write batch in its own fsynced file, and are written
+again on resume.
 """
 
-import contextlib
-import io
 import json
-import os
-import re
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -32,9 +29,9 @@ import pyarrow.parquet as pq
 
 from pomdp_datasets import schema, stats
 from pomdp_datasets.data_hash import DataHasher
-from pomdp_datasets.episode import FRAME_FIELDS, Episode, EpisodeBatch
+from pomdp_datasets.episode import Episode, EpisodeBatch
 from pomdp_datasets.layouts import LAYOUT_COLUMN, layout_id
-from pomdp_datasets.manifest import sha256_file, write_file_synced
+from pomdp_datasets.write_journal import WriteJournal, file_entries, load_batch
 
 DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 EPISODES_PATH = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
@@ -58,13 +55,6 @@ VIDEO_FILES_SIZE_IN_MB = 200
 # meta/episodes columns), so a content hash can be told apart from the data (pomdp_datasets.data_hash).
 # 1: per-episode quantiles in meta/episodes. Manifests without it were written before it was recorded.
 WRITER_FORMAT = 1
-# journal_dir: journal.json lists the complete files (sha256) and what resuming them needs; batches/ holds
-# the write batches of the unfinished file, named FIRST-END.npz (episodes FIRST..END-1; the zip's CRC-32
-# of each array tells a damaged one: a sha256 would cost the writer more CPU than the batch's encoding).
-JOURNAL_FILE = "journal.json"
-BATCHES_DIR = "batches"
-JOURNAL_FORMAT = 1
-_BATCH_NAME = re.compile(r"(\d{10})-(\d{10})\.npz")
 
 
 def hf_features(features: dict[str, dict]) -> datasets.Features:
@@ -152,9 +142,9 @@ class V3Writer:
         self.total_frames = 0
         self.total_successes = 0
         self.durable_episodes = 0
-        self.resume_notes: list[str] = []
-        self._journal_written = False
-        if self.journal_dir is not None:
+        self._journal = WriteJournal(self.journal_dir, self._settings()) if journal_dir is not None else None
+        self.resume_notes: list[str] = self._journal.notes if self._journal is not None else []
+        if self._journal is not None:
             self._resume()
 
     def _data_file(self) -> tuple[int, int]:
@@ -193,8 +183,10 @@ class V3Writer:
             self._pending_episodes = len(pending) - first
 
     def _write(self, batch: EpisodeBatch, durable: bool = True) -> None:
-        if self.journal_dir is not None and durable:
-            self._save_batch(batch)
+        if self._journal is not None and durable:
+            if not self._journal.written:  # the settings the batches are written with come first
+                self._write_journal()
+            self.durable_episodes = self._journal.save_batch(batch, self.total_episodes)
         lengths = batch.lengths
         n = batch.frames
         episode_index = np.repeat(np.arange(self.total_episodes, self.total_episodes + len(batch)), lengths)
@@ -285,18 +277,10 @@ class V3Writer:
     def _complete_file(self) -> None:
         """Close the current data file and its meta/episodes file; journal them if resumable."""
         self._close_files()
-        if self.journal_dir is not None:
-            files = {}
-            for rel in self._file_paths():
-                with open(self.root / rel, "rb") as handle:
-                    os.fsync(handle.fileno())
-                files[rel] = {
-                    "sha256": sha256_file(self.root / rel),
-                    "bytes": (self.root / rel).stat().st_size,
-                }
+        if self._journal is not None:
             self._completed.append(
                 {
-                    "files": files,
+                    "files": file_entries(self.root, self._file_paths()),
                     "batch_frames": self._file_batch_frames,
                     "episodes": self.total_episodes,
                     "frames": self.total_frames,
@@ -305,7 +289,7 @@ class V3Writer:
                 }
             )
             self._write_journal()
-            self._remove_batch_files(lambda first, end: end <= self.total_episodes)
+            self._journal.remove_batches(lambda first, end: end <= self.total_episodes)
         self._file_batch_frames = []
         self._file_index += 1
 
@@ -364,48 +348,7 @@ class V3Writer:
         return json.loads(json.dumps(settings))  # as a journal reads back: lists, not tuples
 
     def _write_journal(self) -> None:
-        journal = {
-            "format": JOURNAL_FORMAT,
-            "writer": self._settings(),
-            "tasks": list(self._tasks),
-            "completed": self._completed,
-        }
-        self.journal_dir.mkdir(parents=True, exist_ok=True)
-        _replace_synced(self.journal_dir / JOURNAL_FILE, json.dumps(journal).encode())
-        self._journal_written = True
-
-    def _save_batch(self, batch: EpisodeBatch) -> None:
-        buffer = io.BytesIO()
-        arrays = {name: getattr(batch, name) for name in FRAME_FIELDS}
-        np.savez(
-            buffer, seeds=batch.seeds, tasks=np.array(batch.tasks, dtype=str), lengths=batch.lengths, **arrays
-        )
-        data = buffer.getvalue()
-        first, end = self.total_episodes, self.total_episodes + len(batch)
-        if not self._journal_written:  # the settings the batches are written with come first
-            self._write_journal()
-        folder = self.journal_dir / BATCHES_DIR
-        folder.mkdir(parents=True, exist_ok=True)
-        # Synced before the rename, so a batch under its final name is whole. The folder is not synced
-        # per batch: a batch lost with it (power cut) is only written again.
-        _replace_synced(folder / f"{first:010d}-{end:010d}.npz", data, sync_folder=False)
-        self.durable_episodes = end
-
-    def _batch_files(self) -> list[tuple[int, int, Path]]:
-        """``(first, end, path)`` of each durable batch, in episode order."""
-        folder = self.journal_dir / BATCHES_DIR
-        found = []
-        for path in sorted(folder.iterdir()) if folder.is_dir() else []:
-            if match := _BATCH_NAME.fullmatch(path.name):
-                found.append((int(match[1]), int(match[2]), path))
-            else:  # a batch whose write was cut short
-                path.unlink()
-        return found
-
-    def _remove_batch_files(self, drop) -> None:
-        for first, end, path in self._batch_files():
-            if drop(first, end):
-                path.unlink(missing_ok=True)
+        self._journal.write(list(self._tasks), self._completed)
 
     def _resume(self) -> None:
         """Take over what an interrupted writer left in ``journal_dir``; with nothing there, start afresh.
@@ -414,8 +357,8 @@ class V3Writer:
         finalize cut short) are removed, then the durable batches after the last complete file are
         written again.
         """
-        journal = self._read_journal()
-        completed = self._verified_prefix(journal["completed"]) if journal else []
+        journal = self._journal.read()
+        completed = self._journal.verified_prefix(self.root, journal["completed"]) if journal else []
         keep = {rel for entry in completed for rel in entry["files"]}
         for path in sorted(self.root.rglob("*")) if self.root.is_dir() else []:
             if path.is_file() and path.relative_to(self.root).as_posix() not in keep:
@@ -425,44 +368,11 @@ class V3Writer:
         for entry in completed:
             self._restore_completed(entry)
         if journal is None:
-            (self.journal_dir / JOURNAL_FILE).unlink(missing_ok=True)
-            self._remove_batch_files(lambda first, end: True)
+            self._journal.clear()
         else:
             self._replay_batches()
             self._write_journal()  # the complete files kept, if the journal listed more
         self.durable_episodes = self.total_episodes
-
-    def _read_journal(self) -> dict | None:
-        path = self.journal_dir / JOURNAL_FILE
-        if not path.is_file():
-            return None
-        try:
-            journal = json.loads(path.read_text())
-        except (OSError, ValueError) as err:
-            self.resume_notes.append(f"unreadable journal {path} ({err}); writing from the start")
-            return None
-        if not isinstance(journal, dict) or journal.get("format") != JOURNAL_FORMAT:
-            self.resume_notes.append(f"journal {path} is of another format; writing from the start")
-            return None
-        if journal.get("writer") != self._settings():
-            self.resume_notes.append(f"journal {path} has other writer settings; writing from the start")
-            return None
-        return journal
-
-    def _verified_prefix(self, completed: list[dict]) -> list[dict]:
-        """The journal's complete files up to the first one whose bytes are not those it recorded."""
-        for count, entry in enumerate(completed):
-            for rel, expected in entry["files"].items():
-                path = self.root / rel
-                intact = path.is_file() and path.stat().st_size == expected["bytes"]
-                if not (intact and sha256_file(path) == expected["sha256"]):
-                    first = completed[count - 1]["episodes"] if count else 0
-                    self.resume_notes.append(
-                        f"{rel} is missing or differs from the file its journal lists; writing the "
-                        f"episodes from {first} on again"
-                    )
-                    return completed[:count]
-        return completed
 
     def _restore_completed(self, entry: dict) -> None:
         """Count a complete file in as if it had just been written: its statistics batch by batch, in
@@ -486,14 +396,14 @@ class V3Writer:
     def _replay_batches(self) -> None:
         """Write the durable batches after the last complete file again, up to the first gap or damaged
         batch; that one and the later ones are removed (their episodes run again)."""
-        for first, end, path in self._batch_files():
+        for first, end, path in self._journal.batch_files():
             if end <= self.total_episodes:  # in a complete file already
                 path.unlink()
                 continue
             if first != self.total_episodes:
                 break
             try:
-                batch = _load_batch(path.read_bytes(), end - first)
+                batch = load_batch(path.read_bytes(), end - first)
             except Exception as err:  # from zipfile, numpy or a missing array: damaged
                 self.resume_notes.append(
                     f"durable batch {path.name} is damaged ({type(err).__name__}: {err}); writing the "
@@ -501,44 +411,7 @@ class V3Writer:
                 )
                 break
             self._write(batch, durable=False)
-        self._remove_batch_files(lambda first, end: first >= self.total_episodes)
-
-
-def _load_batch(data: bytes, episodes: int) -> EpisodeBatch:
-    """A durable batch back from its bytes; reading every array checks its CRC-32."""
-    with np.load(io.BytesIO(data)) as arrays:
-        batch = EpisodeBatch(
-            seeds=arrays["seeds"],
-            tasks=tuple(str(task) for task in arrays["tasks"]),
-            lengths=arrays["lengths"],
-            **{name: arrays[name] for name in FRAME_FIELDS},
-        )
-    if len(batch) != episodes or batch.frames != int(batch.lengths.sum()):
-        raise ValueError(f"{len(batch)} episodes of {batch.frames} frames, not {episodes} whole episodes")
-    return batch
-
-
-def _replace_synced(path: Path, data: bytes, sync_folder: bool = True) -> None:
-    """Write ``path`` whole or not at all: a synced temporary file renamed over it."""
-    temporary = path.with_name(path.name + ".tmp")
-    write_file_synced(temporary, data)
-    os.replace(temporary, path)
-    if sync_folder:
-        fd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
-def durable_episodes(journal_dir: Path) -> int:
-    """Episodes a resumable writer has made durable in ``journal_dir``, as its file names say."""
-    journal_dir = Path(journal_dir)
-    batches = journal_dir / BATCHES_DIR
-    ends = [int(m[2]) for p in batches.glob("*.npz") if (m := _BATCH_NAME.fullmatch(p.name))]
-    with contextlib.suppress(OSError, ValueError, KeyError, IndexError, TypeError):
-        ends.append(json.loads((journal_dir / JOURNAL_FILE).read_text())["completed"][-1]["episodes"])
-    return max(ends, default=0)
+        self._journal.remove_batches(lambda first, end: first >= self.total_episodes)
 
 
 def column_to_numpy(column: pa.ChunkedArray, shape: Sequence[int]) -> np.ndarray:

@@ -11,13 +11,14 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from collect import collector
+from collect import resume
 from collect.collector import CollectRequest, collect, resume_key
 from pomdp_datasets import schema, v3_writer
 from pomdp_datasets.manifest import content_hash, hash_files
 from pomdp_datasets.store import RESUMABLE_PREFIX, STAGING, LocalStore
-from pomdp_datasets.v3_writer import BATCHES_DIR, V3Writer, durable_episodes
+from pomdp_datasets.v3_writer import V3Writer
 from pomdp_datasets.verify import folder_data_hash
+from pomdp_datasets.write_journal import BATCHES_DIR, durable_episodes
 
 EPISODES = 2000
 REQUEST = CollectRequest(env="memory-s7", episodes=EPISODES, seed=3, name="long")
@@ -140,7 +141,7 @@ def test_a_tampered_durable_batch_is_detected_and_collected_again(tmp_path, unin
 
 def test_a_request_being_collected_is_not_resumed_twice(tmp_path, uninterrupted_hash):
     store = LocalStore(tmp_path)
-    collector._code_digest.cache_clear()  # the sources as the subprocess will read them
+    resume._code_digest.cache_clear()  # the sources as the subprocess will read them
     with store.resumable_staging(resume_key(REQUEST)) as held:
         result = subprocess.run(
             [sys.executable, "-m", "collect.cli", *ARGS, "--store", str(tmp_path), "--resume"],

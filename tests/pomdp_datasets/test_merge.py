@@ -7,7 +7,7 @@ import threading
 
 import pytest
 
-from collect import collector
+from collect import provenance
 from collect.cli import main as collect_main
 from collect.collector import CollectRequest, collect
 from pomdp_cli import main as pomdp_main
@@ -26,7 +26,7 @@ COMMIT = "0" * 40
 
 @pytest.fixture(autouse=True)
 def fixed_commit(monkeypatch):
-    monkeypatch.setattr(collector, "_git_commit", lambda: COMMIT)
+    monkeypatch.setattr(provenance, "_git_commit", lambda: COMMIT)
 
 
 def collected(capsys, *extra: str) -> str:
@@ -74,9 +74,9 @@ def mixed(tmp_path_factory) -> tuple[LocalStore, dict[str, str]]:
     def shard(index: int, count: int = 2, commit: str = COMMIT, version: str | None = None, **changes) -> str:
         request = CollectRequest(**{**MIX, **changes}, shard=(index, count))
         with pytest.MonkeyPatch.context() as patch:
-            patch.setattr(collector, "_git_commit", lambda: commit)
+            patch.setattr(provenance, "_git_commit", lambda: commit)
             if version is not None:
-                patch.setattr(collector, "package_version", lambda: version)
+                patch.setattr(provenance, "package_version", lambda: version)
             return collect(request, store, progress=False).ref
 
     refs = {"0": shard(0), "1": shard(1)}
@@ -229,7 +229,7 @@ def tqdm_monitors() -> list[threading.Thread]:
 
 def test_merge_shows_progress_unless_quiet(capsys, store, monkeypatch):
     refs = [collect(CollectRequest(**MIX, shard=(1, 2)), store, progress=False).ref]
-    monkeypatch.setattr(collector, "_git_commit", lambda: None)  # one unknown commit is no mismatch
+    monkeypatch.setattr(provenance, "_git_commit", lambda: None)  # one unknown commit is no mismatch
     refs.append(collect(CollectRequest(**MIX, shard=(0, 2)), store, progress=False).ref)
     monitors = tqdm_monitors()
     assert pomdp_main(["datasets", "merge", *refs, "--name", "loud"]) == 0
