@@ -8,6 +8,7 @@ worker processes (:mod:`.episodes`), what makes a run resumable (:mod:`.resume`)
 import contextlib
 import shutil
 from collections.abc import Iterator, Sequence
+from pathlib import Path
 
 from collect.envs import make_env
 from collect.episodes import MAX_CHUNK, MIN_CHUNK, chunk_bounds, episode_chunks, run_episode
@@ -16,12 +17,13 @@ from collect.request import CollectRequest, episode_seeds, validate
 from collect.resume import report_resume, resume_key, staging
 from pomdp_datasets import schema
 from pomdp_datasets.cliutil import Terminated
-from pomdp_datasets.errors import InterruptedByUser
+from pomdp_datasets.errors import InterruptedByUser, KeptForResume, PomdpError, write_failure
 from pomdp_datasets.layouts import version_layouts
 from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.progress import QuietBar
 from pomdp_datasets.store import LocalStore
 from pomdp_datasets.v3_writer import V3Writer
+from pomdp_datasets.write_journal import durable_episodes
 
 __all__ = [
     "MAX_CHUNK",
@@ -38,16 +40,19 @@ __all__ = [
 
 
 @contextlib.contextmanager
-def _interrupt_hint(request: CollectRequest, writer: V3Writer, episodes: int) -> Iterator[None]:
-    """Ctrl-C or SIGTERM -> one line saying what was kept and how to go on."""
+def _stop_hint(
+    request: CollectRequest, store: LocalStore, journal: Path | None, episodes: int
+) -> Iterator[None]:
+    """Ctrl-C, SIGTERM or a failure (a full disk, a folder in the way) -> one line saying what was kept
+    and how to go on; the durable batches stay for ``--resume`` (a :class:`KeptForResume` keeps them)."""
     try:
         yield
     except KeyboardInterrupt as err:
         how = "terminated" if isinstance(err, Terminated) else "interrupted"
-        kept = writer.durable_episodes
+        kept = durable_episodes(journal) if journal is not None else 0
         if kept == 0:
-            if writer.journal_dir is not None:  # nothing worth resuming: leave no staging behind
-                shutil.rmtree(writer.journal_dir.parent, ignore_errors=True)
+            if journal is not None:  # nothing worth resuming: leave no staging behind
+                shutil.rmtree(journal.parent, ignore_errors=True)
             raise InterruptedByUser(
                 f"{how}; nothing was stored for {request.dataset_name}. Run the same command again to "
                 f"collect it: seed {request.seed} gives the same episodes and the same content hash"
@@ -57,6 +62,30 @@ def _interrupt_hint(request: CollectRequest, writer: V3Writer, episodes: int) ->
             f"Run the same command again with --resume to continue from episode {kept} (without "
             f"--resume it starts over): either way the content hash is that of an uninterrupted run"
         ) from None
+    except (InterruptedByUser, KeptForResume):
+        raise
+    except Exception as err:  # noqa: BLE001 (any failure: what is durable stays, and one line says so)
+        raise _failure(err, request, store, journal, episodes) from err
+
+
+def _failure(
+    err: Exception, request: CollectRequest, store: LocalStore, journal: Path | None, episodes: int
+) -> PomdpError:
+    """The one-line error for a collection that failed; a :class:`KeptForResume` where batches are kept."""
+    if isinstance(err, OSError):
+        what = write_failure(err, f"the store {store.root}")
+    elif isinstance(err, PomdpError):
+        what = str(err)
+    else:
+        what = f"{type(err).__name__}: {err}"
+    kept = durable_episodes(journal) if journal is not None else 0
+    if kept == 0:
+        return PomdpError(f"{what}; nothing was stored for {request.dataset_name}: run the command again")
+    goal = "publish them" if kept >= episodes else f"continue from episode {kept}"
+    return KeptForResume(
+        f"{what}; {kept} of {episodes} episodes are kept in staging: mend that, then run the same command "
+        f"again with --resume to {goal}"
+    )
 
 
 def collect(
@@ -77,6 +106,9 @@ def collect(
     Raises:
         BadInputError: For a bad request or a store that cannot be written; nothing is stored then.
             Also with ``resume`` while another process collects the same request.
+        KeptForResume: A failure (a full disk, a folder in the way of the publish) after some episodes
+            were made durable: they stay in staging, and the message says how to resume.
+        PomdpError: A failure before any episode was durable (nothing is kept).
     """
     validate(request)
     store.check_writable()
@@ -84,22 +116,31 @@ def collect(
     probe.reset(seed=0)
     features = schema.episode_features(probe.unwrapped.width, probe.unwrapped.height)
     seeds = request.seeds()
-    with staging(request, store) as (staged, journal):
-        writer = V3Writer(staged, features, robot_type="minigrid", journal_dir=journal)
+    with staging(request, store) as (staged, journal), _stop_hint(request, store, journal, len(seeds)):
+        info, successes, resumed = _write(request, staged, journal, features, seeds, progress)
+        make_manifest = manifest_maker(request, seeds, info, successes, resumed, command)
+        return store.publish(staged, make_manifest)
+
+
+def _write(
+    request: CollectRequest,
+    staged: Path,
+    journal: Path | None,
+    features: dict,
+    seeds: list[int],
+    progress: bool,
+) -> tuple[dict, int, int]:
+    """Run the episodes not yet durable and write them all; returns ``(info, successes, resumed at)``."""
+    with V3Writer(staged, features, robot_type="minigrid", journal_dir=journal) as writer:
         resumed = writer.total_episodes
         report_resume(request, writer, len(seeds))
         bar = QuietBar(
             total=len(seeds), initial=resumed, unit="ep", desc=request.dataset_name, disable=not progress
         )
-        with (
-            _interrupt_hint(request, writer, len(seeds)),
-            episode_chunks(request, seeds[resumed:]) as chunks,
-            bar,
-        ):
+        with episode_chunks(request, seeds[resumed:]) as chunks, bar:
             for chunk in chunks:
                 writer.add(chunk)
                 bar.update(len(chunk))
         info = writer.finalize()
-        info = {**info, "layouts": len(set(version_layouts(staged))), "data_hash": writer.data_hash}
-        make_manifest = manifest_maker(request, seeds, info, writer.total_successes, resumed, command)
-        return store.publish(staged, make_manifest)
+    info = {**info, "layouts": len(set(version_layouts(staged))), "data_hash": writer.data_hash}
+    return info, writer.total_successes, resumed

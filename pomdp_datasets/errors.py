@@ -1,7 +1,9 @@
 """Errors the command line turns into one clear line and an exit code."""
 
+import errno
 import math
 from collections.abc import Iterable
+from pathlib import Path
 
 
 class PomdpError(Exception):
@@ -63,3 +65,29 @@ class InterruptedByUser(PomdpError):
     """The user stopped the command (Ctrl-C); nothing half-done was kept (exit code 130)."""
 
     exit_code = 130
+
+
+class KeptForResume(PomdpError):
+    """A command failed, and the durable part of its work is kept for ``--resume`` (exit code 1): a store
+    removes a resumable staging folder on any other error."""
+
+
+def is_disk_full(err: BaseException) -> bool:
+    """True for a write that failed for want of space (``ENOSPC``, or a quota: ``EDQUOT``), also where a
+    library (pyarrow, torch) re-raised it with the errno only in its text."""
+    codes = (errno.ENOSPC, errno.EDQUOT)
+    if isinstance(err, OSError) and err.errno in codes:
+        return True
+    text = str(err)
+    return any(f"[Errno {code}]" in text or f"[errno {code}]" in text for code in codes) or (
+        "No space left on device" in text
+    )
+
+
+def write_failure(err: BaseException, folder: Path | str) -> str:
+    """One line for a failed write into ``folder``: ``disk full writing FOLDER`` for ``ENOSPC``, else
+    ``cannot write FOLDER: REASON``."""
+    if is_disk_full(err):
+        return f"disk full writing {folder} (no space left on its device)"
+    reason = getattr(err, "strerror", None) or str(err) or type(err).__name__
+    return f"cannot write {folder}: {reason}"

@@ -23,7 +23,8 @@ import uuid
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-from pomdp_datasets.errors import BadInputError, InterruptedByUser, PomdpError
+from pomdp_datasets.errors import BadInputError, InterruptedByUser, KeptForResume, PomdpError
+from pomdp_datasets.locks import LockHeld, exclusive
 from pomdp_datasets.manifest import (
     MANIFEST_FILE,
     IntegrityError,
@@ -42,7 +43,6 @@ STORE_ENV = "POMDP_STORE"
 STAGING = ".staging"
 LOCKS = ".locks"
 RESUMABLE_PREFIX = "resume-"
-_HELD_HERE: set[Path] = set()  # lock files this process holds through LocalStore._exclusive
 
 
 class StagingInUse(PomdpError):
@@ -194,10 +194,10 @@ class LocalStore:
         same work can continue it.
 
         It is kept when the block is interrupted (Ctrl-C, SIGTERM: ``KeyboardInterrupt`` or
-        ``InterruptedByUser``) or the process is killed, and removed when the block ends otherwise (its
-        version published, or an error). One process at a time holds a key: a POSIX record lock
-        (``lockf``), which a killed holder releases at once and forked workers do not inherit (an
-        ``flock`` would stay held by a killed writer's workers until they notice).
+        ``InterruptedByUser``), fails with ``KeptForResume`` or the process is killed, and removed when
+        the block ends otherwise (its version published, or an error). One process at a time holds a
+        key: a POSIX record lock (``lockf``), which a killed holder releases at once and forked workers
+        do not inherit (an ``flock`` would stay held by a killed writer's workers until they notice).
 
         Args:
             key: Names the work; the same key must mean the same bytes (e.g. a digest of a request).
@@ -217,7 +217,7 @@ class LocalStore:
             folder.mkdir(exist_ok=True)
             try:
                 yield folder
-            except (KeyboardInterrupt, InterruptedByUser):
+            except (KeyboardInterrupt, InterruptedByUser, KeptForResume):
                 raise
             except BaseException:
                 shutil.rmtree(folder, ignore_errors=True)
@@ -226,24 +226,13 @@ class LocalStore:
 
     @contextlib.contextmanager
     def _exclusive(self, name: str) -> Iterator[None]:
-        """Hold ``.locks/NAME.lock`` without waiting, or raise ``StagingInUse``."""
-        path = self.root / LOCKS / f"{name}.lock"
-        path.parent.mkdir(parents=True, exist_ok=True)
-        # POSIX locks are per process: a second lockf from this process would succeed, so a set says
-        # which this process holds.
-        if path in _HELD_HERE:
-            raise StagingInUse(f"{path} is held by this process")
-        with open(path, "a") as handle:
+        """Hold ``.locks/NAME.lock`` without waiting (removed when let go), or raise ``StagingInUse``."""
+        with contextlib.ExitStack() as stack:
             try:
-                fcntl.lockf(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                raise StagingInUse(f"{path} is held by another process") from None
-            _HELD_HERE.add(path)
-            try:
-                yield
-            finally:
-                _HELD_HERE.discard(path)
-                fcntl.lockf(handle, fcntl.LOCK_UN)
+                stack.enter_context(exclusive(self.root / LOCKS / f"{name}.lock"))
+            except LockHeld as err:
+                raise StagingInUse(str(err)) from None
+            yield
 
     @contextlib.contextmanager
     def lock(self, name: str) -> Iterator[None]:
@@ -294,6 +283,11 @@ class LocalStore:
             if problems:
                 raise IntegrityError(f"staged {name}@{version} does not verify: {'; '.join(problems)}")
             target = self.root / name / version
+            if os.path.lexists(target):  # not a version (no manifest), or it would have been counted
+                raise PomdpError(
+                    f"{target} is in the way of {name}@{version}: it is not a published version (no "
+                    f"{MANIFEST_FILE}); move it out of the store"
+                )
             target.parent.mkdir(parents=True, exist_ok=True)
             os.rename(staged, target)
             fsync_dir(target.parent)

@@ -17,6 +17,7 @@ the last complete file are kept beside it, each write batch in its own fsynced f
 again on resume.
 """
 
+import contextlib
 import json
 from collections.abc import Sequence
 from pathlib import Path
@@ -261,6 +262,23 @@ class V3Writer:
             path.parent.mkdir(parents=True, exist_ok=True)
             self._episodes_writer = pq.ParquetWriter(path, table.schema, **EPISODES_PARQUET_OPTIONS)
         self._episodes_writer.write_table(table)
+
+    def __enter__(self) -> "V3Writer":
+        return self
+
+    def __exit__(self, exc_type, exc, traceback) -> None:
+        if exc_type is not None:
+            self.abandon()
+
+    def abandon(self) -> None:
+        """Close the open files after a failure without finishing them (a full disk may refuse even that):
+        what is durable is in the journal, and a resume removes the rest."""
+        for writer in (self._writer, self._episodes_writer):
+            if writer is not None:
+                with contextlib.suppress(OSError):
+                    writer.close()
+                writer.is_open = False  # else pyarrow's __del__ closes it again, and prints why it cannot
+        self._writer = self._episodes_writer = None
 
     def _close_files(self) -> None:
         for writer in (self._writer, self._episodes_writer):

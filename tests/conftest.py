@@ -10,7 +10,7 @@ from pomdp_datasets.episode import Episode
 from pomdp_datasets.store import STORE_ENV, LocalStore
 from tests.fixtures.leftovers import become_subreaper
 
-pytest_plugins = ["tests.fixtures.hub", "tests.fixtures.leftovers"]
+pytest_plugins = ["tests.fixtures.hub", "tests.fixtures.leftovers", "tests.fixtures.disk"]
 
 
 def pytest_configure(config):
