@@ -73,7 +73,7 @@ def _failure(
 ) -> PomdpError:
     """The one-line error for a collection that failed; a :class:`KeptForResume` where batches are kept."""
     if isinstance(err, OSError):
-        what = write_failure(err, f"the store {store.root}")
+        what = write_failure(err, store.root, "the store")
     elif isinstance(err, PomdpError):
         what = str(err)
     else:

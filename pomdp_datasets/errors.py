@@ -2,6 +2,7 @@
 
 import errno
 import math
+import shutil
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -72,22 +73,40 @@ class KeptForResume(PomdpError):
     removes a resumable staging folder on any other error."""
 
 
-def is_disk_full(err: BaseException) -> bool:
+class WriteFailed(PomdpError):
+    """A write failed (a full disk, a folder that cannot be written); nothing half-written was kept."""
+
+
+def is_disk_full(err: BaseException, folder: Path | str | None = None) -> bool:
     """True for a write that failed for want of space (``ENOSPC``, or a quota: ``EDQUOT``), also where a
-    library (pyarrow, torch) re-raised it with the errno only in its text."""
+    library (pyarrow, safetensors) re-raised it with the errno only in its text, or (given the ``folder``
+    written to) where the library's error says nothing (torch) and that folder's device is full."""
     codes = (errno.ENOSPC, errno.EDQUOT)
     if isinstance(err, OSError) and err.errno in codes:
         return True
     text = str(err)
-    return any(f"[Errno {code}]" in text or f"[errno {code}]" in text for code in codes) or (
-        "No space left on device" in text
-    )
+    if any(f"[Errno {code}]" in text or f"[errno {code}]" in text for code in codes):
+        return True
+    if "No space left on device" in text or "os error 28" in text:
+        return True
+    return folder is not None and _nearly_full(Path(folder))
 
 
-def write_failure(err: BaseException, folder: Path | str) -> str:
+def _nearly_full(folder: Path) -> bool:
+    """Whether the device of ``folder`` (or of its nearest existing parent) has under 1 MiB free."""
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    try:
+        return shutil.disk_usage(folder).free < 1 << 20
+    except OSError:
+        return False
+
+
+def write_failure(err: BaseException, folder: Path | str, label: str = "") -> str:
     """One line for a failed write into ``folder``: ``disk full writing FOLDER`` for ``ENOSPC``, else
-    ``cannot write FOLDER: REASON``."""
-    if is_disk_full(err):
-        return f"disk full writing {folder} (no space left on its device)"
+    ``cannot write FOLDER: REASON`` (``label`` goes before the folder's name: ``the store``)."""
+    where = f"{label} {folder}" if label else str(folder)
+    if is_disk_full(err, folder):
+        return f"disk full writing {where} (no space left on its device)"
     reason = getattr(err, "strerror", None) or str(err) or type(err).__name__
-    return f"cannot write {folder}: {reason}"
+    return f"cannot write {where}: {reason}"

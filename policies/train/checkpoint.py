@@ -20,10 +20,11 @@ from pathlib import Path
 import numpy as np
 import torch
 from lerobot.policies.factory import make_pre_post_processors
+from safetensors import SafetensorError
 from safetensors.torch import load_model
 
 from policies.common.policy import PomdpPolicy
-from pomdp_datasets.errors import PomdpError
+from pomdp_datasets.errors import PomdpError, WriteFailed, write_failure
 from pomdp_datasets.manifest import fsync_dir, fsync_tree
 
 CHECKPOINTS = "checkpoints"
@@ -77,6 +78,23 @@ def _staging(target: Path) -> Path:
     return staged
 
 
+def _write_folder(target: Path, write: Callable[[Path], None]) -> None:
+    """Write a folder under a temporary name, sync it and move it into place (replacing an older one).
+
+    Raises:
+        WriteFailed: If a write fails (a full disk: torch says only "unexpected pos"); the temporary
+            folder is removed, and an older ``target`` is left as it was.
+    """
+    try:
+        staged = _staging(target)
+        write(staged)
+        fsync_tree(staged)  # the bytes are on disk before the rename, and the rename before any pruning
+    except (OSError, RuntimeError, SafetensorError) as err:
+        shutil.rmtree(target.with_name(f".{target.name}.tmp"), ignore_errors=True)
+        raise WriteFailed(write_failure(err, target)) from err
+    _publish(staged, target)
+
+
 def rng_state() -> dict:
     """Every global RNG a training step may draw from (dropout: torch's), in ``weights_only`` types."""
     np_state = np.random.get_state()
@@ -114,10 +132,11 @@ def save_checkpoint(
 
     Returns:
         The checkpoint folder.
+
+    Raises:
+        WriteFailed: If it cannot be written (a full disk); nothing of it is left.
     """
     target = checkpoint_dir(out, progress.epoch)
-    staged = _staging(target)
-    save_policy(policy, staged)
     state = {
         "format": STATE_FORMAT,
         "progress": asdict(progress),
@@ -125,9 +144,12 @@ def save_checkpoint(
         "rng": rng_state(),
         "run": json.dumps(run),
     }
-    torch.save(state, staged / STATE_FILE)
-    fsync_tree(staged)  # the bytes are on disk before the rename, and the rename before any pruning
-    _publish(staged, target)
+
+    def write(staged: Path) -> None:
+        save_policy(policy, staged)
+        torch.save(state, staged / STATE_FILE)
+
+    _write_folder(target, write)
     fsync_dir(target.parent)
     return target
 
@@ -215,11 +237,16 @@ def export_final(out: Path, policy: PomdpPolicy, run: dict, make_card: Callable[
 
     Returns:
         The ``final/`` folder.
+
+    Raises:
+        WriteFailed: If it cannot be written (a full disk); an older ``final/`` is left as it was.
     """
     target = Path(out) / FINAL
-    staged = _staging(target)
-    save_policy(policy, staged)
-    (staged / "train_config.json").write_text(json.dumps(run, indent=2) + "\n")
-    (staged / "README.md").write_text(make_card(json.loads((staged / "config.json").read_text())))
-    _publish(staged, target)
+
+    def write(staged: Path) -> None:
+        save_policy(policy, staged)
+        (staged / "train_config.json").write_text(json.dumps(run, indent=2) + "\n")
+        (staged / "README.md").write_text(make_card(json.loads((staged / "config.json").read_text())))
+
+    _write_folder(target, write)
     return target

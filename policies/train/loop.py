@@ -9,6 +9,7 @@ Launched with several processes (``accelerate launch``), the same loop runs data
 :mod:`.distributed`. Only the main process then writes logs, checkpoints and ``final/`` and evaluates.
 """
 
+import contextlib
 import json
 import sys
 import time
@@ -28,20 +29,16 @@ from pomdp_datasets.manifest import package_version
 from pomdp_datasets.schema import ACTION
 from pomdp_datasets.store import LocalStore
 
-from . import distributed
+from . import distributed, run_folder
 from .card import render_model_card
 from .checkpoint import (
-    CHECKPOINTS,
     FINAL,
     Progress,
     export_final,
-    latest_checkpoint,
     prune_checkpoints,
-    read_checkpoint,
-    restore_checkpoint,
     save_checkpoint,
 )
-from .config import RESUMABLE_CHANGES, TrainConfig, default_out
+from .config import TrainConfig, default_out
 from .data import (
     TrainingData,
     build_policy_config,
@@ -52,9 +49,8 @@ from .data import (
 )
 from .distributed import EpochStats, batch_targets
 from .evaluation import PolicyEvaluator, evaluate_isolated, held_out_seeds
-from .training_log import JSONL, TrainingLog
-
-RUN_FILE = "train_config.json"
+from .run_folder import RUN_FILE
+from .training_log import TrainingLog
 
 
 @dataclass(frozen=True)
@@ -96,29 +92,6 @@ def describe_run(
         "lerobot_version": metadata.version("lerobot"),
         "command": list(command),
     }
-
-
-def check_resumable(saved: dict, run: dict, checkpoint: Path) -> None:
-    """A resume must train the same policy the same way on the same bytes; only its length may change.
-
-    Raises:
-        BadInputError: Naming what differs from the checkpoint's run.
-    """
-    if saved["dataset"]["content_hash"] != run["dataset"]["content_hash"]:
-        raise BadInputError(
-            f"{checkpoint} was trained on {saved['dataset']['ref']} ({saved['dataset']['content_hash']}), "
-            f"not on {run['dataset']['ref']} ({run['dataset']['content_hash']}); use another --out"
-        )
-    skip = {*RESUMABLE_CHANGES, "out", "device", "dataset"}
-    # A run saved before a field existed trained with what that field's absence meant.
-    before = {"belief_weight": 0.0}
-    differ = [
-        f"{key} {saved['train'].get(key, before.get(key))!r} -> {value!r}"
-        for key, value in run["train"].items()
-        if key not in skip and saved["train"].get(key, before.get(key)) != value
-    ]
-    if differ:
-        raise BadInputError(f"cannot resume {checkpoint} with other settings: {'; '.join(differ)}")
 
 
 def train_step(
@@ -163,29 +136,6 @@ def _run_epoch(
     return stats, time.perf_counter() - start
 
 
-def _open_run(out: Path, resume: bool, epochs: int, run: dict, policy, optimizer) -> Progress:
-    """Start a fresh run folder, or restore its latest checkpoint; returns where the run stands.
-
-    Raises:
-        BadInputError: A folder that already holds a run (fresh), or nothing / something else to resume.
-    """
-    if not resume:
-        if (out / JSONL).exists() or (out / CHECKPOINTS).exists():
-            raise BadInputError(
-                f"{out} already holds a run; pass --resume to continue it, or pick another --out"
-            )
-        return Progress()
-    folder = latest_checkpoint(out)
-    if folder is None:
-        raise BadInputError(f"nothing to resume: no checkpoint in {out / CHECKPOINTS}")
-    checkpoint = read_checkpoint(folder)
-    check_resumable(checkpoint.run, run, folder)  # before touching the policy: a clear message first
-    if checkpoint.progress.epoch > epochs:
-        raise BadInputError(f"{folder} is past --epochs {epochs}; ask for more epochs")
-    restore_checkpoint(checkpoint, policy, optimizer)
-    return checkpoint.progress
-
-
 def train(
     config: TrainConfig,
     store: LocalStore | None = None,
@@ -221,9 +171,20 @@ def train(
             "(what `pomdp train` does) or set eval_every=0"
         )
     setup = _set_up(config, store, sys.argv if command is None else command, evaluator)
+    with contextlib.ExitStack() as stack:
+        if setup.main:  # the other ranks write nothing
+            stack.enter_context(run_folder.hold(setup.out))
+            stack.enter_context(run_folder.stop_hint(setup.out, fresh=not resume))
+        return _run(setup, resume, evaluator, progress)
+
+
+def _run(setup: "_Setup", resume: bool, evaluator: PolicyEvaluator | None, progress: bool) -> TrainResult:
+    """Open the run folder, train the epochs left, write ``final/``."""
     # Every rank checks the folder and restores the checkpoint (same weights, moments and step) before
     # the main process writes anything, so none sees a half-started run.
-    done = _open_run(setup.out, resume, setup.config.epochs, setup.run, setup.policy, setup.optimizer)
+    done = run_folder.open_run(
+        setup.out, resume, setup.config.epochs, setup.run, setup.policy, setup.optimizer
+    )
     model, stepper = setup.policy, setup.optimizer  # what trains; the checkpoints save the unwrapped pair
     accelerator = setup.accelerator
     if accelerator is not None:
@@ -231,7 +192,6 @@ def train(
         model, stepper = accelerator.prepare(setup.policy, setup.optimizer)
     log = None
     if setup.main:
-        setup.out.mkdir(parents=True, exist_ok=True)
         (setup.out / RUN_FILE).write_text(json.dumps(setup.run, indent=2) + "\n")
         log = TrainingLog(setup.out)
         log.start(done.epoch)

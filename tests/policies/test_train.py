@@ -15,7 +15,7 @@ from eval.training import RolloutEvaluator
 from policies.train import TrainConfig, train
 from policies.train.checkpoint import STATE_FILE, latest_checkpoint
 from policies.train.data import load_training_data
-from policies.train.loop import check_resumable
+from policies.train.run_folder import check_resumable
 from pomdp_datasets import schema
 from pomdp_datasets.episode import Episode
 from pomdp_datasets.errors import BadInputError
