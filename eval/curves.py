@@ -6,13 +6,13 @@ aggregated the same way, so a "vs wall time" plot puts the mean over seeds at th
 """
 
 import csv
-import json
 import math
 from collections import defaultdict
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from policies.loading import read_run_description
 from policies.train.training_log import JSONL, read_log
 from pomdp_datasets.errors import BadInputError
 
@@ -91,15 +91,18 @@ def load_run(folder: Path | str) -> Run:
     config_path = next((p for p in (folder / RUN_FILE, folder / "final" / RUN_FILE) if p.is_file()), None)
     if config_path is None:
         raise BadInputError(f"{folder} has no {RUN_FILE}; cannot tell its encoder")
-    run = json.loads(config_path.read_text())
-    return Run(
-        path=folder,
-        encoder=run["policy_type"].removeprefix("pomdp_"),
-        seed=int(run["train"]["seed"]),
-        dataset=run["dataset"]["ref"],
-        content_hash=run["dataset"]["content_hash"],
-        records=with_train_time(read_log(folder)),
-    )
+    run = read_run_description(config_path)
+    try:
+        return Run(
+            path=folder,
+            encoder=run["policy_type"].removeprefix("pomdp_"),
+            seed=int(run["train"]["seed"]),
+            dataset=run["dataset"]["ref"],
+            content_hash=run["dataset"]["content_hash"],
+            records=with_train_time(read_log(folder)),
+        )
+    except (KeyError, TypeError, ValueError) as err:  # ValueError: a log line that is not JSON
+        raise BadInputError(f"{folder} holds a damaged run ({type(err).__name__}: {err})") from err
 
 
 def group_runs(runs: Iterable[Run]) -> dict[str, list[Run]]:

@@ -10,7 +10,6 @@ layouts it ran and how many of them the policy's training data held: the version
 
 import dataclasses
 import functools
-import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -175,7 +174,9 @@ def training_layouts(policy: str, store: LocalStore) -> TrainingLayouts:
     run_file = Path(policy) / TRAIN_RUN_FILE
     if not run_file.is_file():
         return TrainingLayouts(None, None, "no training data recorded (not a behaviour-cloned policy)")
-    dataset = json.loads(run_file.read_text()).get("dataset") or {}
+    from policies.loading import read_run_description  # torch and lerobot: only for a policy folder
+
+    dataset = read_run_description(run_file).get("dataset") or {}
     ref, content_hash = dataset.get("ref"), dataset.get("content_hash")
     if ref is None:
         return TrainingLayouts(None, None, "no training data recorded")

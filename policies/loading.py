@@ -1,15 +1,26 @@
-"""Load a ``save_pretrained`` folder of any registered policy type (the four encoders included)."""
+"""Load a ``save_pretrained`` policy folder of any registered type (the four encoders included), and read
+the run description (``train_config.json``) beside it: the one place where every consumer (``pomdp eval``,
+a2d, PPO, the studies, the plots) checks a policy folder, so a damaged one is one line, never a traceback.
+"""
 
 import contextlib
 import io
+import json
 from pathlib import Path
 
+from draccus.utils import DecodingError
 from lerobot.configs import PreTrainedConfig
 from lerobot.policies.factory import get_policy_class
+from safetensors import SafetensorError, safe_open
 
 import policies  # noqa: F401  (registers the pomdp policy configs with LeRobot)
+from policies.common.belief import BeliefTarget
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.refs import HUB_PREFIX
+
+CONFIG_FILE = "config.json"
+WEIGHTS_FILE = "model.safetensors"
+RUN_FILE = "train_config.json"
 
 
 def load_policy(path: str | Path, device: str | None = None):
@@ -17,7 +28,9 @@ def load_policy(path: str | Path, device: str | None = None):
 
     Raises:
         BadInputError: A Hub reference (not supported yet), a missing folder, or one that holds no
-            loadable policy.
+            loadable policy: a ``config.json`` that is not JSON, names an unknown type or fields that type
+            does not take (belief targets included), weights that are damaged or do not fit it, or a
+            damaged ``train_config.json``.
     """
     text = str(path)
     if text.startswith(HUB_PREFIX):
@@ -25,14 +38,99 @@ def load_policy(path: str | Path, device: str | None = None):
     folder = Path(path)
     if not folder.is_dir():
         raise BadInputError(f"no policy folder {text!r}")
-    if not (folder / "config.json").is_file():
-        raise BadInputError(f"{text!r} holds no config.json: not a save_pretrained policy folder")
+    if not (folder / CONFIG_FILE).is_file():
+        raise BadInputError(f"{text!r} holds no {CONFIG_FILE}: not a save_pretrained policy folder")
+    config = read_policy_config(folder)
+    if (folder / RUN_FILE).is_file():  # read by eval (the training layouts), the plots and the studies
+        read_run_description(folder / RUN_FILE)
+    if device is not None:
+        config.device = device
+    _check_weights(folder / WEIGHTS_FILE)
     try:
-        config = PreTrainedConfig.from_pretrained(folder)
-        if device is not None:
-            config.device = device
-        # from_pretrained prints "Loading weights from local directory" on stdout.
+        # from_pretrained prints "Loading weights from local directory" on stdout. Strict: a weight the
+        # config has no place for, or one it lacks, is a damaged folder, not random initialization.
         with contextlib.redirect_stdout(io.StringIO()):
-            return get_policy_class(config.type).from_pretrained(folder, config=config)
-    except (OSError, ValueError, KeyError, TypeError) as err:
-        raise BadInputError(f"cannot load the policy in {text!r}: {err}") from err
+            return get_policy_class(config.type).from_pretrained(folder, config=config, strict=True)
+    except (OSError, RuntimeError, SafetensorError, ValueError, KeyError, TypeError) as err:
+        raise BadInputError(
+            f"the weights in {folder / WEIGHTS_FILE} do not fit its {CONFIG_FILE}: {_first_line(err)}"
+        ) from err
+
+
+def read_policy_config(folder: Path) -> PreTrainedConfig:
+    """The policy config of ``folder/config.json``, checked field by field.
+
+    Raises:
+        BadInputError: Naming the file and what is wrong in it (the valid types for an unknown one).
+    """
+    path = Path(folder) / CONFIG_FILE
+    raw = _read_json(path, "policy config")
+    kind = raw.get("type")
+    known = sorted(t for t in PreTrainedConfig.get_known_choices() if t.startswith("pomdp_"))
+    if not isinstance(kind, str) or kind not in PreTrainedConfig.get_known_choices():
+        raise BadInputError(f"unknown policy type {kind!r} in {path}; valid choices: {', '.join(known)}")
+    targets = raw.get("belief_targets")
+    if targets is not None:
+        _check_belief_targets(targets, path)
+    try:
+        return PreTrainedConfig.from_pretrained(folder)
+    except (DecodingError, OSError, ValueError, KeyError, TypeError) as err:
+        raise BadInputError(f"{path} is not a valid {kind} config: {_first_line(err)}") from err
+
+
+def _check_belief_targets(targets: object, path: Path) -> None:
+    if not isinstance(targets, list) or not all(isinstance(t, dict) for t in targets):
+        raise BadInputError(f"belief_targets in {path} must be a list of {{index, name, classes}} objects")
+    for target in targets:
+        try:
+            BeliefTarget(**target)
+        except (TypeError, ValueError) as err:
+            raise BadInputError(f"bad belief target in {path}: {_first_line(err)}") from err
+
+
+def _check_weights(path: Path) -> None:
+    """The weights file is there and its header reads (a truncated or random file does not)."""
+    if not path.is_file():
+        raise BadInputError(f"no {path.name} in {path.parent}: the policy's weights are missing")
+    try:
+        with safe_open(str(path), framework="pt") as weights:
+            weights.keys()
+    except (SafetensorError, OSError) as err:
+        raise BadInputError(f"{path} is damaged (not a whole safetensors file: {_first_line(err)})") from err
+
+
+def read_run_description(path: Path) -> dict:
+    """A run description (``train_config.json``): a JSON object whose ``dataset``, ``train`` and
+    ``policy_type``, where present, have the types ``pomdp train`` writes.
+
+    Raises:
+        BadInputError: Naming the file and what is wrong in it.
+    """
+    run = _read_json(Path(path), "run description")
+    expected = {"dataset": dict, "train": dict, "policy_type": str}
+    for key, kind in expected.items():
+        if key in run and not isinstance(run[key], kind):
+            raise BadInputError(f"{path}: {key!r} must be a JSON {kind.__name__}, not {run[key]!r}")
+    dataset = run.get("dataset", {})
+    for key in ("ref", "content_hash"):
+        if dataset.get(key) is not None and not isinstance(dataset[key], str):
+            raise BadInputError(f"{path}: dataset.{key} must be a string, not {dataset[key]!r}")
+    return run
+
+
+def _read_json(path: Path, what: str) -> dict:
+    try:
+        content = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise BadInputError(f"cannot read the {what} {path}: {_first_line(err)}") from err
+    if not isinstance(content, dict):
+        raise BadInputError(f"the {what} {path} is not a JSON object")
+    return content
+
+
+def _first_line(err: BaseException) -> str:
+    lines = [line.strip() for line in str(err).splitlines() if line.strip()]
+    if len(lines) > 1 and lines[0].lower().startswith("error(s) in loading"):
+        lines = lines[1:]  # torch's header; the first mismatch says more
+    text = lines[0] if lines else type(err).__name__
+    return text if len(text) <= 240 else text[:237] + "..."

@@ -11,6 +11,7 @@ beyond ``keep_last`` deleted (:func:`prune_checkpoints`), oldest first, never th
 """
 
 import json
+import pickle
 import random
 import shutil
 from collections.abc import Callable
@@ -198,32 +199,47 @@ def read_checkpoint(folder: Path) -> Checkpoint:
     """Read ``training_state.pt`` of a checkpoint folder.
 
     Raises:
-        PomdpError: If it is unreadable or of another format.
+        PomdpError: If it is unreadable (truncated, damaged) or of another format.
     """
+    path = Path(folder) / STATE_FILE
     try:
-        state = torch.load(Path(folder) / STATE_FILE, weights_only=True)
-    except (OSError, RuntimeError, EOFError) as err:
-        raise PomdpError(f"cannot read {Path(folder) / STATE_FILE}: {err}") from err
-    if state.get("format") != STATE_FORMAT:
-        raise PomdpError(
-            f"{Path(folder) / STATE_FILE} has format {state.get('format')!r}, not {STATE_FORMAT}"
-        )
-    return Checkpoint(Path(folder), Progress(**state["progress"]), json.loads(state["run"]), state)
+        state = torch.load(path, weights_only=True)
+    except (OSError, RuntimeError, EOFError, ValueError, pickle.UnpicklingError) as err:
+        raise PomdpError(_damaged(Path(folder), STATE_FILE, err)) from err
+    if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
+        found = state.get("format") if isinstance(state, dict) else type(state).__name__
+        raise PomdpError(f"{path} has format {found!r}, not {STATE_FORMAT}")
+    try:
+        return Checkpoint(Path(folder), Progress(**state["progress"]), json.loads(state["run"]), state)
+    except (KeyError, TypeError, ValueError) as err:
+        raise PomdpError(_damaged(Path(folder), STATE_FILE, err)) from err
 
 
 def restore_checkpoint(checkpoint: Checkpoint, policy: PomdpPolicy, optimizer: torch.optim.Optimizer) -> None:
     """Put the checkpoint's weights, optimizer state and RNG states back.
 
     Raises:
-        PomdpError: If the weights or the optimizer state do not fit.
+        PomdpError: If the weights are damaged, or they or the optimizer state do not fit.
     """
+    weights = str(checkpoint.folder / WEIGHTS_FILE)
     try:
-        weights = str(checkpoint.folder / WEIGHTS_FILE)
         load_model(policy, weights, strict=True, device=str(policy.config.device))
         optimizer.load_state_dict(checkpoint.state["optimizer"])
-    except (OSError, RuntimeError, KeyError, ValueError) as err:
+        set_rng_state(checkpoint.state["rng"])
+    except (OSError, SafetensorError) as err:
+        raise PomdpError(_damaged(checkpoint.folder, WEIGHTS_FILE, err)) from err
+    except (RuntimeError, KeyError, ValueError, TypeError) as err:
         raise PomdpError(f"cannot resume from {checkpoint.folder}: {err}") from err
-    set_rng_state(checkpoint.state["rng"])
+
+
+def _damaged(folder: Path, name: str, err: BaseException) -> str:
+    """One line for a damaged checkpoint file, naming the checkpoint an older one could resume from."""
+    reason = str(err).splitlines()[0] if str(err).strip() else type(err).__name__
+    line = f"cannot resume from {folder}: its {name} is damaged ({reason[:200]})"
+    older = [p for p in complete_checkpoints(folder.parent.parent) if p.name < folder.name]
+    if older:
+        line += f"; delete {folder} to resume from {older[-1].name}"
+    return line
 
 
 def export_final(out: Path, policy: PomdpPolicy, run: dict, make_card: Callable[[dict], str]) -> Path:

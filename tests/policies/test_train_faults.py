@@ -123,3 +123,29 @@ def test_a_full_disk_while_checkpointing_is_one_line_and_resume_goes_on(
     assert pomdp_cli.main(train_argv(ref, out, 2, "--keep-last", "1", "--resume")) == 0
     assert logged_epochs(out) == [1, 2]
     assert os.listdir(out / "checkpoints") == ["epoch-0002"]
+
+
+@pytest.mark.parametrize(
+    "name, size",
+    [
+        ("training_state.pt", 0),
+        ("training_state.pt", 5000),
+        ("model.safetensors", 0),
+        ("model.safetensors", 300),
+    ],
+    ids=["state-empty", "state-truncated", "weights-empty", "weights-truncated"],
+)
+def test_a_truncated_checkpoint_on_resume_is_one_line_naming_the_one_before(
+    tmp_path, ref, capsys, name, size
+):
+    out = tmp_path / "run"
+    assert pomdp_cli.main(train_argv(ref, out, 2, "--keep-last", "2")) == 0
+    damaged = out / "checkpoints" / "epoch-0002" / name
+    damaged.write_bytes(damaged.read_bytes()[:size])
+    log = (out / "log.jsonl").read_text()
+    capsys.readouterr()
+    assert pomdp_cli.main(train_argv(ref, out, 3, "--resume")) == 1
+    [line] = capsys.readouterr().err.strip().splitlines()
+    assert f"its {name} is damaged" in line and "to resume from epoch-0001" in line, line
+    assert (out / "log.jsonl").read_text() == log, "nothing was written"
+    assert not (out / LOCK_FILE).exists()
