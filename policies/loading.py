@@ -51,10 +51,12 @@ def load_policy(path: str | Path, device: str | None = None):
         # config has no place for, or one it lacks, is a damaged folder, not random initialization.
         with contextlib.redirect_stdout(io.StringIO()):
             return get_policy_class(config.type).from_pretrained(folder, config=config, strict=True)
-    except (OSError, RuntimeError, SafetensorError, ValueError, KeyError, TypeError) as err:
+    except (OSError, RuntimeError, SafetensorError) as err:
         raise BadInputError(
             f"the weights in {folder / WEIGHTS_FILE} do not fit its {CONFIG_FILE}: {_first_line(err)}"
         ) from err
+    except (ValueError, KeyError, TypeError) as err:  # the policy refuses its config
+        raise BadInputError(f"cannot load the policy in {text!r}: {_first_line(err)}") from err
 
 
 def read_policy_config(folder: Path) -> PreTrainedConfig:
