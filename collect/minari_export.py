@@ -14,6 +14,7 @@ content hash, and the env spec is the gymnasium registration of the version's ta
 entry point is :class:`collect.envs.MemoryStartEnv`).
 """
 
+import contextlib
 import json
 import os
 import shutil
@@ -28,7 +29,7 @@ from gymnasium import spaces
 from collect.envs import get_task, make_env
 from collect.replay import replay_episode
 from pomdp_datasets.episode import Episode
-from pomdp_datasets.errors import PomdpError
+from pomdp_datasets.errors import PomdpError, WriteFailed, write_failure
 from pomdp_datasets.manifest import IntegrityError, Manifest, fsync_dir, fsync_tree
 from pomdp_datasets.paths import check_output_folder
 from pomdp_datasets.progress import bar as progress_bar
@@ -108,6 +109,7 @@ def export_minari(
     Raises:
         PomdpError: minari is not installed, or the dataset is already exported there (nothing is
             overwritten).
+        WriteFailed: A write failed (a full disk); nothing of the export is left.
         BadInputError: ``out`` is a file or cannot be written.
         IntegrityError: The version's files do not match its manifest.
         ReplayMismatch: A replayed episode differs from the stored one; nothing is written.
@@ -122,17 +124,22 @@ def export_minari(
     if problems:
         raise IntegrityError(f"{manifest.ref} does not match its manifest: {'; '.join(problems)}")
     episodes = read_episodes(folder, manifest.episode_seeds)
-    target.parent.mkdir(parents=True, exist_ok=True)
+    made = [path for path in (root, target.parent) if not path.exists()]  # to remove again on failure
     staging = target.parent / f".export-{uuid.uuid4().hex}"
-    staging.mkdir()
     try:
+        staging.mkdir(parents=True)
         _write(minari, manifest, episodes, staging / "data", dataset_id, progress)
         fsync_tree(staging)
         _publish(staging, dataset_id, root, target)
+        fsync_dir(target.parent)
+        _ensure_namespace(target.parent)
+    except OSError as err:
+        raise WriteFailed(f"{write_failure(err, root)}; nothing of {dataset_id} was kept") from err
     finally:
         shutil.rmtree(staging, ignore_errors=True)
-    fsync_dir(target.parent)
-    _ensure_namespace(target.parent)
+        for path in reversed(made if not target.exists() else []):
+            with contextlib.suppress(OSError):
+                path.rmdir()  # only if empty
     steps = sum(len(episode) for episode in episodes)
     return MinariExport(dataset_id, root, target, len(episodes), steps)
 
@@ -277,5 +284,8 @@ def _ensure_namespace(folder: Path) -> None:
     if path.exists():
         return
     temporary = folder / f".{NAMESPACE_METADATA}.{uuid.uuid4().hex}"
-    temporary.write_text(json.dumps({"description": NAMESPACE_DESCRIPTION}))
-    os.replace(temporary, path)
+    try:
+        temporary.write_text(json.dumps({"description": NAMESPACE_DESCRIPTION}))
+        os.replace(temporary, path)
+    finally:
+        temporary.unlink(missing_ok=True)

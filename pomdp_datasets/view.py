@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.parquet as pq
 from minigrid.core.actions import Actions
 from minigrid.core.constants import DIR_TO_VEC, OBJECT_TO_IDX, TILE_PIXELS
@@ -26,6 +27,7 @@ from PIL import Image, ImageDraw, ImageFont
 from pomdp_datasets import schema
 from pomdp_datasets.env_state import StateLayout
 from pomdp_datasets.errors import BadInputError, PomdpError
+from pomdp_datasets.manifest import IntegrityError
 from pomdp_datasets.v3_writer import DATA_PATH, INFO_PATH, column_to_numpy
 
 ACTION_NAMES = tuple(action.name for action in Actions)  # left, right, forward, pickup, drop, toggle, done
@@ -80,21 +82,20 @@ def read_episode(folder: Path | str, episode: int, ref: str | None = None) -> St
     """
     folder = Path(folder)
     ref = ref or str(folder)
-    info = json.loads((folder / INFO_PATH).read_text())
-    total = int(info["total_episodes"])
+    with _damaged_files(ref, folder / INFO_PATH):
+        info = json.loads((folder / INFO_PATH).read_text())
+        total = int(info["total_episodes"])
     if isinstance(episode, bool) or not isinstance(episode, int) or not 0 <= episode < total:
         raise BadInputError(f"bad --episode {episode!r}; {ref} has episodes 0..{total - 1}")
     features = info["features"]
     if schema.ENV_STATE not in features:
         raise PomdpError(f"{ref} stores no {schema.ENV_STATE}: its episodes cannot be drawn")
-    location = _episode_location(folder, episode)
+    location = _episode_location(folder, episode, ref)
     columns = (schema.ENV_STATE, schema.GRID, schema.ACTION, schema.SUCCESS)
-    table = pq.read_table(
-        folder / DATA_PATH.format(chunk_index=location[0], file_index=location[1]),
-        columns=list(columns),
-        filters=[("episode_index", "==", episode)],
-    )
-    arrays = {key: column_to_numpy(table.column(key), features[key]["shape"]) for key in columns}
+    data = folder / DATA_PATH.format(chunk_index=location[0], file_index=location[1])
+    with _damaged_files(ref, data):
+        table = pq.read_table(data, columns=list(columns), filters=[("episode_index", "==", episode)])
+        arrays = {key: column_to_numpy(table.column(key), features[key]["shape"]) for key in columns}
     if not len(arrays[schema.ACTION]):
         raise PomdpError(f"{ref}: episode {episode} has no rows in its data file")
     return StoredEpisode(
@@ -106,11 +107,24 @@ def read_episode(folder: Path | str, episode: int, ref: str | None = None) -> St
     )
 
 
-def _episode_location(folder: Path, episode: int) -> tuple[int, int]:
+@contextlib.contextmanager
+def _damaged_files(ref: str, path: Path):
+    """A file of the version that cannot be read or decoded (truncated, edited) -> one line naming it."""
+    try:
+        yield
+    except (OSError, ValueError, KeyError, TypeError, pa.ArrowException) as err:
+        reason = str(err).splitlines()[0] if str(err).strip() else type(err).__name__
+        raise IntegrityError(
+            f"{ref} is damaged: cannot read {path} ({reason}); `pomdp datasets verify` lists what differs"
+        ) from err
+
+
+def _episode_location(folder: Path, episode: int, ref: str) -> tuple[int, int]:
     """The (chunk, file) of the data file that holds ``episode``, from ``meta/episodes``."""
     keys = ["data/chunk_index", "data/file_index"]
     for path in sorted((folder / "meta" / "episodes").rglob("*.parquet")):
-        rows = pq.read_table(path, columns=keys, filters=[("episode_index", "==", episode)])
+        with _damaged_files(ref, path):
+            rows = pq.read_table(path, columns=keys, filters=[("episode_index", "==", episode)])
         if rows.num_rows:
             return tuple(int(rows.column(key)[0].as_py()) for key in keys)
     raise PomdpError(f"{folder}: episode {episode} is not in meta/episodes")
