@@ -10,6 +10,7 @@ from collect.envs import get_task
 from collect.experts import make_expert
 from collect.request import CollectRequest
 from pomdp_datasets import schema
+from pomdp_datasets.command_line import recorded_command
 from pomdp_datasets.manifest import Manifest, package_version
 from pomdp_datasets.refs import shard_bounds
 from pomdp_datasets.v3_writer import WRITER_FORMAT
@@ -83,7 +84,7 @@ def manifest_maker(
             package_version=package_version(),
             git_commit=git_commit,
             created=datetime.now(UTC).isoformat(timespec="seconds"),
-            command=list(command if command is not None else sys.argv),
+            command=recorded_command(command if command is not None else sys.argv),
             lerobot_codebase_version=schema.CODEBASE_VERSION,
             layouts=info["layouts"],
             data_hash=info["data_hash"],

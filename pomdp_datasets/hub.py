@@ -12,6 +12,7 @@ versions already in the store or the Hub cache load; anything else is an error, 
 import contextlib
 import importlib
 import shutil
+import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -33,7 +34,7 @@ from huggingface_hub.utils import disable_progress_bars
 from huggingface_hub.utils import tqdm as hf_tqdm
 
 from pomdp_datasets.card import CARD_PICTURE, render_dataset_card
-from pomdp_datasets.errors import BadInputError, PomdpError
+from pomdp_datasets.errors import BadInputError, PomdpError, WriteFailed, is_disk_full, write_failure
 from pomdp_datasets.manifest import MANIFEST_FILE, IntegrityError, Manifest, read_manifest
 from pomdp_datasets.progress import library_bars
 from pomdp_datasets.refs import REPO_PATTERN, DatasetRef, check_name, version_number
@@ -100,7 +101,13 @@ def hub_errors(what: str, endpoint: str | None, token: str | None = None) -> Ite
     except HfHubHTTPError as err:
         status = err.response.status_code if err.response is not None else "?"
         raise PomdpError(f"{what}: the Hub at {where} answered HTTP {status} ({_scrub(err, token)})") from err
-    except (httpx.HTTPError, OSError) as err:
+    except OSError as err:
+        if is_disk_full(err):  # the download, not the network: say where
+            raise WriteFailed(
+                f"{what}: {write_failure(err, constants.HF_HUB_CACHE, 'the Hub cache')}"
+            ) from err
+        raise PomdpError(f"{what}: the Hub at {where} could not be reached ({_scrub(err, token)})") from err
+    except httpx.HTTPError as err:
         raise PomdpError(f"{what}: the Hub at {where} could not be reached ({_scrub(err, token)})") from err
 
 
@@ -317,19 +324,68 @@ def pull(
         name = local_name(repo_id)
         if version in store.versions(name):
             return store.manifest(f"{name}@{version}")
-        with hub_errors(f"pull hub:{repo_id}@{version}", endpoint, token), library_bars(progress) as bars:
-            snapshot = Path(
-                hf_snapshot_download(
-                    repo_id,
-                    repo_type=REPO_TYPE,
-                    revision=version,
-                    endpoint=endpoint,
-                    token=token,
-                    local_files_only=is_offline(),
-                    tqdm_class=bars,
-                )
+        snapshot = _download(repo_id, version, endpoint, token, progress)
+        try:
+            manifest = _checked_manifest(snapshot, repo_id, version, progress)
+        except IntegrityError as err:
+            snapshot, manifest = _download_again(err, snapshot, repo_id, version, endpoint, token, progress)
+    return _register(store, snapshot, manifest, repo_id, version, name)
+
+
+def _download(repo_id: str, version: str, endpoint: str | None, token: str | None, progress: bool) -> Path:
+    """The snapshot folder of ``repo_id@version`` in the Hub cache (downloaded where missing)."""
+    with (
+        hub_errors(f"pull hub:{repo_id}@{version}", endpoint, token),
+        library_bars(progress) as bars,
+        warnings.catch_warnings(),
+    ):
+        # Its warning of a nearly full disk comes before the failure, which says so in one line.
+        warnings.filterwarnings("ignore", "Not enough free disk space", UserWarning)
+        return Path(
+            hf_snapshot_download(
+                repo_id,
+                repo_type=REPO_TYPE,
+                revision=version,
+                endpoint=endpoint,
+                token=token,
+                local_files_only=is_offline(),
+                tqdm_class=bars,
             )
-    return _register(store, snapshot, repo_id, version, name, progress)
+        )
+
+
+def _download_again(
+    err: IntegrityError, snapshot: Path, repo_id: str, version: str, endpoint, token, progress: bool
+) -> tuple[Path, Manifest]:
+    """A snapshot that does not verify (a download cut short or damaged in the cache) is evicted and
+    downloaded once more; offline, or if the new copy is bad too, the error names the cache folder.
+
+    Raises:
+        IntegrityError: The cached copy is damaged and cannot be fetched again, or the Hub serves bad bytes.
+    """
+    if is_offline():
+        raise IntegrityError(
+            f"{err}; the cached copy in {snapshot} is damaged: delete that folder, then pull again online"
+        ) from err
+    _evict(snapshot)
+    snapshot = _download(repo_id, version, endpoint, token, progress)
+    try:
+        return snapshot, _checked_manifest(snapshot, repo_id, version, progress)
+    except IntegrityError as again:
+        raise IntegrityError(
+            f"{again} (downloaded twice: the Hub serves these bytes; the copy is in {snapshot})"
+        ) from again
+
+
+def _evict(snapshot: Path) -> None:
+    """Remove a snapshot from the Hub cache: its files, and the blobs they link to."""
+    for path in sorted(snapshot.rglob("*"), reverse=True):
+        if path.is_symlink():
+            path.resolve().unlink(missing_ok=True)
+            path.unlink()
+        elif path.is_file():
+            path.unlink()
+    shutil.rmtree(snapshot, ignore_errors=True)
 
 
 def _latest_remote(repo_id: str, endpoint: str | None, token: str | None) -> str:
@@ -341,9 +397,12 @@ def _latest_remote(repo_id: str, endpoint: str | None, token: str | None) -> str
     return versions[-1].version
 
 
-def _register(
-    store: LocalStore, snapshot: Path, repo_id: str, version: str, name: str, progress: bool
-) -> Manifest:
+def _checked_manifest(snapshot: Path, repo_id: str, version: str, progress: bool) -> Manifest:
+    """The snapshot's manifest, once every file it lists matches it.
+
+    Raises:
+        IntegrityError: An unreadable manifest, another version's, or files that do not match it.
+    """
     manifest = read_manifest(snapshot)
     where = f"hub:{repo_id}@{version}"
     if manifest.version != version:
@@ -352,12 +411,22 @@ def _register(
     problems = verify_folder(snapshot, manifest, progress=progress)
     if problems:
         raise IntegrityError(f"{where}: downloaded files do not match the manifest: {'; '.join(problems)}")
+    return manifest
+
+
+def _register(
+    store: LocalStore, snapshot: Path, manifest: Manifest, repo_id: str, version: str, name: str
+) -> Manifest:
+    where = f"hub:{repo_id}@{version}"
     store.check_writable()
     with store.staging() as staged:
-        for rel in manifest.files:
-            target = staged / rel
-            target.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(snapshot / rel, target)  # the cache holds symlinks to blobs: copy the bytes
+        try:
+            for rel in manifest.files:
+                target = staged / rel
+                target.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(snapshot / rel, target)  # the cache holds symlinks to blobs: copy the bytes
+        except OSError as err:
+            raise WriteFailed(f"pull {where}: {write_failure(err, store.root, 'the store')}") from err
         hub = {"repo_id": repo_id, "commit": snapshot.name, "name": manifest.name}
         pulled = replace(manifest, name=name, extra={**manifest.extra, "hub": hub})
         try:

@@ -16,6 +16,7 @@ from datetime import UTC, datetime
 
 import numpy as np
 
+from pomdp_datasets.command_line import recorded_command
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.layouts import version_layouts
 from pomdp_datasets.manifest import Manifest
@@ -235,7 +236,7 @@ def _write_merged(
             success_rate=successes / len(lengths),
             mean_length=float(np.mean(lengths)),
             created=datetime.now(UTC).isoformat(timespec="seconds"),
-            command=list(command if command is not None else sys.argv),
+            command=recorded_command(command if command is not None else sys.argv),
             layouts=len(set(version_layouts(staged))),
             data_hash=writer.data_hash,
             writer_format=WRITER_FORMAT,
