@@ -30,13 +30,12 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
+import report_folder  # beside this script (run as python benchmarks/NAME.py)
 
 from collect.collector import CollectRequest, collect, episode_chunks
 from collect.envs import make_env
 from pomdp_datasets import stats, v3_writer
 from pomdp_datasets.store import LocalStore
-
-RESULTS = Path(__file__).parent / "results"
 
 
 def cpu_seconds() -> float:
@@ -117,6 +116,7 @@ def main() -> None:
     parser.add_argument("--start", default="left_room")
     parser.add_argument("--episodes", type=int, default=4000)
     parser.add_argument("--repeats", type=int, default=3)
+    report_folder.add_argument(parser)
     args = parser.parse_args()
     runs = ("replay", "collect_1", "collect_2", "collect_2_before", "episodes_2")
     rates: dict[str, list[float]] = {run: [] for run in runs}
@@ -169,8 +169,8 @@ def main() -> None:
         "targets": {"ratio_1_worker": 0.8, "ratio_2_workers": 1.7, "ratio_quantiles_and_data_hash_cpu": 0.95},
         "all_runs": rates,
     }
-    RESULTS.mkdir(exist_ok=True)
-    (RESULTS / "collect.json").write_text(json.dumps(report, indent=2) + "\n")
+    results = report_folder.folder(args)
+    (results / "collect.json").write_text(json.dumps(report, indent=2) + "\n")
     lines = [
         f"# Collection speed ({args.env}, start {args.start}, {args.episodes} episodes, "
         f"{manifest.mean_length:.2f} frames/episode, best of {args.repeats})",
@@ -206,7 +206,7 @@ def main() -> None:
         "writing (the rest takes the workers' results). "
         f"Load average during the run: {', '.join(f'{x:.2f}' for x in os.getloadavg())}.",
     ]
-    (RESULTS / "collect.md").write_text("\n".join(lines) + "\n")
+    (results / "collect.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

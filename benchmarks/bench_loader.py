@@ -27,6 +27,7 @@ from pathlib import Path
 
 import datasets
 import numpy as np
+import report_folder  # beside this script (run as python benchmarks/NAME.py)
 import torch
 from torch.nn.utils.rnn import pad_sequence
 
@@ -38,7 +39,6 @@ from pomdp_datasets.sampling import EpisodeSampler, WindowSampler
 from pomdp_datasets.store import LocalStore
 from pomdp_datasets.v3_writer import V3Writer
 
-RESULTS = Path(__file__).parent / "results"
 K = 5
 MIN_LENGTH, MAX_LENGTH = 6, 40
 TARGETS = {"windows_vs_gather": 0.9, "windows_vs_lerobot": 10.0, "episodes_vs_gather": 0.9}
@@ -233,6 +233,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=30)
     parser.add_argument("--lerobot-samples", type=int, default=1500)
     parser.add_argument("--threads", type=int, default=1, help="torch threads (both sides alike)")
+    report_folder.add_argument(parser)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     with tempfile.TemporaryDirectory() as tmp:
@@ -269,10 +270,10 @@ def main() -> None:
         },
         "targets": TARGETS,
     }
-    RESULTS.mkdir(exist_ok=True)
-    (RESULTS / "loader.json").write_text(json.dumps(report, indent=2) + "\n")
+    results = report_folder.folder(args)
+    (results / "loader.json").write_text(json.dumps(report, indent=2) + "\n")
     lines = markdown(report, args.repeats)
-    (RESULTS / "loader.md").write_text("\n".join(lines) + "\n")
+    (results / "loader.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

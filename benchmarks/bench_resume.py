@@ -29,14 +29,14 @@ import threading
 import time
 from pathlib import Path
 
+import report_folder  # beside this script (run as python benchmarks/NAME.py)
+
 from pomdp_datasets import schema
 from pomdp_datasets.episode import EpisodeBatch
 from pomdp_datasets.store import STAGING, LocalStore
 from pomdp_datasets.v3_reader import read_episodes
 from pomdp_datasets.v3_writer import WRITE_BATCH_EPISODES, V3Writer
 from pomdp_datasets.write_journal import JOURNAL_FILE, durable_episodes
-
-RESULTS = Path(__file__).parent / "results"
 
 
 class Run:
@@ -200,6 +200,7 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--kill-at", type=float, default=0.8)
     parser.add_argument("--target", type=int, default=500000)
+    report_folder.add_argument(parser)
     args = parser.parse_args()
     report = {"env": "memory-s7", "start": "default", "expert": "dp", "episodes": args.episodes}
     report |= {"workers": args.workers, "kill_at": args.kill_at}
@@ -215,9 +216,9 @@ def main() -> None:
             report["take_over_at_target"] = take_over_at_scale(episodes, durable, Path(tmp))
             report["extrapolated"] = extrapolate(report, args.target)
     report["load_average"] = os.getloadavg()
-    RESULTS.mkdir(exist_ok=True)
-    (RESULTS / "resume.json").write_text(json.dumps(report, indent=2) + "\n")
-    (RESULTS / "resume.md").write_text(markdown(report))
+    results = report_folder.folder(args)
+    (results / "resume.json").write_text(json.dumps(report, indent=2) + "\n")
+    (results / "resume.md").write_text(markdown(report))
     print(markdown(report))
 
 

@@ -32,6 +32,7 @@ from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
+import report_folder  # beside this script (run as python benchmarks/NAME.py)
 import torch
 import torch.nn.functional as F
 from lerobot.policies.factory import get_policy_class
@@ -46,7 +47,6 @@ from pomdp_datasets.sampling import ACTION_IS_PAD, GRID_IS_PAD
 from pomdp_datasets.schema import ACTION, DIRECTION, GRID
 from pomdp_datasets.store import LocalStore
 
-RESULTS = Path(__file__).parent / "results"
 TARGET = 1.2
 BELIEF_TARGET = 1.3
 
@@ -173,6 +173,7 @@ def main() -> None:
         action="store_true",
         help="leave glibc's malloc thresholds alone (commands raise them: pomdp_datasets/allocator.py)",
     )
+    report_folder.add_argument(parser)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     # A process-wide setting: both loops run under it, as pomdp train runs under it.
@@ -211,9 +212,9 @@ def main() -> None:
         "malloc_tuned": tuned,
         "rows": rows,
     }
-    RESULTS.mkdir(exist_ok=True)
+    results = report_folder.folder(args)
     suffix = "_default_malloc" if args.default_malloc else ""
-    (RESULTS / f"train_step{suffix}.json").write_text(json.dumps(report, indent=2) + "\n")
+    (results / f"train_step{suffix}.json").write_text(json.dumps(report, indent=2) + "\n")
     lines = [
         f"# Training step ({manifest.ref}: {manifest.frames} frames; {args.threads} torch thread(s), CPU ms, "
         f"median of {args.repeats} interleaved blocks of {args.steps} steps)",
@@ -238,7 +239,7 @@ def main() -> None:
             f"<= {BELIEF_TARGET}x |"
         )
     text = "\n".join(lines) + "\n"
-    (RESULTS / f"train_step{suffix}.md").write_text(text)
+    (results / f"train_step{suffix}.md").write_text(text)
     print(text)
 
 

@@ -1,12 +1,15 @@
 """What every command line of the project shares: its process setup, one-line errors and exit codes."""
 
 import argparse
+import atexit
 import contextlib
 import json
 import logging
+import os
 import signal
 import sys
 from collections.abc import Callable, Iterator, Sequence
+from typing import NoReturn
 
 from pomdp_datasets.allocator import keep_freed_memory
 from pomdp_datasets.errors import InterruptedByUser, PomdpError
@@ -54,7 +57,37 @@ def sigterm_as_interrupt() -> Iterator[None]:
 
 def run(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None, prog: str) -> int:
     """Set up the process, then run a command's ``main``; a ``PomdpError`` becomes one line and its exit
-    code, not a traceback. Ctrl-C exits 130 and SIGTERM 143, after the same clean stop."""
+    code, not a traceback. Ctrl-C exits 130 and SIGTERM 143, after the same clean stop.
+
+    With ``argv`` None the command line is this process's own (a console script, ``python -m``): the
+    process then ends here, through :func:`exit_process`. A caller that passes ``argv`` gets the code.
+    """
+    code = _run(main, argv, prog)
+    if argv is None:
+        exit_process(code)
+    return code
+
+
+def exit_process(code: int) -> NoReturn:
+    """End the process with ``code`` once the ``atexit`` handlers have run and stdout/stderr are flushed,
+    skipping the interpreter's finalization.
+
+    Why: Arrow's I/O threads may release the Python-backed parts of a Parquet read (the ``bytes`` a file
+    was read from, the schema's ``datasets`` extension types) after ``read_table`` has returned. A thread
+    that takes the GIL while the interpreter finalizes is ended by ``pthread_exit`` inside a C++
+    destructor, and the process aborts with "terminate called without an active exception" (exit 134):
+    gdb shows ``PyExtensionType::~PyExtensionType`` / ``PyBuffer::~PyBuffer`` -> ``PyGILState_Ensure``
+    -> ``PyThread_exit_thread``. A command that fails right after loading a dataset (a bad
+    ``--policy-arg``) hit it in 4 of 12 runs. Without finalization no thread is ended that way.
+    """
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(code)
+
+
+def _run(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None, prog: str) -> int:
     setup_process()
     try:
         with sigterm_as_interrupt():

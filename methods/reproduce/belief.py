@@ -25,7 +25,17 @@ from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.loader import EpisodeTensors
 from pomdp_datasets.store import LocalStore
 
-from .study import THRESHOLDS, EncoderStudy, dataset_hashes, find_dataset, plus_minus, run_study, seconds_cell
+from .study import (
+    OUTPUT_ROOT,
+    THRESHOLDS,
+    EncoderStudy,
+    dataset_hashes,
+    find_dataset,
+    plus_minus,
+    run_study,
+    seconds_cell,
+    study_dataset_name,
+)
 
 ARMS = ("plain", "belief")
 PROBE_SEED_OFFSET = 1000  # the held-out probe version's root seed: the study's collection seed + this
@@ -60,12 +70,12 @@ class BeliefStudy:
 
     @property
     def out(self) -> Path:
-        return Path(self.base.get("out") or f"results/belief-{self.task}")
+        return Path(self.base.get("out") or OUTPUT_ROOT / f"belief-{self.task}")
 
     def arm(self, name: str) -> EncoderStudy:
         """The arm's encoder study, resolved (every size filled in)."""
         settings = {**self.base, "task": self.task}
-        runs_root = Path(settings.pop("runs_root", None) or Path("outputs/reproduce") / self.out.name)
+        runs_root = Path(settings.pop("runs_root", None) or OUTPUT_ROOT / "runs" / self.out.name)
         study = EncoderStudy(**{**settings, "out": str(self.out / name), "runs_root": str(runs_root / name)})
         if name == "belief":
             return replace(study, belief_weight=self.belief_weight).resolved()
@@ -81,7 +91,7 @@ def probe_dataset(study: EncoderStudy, episodes: int, store: LocalStore):
         expert="dp",
         episodes=episodes,
         seed=study.collect_seed + PROBE_SEED_OFFSET,
-        name=f"{study.task}-dp-{study.start}-probe",
+        name=f"{study_dataset_name(study.task, study.start)}-probe",
     )
     found = find_dataset(request, store)
     return found or collect(request, store, progress=False, command=["pomdp", "reproduce", "belief"])

@@ -36,7 +36,7 @@ def add_reproduce_parser(subparsers, help_text: str) -> None:
     )
     add_config_arguments(belief, EncoderStudy, flags=FLAGS, parsers=PARSERS, skip=BELIEF_OWN)
     add_config_arguments(belief, BeliefStudy, skip=("task", "base"))
-    belief.add_argument("--out", default=None, help="results folder (default results/belief-TASK)")
+    belief.add_argument("--out", default=None, help="results folder (default outputs/reproduce/belief-TASK)")
     _add_run_options(belief)
     belief.set_defaults(func=run_reproduce_belief)
 

@@ -54,6 +54,8 @@ TASKS = {
 }
 THRESHOLDS = (0.95, 1.0)
 SEQUENCE_ENCODERS = ("lstm", "transformer")
+OUTPUT_ROOT = Path("outputs/reproduce")  # what a study writes unless told: never into the source tree
+STUDY_SUFFIX = "-study"  # a study's datasets have names of their own
 RUN_FILES = ("log.jsonl", "log.csv", "train_config.json")
 
 
@@ -69,8 +71,10 @@ class EncoderStudy:
         eval_every: Evaluate every this many epochs (and after the last); None = the task's default.
         eval_episodes: Held-out episodes per evaluation.
         collect_seed: Root seed of the dataset's episodes.
-        out: Results folder; None = ``results/encoders-<task>``.
-        runs_root: Where the run folders (checkpoints included) go; None = ``outputs/reproduce/<out name>``.
+        out: Results folder; None = ``outputs/reproduce/encoders-<task>`` (never the committed
+            ``results/`` unless named: a small run must not overwrite the study's files).
+        runs_root: Where the run folders (checkpoints included) go; None =
+            ``outputs/reproduce/runs/<out name>``.
         encoders: The encoders to train, in order.
         policy_args: Policy config overrides for every encoder, e.g. feature_dim=16.
         workers: Env processes for the evaluations.
@@ -125,8 +129,8 @@ class EncoderStudy:
         filled = {
             k: defaults[k] if getattr(self, k) is None else getattr(self, k) for k in defaults if k != "start"
         }
-        out = self.out or f"results/encoders-{self.task}"
-        runs_root = self.runs_root or str(Path("outputs/reproduce") / Path(out).name)
+        out = self.out or str(OUTPUT_ROOT / f"encoders-{self.task}")
+        runs_root = self.runs_root or str(OUTPUT_ROOT / "runs" / Path(out).name)
         return EncoderStudy(**{**asdict(self), **filled, "out": out, "runs_root": runs_root})
 
     @property
@@ -135,10 +139,21 @@ class EncoderStudy:
 
 
 def dataset_request(study: EncoderStudy) -> CollectRequest:
-    """The DP collection the study trains on."""
+    """The DP collection the study trains on, under the study's own name (``TASK-dp-START-study``): a
+    plain ``collect`` of the task keeps its ``NAME`` (= latest) to itself."""
     return CollectRequest(
-        env=study.task, start=study.start, expert="dp", episodes=study.episodes, seed=study.collect_seed
+        env=study.task,
+        start=study.start,
+        expert="dp",
+        episodes=study.episodes,
+        seed=study.collect_seed,
+        name=study_dataset_name(study.task, study.start),
     )
+
+
+def study_dataset_name(task: str, start: str) -> str:
+    """The name a study's DP data is stored under."""
+    return f"{task}-dp-{start}{STUDY_SUFFIX}"
 
 
 def find_dataset(request: CollectRequest, store: LocalStore) -> Manifest | None:
@@ -194,6 +209,8 @@ def collect_command(request: CollectRequest) -> list[str]:
     """The ``collect`` command line equivalent to ``request``."""
     flags = {"env": request.env, "expert": request.expert, "start": request.start}
     flags.update(episodes=request.episodes, seed=request.seed)
+    if request.name is not None:
+        flags.update(name=request.name)
     return ["collect", *_flags(flags)]
 
 

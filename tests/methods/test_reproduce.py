@@ -35,13 +35,17 @@ def test_reproduce_encoders_end_to_end(store, tmp_path, capsys):
     assert (runs / "lstm-s0" / "log.jsonl").stat().st_mtime_ns == trained
     again = json.loads((out / "summary.json").read_text())
     assert again["dataset"]["reused"] and again["dataset"]["ref"] == summary["dataset"]["ref"]
-    assert store.versions("doorkey-8x8-dp-default") == ["r1"]
+    assert store.versions("doorkey-8x8-dp-default-study") == ["r1"]
+    assert store.names() == ["doorkey-8x8-dp-default-study"], "a study never takes a workflow's NAME"
 
 
 def test_find_dataset_matches_exact_parameters(store):
     study = EncoderStudy(task="memory-s11", episodes=4).resolved()
     assert find_dataset(dataset_request(study), store) is None
-    made = collect(CollectRequest(env="memory-s11", start="left_room", episodes=4), store, progress=False)
+    plain = CollectRequest(env="memory-s11", start="left_room", episodes=4)
+    collect(plain, store, progress=False)
+    assert find_dataset(dataset_request(study), store) is None, "a plain collect is not the study's data"
+    made = collect(dataset_request(study), store, progress=False)
     assert find_dataset(dataset_request(study), store).ref == made.ref
     other = EncoderStudy(task="memory-s11", episodes=5).resolved()
     assert find_dataset(dataset_request(other), store) is None
@@ -100,7 +104,7 @@ def test_reproduce_belief_compares_the_arms_and_probes_the_heads(store, tmp_path
     plain_run = json.loads((tmp_path / "runs" / "plain" / "lstm-s0" / "final" / "config.json").read_text())
     assert plain_run["belief_targets"] is None
     probe = summary["probe"]["runs"]["lstm"][0]
-    assert probe["episodes"] == 3 and summary["probe"]["dataset"] == "memory-s11-dp-left_room-probe@r1"
+    assert probe["episodes"] == 3 and summary["probe"]["dataset"] == "memory-s11-dp-left_room-study-probe@r1"
     cue = probe["targets"]["cell(1,4).object"]
     assert cue["before_seen"]["steps"] == 0  # from the start room the cue is in the first view
     assert cue["after_seen"]["steps"] == cue["all"]["steps"] == probe["steps"]
