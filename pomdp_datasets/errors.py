@@ -1,7 +1,10 @@
 """Errors the command line turns into one clear line and an exit code."""
 
+import errno
 import math
+import shutil
 from collections.abc import Iterable
+from pathlib import Path
 
 
 class PomdpError(Exception):
@@ -63,3 +66,47 @@ class InterruptedByUser(PomdpError):
     """The user stopped the command (Ctrl-C); nothing half-done was kept (exit code 130)."""
 
     exit_code = 130
+
+
+class KeptForResume(PomdpError):
+    """A command failed, and the durable part of its work is kept for ``--resume`` (exit code 1): a store
+    removes a resumable staging folder on any other error."""
+
+
+class WriteFailed(PomdpError):
+    """A write failed (a full disk, a folder that cannot be written); nothing half-written was kept."""
+
+
+def is_disk_full(err: BaseException, folder: Path | str | None = None) -> bool:
+    """True for a write that failed for want of space (``ENOSPC``, or a quota: ``EDQUOT``), also where a
+    library (pyarrow, safetensors) re-raised it with the errno only in its text, or (given the ``folder``
+    written to) where the library's error says nothing (torch) and that folder's device is full."""
+    codes = (errno.ENOSPC, errno.EDQUOT)
+    if isinstance(err, OSError) and err.errno in codes:
+        return True
+    text = str(err)
+    if any(f"[Errno {code}]" in text or f"[errno {code}]" in text for code in codes):
+        return True
+    if "No space left on device" in text or "os error 28" in text:
+        return True
+    return folder is not None and _nearly_full(Path(folder))
+
+
+def _nearly_full(folder: Path) -> bool:
+    """Whether the device of ``folder`` (or of its nearest existing parent) has under 1 MiB free."""
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    try:
+        return shutil.disk_usage(folder).free < 1 << 20
+    except OSError:
+        return False
+
+
+def write_failure(err: BaseException, folder: Path | str, label: str = "") -> str:
+    """One line for a failed write into ``folder``: ``disk full writing FOLDER`` for ``ENOSPC``, else
+    ``cannot write FOLDER: REASON`` (``label`` goes before the folder's name: ``the store``)."""
+    where = f"{label} {folder}" if label else str(folder)
+    if is_disk_full(err, folder):
+        return f"disk full writing {where} (no space left on its device)"
+    reason = getattr(err, "strerror", None) or str(err) or type(err).__name__
+    return f"cannot write {where}: {reason}"

@@ -11,6 +11,7 @@ beyond ``keep_last`` deleted (:func:`prune_checkpoints`), oldest first, never th
 """
 
 import json
+import pickle
 import random
 import shutil
 from collections.abc import Callable
@@ -20,10 +21,11 @@ from pathlib import Path
 import numpy as np
 import torch
 from lerobot.policies.factory import make_pre_post_processors
+from safetensors import SafetensorError
 from safetensors.torch import load_model
 
 from policies.common.policy import PomdpPolicy
-from pomdp_datasets.errors import PomdpError
+from pomdp_datasets.errors import PomdpError, WriteFailed, write_failure
 from pomdp_datasets.manifest import fsync_dir, fsync_tree
 
 CHECKPOINTS = "checkpoints"
@@ -77,6 +79,23 @@ def _staging(target: Path) -> Path:
     return staged
 
 
+def _write_folder(target: Path, write: Callable[[Path], None]) -> None:
+    """Write a folder under a temporary name, sync it and move it into place (replacing an older one).
+
+    Raises:
+        WriteFailed: If a write fails (a full disk: torch says only "unexpected pos"); the temporary
+            folder is removed, and an older ``target`` is left as it was.
+    """
+    try:
+        staged = _staging(target)
+        write(staged)
+        fsync_tree(staged)  # the bytes are on disk before the rename, and the rename before any pruning
+    except (OSError, RuntimeError, SafetensorError) as err:
+        shutil.rmtree(target.with_name(f".{target.name}.tmp"), ignore_errors=True)
+        raise WriteFailed(write_failure(err, target)) from err
+    _publish(staged, target)
+
+
 def rng_state() -> dict:
     """Every global RNG a training step may draw from (dropout: torch's), in ``weights_only`` types."""
     np_state = np.random.get_state()
@@ -114,10 +133,11 @@ def save_checkpoint(
 
     Returns:
         The checkpoint folder.
+
+    Raises:
+        WriteFailed: If it cannot be written (a full disk); nothing of it is left.
     """
     target = checkpoint_dir(out, progress.epoch)
-    staged = _staging(target)
-    save_policy(policy, staged)
     state = {
         "format": STATE_FORMAT,
         "progress": asdict(progress),
@@ -125,9 +145,12 @@ def save_checkpoint(
         "rng": rng_state(),
         "run": json.dumps(run),
     }
-    torch.save(state, staged / STATE_FILE)
-    fsync_tree(staged)  # the bytes are on disk before the rename, and the rename before any pruning
-    _publish(staged, target)
+
+    def write(staged: Path) -> None:
+        save_policy(policy, staged)
+        torch.save(state, staged / STATE_FILE)
+
+    _write_folder(target, write)
     fsync_dir(target.parent)
     return target
 
@@ -176,32 +199,47 @@ def read_checkpoint(folder: Path) -> Checkpoint:
     """Read ``training_state.pt`` of a checkpoint folder.
 
     Raises:
-        PomdpError: If it is unreadable or of another format.
+        PomdpError: If it is unreadable (truncated, damaged) or of another format.
     """
+    path = Path(folder) / STATE_FILE
     try:
-        state = torch.load(Path(folder) / STATE_FILE, weights_only=True)
-    except (OSError, RuntimeError, EOFError) as err:
-        raise PomdpError(f"cannot read {Path(folder) / STATE_FILE}: {err}") from err
-    if state.get("format") != STATE_FORMAT:
-        raise PomdpError(
-            f"{Path(folder) / STATE_FILE} has format {state.get('format')!r}, not {STATE_FORMAT}"
-        )
-    return Checkpoint(Path(folder), Progress(**state["progress"]), json.loads(state["run"]), state)
+        state = torch.load(path, weights_only=True)
+    except (OSError, RuntimeError, EOFError, ValueError, pickle.UnpicklingError) as err:
+        raise PomdpError(_damaged(Path(folder), STATE_FILE, err)) from err
+    if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
+        found = state.get("format") if isinstance(state, dict) else type(state).__name__
+        raise PomdpError(f"{path} has format {found!r}, not {STATE_FORMAT}")
+    try:
+        return Checkpoint(Path(folder), Progress(**state["progress"]), json.loads(state["run"]), state)
+    except (KeyError, TypeError, ValueError) as err:
+        raise PomdpError(_damaged(Path(folder), STATE_FILE, err)) from err
 
 
 def restore_checkpoint(checkpoint: Checkpoint, policy: PomdpPolicy, optimizer: torch.optim.Optimizer) -> None:
     """Put the checkpoint's weights, optimizer state and RNG states back.
 
     Raises:
-        PomdpError: If the weights or the optimizer state do not fit.
+        PomdpError: If the weights are damaged, or they or the optimizer state do not fit.
     """
+    weights = str(checkpoint.folder / WEIGHTS_FILE)
     try:
-        weights = str(checkpoint.folder / WEIGHTS_FILE)
         load_model(policy, weights, strict=True, device=str(policy.config.device))
         optimizer.load_state_dict(checkpoint.state["optimizer"])
-    except (OSError, RuntimeError, KeyError, ValueError) as err:
+        set_rng_state(checkpoint.state["rng"])
+    except (OSError, SafetensorError) as err:
+        raise PomdpError(_damaged(checkpoint.folder, WEIGHTS_FILE, err)) from err
+    except (RuntimeError, KeyError, ValueError, TypeError) as err:
         raise PomdpError(f"cannot resume from {checkpoint.folder}: {err}") from err
-    set_rng_state(checkpoint.state["rng"])
+
+
+def _damaged(folder: Path, name: str, err: BaseException) -> str:
+    """One line for a damaged checkpoint file, naming the checkpoint an older one could resume from."""
+    reason = str(err).splitlines()[0] if str(err).strip() else type(err).__name__
+    line = f"cannot resume from {folder}: its {name} is damaged ({reason[:200]})"
+    older = [p for p in complete_checkpoints(folder.parent.parent) if p.name < folder.name]
+    if older:
+        line += f"; delete {folder} to resume from {older[-1].name}"
+    return line
 
 
 def export_final(out: Path, policy: PomdpPolicy, run: dict, make_card: Callable[[dict], str]) -> Path:
@@ -215,11 +253,16 @@ def export_final(out: Path, policy: PomdpPolicy, run: dict, make_card: Callable[
 
     Returns:
         The ``final/`` folder.
+
+    Raises:
+        WriteFailed: If it cannot be written (a full disk); an older ``final/`` is left as it was.
     """
     target = Path(out) / FINAL
-    staged = _staging(target)
-    save_policy(policy, staged)
-    (staged / "train_config.json").write_text(json.dumps(run, indent=2) + "\n")
-    (staged / "README.md").write_text(make_card(json.loads((staged / "config.json").read_text())))
-    _publish(staged, target)
+
+    def write(staged: Path) -> None:
+        save_policy(policy, staged)
+        (staged / "train_config.json").write_text(json.dumps(run, indent=2) + "\n")
+        (staged / "README.md").write_text(make_card(json.loads((staged / "config.json").read_text())))
+
+    _write_folder(target, write)
     return target
