@@ -6,7 +6,7 @@ import json
 import sys
 from dataclasses import asdict
 
-from pomdp_datasets import hub
+from pomdp_datasets import hub, hub_pull
 from pomdp_datasets.catalog import read_catalog, version_problem
 from pomdp_datasets.cliutil import add_store_argument, positive_int
 from pomdp_datasets.errors import PomdpError
@@ -256,7 +256,7 @@ def push_dataset(args) -> int:
 
 def pull_dataset(args) -> int:
     store = LocalStore(args.store)
-    manifest = hub.pull(store, args.ref, args.endpoint, args.token, progress=not args.quiet)
+    manifest = hub_pull.pull(store, args.ref, args.endpoint, args.token, progress=not args.quiet)
     if not hub.is_offline():
         # Best effort: a version already in the store is pulled without the Hub, which may be down.
         with contextlib.suppress(PomdpError):

@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from pomdp_datasets import hub
+from pomdp_datasets import hub_pull
 from pomdp_datasets.manifest import IntegrityError, Manifest
 from pomdp_datasets.refs import DatasetRef, parse_ref
 from pomdp_datasets.store import LocalStore
@@ -24,7 +24,7 @@ def resolve_dataset(
     store = store or LocalStore()
     ref = parse_ref(ref) if isinstance(ref, str) else ref
     if ref.hub:
-        manifest = hub.pull(store, ref, endpoint, token, verify_stored=False)  # the consumer checks it
+        manifest = hub_pull.pull(store, ref, endpoint, token, verify_stored=False)  # the consumer checks it
         return manifest, store.path(manifest.ref)
     exact = store.resolve(ref)
     return store.manifest(exact), store.path(exact)

@@ -10,7 +10,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from collect.collector import CollectRequest, collect
 from pomdp_cli import main as pomdp_main
-from pomdp_datasets import hub
+from pomdp_datasets import hub, hub_pull
 from pomdp_datasets.errors import BadInputError, PomdpError
 from pomdp_datasets.manifest import IntegrityError
 from pomdp_datasets.store import LocalStore
@@ -35,7 +35,7 @@ def two_versions(store, hub_env):
 def test_pull_each_tag_into_an_empty_store_gives_the_same_content(two_versions, tmp_path):
     fresh = LocalStore(tmp_path / "fresh")
     for local in two_versions:
-        pulled = hub.pull(fresh, f"hub:{REPO}@{local.version}")
+        pulled = hub_pull.pull(fresh, f"hub:{REPO}@{local.version}")
         assert pulled.content_hash == local.content_hash
         assert pulled.ref == f"hub--pomdp--memory-demo@{local.version}"
         assert pulled.extra["hub"]["repo_id"] == REPO
@@ -77,22 +77,22 @@ def test_pushing_again_is_a_noop_and_different_content_is_refused(two_versions, 
     make_version(other, 5, seed=9)
     with pytest.raises(PomdpError, match="refused.*different content"):
         hub.push(other, "demo@r1", REPO)
-    assert hub.pull(LocalStore(tmp_path / "check"), f"hub:{REPO}@r1").content_hash == first.content_hash
+    assert hub_pull.pull(LocalStore(tmp_path / "check"), f"hub:{REPO}@r1").content_hash == first.content_hash
 
 
 def test_offline_a_cached_version_loads_and_an_uncached_one_fails_clearly(two_versions, tmp_path):
-    hub.pull(LocalStore(tmp_path / "online"), f"hub:{REPO}@r1")  # now in the Hub cache
+    hub_pull.pull(LocalStore(tmp_path / "online"), f"hub:{REPO}@r1")  # now in the Hub cache
     with hub_offline():
-        pulled = hub.pull(LocalStore(tmp_path / "offline"), f"hub:{REPO}@r1")
+        pulled = hub_pull.pull(LocalStore(tmp_path / "offline"), f"hub:{REPO}@r1")
         assert pulled.content_hash == two_versions[0].content_hash
         with pytest.raises(PomdpError, match="offline") as err:
-            hub.pull(LocalStore(tmp_path / "offline"), f"hub:{REPO}@r2")
+            hub_pull.pull(LocalStore(tmp_path / "offline"), f"hub:{REPO}@r2")
         assert "r2" in str(err.value)
     assert LocalStore(tmp_path / "offline").versions("hub--pomdp--memory-demo") == ["r1"]
 
 
 def test_a_corrupted_download_is_detected_named_and_not_registered(two_versions, tmp_path, hub_env):
-    hub.pull(LocalStore(tmp_path / "first"), f"hub:{REPO}@r1")
+    hub_pull.pull(LocalStore(tmp_path / "first"), f"hub:{REPO}@r1")
     (link,) = hub_env.hub_cache.rglob("snapshots/*/data/chunk-000/file-000.parquet")
     data_blob = link.resolve()
     raw = bytearray(data_blob.read_bytes())
@@ -100,7 +100,7 @@ def test_a_corrupted_download_is_detected_named_and_not_registered(two_versions,
     data_blob.write_bytes(bytes(raw))
     target = LocalStore(tmp_path / "second")
     with hub_offline(), pytest.raises(IntegrityError, match="modified: data/chunk-000/file-000.parquet"):
-        hub.pull(target, f"hub:{REPO}@r1")
+        hub_pull.pull(target, f"hub:{REPO}@r1")
     assert target.names() == []
 
 
@@ -113,7 +113,7 @@ def test_hub_failures_are_clear_and_leave_the_store_unchanged(store, hub_env, hu
     hub_server.clear_faults()
     assert hub.remote_versions(REPO) == []
     with hub_server.stopped(), fast_hub_retries(), pytest.raises(PomdpError, match="could not be reached"):
-        hub.pull(store, f"hub:{REPO}@r1")
+        hub_pull.pull(store, f"hub:{REPO}@r1")
     after = sorted(p.relative_to(store.root) for p in store.root.rglob("*") if ".staging" not in p.parts)
     assert before == after
 
@@ -128,7 +128,7 @@ def test_a_slow_hub_times_out_with_a_clear_error(store, hub_env, hub_server, mon
     hub_server.delay_next(1.0, count=None, path="/resolve/")
     fresh = LocalStore(tmp_path / "fresh")
     with fast_hub_retries(), pytest.raises(PomdpError, match=r"pull hub:.*@r1: the Hub at .* could not be"):
-        hub.pull(fresh, f"hub:{REPO}@r1")
+        hub_pull.pull(fresh, f"hub:{REPO}@r1")
     assert fresh.names() == []
 
 
@@ -137,7 +137,7 @@ def test_a_slow_hub_times_out_with_a_clear_error(store, hub_env, hub_server, mon
 )
 def test_unknown_repo_or_version_is_bad_input(two_versions, tmp_path, ref):
     with pytest.raises(BadInputError) as err:
-        hub.pull(LocalStore(tmp_path / "x"), ref)
+        hub_pull.pull(LocalStore(tmp_path / "x"), ref)
     assert ref.removeprefix("hub:").split("@")[0] in str(err.value)
 
 
@@ -207,7 +207,7 @@ def test_two_concurrent_pushes_of_one_version_leave_one_clean_tag(store, hub_env
     versions = hub.remote_versions(REPO)
     assert [v.version for v in versions] == ["r1"]
     assert versions[0].manifest.content_hash == store.manifest("demo@r1").content_hash
-    pulled = hub.pull(LocalStore(store.root.parent / "fresh"), f"hub:{REPO}@r1")
+    pulled = hub_pull.pull(LocalStore(store.root.parent / "fresh"), f"hub:{REPO}@r1")
     assert pulled.content_hash == store.manifest("demo@r1").content_hash
 
 

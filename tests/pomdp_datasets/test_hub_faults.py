@@ -4,7 +4,7 @@ import pytest
 
 from collect.cli import main as collect_main
 from pomdp_cli import main as pomdp_main
-from pomdp_datasets import hub
+from pomdp_datasets import hub, hub_pull
 from pomdp_datasets.store import LocalStore
 from tests.fixtures.hub import hub_offline
 from tests.pomdp_datasets.test_hub import REPO, make_version
@@ -27,7 +27,7 @@ def pushed(store, hub_env):
 
 
 def test_a_poisoned_cache_entry_is_evicted_and_downloaded_again(pushed, hub_env, tmp_path, capsys):
-    hub.pull(LocalStore(tmp_path / "first"), f"hub:{REPO}@r1")
+    hub_pull.pull(LocalStore(tmp_path / "first"), f"hub:{REPO}@r1")
     poison_cache(hub_env)
     second = tmp_path / "second"
     argv = ["datasets", "pull", f"hub:{REPO}@r1", "--store", str(second), "--quiet"]
@@ -35,11 +35,11 @@ def test_a_poisoned_cache_entry_is_evicted_and_downloaded_again(pushed, hub_env,
     assert LocalStore(second).manifest("hub--pomdp--memory-demo@r1").content_hash == pushed.content_hash
     third = LocalStore(tmp_path / "third")
     with hub_offline():  # the cache holds good bytes again
-        assert hub.pull(third, f"hub:{REPO}@r1").content_hash == pushed.content_hash
+        assert hub_pull.pull(third, f"hub:{REPO}@r1").content_hash == pushed.content_hash
 
 
 def test_offline_a_poisoned_cache_entry_is_one_line_naming_the_folder(pushed, hub_env, tmp_path, capsys):
-    hub.pull(LocalStore(tmp_path / "first"), f"hub:{REPO}@r1")
+    hub_pull.pull(LocalStore(tmp_path / "first"), f"hub:{REPO}@r1")
     poison_cache(hub_env)
     (snapshot,) = hub_env.hub_cache.rglob("snapshots/*")
     capsys.readouterr()

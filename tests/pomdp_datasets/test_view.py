@@ -12,7 +12,7 @@ from PIL import Image
 from collect.collector import CollectRequest, collect
 from collect.envs import make_env
 from pomdp_cli import main as pomdp_main
-from pomdp_datasets import hub, view
+from pomdp_datasets import hub, hub_pull, view
 from pomdp_datasets.card import CARD_PICTURE, picture_section
 from pomdp_datasets.env_state import StateLayout
 from pomdp_datasets.schema import VIEW_SIZE
@@ -157,7 +157,7 @@ def test_the_card_shows_episode_0_pushed_beside_it_and_nothing_hashed_changes(ve
         assert gif.format == "GIF" and gif.n_frames == min(len(episode), view.CARD_MAX_FRAMES)
         assert has_color(np.asarray(gif.convert("RGB")), AGENT_RED)
     assert CARD_PICTURE not in manifest.files and store.verify(ref) == []
-    pulled = hub.pull(LocalStore(tmp_path / "fresh"), f"hub:{REPO}@{manifest.version}")
+    pulled = hub_pull.pull(LocalStore(tmp_path / "fresh"), f"hub:{REPO}@{manifest.version}")
     assert pulled.content_hash == manifest.content_hash
     assert LocalStore(tmp_path / "fresh").verify(pulled.ref) == []
     assert picture_section(REPO, "r1", None) == ""
