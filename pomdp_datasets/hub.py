@@ -1,4 +1,4 @@
-"""Share dataset versions through a Hugging Face Hub: push, list, with ``huggingface_hub`` (pull: hub_pull.py).
+"""Share dataset versions through a Hugging Face Hub: push and list with ``huggingface_hub`` (pull: hub_pull).
 
 One dataset is one Hub dataset repo; each version is one commit on ``main`` tagged ``rN`` (tags that do
 not parse as PEP 440, so LeRobot never mistakes them for codebase versions). LeRobot's ``v3.0`` tag is
