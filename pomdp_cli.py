@@ -32,6 +32,8 @@ COMMANDS = {
     ),
     "a2d": ("methods.a2d.cli", "A2D rounds: collect, train, evaluate, learn the expert's reward"),
     "layouts": ("collect.layouts_cli", "count each task's layouts (distinct initial states) by enumeration"),
+    "tasks": ("collect.tasks_cli", "list the tasks (--env), their MiniGrid ids, starts and step limits"),
+    "policy": ("methods.policy_cli", "what a trained policy folder is: type, dataset, training, metrics"),
 }
 
 # command -> "module:function"s adding more of its subcommands, from layers above the command's own module
@@ -40,7 +42,8 @@ SUBCOMMANDS: dict[str, tuple[str, ...]] = {"datasets": ("collect.export_cli:add_
 
 
 def build_parser(command: str | None = None) -> OneLineParser:
-    """The parser; only ``command``'s module is imported (all of them when None)."""
+    """The parser; only ``command``'s module is imported (all of them when None, none when it names no
+    command)."""
     parser = OneLineParser(
         prog="pomdp", description="Imitation learning under partial observability (MiniGrid)."
     )
@@ -62,7 +65,8 @@ def build_parser(command: str | None = None) -> OneLineParser:
 def _main(argv: Sequence[str] | None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     command = next((arg for arg in argv if not arg.startswith("-")), None)
-    args = build_parser(command if command in COMMANDS else None).parse_args(argv)
+    # No known command (``pomdp --help``, a typo): the table's help texts are all the parser needs.
+    args = build_parser(command if command in COMMANDS else "").parse_args(argv)
     args.argv = argv
     return args.func(args)
 

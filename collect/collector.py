@@ -66,8 +66,8 @@ class CollectRequest:
         start: Named start, e.g. ``left_room``.
         expert: Expert name, e.g. ``dp``.
         episodes: Number of episodes (> 0).
-        seed: Root seed; episode ``i`` resets with ``episode_seeds(seed, episodes)[i]``.
-        name: Dataset name; ``{env}-{expert}-{start}`` when None.
+        seed: Root seed, from which every episode's reset seed is drawn (the same seed, the same episodes).
+        name: Dataset name (default: ENV-EXPERT-START, e.g. ``memory-s11-dp-left_room``).
         workers: Processes that run episodes in parallel.
         expert_params: Extra keyword arguments for the expert.
         shard: ``(index, count)``: collect only the ``index``-th of ``count`` contiguous blocks of the
@@ -78,8 +78,8 @@ class CollectRequest:
             ``episode_seeds(seed, episodes)``: for a caller that chooses its episodes.
         resume: Continue an interrupted run of this same collection from its last durable batch (kept in
             the store's staging) instead of starting over; with nothing to continue, collect it all.
-        layouts: Which layouts episodes may start from: ``train``, ``test`` or ``all``
-            (:mod:`pomdp_datasets.layouts`). With a split, the reset seeds are the first ``episodes`` of
+        layouts: Which layouts episodes may start from: ``train``, ``test`` or ``all`` (README,
+            Layouts). With a split, the reset seeds are the first ``episodes`` of
             the root seed's stream whose layout is in it (given ``reset_seeds`` must all be in it).
         test_share: The share of the task's layouts the split puts in ``test``.
     """

@@ -7,7 +7,6 @@ from collections.abc import Sequence
 
 from pomdp_datasets.cliconfig import add_config_arguments, config_from_args
 from pomdp_datasets.cliutil import OneLineParser, add_store_argument, run
-from pomdp_datasets.store import LocalStore
 
 FILES = {"json": (str, "FILE"), "gif": (str, "FILE"), "held_out_from": (str, "REF", "+")}
 
@@ -34,6 +33,7 @@ def run_eval(args) -> int:
     from eval.layouts import draw_episodes, layout_report, load_filter, training_layouts
     from eval.render import render_gif
     from eval.rollout import eval_seeds, evaluate
+    from pomdp_datasets.store import LocalStore
 
     config = config_from_args(EvalConfig, args)  # bad input fails here, before a policy is loaded
     store = LocalStore(args.store)

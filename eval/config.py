@@ -2,15 +2,12 @@
 
 from dataclasses import dataclass
 
-from collect.envs import check_start
 from policies.devices import check_device
 from pomdp_datasets.errors import check_whole
 from pomdp_datasets.layouts import DEFAULT_TEST_SHARE, SPLITS, check_split
 from pomdp_datasets.limits import check_workers
 from pomdp_datasets.paths import check_output_file
 from pomdp_datasets.refs import parse_ref
-
-from .rollout import resolve_seeds
 
 
 @dataclass(frozen=True)
@@ -21,9 +18,9 @@ class EvalConfig:
     policy: str
     """A save_pretrained policy folder, or dp (the expert) or random."""
     env: str
-    """Task, e.g. memory-s11 or doorkey-8x8."""
+    """Task, e.g. memory-s11 or doorkey-8x8 (pomdp tasks lists them)."""
     start: str = "default"
-    """Named start: default, left_room, aisle, midpoint."""
+    """Named start: default, left_room, aisle, midpoint (pomdp tasks lists each task's)."""
     episodes: int = 100
     """Episodes to evaluate."""
     seed: int = 0
@@ -31,9 +28,9 @@ class EvalConfig:
     workers: int = 1
     """Env processes."""
     batch_size: int | None = None
-    """Envs stepped together; None: 16 per worker."""
+    """Envs stepped together (default: 16 per worker)."""
     device: str | None = None
-    """Torch device of the policy; None: its config's."""
+    """Torch device of the policy (default: the one its config names)."""
     json: str | None = None
     """Write the full result as JSON to this file."""
     gif: str | None = None
@@ -50,6 +47,12 @@ class EvalConfig:
     CHOICES = {"layouts": SPLITS}
 
     def __post_init__(self) -> None:
+        # Here, not at the top: the env registry and the rollouts bring gymnasium and MiniGrid, which
+        # ``pomdp eval --help`` (generated from this class) must not wait for.
+        from collect.envs import check_start
+
+        from .rollout import resolve_seeds
+
         check_start(self.env, self.start)
         resolve_seeds(self.episodes, self.seed, None)
         check_workers("--workers", self.workers)

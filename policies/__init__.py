@@ -1,18 +1,39 @@
 """The four observation encoders as LeRobot policies: ``pomdp_single``, ``pomdp_framestack``,
 ``pomdp_lstm``, ``pomdp_transformer``.
 
-Importing this package registers their configs with LeRobot's ``PreTrainedConfig``, after which
-``lerobot.policies.factory`` (``make_policy_config``, ``get_policy_class``, ``make_policy``,
-``make_pre_post_processors``) finds them by name. ``lerobot-train`` imports it when given
-``--discover_packages_path=policies`` (this top-level form also works with ``--policy.path``).
+Importing an encoder's package (``policies.lstm``, ...) registers its config with LeRobot's
+``PreTrainedConfig``; :func:`register_policies` imports all four, after which ``lerobot.policies.factory``
+(``make_policy_config``, ``get_policy_class``, ``make_policy``, ``make_pre_post_processors``) finds them by
+name. ``lerobot-train`` imports every sub-package when given ``--discover_packages_path=policies`` (this
+top-level form also works with ``--policy.path``).
+
+This package itself imports nothing heavy: the classes below load (with torch and lerobot) on first use,
+so that what only needs a light part of it (``TrainConfig`` for ``pomdp train --help``) stays fast.
 """
 
-from .framestack import FramestackConfig, FramestackPolicy
-from .lstm import LstmConfig, LstmPolicy
-from .single import SingleConfig, SinglePolicy
-from .transformer import TransformerConfig, TransformerPolicy
+import importlib
 
 POLICY_TYPES = ("pomdp_single", "pomdp_framestack", "pomdp_lstm", "pomdp_transformer")
+
+# Public name -> the sub-package that defines it (imported on first access).
+_LAZY = {
+    f"{encoder.capitalize()}{kind}": f".{encoder}"
+    for encoder in ("single", "framestack", "lstm", "transformer")
+    for kind in ("Config", "Policy")
+}
+
+
+def register_policies() -> None:
+    """Import the four encoder packages, which registers their configs with LeRobot (idempotent)."""
+    for policy_type in POLICY_TYPES:
+        importlib.import_module(f"{__name__}.{policy_type.removeprefix('pomdp_')}")
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "POLICY_TYPES",
@@ -24,4 +45,5 @@ __all__ = [
     "SinglePolicy",
     "TransformerConfig",
     "TransformerPolicy",
+    "register_policies",
 ]

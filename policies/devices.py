@@ -1,7 +1,5 @@
 """Torch devices as the commands accept them: checked when a config is built, not when weights move."""
 
-import torch
-
 from pomdp_datasets.errors import BadInputError
 
 DEVICE_TYPES = ("cpu", "cuda", "mps")
@@ -16,6 +14,8 @@ def check_device(option: str, device: str | None) -> None:
     """
     if device is None:
         return
+    import torch  # here, not at the top: a config is checked (and --help read) without torch
+
     try:
         kind = torch.device(device).type
     except (RuntimeError, TypeError):

@@ -7,7 +7,7 @@ from pathlib import Path
 from lerobot.configs import PreTrainedConfig
 from lerobot.policies.factory import get_policy_class
 
-import policies  # noqa: F401  (registers the pomdp policy configs with LeRobot)
+from policies import register_policies
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.refs import HUB_PREFIX
 
@@ -27,6 +27,7 @@ def load_policy(path: str | Path, device: str | None = None):
         raise BadInputError(f"no policy folder {text!r}")
     if not (folder / "config.json").is_file():
         raise BadInputError(f"{text!r} holds no config.json: not a save_pretrained policy folder")
+    register_policies()
     try:
         config = PreTrainedConfig.from_pretrained(folder)
         if device is not None:

@@ -1,12 +1,15 @@
 """Command-line options generated from a run config dataclass, so that each default, choice and help text
 is written once: on the field.
 
-A field ``batch_size: int | None = None`` and an attribute docstring below it becomes
-``--batch-size N`` with that help and ``(default: None)``; ``bool`` fields become ``--flag`` (default
-False) or ``--flag/--no-flag``; ``tuple[...]`` fields take a comma list; ``dict`` fields take repeatable
-``KEY=VALUE``; a class attribute ``CHOICES = {"field": (...)}`` gives a field its choices. The command
-may rename a flag (``flags={"total_timesteps": "--steps"}``). Values are parsed here; ranges are the
-config's own ``__post_init__`` business, so a bad value fails when the config is built, before any work.
+A field ``epochs: int = 20`` and an attribute docstring below it becomes ``--epochs EPOCHS`` with that help
+and ``(default 20)``. The help is for a user, not a programmer: reST markup goes, and an unset default
+(None, empty) is not shown, so the docstring of an optional field says what happens when it is not
+given, in words (``(default: 256 windows or 32 episodes)``), never ``None: ...``. ``bool`` fields
+become ``--flag`` (default False) or ``--flag/--no-flag``; ``tuple[...]`` fields take a comma list;
+``dict`` fields take repeatable ``KEY=VALUE``; a class attribute ``CHOICES = {"field": (...)}`` gives a
+field its choices. The command may rename a flag (``flags={"total_timesteps": "--steps"}``). Values are
+parsed here; ranges are the config's own ``__post_init__`` business, so a bad value fails when the
+config is built, before any work.
 
 Why a generator of our own and not draccus (which lerobot brings): our flags are argparse subcommands of
 one ``pomdp`` command with one-line errors, and several keep their established short names (``--lr``,
@@ -18,6 +21,7 @@ import ast
 import dataclasses
 import inspect
 import json
+import re
 import textwrap
 import types
 import typing
@@ -122,43 +126,77 @@ def add_config_arguments(
         if f.name in skip or not f.init:
             continue
         flag = flags.get(f.name, "--" + f.name.replace("_", "-"))
-        hint, _ = _strip_optional(hints[f.name])
-        has_default = f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING
-        default = f.default if f.default is not dataclasses.MISSING else None
-        notes = []  # shown after the field's docstring: its choices, its default
-        kwargs: dict = {"dest": f.name}
-        origin = typing.get_origin(hint)
-        if f.name in parsers:
-            parse, metavar, *nargs = parsers[f.name]
-            default = f.default_factory() if f.default_factory is not dataclasses.MISSING else default
-            kwargs.update(type=parse, metavar=metavar, default=default)
-            if nargs:
-                kwargs["nargs"] = nargs[0]
-            shown = " ".join(map(str, default)) if isinstance(default, tuple | list) else default
-            notes.append(f"default {json.dumps(default) if isinstance(default, dict) else shown}")
-        elif hint is bool:
-            kwargs["action"] = argparse.BooleanOptionalAction if default else "store_true"
-            kwargs["default"] = bool(default)
-        elif origin is dict or hint is dict:
-            kwargs.update(type=key_value, action="append", default=[], metavar="KEY=VALUE")
-            notes.append("repeatable")
-        elif origin is tuple:
-            item = typing.get_args(hint)[0]
-            kwargs.update(type=_comma_list(_number(item)), metavar="A,B,...", default=default)
-            notes.append(f"default {','.join(str(v) for v in default)}" if default else "default none")
-        else:
-            kwargs.update(type=_number(hint), default=default)
-            notes.append(f"default {default}")
+        kwargs, notes = _option(f, hints[f.name], flag, parsers)
         if f.name in choices:
             kwargs["choices"] = tuple(choices[f.name])
+            if f.name not in parsers:  # argparse then shows the choices, {a,b}, as the metavar
+                kwargs.pop("metavar", None)
             notes.insert(0, f"one of {', '.join(map(str, choices[f.name]))}")
+        has_default = f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING
         if f.name in required or not has_default:
             kwargs["required"] = True
             kwargs.pop("default", None)
             notes = [n for n in notes if not n.startswith("default")] + ["required"]
-        text = docs.get(f.name, "").replace("``", "").rstrip(".")
+        text = readable(docs.get(f.name, ""))
         kwargs["help"] = (f"{text} ({'; '.join(notes)})" if notes else text).replace("%", "%%")
         parser.add_argument(flag, **kwargs)
+
+
+def _option(f: dataclasses.Field, hint, flag: str, parsers: Mapping[str, tuple]) -> tuple[dict, list[str]]:
+    """``add_argument``'s keywords for field ``f`` and the notes its help ends with (its default)."""
+    hint, _ = _strip_optional(hint)
+    default = f.default if f.default is not dataclasses.MISSING else None
+    if f.default_factory is not dataclasses.MISSING:
+        default = f.default_factory()
+    kwargs: dict = {"dest": f.name, "metavar": flag.removeprefix("--").replace("-", "_").upper()}
+    origin = typing.get_origin(hint)
+    if f.name in parsers:
+        parse, metavar, *nargs = parsers[f.name]
+        kwargs.update(type=parse, metavar=metavar, default=default)
+        if nargs:
+            kwargs["nargs"] = nargs[0]
+        return kwargs, _default_note(default)
+    if hint is bool:
+        kwargs.pop("metavar")
+        kwargs["action"] = argparse.BooleanOptionalAction if default else "store_true"
+        kwargs["default"] = bool(default)
+        return kwargs, []
+    if origin is dict or hint is dict:
+        kwargs.update(type=key_value, action="append", default=[], metavar="KEY=VALUE")
+        return kwargs, ["repeatable", *_default_note(default)]
+    if origin is tuple:
+        item = typing.get_args(hint)[0]
+        kwargs.update(type=_comma_list(_number(item)), metavar="A,B,...", default=default)
+        return kwargs, _default_note(default, ",")
+    kwargs.update(type=_number(hint), default=default)
+    return kwargs, _default_note(default)
+
+
+def _default_note(default, separator: str = " ") -> list[str]:
+    """``["default X"]`` as a user would type X; nothing for an unset default (None, empty): the field's
+    help says what happens then."""
+    if default is None or (isinstance(default, tuple | list | dict) and not default):
+        return []
+    if isinstance(default, dict):
+        return ["default " + " ".join(f"{key}={json.dumps(value)}" for key, value in default.items())]
+    if isinstance(default, tuple | list):
+        return [f"default {separator.join(map(str, default))}"]
+    if isinstance(default, bool):
+        return [f"default {str(default).lower()}"]
+    return [f"default {default}"]
+
+
+# Sphinx cross-references (``:mod:`a.b```, ``:class:`~a.B```) read as code in a terminal: a parenthesis
+# holding only references goes, and an inline one keeps its last name.
+_REFERENCE_ONLY = re.compile(r"\s*\((?::[a-z]+:`[^`]+`[,\s]*)+\)")
+_REFERENCE = re.compile(r":[a-z]+:`~?(?:[\w.]+\.)?([\w]+)(?:\(\))?`")
+
+
+def readable(text: str) -> str:
+    """A field docstring as help text: no reST markup, no trailing period."""
+    text = _REFERENCE_ONLY.sub("", text)
+    text = _REFERENCE.sub(r"\1", text)
+    return text.replace("``", "").rstrip(".")
 
 
 def config_from_args(cls: type, args: argparse.Namespace, *, skip: Sequence[str] = (), **given):

@@ -32,7 +32,7 @@ class A2DConfig:
     start: str = "default"
     """Start the datasets are collected from."""
     name: str | None = None
-    """Dataset name; ``{env}-a2d-{start}`` when None."""
+    """Dataset name (default: ENV-a2d-START)."""
     out: str = "outputs/a2d"
     """Folder for the round records, reward tables and trained policies."""
     rounds: int = 3
@@ -71,11 +71,11 @@ class A2DConfig:
     epochs: int = 10
     """Behaviour-cloning epochs per round."""
     batch_size: int | None = None
-    """Training batch size (None: the trainer's default)."""
+    """Training batch size (default: pomdp train's)."""
     lr: float | None = None
-    """Learning rate (None: the policy's preset)."""
+    """Learning rate (default: the policy config's optimizer_lr)."""
     belief_weight: float | None = None
-    """Weight of each round's belief loss (None: ``pomdp train``'s default; 0: plain behaviour cloning)."""
+    """Weight of each round's belief loss; 0: plain behaviour cloning (default: ``pomdp train``'s, 2)."""
     policy_overrides: dict = field(default_factory=dict)
     """Policy config fields, as ``pomdp train --policy-arg``."""
     eval_starts: tuple[str, ...] = ("default", "aisle")
@@ -89,11 +89,11 @@ class A2DConfig:
     update_sample: bool = True
     """Sample the learner's actions in the update rollouts (else greedy)."""
     update_temperature: float | None = None
-    """Look temperature of the expert in the update rollouts (None: the round's own)."""
+    """Look temperature of the expert in the update rollouts (default: the round's own)."""
     target: float = 0.95
     """Stop once every evaluation start's success rate reaches this (above 1: run every round)."""
     key_top_share: float | None = None
-    """Share of each round's episodes whose top choice object is the key (None: as the env draws, 1/2).
+    """Share of each round's episodes whose top choice object is the key (default: as the env draws, 1/2).
 
     An ablation, not A2D: a data-collection choice that breaks the symmetry of the task for plain
     behaviour cloning. The right turn is the XOR of two fair coins (the cue, the order of the choice

@@ -4,11 +4,13 @@ The options are :class:`~methods.gail.gail.Args`'s fields (generated: one defaul
 and ``--out`` (the root of the seeds' folders) are the command's own.
 """
 
+import argparse
 import json
 from dataclasses import replace
 from pathlib import Path
 
 from methods.ppo.multi_seed import check_seed_range, summarize
+from policies.keys import policy_keys_help
 from pomdp_datasets.cliconfig import add_config_arguments, config_from_args
 from pomdp_datasets.cliutil import positive_int
 from pomdp_datasets.errors import BadInputError
@@ -28,7 +30,12 @@ PER_SEED = ("seed", "out", "threads")  # set per seed by the command
 
 
 def add_parser(subparsers, help_text: str) -> None:
-    parser = subparsers.add_parser("gail", help=help_text)
+    parser = subparsers.add_parser(
+        "gail",
+        help=help_text,
+        epilog=policy_keys_help(("framestack",)),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     add_config_arguments(parser, Args, flags=FLAGS, skip=PER_SEED, required=("init",))
     parser.add_argument("--seeds", type=positive_int, default=3, help="seeds 0..N-1 (default 3)")
     parser.add_argument("--out", default=None, help="output folder (default outputs/gail/ENV-START-INIT)")

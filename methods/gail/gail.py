@@ -74,9 +74,9 @@ class Args(ppo.Args):
     total_timesteps: int = 100_000
     """Env steps over all envs."""
     expert: str | None = None
-    """Expert dataset ``NAME[@rN]`` (same task and start as ``env``/``start``); None: ``ENV-dp-START``."""
+    """Expert dataset ``NAME[@rN]`` (same task and start as ``env``/``start``; default: ``ENV-dp-START``)."""
     store: str | None = None
-    """Local store root holding ``expert``; None = the default store (``$POMDP_STORE``)."""
+    """Local store folder holding ``expert`` (default: ``$POMDP_STORE``, else the user's default store)."""
     disc_hidden_dim: int = 64
     """Hidden width of the discriminator's MLP."""
     disc_lr: float = 3e-4
@@ -92,7 +92,7 @@ class Args(ppo.Args):
     disc_every: int = 1
     """Update the discriminator only every this many iterations (limit: more)."""
     disc_max_accuracy: float | None = None
-    """Skip an iteration's discriminator updates while its accuracy is above this (limit); None = never."""
+    """Skip an iteration's discriminator updates while its accuracy is above this (default: never skip)."""
     reward_form: str = "gail"
     """``gail``: ``-log(1 - D)`` (> 0 always: favours long episodes); ``logit``: ``log D - log(1 - D)``."""
     reward_clip: float = 10.0

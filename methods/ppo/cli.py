@@ -4,9 +4,11 @@ The options are :class:`~methods.ppo.ppo.Args`'s fields (generated: one default 
 ``--first-seed`` and ``--out`` (the root of the seeds' folders) are the command's own.
 """
 
+import argparse
 import json
 from pathlib import Path
 
+from policies.keys import policy_keys_help
 from pomdp_datasets.cliconfig import add_config_arguments, config_from_args
 from pomdp_datasets.cliutil import positive_int
 from pomdp_datasets.errors import BadInputError
@@ -21,7 +23,12 @@ PER_SEED = ("seed", "out", "threads")  # set per seed by the command
 
 
 def add_parser(subparsers, help_text: str) -> None:
-    parser = subparsers.add_parser("ppo", help=help_text)
+    parser = subparsers.add_parser(
+        "ppo",
+        help=help_text,
+        epilog=policy_keys_help(("framestack",)),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     add_config_arguments(parser, Args, flags=FLAGS, skip=PER_SEED, required=("init",))
     parser.add_argument("--seeds", type=positive_int, default=3, help="seeds FIRST..FIRST+N-1 (default 3)")
     parser.add_argument("--first-seed", type=positive_int, default=0, help="first seed (default 0)")

@@ -66,7 +66,8 @@ class Args:
     start: str = "midpoint"
     """Named start of the task (ignored for a gymnasium id)."""
     init: str | None = None
-    """Frame-stack policy folder (``save_pretrained``, e.g. BC) the actor starts from; None = fresh."""
+    """Frame-stack policy folder (``save_pretrained``, e.g. from pomdp train) the actor starts from, or
+    none for a fresh actor."""
     seed: int = 0
     """Seeds torch, the envs' resets and the fresh weights."""
     total_timesteps: int = 200_000
@@ -100,15 +101,16 @@ class Args:
     max_grad_norm: float = 0.5
     """Gradient-norm clip."""
     target_kl: float | None = None
-    """Stop an update's epochs once approx KL passes this; None = never."""
+    """Stop an update's epochs once approx KL passes this (default: never)."""
     critic: str = "separate"
     """The critic: ``separate`` (its own encoder) or ``shared`` (a value head on the actor's features)."""
     policy_overrides: dict = field(default_factory=dict)
-    """FramestackConfig fields of a fresh actor (and of a separate critic), e.g. ``{"feature_dim": 32}``."""
+    """A policy config field of a fresh actor (and of a separate critic), e.g. feature_dim=32 (the keys are
+    listed below)."""
     eval_episodes: int = 100
-    """Greedy episodes of ``eval.rollout.evaluate`` after training (tasks only); 0 = none."""
+    """Greedy evaluation episodes after training, as pomdp eval runs them (tasks only); 0: none."""
     out: str | None = None
-    """Folder for ``log.jsonl``/``.csv``, ``policy/``, ``critic.pt``, ``result.json``; None = no files."""
+    """Folder for ``log.jsonl``/``.csv``, ``policy/``, ``critic.pt``, ``result.json`` (default: no files)."""
     threads: int = 1
     """Torch CPU threads."""
     quiet: bool = False

@@ -38,7 +38,7 @@ class BeliefStudy:
     Attributes:
         task: ``doorkey-8x8`` or ``memory-s11``.
         belief_weight: The belief arm's weight (the plain arm's is 0).
-        plain_epochs: Epochs of the plain arm; None = the belief arm's.
+        plain_epochs: Epochs of the plain arm (default: the belief arm's).
         probe_episodes: Held-out DP episodes the belief heads are probed on.
         base: Everything else, as for ``reproduce encoders`` (its ``out``: the results folder).
     """

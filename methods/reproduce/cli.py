@@ -1,7 +1,9 @@
 """``pomdp plot`` (learning curves of run folders) and ``pomdp reproduce encoders`` (the encoder study)."""
 
+import argparse
 from dataclasses import asdict
 
+from policies.keys import policy_keys_help
 from pomdp_datasets.cliconfig import add_config_arguments, config_from_args
 from pomdp_datasets.cliutil import add_store_argument
 from pomdp_datasets.store import LocalStore
@@ -27,12 +29,15 @@ def add_reproduce_parser(subparsers, help_text: str) -> None:
 
     reproduce = subparsers.add_parser("reproduce", help=help_text)
     experiments = reproduce.add_subparsers(dest="experiment", required=True, metavar="EXPERIMENT")
-    encoders = experiments.add_parser("encoders", help="all four encoders on one DP dataset version")
+    keys = {"epilog": policy_keys_help(), "formatter_class": argparse.RawDescriptionHelpFormatter}
+    encoders = experiments.add_parser("encoders", help="all four encoders on one DP dataset version", **keys)
     add_config_arguments(encoders, EncoderStudy, flags=FLAGS, parsers=PARSERS)
     _add_run_options(encoders)
     encoders.set_defaults(func=run_reproduce)
     belief = experiments.add_parser(
-        "belief", help="the encoder study with and without the belief loss, and what the belief heads learned"
+        "belief",
+        help="the encoder study with and without the belief loss, and what the belief heads learned",
+        **keys,
     )
     add_config_arguments(belief, EncoderStudy, flags=FLAGS, parsers=PARSERS, skip=BELIEF_OWN)
     add_config_arguments(belief, BeliefStudy, skip=("task", "base"))

@@ -64,18 +64,18 @@ class EncoderStudy:
     Attributes:
         task: ``doorkey-8x8`` or ``memory-s11``.
         seeds: Training seeds ``0 .. seeds-1`` for every encoder.
-        episodes: DP episodes in the dataset; None = the task's default.
-        epochs: Epochs per run (the same for every encoder); None = the task's default.
-        eval_every: Evaluate every this many epochs (and after the last); None = the task's default.
+        episodes: DP episodes in the dataset (default: the task's).
+        epochs: Epochs per run, the same for every encoder (default: the task's).
+        eval_every: Evaluate every this many epochs and after the last (default: the task's).
         eval_episodes: Held-out episodes per evaluation.
         collect_seed: Root seed of the dataset's episodes.
-        out: Results folder; None = ``results/encoders-<task>``.
-        runs_root: Where the run folders (checkpoints included) go; None = ``outputs/reproduce/<out name>``.
+        out: Results folder (default: ``results/encoders-TASK``).
+        runs_root: Where the run folders (checkpoints included) go (default: ``outputs/reproduce/OUT``).
         encoders: The encoders to train, in order.
         policy_args: Policy config overrides for every encoder, e.g. feature_dim=16.
         workers: Env processes for the evaluations.
-        lr: AdamW learning rate of every encoder; None = the policies' preset (1e-3).
-        episode_batch: Whole episodes per batch for ``lstm`` and ``transformer``; None = the trainer's 32.
+        lr: AdamW learning rate of every encoder (default: the policies' optimizer_lr, 0.001).
+        episode_batch: Whole episodes per batch for ``lstm`` and ``transformer`` (default: the trainer's, 32).
         jobs: Training runs at once, each in its own process with one torch thread (1 = in this process).
         belief_weight: Weight of the belief loss of every run; 0 (the default here) = the study's plain
             behaviour cloning.

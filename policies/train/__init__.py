@@ -3,10 +3,26 @@
 The fast path beside ``lerobot-train``: the version is loaded into memory once (sha256-verified), batches
 are gathered by index arithmetic (windows for ``single``/``framestack``, whole padded episodes for
 ``lstm``/``transformer``), and every run is reproducible from its seed and resumable bit for bit.
+
+The config loads without torch (``pomdp train --help`` reads it); the training loop on first use.
 """
 
-from .checkpoint import Progress, latest_checkpoint
+import importlib
+
 from .config import ENCODERS, TrainConfig
-from .loop import TrainResult, train
+
+_LAZY = {
+    "Progress": ".checkpoint",
+    "latest_checkpoint": ".checkpoint",
+    "TrainResult": ".loop",
+    "train": ".loop",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = ["ENCODERS", "Progress", "TrainConfig", "TrainResult", "latest_checkpoint", "train"]

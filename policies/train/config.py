@@ -57,16 +57,17 @@ class TrainConfig:
     epochs: int = 20
     """Passes over the data (every window, or every episode, once each)."""
     batch_size: int | None = None
-    """Windows (single, framestack) or whole episodes (lstm, transformer) per step; None: 256 / 32."""
+    """Windows (single, framestack) or whole episodes (lstm, transformer) per step (default: 256 windows,
+    or 32 episodes)."""
     lr: float | None = None
-    """AdamW learning rate; None: the policy's preset (optimizer_lr)."""
+    """AdamW learning rate (default: the policy config's optimizer_lr, 0.001)."""
     belief_weight: float | None = None
-    """Weight of the belief loss, which decodes the privileged full state; 0: plain behaviour cloning;
-    None: the policy field belief_weight if given, else 2."""
+    """Weight of the belief loss, which decodes the privileged full state; 0: plain behaviour cloning
+    (default: --policy-arg belief_weight=W if given, else 2)."""
     seed: int = 0
     """Seeds the weights' initialization, the epochs' shuffles and the torch RNG."""
     out: str | None = None
-    """Run folder; None: outputs/train/DATASET-VERSION-POLICY-sSEED."""
+    """Run folder (default: outputs/train/DATASET-VERSION-POLICY-sSEED)."""
     eval_every: int = 5
     """Evaluate every this many epochs and after the last one; 0: never."""
     eval_episodes: int = 50
@@ -82,7 +83,7 @@ class TrainConfig:
     device: str = "cpu"
     """Torch device of the weights and the in-memory dataset."""
     policy_overrides: dict = field(default_factory=dict)
-    """Policy config fields to set, e.g. feature_dim=64."""
+    """A policy config field to set, e.g. feature_dim=64 (the keys and their defaults are listed below)."""
 
     def __post_init__(self) -> None:
         self.policy = policy_type(self.policy).removeprefix("pomdp_")

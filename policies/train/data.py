@@ -12,6 +12,7 @@ from lerobot.configs import FeatureType, PreTrainedConfig
 from lerobot.policies.factory import make_policy_config
 from lerobot.utils.feature_utils import dataset_to_policy_features
 
+from policies import register_policies
 from policies.common.batch import VIEW_SHAPE
 from policies.common.belief import find_belief_targets
 from policies.common.config import PomdpConfig
@@ -147,6 +148,7 @@ def build_policy_config(config: TrainConfig, data: TrainingData) -> PomdpConfig:
     overrides = _run_overrides(config)
     if overrides["belief_weight"] and overrides.get("belief_targets") is None:
         overrides["belief_targets"] = belief_targets(data, overrides.get("belief_entries", "varying"))
+    register_policies()
     try:
         config_class = PreTrainedConfig.get_choice_class(config.policy_type)
         # A policy that reads timestamps must read them at the dataset's rate.

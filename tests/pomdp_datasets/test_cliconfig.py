@@ -56,7 +56,7 @@ def test_each_field_is_an_option_with_its_docs_default_and_choices():
     for piece in (
         "--name NAME", "What it is called (documented in the class docstring) (required)",
         "--mode {fast,slow}", "one of fast, slow; default fast",
-        "--n STEPS", "Steps to take (default 10)", "--loud", "--anneal, --no-anneal",
+        "--n N", "Steps to take (default 10)", "--loud", "--anneal, --no-anneal",
         "--levels A,B,...", "(default 1.0,0.5)", "--parts PART [PART ...]", "--set KEY=VALUE", "(repeatable)",
     ):  # fmt: skip
         assert piece in " ".join(text.split()), piece
