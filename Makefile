@@ -3,7 +3,10 @@ SHELL := /bin/bash
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-DEMO_STORE := $(CURDIR)/.store
+# The demo writes to the store every command uses by default ($$POMDP_STORE, else
+# ~/.local/share/pomdp-il/datasets), so that `pomdp datasets list` afterwards shows what it made;
+# `make demo STORE=DIR` uses DIR instead. Rerunning it adds no version (collect reuses identical ones).
+STORE_FLAG := $(if $(STORE),--store $(STORE),)
 DEMO_RUN := $(CURDIR)/outputs/demo/doorkey-lstm
 
 # lerobot 0.6.1 needs Python 3.12: take python3.12 from PATH, else a pyenv 3.12, else fail clearly.
@@ -25,18 +28,23 @@ $(STAMP): pyproject.toml constraints.txt
 	@touch $(STAMP)
 
 demo: install
-	$(VENV)/bin/collect --env memory-s11 --expert dp --start left_room --episodes 200 --seed 0 --store $(DEMO_STORE)
-	$(VENV)/bin/pomdp datasets list --store $(DEMO_STORE)
-	$(VENV)/bin/pomdp datasets show memory-s11-dp-left_room --store $(DEMO_STORE)
-	$(VENV)/bin/pomdp datasets verify memory-s11-dp-left_room --store $(DEMO_STORE)
+	$(VENV)/bin/collect --env memory-s11 --expert dp --start left_room --episodes 200 --seed 0 $(STORE_FLAG)
+	$(VENV)/bin/pomdp datasets list $(STORE_FLAG)
+	$(VENV)/bin/pomdp datasets show memory-s11-dp-left_room $(STORE_FLAG)
+	$(VENV)/bin/pomdp datasets verify memory-s11-dp-left_room $(STORE_FLAG)
 	mkdir -p outputs/demo
 	$(VENV)/bin/pomdp datasets view memory-s11-dp-left_room --episode 0 --gif outputs/demo/episode-0.gif \
-	  --store $(DEMO_STORE)
-	$(VENV)/bin/collect --env doorkey-8x8 --expert dp --episodes 200 --seed 0 --store $(DEMO_STORE)
+	  $(STORE_FLAG)
+	$(VENV)/bin/collect --env doorkey-8x8 --expert dp --episodes 200 --seed 0 $(STORE_FLAG)
 	rm -rf $(DEMO_RUN)
 	$(VENV)/bin/pomdp train --policy lstm --dataset doorkey-8x8-dp-default --epochs 30 --eval-every 0 \
-	  --out $(DEMO_RUN) --store $(DEMO_STORE)
-	$(VENV)/bin/pomdp eval --policy $(DEMO_RUN)/final --env doorkey-8x8 --episodes 100 --seed 0 --store $(DEMO_STORE)
+	  --out $(DEMO_RUN) $(STORE_FLAG)
+	$(VENV)/bin/pomdp eval --policy $(DEMO_RUN)/final --env doorkey-8x8 --episodes 100 --seed 0 $(STORE_FLAG)
+	@echo
+	@echo "demo done. The datasets are in the store $$($(PY) -c 'from pomdp_datasets.store import LocalStore; \
+	  print(LocalStore($(if $(STORE),"$(STORE)",None)).root)'), the policy in $(DEMO_RUN)/final."
+	@echo "The commands are installed in .venv/bin: run 'source .venv/bin/activate' to use pomdp and collect"
+	@echo "as the README does (or call .venv/bin/pomdp). Next: pomdp tasks, pomdp policy show $(DEMO_RUN)/final"
 
 test: install
 	$(VENV)/bin/ruff check .
@@ -57,4 +65,4 @@ constraints:
 	 echo "# Regenerate with: make constraints"; cat constraints.new) > constraints.txt; rm constraints.new
 
 clean:
-	rm -rf $(VENV) $(DEMO_STORE) .pytest_cache .ruff_cache
+	rm -rf $(VENV) .pytest_cache .ruff_cache

@@ -16,7 +16,7 @@ COMMANDS = {
     "collect": ("collect.cli", "collect expert demonstrations (same as `collect`)"),
     "datasets": (
         "pomdp_datasets.cli",
-        "list, show, view, verify, diff, merge, push, pull and export dataset versions",
+        "list, show, view, verify, diff, merge, push, pull, export and delete dataset versions",
     ),
     "train": ("methods.train_cli", "behaviour-clone a policy on a dataset version"),
     "eval": ("eval.cli", "evaluate a policy (or the dp/random agents) on seeded episodes"),
@@ -33,12 +33,15 @@ COMMANDS = {
     "a2d": ("methods.a2d.cli", "A2D rounds: collect, train, evaluate, learn the expert's reward"),
     "layouts": ("collect.layouts_cli", "count each task's layouts (distinct initial states) by enumeration"),
     "tasks": ("collect.tasks_cli", "list the tasks (--env), their MiniGrid ids, starts and step limits"),
-    "policy": ("methods.policy_cli", "what a trained policy folder is: type, dataset, training, metrics"),
+    "policy": ("policies.cli", "what a trained policy folder is: type, dataset, training, metrics"),
 }
 
 # command -> "module:function"s adding more of its subcommands, from layers above the command's own module
-# (``datasets export`` replays episodes in their env, which ``pomdp_datasets`` cannot import).
-SUBCOMMANDS: dict[str, tuple[str, ...]] = {"datasets": ("collect.export_cli:add_export_parser",)}
+# (``datasets export`` replays episodes in their env, which ``pomdp_datasets`` cannot import) or from
+# modules of their own (``datasets delete``).
+SUBCOMMANDS: dict[str, tuple[str, ...]] = {
+    "datasets": ("collect.export_cli:add_export_parser", "pomdp_datasets.delete_cli:add_delete_parser")
+}
 
 
 def build_parser(command: str | None = None) -> OneLineParser:

@@ -397,7 +397,8 @@ def collect(
     (it says so on stderr and in the manifest's ``extra["resumed_at_episode"]``), with the same bytes.
 
     Returns:
-        The manifest of the new version.
+        The manifest of the new version, or of the dataset's latest version when that already holds
+        exactly these bytes (the same request run again): versions stay immutable and none is a copy.
 
     Raises:
         BadInputError: For a bad request or a store that cannot be written; nothing is stored then.
@@ -427,7 +428,11 @@ def collect(
         info = writer.finalize()
         info = {**info, "layouts": len(set(version_layouts(staged))), "data_hash": writer.data_hash}
         make_manifest = _manifest_maker(request, seeds, info, writer.total_successes, resumed, command)
-        return store.publish(staged, make_manifest)
+        before = store.versions(request.dataset_name)
+        manifest = store.publish(staged, make_manifest, reuse_latest=True)
+        if manifest.version in before:  # the same request made the same bytes: nothing new published
+            print(f"collect: {manifest.ref} already holds exactly this content; reusing it", file=sys.stderr)
+        return manifest
 
 
 def _manifest_maker(

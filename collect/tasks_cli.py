@@ -2,12 +2,12 @@
 
 import json
 
-from collect.envs import TASKS, make_env
-
 
 def task_rows() -> list[dict]:
     """One row per task of the registry, in its order: name, env id, starts, and ``max_steps`` as the env
     itself sets it (an episode is truncated there)."""
+    from collect.envs import TASKS, make_env  # here: ``pomdp tasks --help`` needs no MiniGrid
+
     rows = []
     for name, spec in TASKS.items():
         env = make_env(name)
@@ -15,7 +15,9 @@ def task_rows() -> list[dict]:
             max_steps = int(env.unwrapped.max_steps)
         finally:
             env.close()
-        rows.append({"task": name, "env_id": spec.env_id, "starts": list(spec.starts), "max_steps": max_steps})
+        rows.append(
+            {"task": name, "env_id": spec.env_id, "starts": list(spec.starts), "max_steps": max_steps}
+        )
     return rows
 
 

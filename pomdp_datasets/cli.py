@@ -22,6 +22,7 @@ def add_parser(subparsers, help_text: str):
 
     listing = commands.add_parser("list", help="datasets and versions in the store, or in a Hub repo")
     listing.add_argument("--repo", default=None, help="list this Hub dataset repo's versions (ORG/NAME)")
+    listing.add_argument("--json", action="store_true", help="print every version's summary as JSON")
     _hub_arguments(listing)
     add_store_argument(listing)
     listing.set_defaults(func=list_datasets)
@@ -122,9 +123,12 @@ def list_datasets(args) -> int:
     catalog = read_catalog(store)
     for bad in catalog.unreadable:
         _warn_unreadable(bad.ref, bad.why)
+    if not catalog.datasets and catalog.unreadable:
+        raise IntegrityError(f"no readable dataset versions in {store.root}")
+    if args.json:
+        print(json.dumps(_catalog_json(store, catalog), indent=2))
+        return 0
     if not catalog.datasets:
-        if catalog.unreadable:
-            raise IntegrityError(f"no readable dataset versions in {store.root}")
         missing = "" if store.root.exists() else " (the folder does not exist yet)"
         print(f"no datasets in {store.root}{missing}")
         return 0
@@ -137,7 +141,48 @@ def list_datasets(args) -> int:
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
     for row in rows:
         print("  ".join(cell.ljust(width) for cell, width in zip(row, widths, strict=True)).rstrip())
+    print(f"(store {store.root})")
     return 0
+
+
+LISTED_FIELDS = (
+    "version",
+    "parent",
+    "env",
+    "start",
+    "expert",
+    "episodes",
+    "frames",
+    "success_rate",
+    "layouts",
+    "content_hash",
+    "data_hash",
+    "created",
+)
+
+
+def _catalog_json(store: LocalStore, catalog) -> dict:
+    """``pomdp datasets list --json``: the store and each dataset's readable versions, oldest first."""
+    datasets = [
+        {
+            "name": name,
+            "latest": manifests[-1].ref,
+            "versions": [
+                {
+                    "ref": m.ref,
+                    **{key: getattr(m, key) for key in LISTED_FIELDS},
+                    "root": str(store.path(m.ref)),
+                }
+                for m in manifests
+            ],
+        }
+        for name, manifests in catalog.datasets.items()
+    ]
+    return {
+        "store": str(store.root),
+        "datasets": datasets,
+        "unreadable": [bad.ref for bad in catalog.unreadable],
+    }
 
 
 def _warn_unreadable(ref: str, why: str) -> None:

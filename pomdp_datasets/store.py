@@ -36,6 +36,7 @@ from pomdp_datasets.manifest import (
 )
 from pomdp_datasets.processes import process_alive
 from pomdp_datasets.refs import DatasetRef, check_name, format_version, parse_ref, version_number
+from pomdp_datasets.tombstones import retired_numbers
 from pomdp_datasets.verify import verify_folder
 
 STORE_ENV = "POMDP_STORE"
@@ -257,7 +258,11 @@ class LocalStore:
                 fcntl.flock(handle, fcntl.LOCK_UN)
 
     def publish(
-        self, staged: Path, make_manifest: Callable[[str], Manifest], version: str | None = None
+        self,
+        staged: Path,
+        make_manifest: Callable[[str], Manifest],
+        version: str | None = None,
+        reuse_latest: bool = False,
     ) -> Manifest:
         """Turn a staged folder into the next (or the given) version of a dataset, atomically.
 
@@ -267,6 +272,9 @@ class LocalStore:
                 ``files`` and ``content_hash`` are filled in here from the staged bytes; its
                 ``data_hash`` is the writer's (or a pulled version's, checked when it was downloaded).
             version: Publish exactly this version (e.g. one pulled from the Hub); None = next free.
+            reuse_latest: When the dataset's latest version holds exactly the staged bytes (same content
+                hash) and the same parent, publish nothing and return its manifest: a rerun of the same
+                collection adds no identical version.
 
         Returns:
             The published manifest.
@@ -280,8 +288,13 @@ class LocalStore:
         name = check_name(probe.name)
         with self.lock(name):
             existing = self.versions(name)
-            if version is None:
-                version = format_version(version_number(existing[-1]) + 1 if existing else 1)
+            if reuse_latest and version is None and existing:
+                latest = read_manifest(self.root / name / existing[-1])
+                if latest.content_hash == content_hash(files) and latest.parent == probe.parent:
+                    return latest
+            if version is None:  # past every published and every deleted number: none is given twice
+                taken = [version_number(v) for v in existing] + retired_numbers(self.root / name)
+                version = format_version(max(taken, default=0) + 1)
             elif version in existing:
                 raise PomdpError(f"{name}@{version} is already published; versions are immutable")
             manifest = make_manifest(version)
