@@ -62,7 +62,7 @@ class CollectRequest:
     """What to collect.
 
     Attributes:
-        env: Task name from the registry, e.g. ``memory-s11``.
+        env: Task name, e.g. ``memory-s11`` (``pomdp tasks`` lists them).
         start: Named start, e.g. ``left_room``.
         expert: Expert name, e.g. ``dp``.
         episodes: Number of episodes (> 0).

@@ -94,7 +94,7 @@ def summary_lines(described: dict) -> list[tuple[str, str]]:
             ("data hash", str(dataset.get("data_hash") or "- (not recorded)")),
         ]
     else:
-        rows.append(("dataset", f"- (no {TRAIN_CONFIG_FILE}: not trained by pomdp train)"))
+        rows.append(("dataset", f"- (no {TRAIN_CONFIG_FILE}: not written by pomdp train)"))
     if training:
         shown = ("epochs", "batch_size", "lr", "belief_weight", "seed")
         rows.append(("training", ", ".join(f"{key} {training.get(key)}" for key in shown)))

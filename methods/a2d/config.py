@@ -28,7 +28,7 @@ class A2DConfig:
     }
 
     env: str = "memory-s11"
-    """Task name (a Memory task)."""
+    """Task name, a Memory task (``pomdp tasks`` lists them)."""
     start: str = "default"
     """Start the datasets are collected from."""
     name: str | None = None

@@ -62,7 +62,7 @@ class Args:
     CHOICES: ClassVar[dict] = {"critic": CRITICS}
 
     env: str = "memory-s7"
-    """Task name (``memory-s7``, ``memory-s11``...) or a registered gymnasium id with MiniGrid's obs dict."""
+    """Task name (``pomdp tasks`` lists them) or a registered gymnasium id with MiniGrid's obs dict."""
     start: str = "midpoint"
     """Named start of the task (ignored for a gymnasium id)."""
     init: str | None = None

@@ -59,7 +59,7 @@ def test_a_folder_without_training_record_still_shows_its_config(capsys, trained
     shown = json.loads(out)
     assert code == 0 and shown["type"] == "pomdp_lstm" and shown["dataset"] is None
     code, text, _ = show(capsys, str(copy))
-    assert code == 0 and "not trained by pomdp train" in text
+    assert code == 0 and "not written by pomdp train" in text
 
 
 @pytest.mark.parametrize("what", ["missing", "no-config"], ids=["missing", "no-config"])
