@@ -2,6 +2,7 @@
 
 import argparse
 
+from policies.describe import metrics_line
 from policies.keys import policy_keys_help
 from policies.train.config import TrainConfig
 from pomdp_datasets.cliconfig import add_config_arguments, config_from_args
@@ -42,11 +43,6 @@ def run_train(args) -> int:
     )
     if not result.main_process:  # the other ranks of a multi-process run: the main one reports
         return 0
-    metrics = result.metrics
-    line = f"epoch {metrics.get('epoch')}: loss {metrics.get('loss', float('nan')):.4f}"
-    line += f", accuracy {metrics.get('accuracy', float('nan')):.1%}"
-    if "eval_success_rate" in metrics:
-        line += f", eval success {metrics['eval_success_rate']:.1%} ({metrics['eval_episodes']} episodes)"
-    print(line)
+    print(metrics_line(result.metrics))
     print(result.final)
     return 0

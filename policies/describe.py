@@ -81,42 +81,45 @@ def describe_policy(path: str | Path) -> dict:
 
 def summary_lines(described: dict) -> list[tuple[str, str]]:
     """``(label, value)`` rows of :func:`describe_policy`'s result, for a terminal."""
-    dataset, training, metrics = described["dataset"], described["training"], described["metrics"] or {}
     rows = [("path", described["path"]), ("type", str(described["type"]))]
-    if dataset:
-        rows += [
-            (
-                "dataset",
-                f"{dataset.get('ref')} ({dataset.get('env')}, start {dataset.get('start')}, "
-                f"{dataset.get('episodes')} episodes, {dataset.get('frames')} frames)",
-            ),
-            ("content hash", str(dataset.get("content_hash"))),
-            ("data hash", str(dataset.get("data_hash") or "- (not recorded)")),
-        ]
+    rows += _dataset_rows(described["dataset"]) + _training_rows(described["training"])
+    weight, targets = described["belief"]["weight"], described["belief"]["targets"]
+    if targets:
+        rows.append(("belief", f"weight {weight}, {len(targets)} targets: {', '.join(targets)}"))
     else:
-        rows.append(("dataset", f"- (no {TRAIN_CONFIG_FILE}: not written by pomdp train)"))
-    if training:
-        shown = ("epochs", "batch_size", "lr", "belief_weight", "seed")
-        rows.append(("training", ", ".join(f"{key} {training.get(key)}" for key in shown)))
-        overrides = training.get("policy_overrides") or {}
-        rows.append(("policy args", " ".join(f"{k}={json.dumps(v)}" for k, v in overrides.items()) or "-"))
-    belief = described["belief"]
-    targets = belief["targets"]
-    rows.append(
-        (
-            "belief",
-            f"weight {belief['weight']}, {len(targets)} targets: {', '.join(targets)}"
-            if targets
-            else f"weight {belief['weight']}, no targets (plain behaviour cloning)",
-        )
-    )
-    if metrics:
-        line = f"epoch {metrics.get('epoch')}: loss {metrics.get('loss', float('nan')):.4f}"
-        line += f", accuracy {metrics.get('accuracy', float('nan')):.1%}"
-        if "eval_success_rate" in metrics:
-            line += (
-                f", eval success {metrics['eval_success_rate']:.1%} ({metrics.get('eval_episodes')} episodes)"
-            )
-        rows.append(("metrics", line))
-    rows.append(("card", described["card"] or "-"))
-    return rows
+        rows.append(("belief", f"weight {weight}, no targets (plain behaviour cloning)"))
+    if described["metrics"]:
+        rows.append(("metrics", metrics_line(described["metrics"])))
+    return [*rows, ("card", described["card"] or "-")]
+
+
+def _dataset_rows(dataset: dict | None) -> list[tuple[str, str]]:
+    if not dataset:
+        return [("dataset", f"- (no {TRAIN_CONFIG_FILE}: not written by pomdp train)")]
+    where = f"{dataset.get('env')}, start {dataset.get('start')}"
+    counts = f"{dataset.get('episodes')} episodes, {dataset.get('frames')} frames"
+    return [
+        ("dataset", f"{dataset.get('ref')} ({where}, {counts})"),
+        ("content hash", str(dataset.get("content_hash"))),
+        ("data hash", str(dataset.get("data_hash") or "- (not recorded)")),
+    ]
+
+
+def _training_rows(training: dict | None) -> list[tuple[str, str]]:
+    if not training:
+        return []
+    shown = ("epochs", "batch_size", "lr", "belief_weight", "seed")
+    overrides = training.get("policy_overrides") or {}
+    return [
+        ("training", ", ".join(f"{key} {training.get(key)}" for key in shown)),
+        ("policy args", " ".join(f"{k}={json.dumps(v)}" for k, v in overrides.items()) or "-"),
+    ]
+
+
+def metrics_line(metrics: dict) -> str:
+    """A run's final metrics in one line: ``epoch E: loss L, accuracy A[, eval success S (N episodes)]``."""
+    line = f"epoch {metrics.get('epoch')}: loss {metrics.get('loss', float('nan')):.4f}"
+    line += f", accuracy {metrics.get('accuracy', float('nan')):.1%}"
+    if "eval_success_rate" in metrics:
+        line += f", eval success {metrics['eval_success_rate']:.1%} ({metrics['eval_episodes']} episodes)"
+    return line
