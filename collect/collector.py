@@ -21,6 +21,7 @@ from collect.envs import check_start, get_task, make_env
 from collect.envs.layouts import SeedDraw, check_eligible, draw_seeds, reset_layouts
 from collect.experts import Expert, make_expert
 from collect.recorder import EpisodeRecorder
+from collect.reuse import same_request
 from pomdp_datasets import schema
 from pomdp_datasets.cliutil import Terminated
 from pomdp_datasets.episode import EpisodeBatch
@@ -429,7 +430,7 @@ def collect(
         info = {**info, "layouts": len(set(version_layouts(staged))), "data_hash": writer.data_hash}
         make_manifest = _manifest_maker(request, seeds, info, writer.total_successes, resumed, command)
         before = store.versions(request.dataset_name)
-        manifest = store.publish(staged, make_manifest, reuse_latest=True)
+        manifest = store.publish(staged, make_manifest, reuse=same_request)
         if manifest.version in before:  # the same request made the same bytes: nothing new published
             print(f"collect: {manifest.ref} already holds exactly this content; reusing it", file=sys.stderr)
         return manifest

@@ -262,7 +262,7 @@ class LocalStore:
         staged: Path,
         make_manifest: Callable[[str], Manifest],
         version: str | None = None,
-        reuse_latest: bool = False,
+        reuse: Callable[[Manifest, Manifest], bool] | None = None,
     ) -> Manifest:
         """Turn a staged folder into the next (or the given) version of a dataset, atomically.
 
@@ -272,9 +272,10 @@ class LocalStore:
                 ``files`` and ``content_hash`` are filled in here from the staged bytes; its
                 ``data_hash`` is the writer's (or a pulled version's, checked when it was downloaded).
             version: Publish exactly this version (e.g. one pulled from the Hub); None = next free.
-            reuse_latest: When the dataset's latest version holds exactly the staged bytes (same content
-                hash) and the same parent, publish nothing and return its manifest: a rerun of the same
-                collection adds no identical version.
+            reuse: ``reuse(latest, new)`` says whether the dataset's latest version, when it holds
+                exactly the staged bytes (same content hash), was made by what made them (the same
+                request); then nothing is published and its manifest is returned, so a rerun adds no
+                identical version. None: always publish.
 
         Returns:
             The published manifest.
@@ -288,9 +289,9 @@ class LocalStore:
         name = check_name(probe.name)
         with self.lock(name):
             existing = self.versions(name)
-            if reuse_latest and version is None and existing:
+            if reuse is not None and version is None and existing:
                 latest = read_manifest(self.root / name / existing[-1])
-                if latest.content_hash == content_hash(files) and latest.parent == probe.parent:
+                if latest.content_hash == content_hash(files) and reuse(latest, probe):
                     return latest
             if version is None:  # past every published and every deleted number: none is given twice
                 taken = [version_number(v) for v in existing] + retired_numbers(self.root / name)

@@ -48,10 +48,11 @@ def test_same_seed_same_hash_across_stores_and_workers(capsys, tmp_path):
     assert hashes["other-seed"] != hashes["a"]
 
 
-def test_each_collection_is_a_new_version(capsys, store):
+def test_each_collection_of_other_content_is_a_new_version(capsys, store):
     refs = [run_collect(capsys, "--seed", str(seed))[1][-1] for seed in (0, 0, 3)]
-    assert refs == [f"memory-s11-dp-left_room@r{n}" for n in (1, 2, 3)]
-    assert store.manifest(refs[0]).content_hash == store.manifest(refs[1]).content_hash
+    # the rerun of seed 0 made the same bytes: it reuses r1 (tests/collect/test_collect_reuse.py)
+    assert refs == [f"memory-s11-dp-left_room@r{n}" for n in (1, 1, 2)]
+    assert store.manifest(refs[0]).content_hash != store.manifest(refs[2]).content_hash
     assert store.verify(refs[2]) == []
 
 

@@ -1,6 +1,8 @@
 """A rerun of the same collection adds no identical version: it reuses the latest one and says so."""
 
+from collect import collector
 from collect.cli import main as collect_main
+from collect.collector import CollectRequest, collect
 
 TINY = ["--env", "memory-s7", "--start", "left_room", "--episodes", "4", "--quiet"]
 
@@ -30,3 +32,14 @@ def test_other_content_is_a_new_version(capsys, store):
     # Only the latest version is compared: seed 0 again after seed 1 is a third version.
     assert run(capsys, "--seed", "0")[1][-1] == "memory-s7-dp-left_room@r3"
     assert not any((store.root / ".staging").iterdir())
+
+
+def test_the_same_bytes_from_another_request_or_code_are_a_new_version(capsys, store, monkeypatch):
+    request = CollectRequest(env="memory-s7", start="left_room", episodes=4, seed=0)
+    first = collect(request, store, progress=False)
+    monkeypatch.setattr(collector, "_git_commit", lambda: "1" * 40)  # other code, the same bytes
+    other = collect(request, store, progress=False)
+    assert (first.version, other.version) == ("r1", "r2") and other.content_hash == first.content_hash
+    parented = collect(CollectRequest(**{**vars(request), "parent": other.ref}), store, progress=False)
+    assert parented.version == "r3" and parented.parent == other.ref  # another lineage, another version
+    assert "reusing" not in capsys.readouterr().err
