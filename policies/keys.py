@@ -124,7 +124,10 @@ def policy_keys_help(encoders: tuple[str, ...] = tuple(ENCODER_CLASSES)) -> str:
         for key, value in keys[encoders[0]].items()
         if all(keys[other].get(key) == value for other in encoders)
     }
-    lines = ["--policy-arg KEY=VALUE keys (the defaults shown):"]
+    lines = [
+        "--policy-arg KEY=VALUE keys, with the policy config's own defaults (a flag of the command, such as",
+        "--belief-weight or --lr, sets its field itself):",
+    ]
     title = "every encoder" if len(encoders) > 1 else encoders[0]
     lines += _wrapped(title, shared)
     for encoder in encoders if len(encoders) > 1 else ():
