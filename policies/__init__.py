@@ -20,7 +20,7 @@ _LAZY = {
     f"{encoder.capitalize()}{kind}": f".{encoder}"
     for encoder in ("single", "framestack", "lstm", "transformer")
     for kind in ("Config", "Policy")
-}
+} | {"BeliefConfig": ".common"}
 
 
 def register_policies() -> None:
@@ -37,6 +37,7 @@ def __getattr__(name: str):
 
 __all__ = [
     "POLICY_TYPES",
+    "BeliefConfig",
     "FramestackConfig",
     "FramestackPolicy",
     "LstmConfig",

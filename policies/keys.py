@@ -7,6 +7,7 @@ bases inside this package; ``tests/policies/test_keys.py`` checks the result aga
 """
 
 import ast
+import contextlib
 import functools
 import importlib
 import json
@@ -21,7 +22,9 @@ ENCODER_CLASSES = {
 }
 # Fields that are config fields but not settings: training finds the belief targets from the data, and
 # nothing may be normalized (the config refuses any other mapping).
-NOT_SETTINGS = ("belief_targets", "normalization_mapping")
+NOT_SETTINGS = ("belief_targets", "belief.targets", "normalization_mapping")
+# How a default of None is shown: the config fills it in per encoder (its docstring says how).
+PER_ENCODER = "auto"
 # Modules whose names a default may be computed from (light, and below this package).
 DEFAULT_SOURCES = ("pomdp_datasets.",)
 
@@ -59,6 +62,8 @@ def _default_text(node: ast.expr, module: str) -> str:
         value = _computed(node, module)
     if isinstance(value, str):
         return value
+    if value is None:
+        return PER_ENCODER
     try:
         return json.dumps(value)
     except TypeError:
@@ -66,11 +71,17 @@ def _default_text(node: ast.expr, module: str) -> str:
 
 
 def _computed(node: ast.expr, module: str):
-    """A default such as ``float(FPS)``: evaluated with the names its module imports from the light
-    modules of ``DEFAULT_SOURCES``; its source text when that is not enough."""
+    """A default such as ``float(FPS)`` or ``OBJECT_FACTS[0]``: evaluated with its module's own literal
+    constants and the names it imports from the light modules of ``DEFAULT_SOURCES``; its source text
+    when that is not enough."""
     names: dict = {"float": float, "int": int}
     for statement in _module_tree(module).body:
-        if isinstance(statement, ast.ImportFrom) and (statement.module or "").startswith(DEFAULT_SOURCES):
+        if isinstance(statement, ast.Assign) and len(statement.targets) == 1:
+            target = statement.targets[0]
+            with contextlib.suppress(ValueError, SyntaxError):
+                if isinstance(target, ast.Name):
+                    names[target.id] = ast.literal_eval(statement.value)
+        elif isinstance(statement, ast.ImportFrom) and (statement.module or "").startswith(DEFAULT_SOURCES):
             imported = importlib.import_module(statement.module)
             names.update(
                 {alias.asname or alias.name: getattr(imported, alias.name) for alias in statement.names}
@@ -81,27 +92,33 @@ def _computed(node: ast.expr, module: str):
         return ast.unparse(node)
 
 
-def _class_fields(module: str, node: ast.ClassDef) -> dict[str, str]:
-    """``name -> default text`` of a dataclass's fields, its bases' (inside this package) first."""
+def _class_fields(module: str, node: ast.ClassDef, prefix: str = "") -> dict[str, str]:
+    """``name -> default text`` of a dataclass's fields, its bases' (inside this package) first; a
+    sub-config field (``belief: BeliefConfig = field(default_factory=BeliefConfig)``) gives its own
+    fields as ``belief.NAME``, as ``--policy-arg`` takes them."""
     found: dict[str, str] = {}
     for base in node.bases:
         if isinstance(base, ast.Name) and (resolved := _resolve(module, base.id)) is not None:
-            found.update(_class_fields(*resolved))
+            found.update(_class_fields(*resolved, prefix=prefix))
     for statement in node.body:
         if not (isinstance(statement, ast.AnnAssign) and isinstance(statement.target, ast.Name)):
             continue
         if "ClassVar" in ast.unparse(statement.annotation) or statement.value is None:
             continue
-        if statement.target.id in NOT_SETTINGS:
+        name, value = prefix + statement.target.id, statement.value
+        if name in NOT_SETTINGS:
             continue
-        value = statement.value
         if isinstance(value, ast.Call) and ast.unparse(value.func) == "field":
             factory = next((k.value for k in value.keywords if k.arg == "default_factory"), None)
             default = next((k.value for k in value.keywords if k.arg == "default"), None)
+            sub = _resolve(module, factory.id) if isinstance(factory, ast.Name) else None
+            if sub is not None:  # a sub-config of this package
+                found.update(_class_fields(*sub, prefix=f"{name}."))
+                continue
             text = _default_text(default, module) if default is not None else None
-            found[statement.target.id] = text or f"{ast.unparse(factory)}()"
+            found[name] = text or f"{ast.unparse(factory)}()"
         else:
-            found[statement.target.id] = _default_text(value, module)
+            found[name] = _default_text(value, module)
     return found
 
 
@@ -125,8 +142,8 @@ def policy_keys_help(encoders: tuple[str, ...] = tuple(ENCODER_CLASSES)) -> str:
         if all(keys[other].get(key) == value for other in encoders)
     }
     lines = [
-        "--policy-arg KEY=VALUE keys, with the policy config's own defaults (a flag of the command, such as",
-        "--belief-weight or --lr, sets its field itself):",
+        "--policy-arg KEY=VALUE keys, with the policy config's own defaults (auto: set per encoder; a flag",
+        "of the command, such as --belief-weight or --lr, sets its field itself):",
     ]
     title = "every encoder" if len(encoders) > 1 else encoders[0]
     lines += _wrapped(title, shared)
