@@ -57,18 +57,14 @@ def describe_policy(path: str | Path) -> dict:
     if config is None:
         raise BadInputError(f"{str(path)!r} holds no {CONFIG_FILE}: not a save_pretrained policy folder")
     trained = _read_json(folder / TRAIN_CONFIG_FILE) or {}
-    targets = config.get("belief_targets") or []
     return {
         "path": str(folder),
         "type": config.get("type"),
         "dataset": trained.get("dataset"),
         "training": trained.get("train"),
         "command": trained.get("command"),
-        "belief": {
-            "weight": config.get("belief_weight"),
-            "targets": [target.get("name") for target in targets],
-        },
-        "policy_config": {key: value for key, value in config.items() if key not in LEROBOT_FIELDS},
+        "belief": _belief(config),
+        "policy_config": _own_fields(config),
         "metrics": trained.get("final_metrics"),
         "versions": {
             key: trained[key]
@@ -79,15 +75,35 @@ def describe_policy(path: str | Path) -> dict:
     }
 
 
+def _belief(config: dict) -> dict:
+    """The belief settings (the ``belief`` sub-config; the flat ``belief_*`` fields of older folders),
+    its targets by name."""
+    belief = dict(config.get("belief") or {"weight": config.get("belief_weight"), "targets": None})
+    targets = belief.pop("targets", None) or config.get("belief_targets") or []
+    return {**belief, "targets": [target.get("name") for target in targets]}
+
+
+def _own_fields(config: dict) -> dict:
+    """The config's own fields, the belief's targets left to ``belief`` (they are long)."""
+    fields = {key: value for key, value in config.items() if key not in LEROBOT_FIELDS}
+    if isinstance(fields.get("belief"), dict):
+        fields["belief"] = {key: value for key, value in fields["belief"].items() if key != "targets"}
+    return fields
+
+
 def summary_lines(described: dict) -> list[tuple[str, str]]:
     """``(label, value)`` rows of :func:`describe_policy`'s result, for a terminal."""
     rows = [("path", described["path"]), ("type", str(described["type"]))]
     rows += _dataset_rows(described["dataset"]) + _training_rows(described["training"])
-    weight, targets = described["belief"]["weight"], described["belief"]["targets"]
-    if targets:
-        rows.append(("belief", f"weight {weight}, {len(targets)} targets: {', '.join(targets)}"))
+    belief = described["belief"]
+    settings = "".join(
+        f", {key} {json.dumps(value)}" for key, value in belief.items() if key not in ("weight", "targets")
+    )
+    if belief["targets"]:
+        targets = f"{len(belief['targets'])} targets: {', '.join(belief['targets'])}"
+        rows.append(("belief", f"weight {belief['weight']}{settings}; {targets}"))
     else:
-        rows.append(("belief", f"weight {weight}, no targets (plain behaviour cloning)"))
+        rows.append(("belief", f"weight {belief['weight']}{settings}; no targets (plain behaviour cloning)"))
     if described["metrics"]:
         rows.append(("metrics", metrics_line(described["metrics"])))
     return [*rows, ("card", described["card"] or "-")]

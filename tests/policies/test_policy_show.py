@@ -42,8 +42,9 @@ def test_show_names_the_dataset_version_its_hashes_training_and_belief(capsys, t
     )
     assert shown["training"]["epochs"] == 1 and shown["training"]["policy"] == "lstm"
     config = json.loads((final / "config.json").read_text())
-    assert shown["belief"]["weight"] == config["belief_weight"] > 0
-    assert shown["belief"]["targets"] == [t["name"] for t in config["belief_targets"]] != []
+    assert shown["belief"]["weight"] == config["belief"]["weight"] > 0
+    assert shown["belief"]["targets"] == [t["name"] for t in config["belief"]["targets"]] != []
+    assert "targets" not in shown["policy_config"]["belief"]
     assert shown["metrics"]["epoch"] == 1 and shown["card"] == str(final / "README.md")
     assert shown["policy_config"]["lstm_hidden_dim"] == config["lstm_hidden_dim"]
     code, text, _ = show(capsys, str(final))
