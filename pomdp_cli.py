@@ -16,7 +16,7 @@ COMMANDS = {
     "collect": ("collect.cli", "collect expert demonstrations (same as `collect`)"),
     "datasets": (
         "pomdp_datasets.cli",
-        "list, show, view, verify, diff, merge, push, pull and export dataset versions",
+        "list, show, view, verify, diff, merge, push, pull, export and delete dataset versions",
     ),
     "train": ("methods.train_cli", "behaviour-clone a policy on a dataset version"),
     "eval": ("eval.cli", "evaluate a policy (or the dp/random agents) on seeded episodes"),
@@ -32,15 +32,21 @@ COMMANDS = {
     ),
     "a2d": ("methods.a2d.cli", "A2D rounds: collect, train, evaluate, learn the expert's reward"),
     "layouts": ("collect.layouts_cli", "count each task's layouts (distinct initial states) by enumeration"),
+    "tasks": ("collect.tasks_cli", "list the tasks (--env), their MiniGrid ids, starts and step limits"),
+    "policy": ("policies.cli", "what a trained policy folder is: type, dataset, training, metrics"),
 }
 
 # command -> "module:function"s adding more of its subcommands, from layers above the command's own module
-# (``datasets export`` replays episodes in their env, which ``pomdp_datasets`` cannot import).
-SUBCOMMANDS: dict[str, tuple[str, ...]] = {"datasets": ("collect.export_cli:add_export_parser",)}
+# (``datasets export`` replays episodes in their env, which ``pomdp_datasets`` cannot import) or from
+# modules of their own (``datasets delete``).
+SUBCOMMANDS: dict[str, tuple[str, ...]] = {
+    "datasets": ("collect.export_cli:add_export_parser", "pomdp_datasets.delete_cli:add_delete_parser")
+}
 
 
 def build_parser(command: str | None = None) -> OneLineParser:
-    """The parser; only ``command``'s module is imported (all of them when None)."""
+    """The parser; only ``command``'s module is imported (all of them when None, none when it names no
+    command)."""
     parser = OneLineParser(
         prog="pomdp", description="Imitation learning under partial observability (MiniGrid)."
     )
@@ -62,7 +68,8 @@ def build_parser(command: str | None = None) -> OneLineParser:
 def _main(argv: Sequence[str] | None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     command = next((arg for arg in argv if not arg.startswith("-")), None)
-    args = build_parser(command if command in COMMANDS else None).parse_args(argv)
+    # No known command (``pomdp --help``, a typo): the table's help texts are all the parser needs.
+    args = build_parser(command if command in COMMANDS else "").parse_args(argv)
     args.argv = argv
     return args.func(args)
 

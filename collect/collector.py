@@ -7,6 +7,7 @@ worker processes (:mod:`.episodes`), what makes a run resumable (:mod:`.resume`)
 
 import contextlib
 import shutil
+import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
@@ -15,6 +16,7 @@ from collect.episodes import MAX_CHUNK, MIN_CHUNK, chunk_bounds, episode_chunks,
 from collect.provenance import manifest_maker
 from collect.request import CollectRequest, episode_seeds, validate
 from collect.resume import report_resume, resume_key, staging
+from collect.reuse import same_request
 from pomdp_datasets import schema
 from pomdp_datasets.cliutil import Terminated
 from pomdp_datasets.errors import InterruptedByUser, KeptForResume, PomdpError, write_failure
@@ -101,7 +103,8 @@ def collect(
     (it says so on stderr and in the manifest's ``extra["resumed_at_episode"]``), with the same bytes.
 
     Returns:
-        The manifest of the new version.
+        The manifest of the new version, or of the dataset's latest version when that already holds
+        exactly these bytes (the same request run again): versions stay immutable and none is a copy.
 
     Raises:
         BadInputError: For a bad request or a store that cannot be written; nothing is stored then.
@@ -119,7 +122,11 @@ def collect(
     with staging(request, store) as (staged, journal), _stop_hint(request, store, journal, len(seeds)):
         info, successes, resumed = _write(request, staged, journal, features, seeds, progress)
         make_manifest = manifest_maker(request, seeds, info, successes, resumed, command)
-        return store.publish(staged, make_manifest)
+        before = store.versions(request.dataset_name)
+        manifest = store.publish(staged, make_manifest, reuse=same_request)
+        if manifest.version in before:  # the same request made the same bytes: nothing new published
+            print(f"collect: {manifest.ref} already holds exactly this content; reusing it", file=sys.stderr)
+        return manifest
 
 
 def _write(

@@ -6,7 +6,6 @@ from collections.abc import Sequence
 
 from pomdp_datasets.cliconfig import add_config_arguments, config_from_args
 from pomdp_datasets.cliutil import OneLineParser, add_store_argument, run
-from pomdp_datasets.store import LocalStore
 
 FILES = {"json": (str, "FILE"), "gif": (str, "FILE"), "held_out_from": (str, "REF", "+")}
 
@@ -33,6 +32,7 @@ def run_eval(args) -> int:
     from eval.render import render_gif
     from eval.rollout import eval_seeds
     from eval.run import run_evaluation
+    from pomdp_datasets.store import LocalStore
 
     config = config_from_args(EvalConfig, args)  # bad input fails here, before a policy is loaded
     result = run_evaluation(config, LocalStore(args.store), progress=not args.quiet)

@@ -13,7 +13,7 @@ from lerobot.configs import PreTrainedConfig
 from lerobot.policies.factory import get_policy_class
 from safetensors import SafetensorError, safe_open
 
-import policies  # noqa: F401  (registers the pomdp policy configs with LeRobot)
+from policies import register_policies
 from policies.common.belief import BeliefTarget
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.refs import HUB_PREFIX
@@ -40,6 +40,7 @@ def load_policy(path: str | Path, device: str | None = None):
         raise BadInputError(f"no policy folder {text!r}")
     if not (folder / CONFIG_FILE).is_file():
         raise BadInputError(f"{text!r} holds no {CONFIG_FILE}: not a save_pretrained policy folder")
+    register_policies()
     config = read_policy_config(folder)
     if (folder / RUN_FILE).is_file():  # read by eval (the training layouts), the plots and the studies
         read_run_description(folder / RUN_FILE)

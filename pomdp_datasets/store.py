@@ -45,6 +45,7 @@ from pomdp_datasets.refs import (
     parse_ref,
     version_number,
 )
+from pomdp_datasets.tombstones import retired_numbers
 from pomdp_datasets.verify import verify_folder
 
 STORE_ENV = "POMDP_STORE"
@@ -281,7 +282,11 @@ class LocalStore:
                 fcntl.flock(handle, fcntl.LOCK_UN)
 
     def publish(
-        self, staged: Path, make_manifest: Callable[[str], Manifest], version: str | None = None
+        self,
+        staged: Path,
+        make_manifest: Callable[[str], Manifest],
+        version: str | None = None,
+        reuse: Callable[[Manifest, Manifest], bool] | None = None,
     ) -> Manifest:
         """Turn a staged folder into the next (or the given) version of a dataset, atomically.
 
@@ -291,6 +296,10 @@ class LocalStore:
                 ``files`` and ``content_hash`` are filled in here from the staged bytes; its
                 ``data_hash`` is the writer's (or a pulled version's, checked when it was downloaded).
             version: Publish exactly this version (e.g. one pulled from the Hub); None = next free.
+            reuse: ``reuse(latest, new)`` says whether the dataset's latest version, when it holds
+                exactly the staged bytes (same content hash), was made by what made them (the same
+                request); then nothing is published and its manifest is returned, so a rerun adds no
+                identical version. None: always publish.
 
         Returns:
             The published manifest.
@@ -304,8 +313,13 @@ class LocalStore:
         name = check_pulled_name(check_name(probe.name), _pulled_from(probe))
         with self.lock(name):
             existing = self.versions(name)
-            if version is None:
-                version = format_version(version_number(existing[-1]) + 1 if existing else 1)
+            if reuse is not None and version is None and existing:
+                latest = read_manifest(self.root / name / existing[-1])
+                if latest.content_hash == content_hash(files) and reuse(latest, probe):
+                    return latest
+            if version is None:  # past every published and every deleted number: none is given twice
+                taken = [version_number(v) for v in existing] + retired_numbers(self.root / name)
+                version = format_version(max(taken, default=0) + 1)
             elif version in existing:
                 raise PomdpError(f"{name}@{version} is already published; versions are immutable")
             manifest = make_manifest(version)

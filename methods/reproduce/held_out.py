@@ -50,9 +50,9 @@ class HeldOutStudy:
     test_episodes: int = 500
     """Test-layout episodes each deployed policy is evaluated on."""
     out: str | None = None
-    """Results folder (table.md, summary.json, runs/); None: outputs/reproduce/held-out-TASK-POLICY."""
+    """Results folder (table.md, summary.json, runs/; default: outputs/reproduce/held-out-TASK-POLICY)."""
     runs_root: str | None = None
-    """Where the A2D runs and their stores go; None: OUT/work."""
+    """Where the A2D runs and their stores go (default: OUT/work)."""
     a2d_args: dict = field(default_factory=dict)
     """A2D settings that differ from pomdp a2d's defaults, e.g. rounds=1 (for a small check; the table
     is the defaults')."""

@@ -66,21 +66,20 @@ class EncoderStudy:
     Attributes:
         task: ``doorkey-8x8`` or ``memory-s11``.
         seeds: Training seeds ``0 .. seeds-1`` for every encoder.
-        episodes: DP episodes in the dataset; None = the task's default.
-        epochs: Epochs per run (the same for every encoder); None = the task's default.
-        eval_every: Evaluate every this many epochs (and after the last); None = the task's default.
+        episodes: DP episodes in the dataset (default: the task's).
+        epochs: Epochs per run, the same for every encoder (default: the task's).
+        eval_every: Evaluate every this many epochs and after the last (default: the task's).
         eval_episodes: Held-out episodes per evaluation.
         collect_seed: Root seed of the dataset's episodes.
-        out: Results folder; None = ``outputs/reproduce/encoders-<task>`` (never the committed
+        out: Results folder (default: ``outputs/reproduce/encoders-TASK``; never the committed
             ``results/`` unless named: a small run must not overwrite the study's files).
-        runs_root: Where the run folders (checkpoints included) go; None =
-            ``outputs/reproduce/runs/<out name>``.
+        runs_root: Where the run folders (checkpoints included) go (default:
+            ``outputs/reproduce/runs/OUT-NAME``).
         encoders: The encoders to train, in order.
         policy_args: Policy config overrides for every encoder, e.g. feature_dim=16.
         workers: Env processes for the evaluations.
-        lr: AdamW learning rate of every encoder; None = the policies' preset (1e-3).
-        episode_batch: Whole episodes per batch for ``lstm`` and ``transformer``: the study's 32; None =
-            the trainer's default (8).
+        lr: AdamW learning rate of every encoder (default: the policies' optimizer_lr, 0.001).
+        episode_batch: Whole episodes per batch for ``lstm`` and ``transformer``: the study's 32.
         jobs: Training runs at once, each in its own process with one torch thread (1 = in this process).
         belief_weight: Weight of the belief loss of every run; 0 (the default here) = the study's plain
             behaviour cloning.

@@ -12,6 +12,7 @@ from lerobot.configs import FeatureType, PreTrainedConfig
 from lerobot.policies.factory import make_policy_config
 from lerobot.utils.feature_utils import dataset_to_policy_features
 
+from policies import register_policies
 from policies.common.batch import VIEW_SHAPE
 from policies.common.belief import find_belief_targets
 from policies.common.config import PomdpConfig
@@ -140,6 +141,7 @@ def build_policy_config(config: TrainConfig, data: TrainingData) -> PomdpConfig:
     outputs = {key: ft for key, ft in features.items() if ft.type is FeatureType.ACTION}
     inputs = {key: ft for key, ft in features.items() if key not in outputs}
     overrides = _run_overrides(config)
+    register_policies()
     try:
         config_class = PreTrainedConfig.get_choice_class(config.policy_type)
         # A policy that reads timestamps must read them at the dataset's rate.
