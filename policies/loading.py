@@ -14,7 +14,7 @@ from lerobot.policies.factory import get_policy_class
 from safetensors import SafetensorError, safe_open
 
 from policies import register_policies
-from policies.common.belief import BeliefTarget
+from policies.common.configuration_belief import BeliefTarget
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.refs import HUB_PREFIX
 
@@ -72,7 +72,8 @@ def read_policy_config(folder: Path) -> PreTrainedConfig:
     known = sorted(t for t in PreTrainedConfig.get_known_choices() if t.startswith("pomdp_"))
     if not isinstance(kind, str) or kind not in PreTrainedConfig.get_known_choices():
         raise BadInputError(f"unknown policy type {kind!r} in {path}; valid choices: {', '.join(known)}")
-    targets = raw.get("belief_targets")
+    belief = raw.get("belief")
+    targets = belief.get("targets") if isinstance(belief, dict) else None
     if targets is not None:
         _check_belief_targets(targets, path)
     try:
@@ -83,7 +84,7 @@ def read_policy_config(folder: Path) -> PreTrainedConfig:
 
 def _check_belief_targets(targets: object, path: Path) -> None:
     if not isinstance(targets, list) or not all(isinstance(t, dict) for t in targets):
-        raise BadInputError(f"belief_targets in {path} must be a list of {{index, name, classes}} objects")
+        raise BadInputError(f"belief.targets in {path} must be a list of {{index, name, classes}} objects")
     for target in targets:
         try:
             BeliefTarget(**target)

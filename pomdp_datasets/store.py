@@ -317,32 +317,50 @@ class LocalStore:
                 latest = read_manifest(self.root / name / existing[-1])
                 if latest.content_hash == content_hash(files) and reuse(latest, probe):
                     return latest
-            if version is None:  # past every published and every deleted number: none is given twice
-                taken = [version_number(v) for v in existing] + retired_numbers(self.root / name)
-                version = format_version(max(taken, default=0) + 1)
-            elif version in existing:
-                raise PomdpError(f"{name}@{version} is already published; versions are immutable")
-            manifest = make_manifest(version)
-            manifest.files = files
-            manifest.content_hash = content_hash(files)
-            manifest.pin()
-            manifest.write(staged)
-            fsync_tree(staged)
-            # The bytes just hashed: decoding them again would cost a collection ~5% of its time.
-            problems = verify_folder(staged, manifest, check_data=False)
-            if problems:
-                raise IntegrityError(f"staged {name}@{version} does not verify: {'; '.join(problems)}")
-            target = self.root / name / version
-            if os.path.lexists(target):  # not a version (no manifest), or it would have been counted
-                raise PomdpError(
-                    f"{target} is in the way of {name}@{version}: it is not a published version (no "
-                    f"{MANIFEST_FILE}); move it out of the store"
-                )
-            target.parent.mkdir(parents=True, exist_ok=True)
-            os.rename(staged, target)
-            fsync_dir(target.parent)
-            _make_read_only(target)
+            version = self._free_version(name, existing, version)
+            manifest = _sealed(staged, make_manifest(version), files)
+            self._move_in(staged, name, version)
         return manifest
+
+    def _free_version(self, name: str, existing: list[str], version: str | None) -> str:
+        """``version`` if it is free, else (None) the number past every published and deleted one."""
+        if version is None:  # none is ever given twice
+            taken = [version_number(v) for v in existing] + retired_numbers(self.root / name)
+            return format_version(max(taken, default=0) + 1)
+        if version in existing:
+            raise PomdpError(f"{name}@{version} is already published; versions are immutable")
+        return version
+
+    def _move_in(self, staged: Path, name: str, version: str) -> None:
+        """Rename the sealed staged folder to ``NAME/VERSION`` (atomic), durable and read-only."""
+        target = self.root / name / version
+        if os.path.lexists(target):  # not a version (no manifest), or it would have been counted
+            raise PomdpError(
+                f"{target} is in the way of {name}@{version}: it is not a published version (no "
+                f"{MANIFEST_FILE}); move it out of the store"
+            )
+        target.parent.mkdir(parents=True, exist_ok=True)
+        os.rename(staged, target)
+        fsync_dir(target.parent)
+        _make_read_only(target)
+
+
+def _sealed(staged: Path, manifest: Manifest, files: dict[str, dict]) -> Manifest:
+    """``manifest`` with the staged files' hashes, pinned, written and fsynced beside them, verified.
+
+    Raises:
+        IntegrityError: If the staged bytes do not verify.
+    """
+    manifest.files = files
+    manifest.content_hash = content_hash(files)
+    manifest.pin()
+    manifest.write(staged)
+    fsync_tree(staged)
+    # The bytes just hashed: decoding them again would cost a collection ~5% of its time.
+    problems = verify_folder(staged, manifest, check_data=False)
+    if problems:
+        raise IntegrityError(f"staged {manifest.ref} does not verify: {'; '.join(problems)}")
+    return manifest
 
 
 def _pulled_from(manifest: Manifest) -> str | None:

@@ -57,15 +57,20 @@ DAMAGE = {
     "no-type": (edit_config(lambda c: c.pop("type")), ["policy type None", "pomdp_lstm"]),
     "config-not-json": (write("config.json", b'{"type": '), ["config.json", "cannot read"]),
     "belief-classes-unsorted": (
-        edit_config(lambda c: c["belief_targets"][0].update(classes=[6, 5])),
+        edit_config(lambda c: c["belief"]["targets"][0].update(classes=[6, 5])),
         ["belief target", "[6, 5]"],
     ),
-    "belief-target-dropped": (edit_config(lambda c: c["belief_targets"].pop()), ["do not fit", "belief"]),
+    # The heads sized by the targets no longer fit (with the sequence models' head_reads_belief, the
+    # action head is the first).
+    "belief-target-dropped": (edit_config(lambda c: c["belief"]["targets"].pop()), ["do not fit", "head"]),
     "belief-target-unknown-field": (
-        edit_config(lambda c: c["belief_targets"][0].update(weight=1)),
+        edit_config(lambda c: c["belief"]["targets"][0].update(weight=1)),
         ["belief target", "'weight'"],
     ),
-    "belief-targets-not-a-list": (edit_config(lambda c: c.update(belief_targets="cue")), ["belief_targets"]),
+    "belief-targets-not-a-list": (
+        edit_config(lambda c: c["belief"].update(targets="cue")),
+        ["belief.targets"],
+    ),
     "weights-truncated": (truncate("model.safetensors", 500), ["model.safetensors", "damaged"]),
     "weights-random": (write("model.safetensors", bytes(range(256)) * 64), ["model.safetensors", "damaged"]),
     "weights-missing": (lambda folder: (folder / "model.safetensors").unlink(), ["model.safetensors"]),

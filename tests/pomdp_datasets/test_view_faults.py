@@ -1,5 +1,5 @@
 """`pomdp datasets view` of a version whose files were truncated: one line naming the file, exit 1, no
-picture written."""
+picture written (view verifies the version before it decodes anything)."""
 
 import os
 
@@ -28,5 +28,7 @@ def test_view_of_a_truncated_file_is_one_line(case, store, tmp_path, monkeypatch
     assert pomdp_main(["datasets", "view", ref]) == 1
     captured = capsys.readouterr()
     [line] = captured.err.strip().splitlines()
-    assert "damaged" in line and str(path) in line and "Traceback" not in captured.err, line
+    assert "does not match its manifest" in line and relative in line and "Traceback" not in captured.err, (
+        line
+    )
     assert not list(tmp_path.glob("*.gif")), "no picture was written"
