@@ -20,7 +20,7 @@ _LAZY = {
     f"{encoder.capitalize()}{kind}": f".{encoder}"
     for encoder in ("single", "framestack", "lstm", "transformer")
     for kind in ("Config", "Policy")
-} | {"BeliefConfig": ".common"}
+} | {"BeliefConfig": ".common.configuration_belief"}
 
 
 def register_policies() -> None:

@@ -14,7 +14,7 @@ from lerobot.policies.factory import get_policy_class
 from safetensors import SafetensorError, safe_open
 
 from policies import register_policies
-from policies.common.configuration_belief import BeliefTarget
+from policies.common.configuration_belief import BeliefTarget, targets_fingerprint
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.refs import HUB_PREFIX
 
@@ -43,7 +43,7 @@ def load_policy(path: str | Path, device: str | None = None):
     register_policies()
     config = read_policy_config(folder)
     if (folder / RUN_FILE).is_file():  # read by eval (the training layouts), the plots and the studies
-        read_run_description(folder / RUN_FILE)
+        _check_trained_targets(config, read_run_description(folder / RUN_FILE), folder)
     if device is not None:
         config.device = device
     _check_weights(folder / WEIGHTS_FILE)
@@ -80,6 +80,22 @@ def read_policy_config(folder: Path) -> PreTrainedConfig:
         return PreTrainedConfig.from_pretrained(folder)
     except (DecodingError, OSError, ValueError, KeyError, TypeError) as err:
         raise BadInputError(f"{path} is not a valid {kind} config: {_first_line(err)}") from err
+
+
+def _check_trained_targets(config: PreTrainedConfig, run: dict, folder: Path) -> None:
+    """The belief targets in ``config.json`` are the ones the policy was trained with, where
+    ``train_config.json`` recorded them (runs from before it did are not checked).
+
+    Raises:
+        BadInputError: Targets edited after training, even ones that still fit the weights' shapes.
+    """
+    trained = run.get("belief_targets_sha256")
+    belief = getattr(config, "belief", None)
+    if trained is not None and targets_fingerprint(getattr(belief, "targets", None)) != trained:
+        raise BadInputError(
+            f"the belief targets in {folder / CONFIG_FILE} are not the ones the policy was trained with "
+            f"({RUN_FILE} records another set): the folder was edited; use the folder pomdp train wrote"
+        )
 
 
 def _check_belief_targets(targets: object, path: Path) -> None:

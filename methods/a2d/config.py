@@ -12,14 +12,11 @@ from collect.experts.learnable_env import DEFAULT_MEMORY_CAP
 from collect.experts.look_planner import UNSEEN_HANDOVERS
 from policies.common.configuration_belief import OBJECT_FACTS
 from policies.train.config import ENCODERS, TrainConfig, nest_overrides
-from policies.transformer.configuration_transformer import TransformerConfig
 from pomdp_datasets.errors import BadInputError, check_number, check_whole
 from pomdp_datasets.layouts import DEFAULT_TEST_SHARE, SPLITS, check_split, in_split
 from pomdp_datasets.limits import check_episodes, check_workers
 from pomdp_datasets.paths import check_output_folder
 from pomdp_datasets.refs import check_name, check_reserved_name
-
-TRANSFORMER_MAX_LEN = TransformerConfig.max_len
 
 
 @dataclass(frozen=True)
@@ -208,8 +205,10 @@ class A2DConfig:
         attends to up to the task's ``max_steps`` unless ``policy_overrides`` sets its ``max_len``."""
         overrides = dict(self.policy_overrides)
         if self.policy == "transformer" and "max_len" not in overrides:
+            from policies.transformer.configuration_transformer import TransformerConfig  # torch: when used
+
             max_steps = int(make_env(self.env, self.start).unwrapped.max_steps)
-            overrides["max_len"] = max(max_steps, TRANSFORMER_MAX_LEN)
+            overrides["max_len"] = max(max_steps, TransformerConfig.max_len)
         return TrainConfig(
             policy=self.policy,
             dataset=dataset,

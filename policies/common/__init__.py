@@ -1,26 +1,34 @@
-"""Blocks, batch contract, base config/policy and processors shared by the four encoders."""
+"""Blocks, batch contract, base config/policy and processors shared by the four encoders.
 
-from .batch import StepBatch, gather_steps, parse_batch, parse_step
-from .blocks import GridCNN, MLPHead, StepEncoder, TileEmbedding
-from .config import PomdpConfig
-from .configuration_belief import BeliefConfig
-from .history import FrameBuffer
-from .policy import PomdpPolicy
-from .processor import AddGridBatchDimStep, make_pomdp_pre_post_processors
+This package imports nothing heavy itself: each name below loads its module (with torch and lerobot) on
+first use, so what needs only a light part (``configuration_belief`` for the commands' help) stays fast.
+"""
 
-__all__ = [
-    "AddGridBatchDimStep",
-    "BeliefConfig",
-    "FrameBuffer",
-    "GridCNN",
-    "MLPHead",
-    "PomdpConfig",
-    "PomdpPolicy",
-    "StepBatch",
-    "StepEncoder",
-    "TileEmbedding",
-    "gather_steps",
-    "make_pomdp_pre_post_processors",
-    "parse_batch",
-    "parse_step",
-]
+import importlib
+
+# Public name -> the module that defines it (imported on first access).
+_LAZY = {
+    "AddGridBatchDimStep": ".processor",
+    "BeliefConfig": ".configuration_belief",
+    "FrameBuffer": ".history",
+    "GridCNN": ".blocks",
+    "MLPHead": ".blocks",
+    "PomdpConfig": ".config",
+    "PomdpPolicy": ".policy",
+    "StepBatch": ".batch",
+    "StepEncoder": ".blocks",
+    "TileEmbedding": ".blocks",
+    "gather_steps": ".batch",
+    "make_pomdp_pre_post_processors": ".processor",
+    "parse_batch": ".batch",
+    "parse_step": ".batch",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+__all__ = sorted(_LAZY)

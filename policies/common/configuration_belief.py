@@ -3,8 +3,10 @@
 Plain dataclasses, no torch: the commands' flags are generated from them before anything heavy loads.
 """
 
+import hashlib
+import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 OBJECT_FACTS = ("types", "relations")  # what the targets say of the objects (BeliefConfig.objects)
 MAX_VALUE = 256  # full-state entries are uint8
@@ -34,6 +36,16 @@ class BeliefTarget:
                 f"belief target {self.name!r} needs two or more distinct sorted classes in 0..255, "
                 f"got {values}"
             )
+
+
+def targets_fingerprint(targets: list[BeliefTarget] | None) -> str | None:
+    """A sha256 of the belief targets (their index, name and classes, in order); None without targets.
+    ``train_config.json`` keeps the trained policy's, so an edit of ``config.json``'s targets that still
+    fits the weights' shapes is found (``policies.loading``)."""
+    if not targets:
+        return None
+    entries = [asdict(t) if isinstance(t, BeliefTarget) else dict(t) for t in targets]
+    return hashlib.sha256(json.dumps(entries, sort_keys=True).encode()).hexdigest()
 
 
 def check_object_facts(objects: str) -> None:

@@ -23,6 +23,7 @@ from lerobot.policies.factory import get_policy_class
 from torch.nn.utils import clip_grad_norm_
 from tqdm import tqdm
 
+from policies.common.configuration_belief import targets_fingerprint
 from policies.common.policy import PomdpPolicy
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.manifest import package_version
@@ -257,6 +258,7 @@ def _set_up(
     optimizer = preset.build(policy.get_optim_params())
     sampler = make_sampler(policy_config, data, batch_size, config.seed)
     run = describe_run(config, data, describe_sampler(sampler), command, processes)
+    run["belief_targets_sha256"] = targets_fingerprint(policy_config.belief.targets)
     main = accelerator is None or accelerator.is_main_process
     return _Setup(
         config, data, out, policy, optimizer, preset.grad_clip_norm, sampler, run, accelerator, main

@@ -10,24 +10,12 @@ from methods.a2d.loop import run_a2d
 from pomdp_cli import main as pomdp_main
 from pomdp_datasets.errors import BadInputError, InterruptedByUser
 from pomdp_datasets.store import LocalStore
-
-TINY = dict(
-    env="memory-s7",
-    start="aisle",
-    rounds=2,
-    episodes=6,
-    epochs=1,
-    policy="lstm",
-    policy_overrides={"lstm_hidden_dim": 16, "feature_dim": 16, "head_hidden_dim": 16},
-    eval_starts=("aisle",),
-    eval_episodes=2,
-    update_episodes=2,
-    target=1.1,
-)
+from tests.methods.test_a2d import tiny_a2d
 
 
 def tiny(out) -> A2DConfig:
-    return A2DConfig(**TINY, out=str(out))
+    """test_a2d's tiny run on Memory S7 (shorter failing episodes), with the final pass."""
+    return tiny_a2d(out.parent, env="memory-s7", out=str(out), final_pass=True)
 
 
 def stop_at_training(monkeypatch, call: int) -> None:

@@ -60,9 +60,15 @@ DAMAGE = {
         edit_config(lambda c: c["belief"]["targets"][0].update(classes=[6, 5])),
         ["belief target", "[6, 5]"],
     ),
-    # The heads sized by the targets no longer fit (with the sequence models' head_reads_belief, the
-    # action head is the first).
-    "belief-target-dropped": (edit_config(lambda c: c["belief"]["targets"].pop()), ["do not fit", "head"]),
+    # train_config.json's record of the targets is checked before the weights (which no longer fit).
+    "belief-target-dropped": (
+        edit_config(lambda c: c["belief"]["targets"].pop()),
+        ["not the ones the policy was trained with"],
+    ),
+    "belief-target-moved-still-fits": (  # the shapes still fit: only the training record tells
+        edit_config(lambda c: c["belief"]["targets"][0].update(index=c["belief"]["targets"][0]["index"] + 3)),
+        ["not the ones the policy was trained with", "train_config.json"],
+    ),
     "belief-target-unknown-field": (
         edit_config(lambda c: c["belief"]["targets"][0].update(weight=1)),
         ["belief target", "'weight'"],
