@@ -13,6 +13,8 @@ so that what only needs a light part of it (``TrainConfig`` for ``pomdp train --
 
 import importlib
 
+from pomdp_datasets.lazy import lazy_attributes
+
 POLICY_TYPES = ("pomdp_single", "pomdp_framestack", "pomdp_lstm", "pomdp_transformer")
 
 # Public name -> the sub-package that defines it (imported on first access).
@@ -29,10 +31,7 @@ def register_policies() -> None:
         importlib.import_module(f"{__name__}.{policy_type.removeprefix('pomdp_')}")
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name], __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_attributes(__name__, _LAZY)
 
 
 __all__ = [

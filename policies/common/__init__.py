@@ -4,7 +4,7 @@ This package imports nothing heavy itself: each name below loads its module (wit
 first use, so what needs only a light part (``configuration_belief`` for the commands' help) stays fast.
 """
 
-import importlib
+from pomdp_datasets.lazy import lazy_attributes
 
 # Public name -> the module that defines it (imported on first access).
 _LAZY = {
@@ -25,10 +25,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name], __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_attributes(__name__, _LAZY)
 
 
 __all__ = sorted(_LAZY)

@@ -7,7 +7,7 @@ are gathered by index arithmetic (windows for ``single``/``framestack``, whole p
 The config loads without torch (``pomdp train --help`` reads it); the training loop on first use.
 """
 
-import importlib
+from pomdp_datasets.lazy import lazy_attributes
 
 from .config import ENCODERS, TrainConfig
 
@@ -19,10 +19,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name], __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_attributes(__name__, _LAZY)
 
 
 __all__ = ["ENCODERS", "Progress", "TrainConfig", "TrainResult", "latest_checkpoint", "train"]
