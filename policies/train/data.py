@@ -123,7 +123,13 @@ def check_policy_options(config: TrainConfig) -> None:
     try:
         make_policy_config(config.policy_type, **{"device": config.device, **_run_overrides(config)})
     except (TypeError, ValueError) as err:
-        raise BadInputError(f"bad policy option for {config.policy_type}: {err}") from err
+        raise _bad_option(config, err) from err
+
+
+def _bad_option(config: TrainConfig, err: Exception) -> BadInputError:
+    """One line for a policy field its config refuses; an unknown one points to the list of keys."""
+    hint = "; pomdp train --help lists the --policy-arg keys" if isinstance(err, TypeError) else ""
+    return BadInputError(f"bad policy option for {config.policy_type}: {err}{hint}")
 
 
 def build_policy_config(config: TrainConfig, data: TrainingData) -> PomdpConfig:
@@ -156,7 +162,7 @@ def build_policy_config(config: TrainConfig, data: TrainingData) -> PomdpConfig:
         )
         policy_config.validate_features()
     except TypeError as err:
-        raise BadInputError(f"bad policy option for {config.policy_type}: {err}") from err
+        raise _bad_option(config, err) from err
     except ValueError as err:
         raise BadInputError(f"{config.policy_type} cannot train on {data.manifest.ref}: {err}") from err
     if policy_config.belief_active and policy_config.belief.targets is None:

@@ -144,7 +144,8 @@ def test_a_policy_arg_reaches_the_belief_sub_config(capsys, tmp_path, ref):
         (
             ("--policy-arg", "belief.nothing=1"),
             "bad policy option for pomdp_lstm: "
-            + "BeliefConfig.__init__() got an unexpected keyword argument 'nothing'",
+            + "BeliefConfig.__init__() got an unexpected keyword argument 'nothing'; pomdp train --help "
+            + "lists the --policy-arg keys",
         ),
         (
             ("--policy-arg", "belief.objects=cells"),
