@@ -1,7 +1,7 @@
-"""``pomdp layouts``: how many layouts each task and start has, counted by enumeration."""
+"""``pomdp layouts``: how many layouts each task and start has, counted by enumeration or estimated."""
 
 from collect.envs import TASKS, check_start, get_task
-from collect.envs.layouts import enumerate_layouts
+from collect.envs.layouts import count_layouts
 
 
 def add_parser(subparsers, help_text: str) -> None:
@@ -17,8 +17,11 @@ def run_layouts(args) -> int:
         get_task(name)
         if args.start is not None:
             check_start(name, args.start)
-    print("| task | " + " | ".join(("start", "layouts")) + " |\n|---|---|---|")
+    print("| task | start | layouts | counted |\n|---|---|---|---|")
     for name in names:
         for start in [args.start] if args.start else get_task(name).starts:
-            print(f"| {name} | {start} | {len(enumerate_layouts(name, start)):,} |")
+            counted = count_layouts(get_task(name).name, start)
+            how = "enumerated" if counted.exact else f"estimated from {counted.resets:,} resets"
+            count = f"{counted.estimate:,}" if counted.estimate is not None else f"> {len(counted.layouts):,}"
+            print(f"| {get_task(name).name} | {start} | {count} | {how} |")
     return 0

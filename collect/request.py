@@ -3,7 +3,7 @@
 import functools
 from dataclasses import dataclass, field
 
-from collect.envs import check_start, get_task
+from collect.envs import canonical_task, check_start, get_task, is_task
 from collect.envs.layouts import SeedDraw, check_eligible, draw_seeds, reset_layouts
 from collect.experts import make_expert
 from pomdp_datasets.errors import BadInputError
@@ -18,7 +18,8 @@ class CollectRequest:
     """What to collect.
 
     Attributes:
-        env: Task name, e.g. ``memory-s11`` (``pomdp tasks`` lists them).
+        env: Task, by our name or MiniGrid's id, e.g. ``memory-s11`` or ``MiniGrid-MemoryS11-v0``
+            (``pomdp tasks`` lists them); kept as our name.
         start: Named start, e.g. ``left_room``.
         expert: Expert name, e.g. ``dp``.
         episodes: Number of episodes (> 0).
@@ -57,6 +58,10 @@ class CollectRequest:
     test_share: float = DEFAULT_TEST_SHARE
 
     CHOICES = {"layouts": SPLITS}
+
+    def __post_init__(self) -> None:
+        if is_task(self.env):  # MiniGrid's id names the same task, and the same data, as our name
+            object.__setattr__(self, "env", canonical_task(self.env))
 
     @property
     def base_name(self) -> str:

@@ -18,7 +18,7 @@ class EvalConfig:
     policy: str
     """A save_pretrained policy folder, or dp (the expert) or random."""
     env: str
-    """Task, e.g. memory-s11 or doorkey-8x8 (pomdp tasks lists them)."""
+    """Task, by our name or MiniGrid's id: memory-s11, MiniGrid-Unlock-v0 (pomdp tasks lists them)."""
     start: str = "default"
     """Named start: default, left_room, aisle, midpoint (pomdp tasks lists each task's)."""
     episodes: int = 100
@@ -49,10 +49,11 @@ class EvalConfig:
     def __post_init__(self) -> None:
         # Here, not at the top: the env registry and the rollouts bring gymnasium and MiniGrid, which
         # ``pomdp eval --help`` (generated from this class) must not wait for.
-        from collect.envs import check_start
+        from collect.envs import canonical_task, check_start
 
         from .rollout import resolve_seeds
 
+        object.__setattr__(self, "env", canonical_task(self.env))
         check_start(self.env, self.start)
         resolve_seeds(self.episodes, self.seed, None)
         check_workers("--workers", self.workers)

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from collect.envs.layouts import TooFewLayouts, draw_seeds, reset_layouts, task_layouts
+from collect.envs.layouts import TooFewLayouts, count_layouts, draw_seeds, reset_layouts
 from pomdp_datasets.errors import PomdpError
 from pomdp_datasets.layouts import DEFAULT_TEST_SHARE, in_split, version_layouts
 from pomdp_datasets.resolve import resolve_dataset
@@ -126,12 +126,13 @@ def check_some_eligible(task: str, start: str, layouts: LayoutFilter) -> int:
         TooFewLayouts: When it allows none; the line says how many layouts the task has, how many the split
             keeps and that the held-out versions hold all of those.
     """
-    every = task_layouts(task, start)
+    counted = count_layouts(task, start)
+    every = counted.layouts
     in_split_ = [layout for layout in every if in_split(layout, layouts.split, layouts.test_share)]
     eligible = sum(layout not in layouts.held_out for layout in in_split_)
     if eligible:
         return eligible
-    line = f"{task} from {start} has {len(every)} layouts (counted by enumeration)"
+    line = f"{task} from {start} has {counted.describe()}"
     if layouts.split != "all":
         line += f", {len(in_split_)} of them in the {layouts.split} split (test share {layouts.test_share:g})"
     if not in_split_:

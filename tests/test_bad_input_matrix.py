@@ -18,7 +18,7 @@ A_FILE = "{store}/demo/r1/manifest.json"  # a file that exists: not a folder to 
 
 # (command, arguments, exit code, texts the one error line must contain)
 CASES = {
-    "collect-unknown-env": ("collect", ["--env", "memory-s99"], 2, ["'memory-s99'", "memory-s11"]),
+    "collect-unknown-env": ("collect", ["--env", "memory-s99"], 2, ["'memory-s99'", "memory-s9"]),
     "collect-unknown-start": ("collect", [*M, "--start", "corner"], 2, ["'corner'", "left_room"]),
     "collect-start-not-of-task": ("collect", ["--env", "doorkey-8x8", "--start", "aisle"], 2, ["'aisle'"]),
     "collect-unknown-expert": ("collect", [*M, "--expert", "oracle"], 2, ["'oracle'", "dp"]),

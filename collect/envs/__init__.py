@@ -5,15 +5,28 @@ Importing this package registers the start variants with gymnasium (``PomdpIL/..
 """
 
 from collect.envs.memory_starts import MEMORY_STARTS, MemoryStartEnv
-from collect.envs.registry import TASKS, TaskSpec, check_start, get_task, make_env, task_names
+from collect.envs.registry import (
+    REFUSED,
+    TASKS,
+    TaskSpec,
+    canonical_task,
+    check_start,
+    get_task,
+    is_task,
+    make_env,
+    task_names,
+)
 
 __all__ = [
     "MEMORY_STARTS",
+    "REFUSED",
     "TASKS",
     "MemoryStartEnv",
     "TaskSpec",
+    "canonical_task",
     "check_start",
     "get_task",
+    "is_task",
     "make_env",
     "task_names",
 ]

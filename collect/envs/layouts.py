@@ -1,5 +1,6 @@
-"""Every layout a task's reset can make, by enumeration: each random draw of the env's generator is tried
-with each of its values, depth first, so a count is exact rather than a sampling estimate.
+"""Every layout a task's reset can make, by enumeration where the task has few: each random draw of the
+env's generator is tried with each of its values, depth first, so a count is exact; else an estimate from
+a sample of seeded resets, stated as such (:func:`count_layouts`).
 
 MiniGrid draws every random choice of a reset through ``np_random.integers(low, high)`` (``_rand_int``,
 ``_rand_elem``, ``_rand_bool``, ``_rand_pos``). :class:`ScriptedDraws` stands in for ``np_random`` and
@@ -9,6 +10,7 @@ agent do) would make the tree infinite, so it is given one try: a path whose dra
 and the sibling paths hold the positions a retry would have reached.
 """
 
+import collections
 import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -21,7 +23,10 @@ from collect.recorder import EMPTY_CARRY, encode_grid
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.layouts import layout_id
 
-MAX_PATHS = 2_000_000  # resets one enumeration may try before it gives up
+MAX_PATHS = 200_000  # resets one enumeration may try before it gives up
+MAX_DRAWS = 10_000  # draws one scripted reset may make
+SAMPLED_RESETS = 2_000  # resets sampled to judge whether a task can be enumerated, or to estimate it
+COVERED_SINGLETONS = 0.01  # enumerate when at most this share of the sample made a layout seen once
 
 
 class ScriptedDraws:
@@ -41,6 +46,8 @@ class ScriptedDraws:
         low, high = (0, low) if high is None else (low, high)
         high = high + 1 if endpoint else high
         depth = len(self.ranges)
+        if depth >= MAX_DRAWS:  # a generator that re-draws until it likes a value loops on a fixed path
+            raise RuntimeError(f"a reset drew more than {MAX_DRAWS:,} values: not enumerable")
         self.ranges.append((int(low), int(high)))
         if depth == len(self.path):
             self.path.append(int(low))
@@ -180,23 +187,77 @@ def draw_seeds(
     return SeedDraw(tuple(seeds), tuple(layouts), tried - len(seeds))
 
 
+@dataclass(frozen=True)
+class LayoutCount:
+    """A task's layouts from one start: all of them, by enumeration, or those a sample of resets made.
+
+    Attributes:
+        layouts: The layouts found (every one when ``exact``).
+        exact: Counted by enumeration; else estimated from ``resets`` sampled resets.
+        resets: The sampled resets behind an estimate (0 when exact).
+        estimate: The count: exact, or Chao1's estimate of the total from the sample's singletons and
+            doubletons (a lower bound in expectation), or None when no layout came up twice: then all that
+            is known is that there are more than the sample held.
+    """
+
+    layouts: frozenset[str]
+    exact: bool
+    resets: int
+    estimate: int | None
+
+    def describe(self) -> str:
+        """``32 layouts (counted by enumeration)``, ``~5,120 layouts (estimated from 2,000 sampled resets)``
+        or ``more than 2,000 layouts (...)``."""
+        if self.exact:
+            return f"{self.estimate:,} layouts (counted by enumeration)"
+        how = f"estimated from {self.resets:,} sampled resets"
+        if self.estimate is None:
+            return f"more than {len(self.layouts):,} layouts ({how}: none came up twice)"
+        return f"~{self.estimate:,} layouts ({how})"
+
+
+def chao1(counts: Sequence[int]) -> int | None:
+    """Chao1's bias-corrected estimate of how many kinds there are, from how often each seen kind was seen;
+    None when none was seen twice (the sample then bounds the count from below only)."""
+    singletons, doubletons = sum(c == 1 for c in counts), sum(c == 2 for c in counts)
+    if singletons and not doubletons:
+        return None
+    return len(counts) + round(singletons * (singletons - 1) / (2 * (doubletons + 1)))
+
+
 @functools.cache
+def count_layouts(task: str, start: str = "default") -> LayoutCount:
+    """The layouts of ``task`` from ``start``: sample ``SAMPLED_RESETS`` seeded resets (seeds 0, 1, ...);
+    where they cover the task (Good-Turing: under 1% of them made a layout seen once), enumerate it exactly;
+    else estimate the count from the sample. Computed once per process."""
+    sample = collections.Counter(reset_layouts(task, start, range(SAMPLED_RESETS)))
+    singletons = sum(c == 1 for c in sample.values())
+    if singletons <= COVERED_SINGLETONS * SAMPLED_RESETS:
+        try:
+            layouts = enumerate_layouts(task, start)
+        except (RuntimeError, NotImplementedError):  # too many paths, or draws the odometer cannot answer
+            pass
+        else:
+            return LayoutCount(frozenset(layouts), True, 0, len(layouts))
+    return LayoutCount(frozenset(sample), False, SAMPLED_RESETS, chao1(list(sample.values())))
+
+
 def task_layouts(task: str, start: str) -> frozenset[str]:
-    """Every layout of ``task`` from ``start`` (:func:`enumerate_layouts`, computed once per process)."""
-    return frozenset(enumerate_layouts(task, start))
+    """The layouts of ``task`` from ``start`` that :func:`count_layouts` found (all of them where exact)."""
+    return count_layouts(task, start).layouts
 
 
 def check_eligible(task: str, start: str, eligible: Callable[[str], bool], what: str) -> tuple[int, int]:
-    """``(eligible layouts, all layouts)`` of ``task`` from ``start``, by enumeration.
+    """``(eligible layouts, all layouts)`` of ``task`` from ``start``, by enumeration or among a sample.
 
     Raises:
         TooFewLayouts: No layout is eligible; the message says so plainly, with the counts.
     """
-    layouts = task_layouts(task, start)
-    count = sum(map(eligible, layouts))
+    counted = count_layouts(task, start)
+    count = sum(map(eligible, counted.layouts))
     if count == 0:
         raise TooFewLayouts(
-            f"{task} from {start} has {len(layouts)} layouts (counted by enumeration) and none of them is "
-            f"{what}: there is no such episode to draw"
+            f"{task} from {start} has {counted.describe()} and none of them is {what}: there is no such "
+            "episode to draw"
         )
-    return count, len(layouts)
+    return count, len(counted.layouts)

@@ -1,18 +1,23 @@
-"""The task table (env x start) and ``make_env``; importing it registers our start variants with gymnasium."""
+"""The task table (env x start), built from gymnasium's registry, and ``make_env``; importing it registers
+our start variants with gymnasium.
 
-import re
+Every ``MiniGrid-*`` id is a task, named by :func:`~collect.envs.minigrid_ids.short_name`; a task is looked
+up by that name or by its id. The ids the toolkit cannot serve stay out of the table, with their reason
+(:data:`REFUSED`), so naming one says why in one line.
+"""
+
+import difflib
 from dataclasses import dataclass, field
 
 import gymnasium
-import minigrid  # noqa: F401  (registers the MiniGrid ids this table is built from)
 
 from collect.envs.memory_starts import MEMORY_STARTS
+from collect.envs.minigrid_ids import REFUSED_CLASSES, env_class, family, minigrid_specs, short_name
 from pomdp_datasets.errors import BadInputError, bad_choice
 
 NAMESPACE = "PomdpIL"
-MEMORY_ENTRY_POINT = "minigrid.envs:MemoryEnv"
-MEMORY_ID = re.compile(r"MiniGrid-MemoryS\d+(Random)?-v0")
 MEMORY_START_ENTRY_POINT = "collect.envs.memory_starts:MemoryStartEnv"
+NEAREST = 3  # how many names a bad --env suggests
 
 
 @dataclass(frozen=True)
@@ -20,11 +25,11 @@ class TaskSpec:
     """One task: a MiniGrid env and the starts it offers.
 
     Attributes:
-        name: Our name, e.g. ``"memory-s11"``.
+        name: Our name, e.g. ``"memory-s11"`` (the id's short name).
         env_id: MiniGrid's gymnasium id, e.g. ``"MiniGrid-MemoryS11-v0"`` (the ``default`` start).
-        starts: The starts this task offers; ``"default"`` first.
-        family: ``"memory"`` or ``"doorkey"``: which expert model applies.
-        size: The grid's side.
+        starts: The starts this task offers; ``"default"`` first. Only Memory has others.
+        family: ``"memory"``, ``"doorkey"`` or the env class's name in lower case without ``Env``.
+        size: The registration's ``size`` (the grid's side), or None where it takes none.
         env_kwargs: The gymnasium registration's kwargs (e.g. ``size``, ``random_length``).
     """
 
@@ -32,7 +37,7 @@ class TaskSpec:
     env_id: str
     starts: tuple[str, ...]
     family: str
-    size: int
+    size: int | None
     env_kwargs: dict = field(default_factory=dict, hash=False)
 
     def gym_id(self, start: str = "default") -> str:
@@ -47,41 +52,68 @@ class TaskSpec:
         return f"{NAMESPACE}/{self.env_id.removesuffix('-v0')}-{start}-v0"
 
 
-def _memory_tasks() -> list[TaskSpec]:
-    """One task per Memory env MiniGrid registers, ordered by size (fixed before random length)."""
-    specs = []
-    for spec in gymnasium.registry.values():
-        if spec.entry_point != MEMORY_ENTRY_POINT or not MEMORY_ID.fullmatch(spec.id):
+def _build_table() -> tuple[dict[str, TaskSpec], dict[str, str]]:
+    tasks, refused = {}, {}
+    for spec in minigrid_specs():
+        cls = env_class(spec)
+        if cls in REFUSED_CLASSES:
+            refused[spec.id] = REFUSED_CLASSES[cls]
             continue
-        size, random_length = spec.kwargs["size"], spec.kwargs.get("random_length", False)
-        name = f"memory-s{size}" + ("-random" if random_length else "")
-        specs.append(TaskSpec(name, spec.id, MEMORY_STARTS, "memory", size, dict(spec.kwargs)))
-    return sorted(specs, key=lambda s: (s.size, s.name))
+        kind = family(cls)
+        starts = MEMORY_STARTS if kind == "memory" else ("default",)
+        name = short_name(spec.id)
+        tasks[name] = TaskSpec(name, spec.id, starts, kind, spec.kwargs.get("size"), dict(spec.kwargs))
+    return tasks, refused
 
 
-TASKS: dict[str, TaskSpec] = {
-    spec.name: spec
-    for spec in [TaskSpec("doorkey-8x8", "MiniGrid-DoorKey-8x8-v0", ("default",), "doorkey", 8, {"size": 8})]
-    + _memory_tasks()
+TASKS, REFUSED = _build_table()
+_LOOKUP: dict[str, TaskSpec] = {
+    key.lower(): spec for spec in TASKS.values() for key in (spec.name, spec.env_id)
+}
+_REFUSED_LOOKUP: dict[str, str] = {
+    key.lower(): env_id for env_id in REFUSED for key in (env_id, short_name(env_id))
 }
 ALL_STARTS: tuple[str, ...] = tuple(dict.fromkeys(s for spec in TASKS.values() for s in spec.starts))
 
 
 def task_names() -> list[str]:
-    """The task names, in table order."""
+    """The task names, in table order (by MiniGrid id)."""
     return list(TASKS)
 
 
+def is_task(name: object) -> bool:
+    """Whether ``name`` names a served task (by our name or MiniGrid's id)."""
+    return isinstance(name, str) and name.lower() in _LOOKUP
+
+
 def get_task(name: str) -> TaskSpec:
-    """Look a task up by name.
+    """Look a task up by our name or MiniGrid's id (either case).
 
     Raises:
-        BadInputError: No task has that name; the message lists the valid names.
+        BadInputError: An id the toolkit does not serve (the line says why), or no task by that name (the
+            line names the nearest valid names).
     """
-    try:
-        return TASKS[name]
-    except (KeyError, TypeError):
-        raise bad_choice("env", name, task_names()) from None
+    key = name.lower() if isinstance(name, str) else None
+    if key in _LOOKUP:
+        return _LOOKUP[key]
+    if key in _REFUSED_LOOKUP:
+        env_id = _REFUSED_LOOKUP[key]
+        named = f"{name!r}" if name == env_id else f"{name!r} ({env_id})"
+        raise BadInputError(f"env {named} is not served: {REFUSED[env_id]}")
+    nearest = difflib.get_close_matches(key or "", list(_LOOKUP), n=NEAREST, cutoff=0.4)
+    hint = ", ".join(_LOOKUP[k].name if k == _LOOKUP[k].name else _LOOKUP[k].env_id for k in nearest)
+    raise BadInputError(
+        f"unknown env {name!r}; nearest valid: {hint or 'none'} ({len(TASKS)} tasks: pomdp tasks lists them)"
+    )
+
+
+def canonical_task(name: str) -> str:
+    """Our name for a task named by either name (``MiniGrid-DoorKey-8x8-v0`` -> ``doorkey-8x8``).
+
+    Raises:
+        BadInputError: As :func:`get_task`.
+    """
+    return get_task(name).name
 
 
 def check_start(task: str, start: str) -> None:
@@ -108,7 +140,7 @@ def make_env(task: str, start: str = "default", render_mode: str | None = None, 
     """Make the MiniGrid env of ``task`` with ``start`` applied (``gymnasium.make`` of its id).
 
     Args:
-        task: A task name, e.g. ``"memory-s11"``.
+        task: A task name or MiniGrid id, e.g. ``"memory-s11"`` or ``"MiniGrid-MemoryS11-v0"``.
         start: One of the task's starts; ``"default"`` is MiniGrid's own env, unchanged.
         render_mode: Passed to the env (``None``, ``"rgb_array"``, ``"human"``).
         **kwargs: Passed to ``gymnasium.make`` (env kwargs such as ``max_steps``, or ``disable_env_checker``).

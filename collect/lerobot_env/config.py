@@ -8,7 +8,7 @@ from lerobot.configs import FeatureType, PipelineFeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.processor import ObservationProcessorStep, PolicyProcessorPipeline
 
-from collect.envs import check_start, make_env
+from collect.envs import canonical_task, check_start, make_env
 from pomdp_datasets.errors import bad_choice, check_whole
 from pomdp_datasets.limits import check_seed
 from pomdp_datasets.schema import ACTION, DIRECTION, FPS, GRID, GRID_CHANNELS, VIEW_SIZE
@@ -87,6 +87,7 @@ class PomdpMiniGridEnv(EnvConfig):
     features_map: dict[str, str] = field(default_factory=_features_map)
 
     def __post_init__(self) -> None:
+        self.task = canonical_task(self.task)
         check_start(self.task, self.start)
         if self.episode_length is not None:
             check_whole("--env.episode_length", self.episode_length, 1)

@@ -5,7 +5,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import ClassVar
 
-from collect.envs import check_start, get_task, make_env
+from collect.envs import canonical_task, check_start, get_task, make_env
 from collect.envs.layouts import check_eligible
 from collect.experts.a2d import DEFAULT_LOOK_STEPS
 from collect.experts.learnable_env import DEFAULT_MEMORY_CAP
@@ -123,6 +123,7 @@ class A2DConfig:
     """The share of the task's layouts the split puts in ``test``."""
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "env", canonical_task(self.env))
         spec = get_task(self.env)
         if spec.family != "memory":
             raise BadInputError(f"a2d runs on Memory tasks, not {self.env!r}")

@@ -27,7 +27,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from collect.envs import TASKS
+from collect.envs import is_task
 from eval.agents import PolicyAgent
 from eval.metrics import EvalResult
 from eval.rollout import eval_seeds, evaluate, rollout
@@ -342,7 +342,7 @@ def _train(args: Args) -> dict:
 
     result = run_result(args, row, start_time) | {"disc_skipped": training.skipped}
     save_run(actor, log, out, {"discriminator.pt": training.disc.state_dict()})
-    if args.eval_episodes and args.env in TASKS:
+    if args.eval_episodes and is_task(args.env):
         result["eval"] = evaluate_gail(actor, args)
     write_result(out, result)
     return result

@@ -26,7 +26,7 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from gymnasium.wrappers import FilterObservation
 from torch import Tensor, nn
 
-from collect.envs import TASKS, check_start, make_env, task_names
+from collect.envs import canonical_task, check_start, is_task, make_env
 from eval.agents import PolicyAgent
 from eval.rollout import evaluate
 from methods.ppo.actor import fresh_actor, layer_init, load_actor
@@ -36,7 +36,7 @@ from methods.ppo.run_log import RunLog, greedy_summary, run_result, save_run, wr
 from methods.ppo.update import ppo_update
 from policies.common.blocks import MLPHead, StepEncoder
 from policies.framestack import FramestackPolicy
-from pomdp_datasets.errors import BadInputError, bad_choice, check_number, check_whole
+from pomdp_datasets.errors import BadInputError, check_number, check_whole
 from pomdp_datasets.limits import MAX_EPISODES, check_seed
 from pomdp_datasets.paths import check_output_folder
 from pomdp_datasets.schema import NUM_ACTIONS
@@ -110,10 +110,11 @@ class Args:
     """No per-update line on stdout."""
 
     def __post_init__(self) -> None:
-        if self.env in TASKS:
+        if is_task(self.env):
+            self.env = canonical_task(self.env)
             check_start(self.env, self.start)
         elif self.env not in gym.registry:
-            raise bad_choice("env", self.env, task_names())
+            canonical_task(self.env)  # raises, naming the nearest tasks
         if self.critic not in CRITICS:
             raise BadInputError(f"unknown critic {self.critic!r}; valid choices: {', '.join(CRITICS)}")
         for name in ("total_timesteps", "num_envs", "num_steps", "num_minibatches", "update_epochs"):
@@ -146,7 +147,7 @@ def make_training_envs(env: str, start: str, num_envs: int) -> SyncVectorEnv:
     frame stacks of :mod:`methods.ppo.rollouts` mask what it returns with ``(1 - done)``)."""
 
     def thunk() -> gym.Env:
-        made = make_env(env, start) if env in TASKS else gym.make(env)
+        made = make_env(env, start) if is_task(env) else gym.make(env)
         return FilterObservation(made, ["image", "direction"])  # the mission string only slows batching
 
     return SyncVectorEnv([thunk] * num_envs, autoreset_mode=AutoresetMode.SAME_STEP)
@@ -230,7 +231,7 @@ def _train(args: Args) -> dict:
     if agent.critic_encoder is not None:
         critic["critic_encoder"] = agent.critic_encoder.state_dict()
     save_run(actor, log, out, {"critic.pt": critic})  # before the eval, so a failing eval keeps the weights
-    if args.eval_episodes and args.env in TASKS:
+    if args.eval_episodes and is_task(args.env):
         try:
             ev = evaluate(
                 PolicyAgent(actor), args.env, args.start, episodes=args.eval_episodes, seed=args.seed

@@ -81,7 +81,7 @@ def test_console_script_runs_with_a_progress_bar(tmp_path):
 
 
 BAD_INPUTS = {
-    "unknown-env": (["--env", "memory-s99"], ["'memory-s99'", "memory-s11", "doorkey-8x8"]),
+    "unknown-env": (["--env", "memory-s99"], ["'memory-s99'", "nearest valid: memory-s9", "pomdp tasks"]),
     "unknown-start": (["--env", "memory-s11", "--start", "corner"], ["'corner'", "left_room", "aisle"]),
     "start-not-of-task": (["--env", "doorkey-8x8", "--start", "left_room"], ["'left_room'", "default"]),
     "unknown-expert": (["--env", "memory-s11", "--expert", "oracle"], ["'oracle'", "dp"]),

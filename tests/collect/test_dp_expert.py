@@ -11,7 +11,9 @@ from pomdp_datasets.errors import BadInputError
 from tests.collect.bfs_oracle import ALL_ACTIONS, NO_DROP, shortest_solution, state_key
 
 SEEDS = range(200)
-CASES = [(task, start) for task in task_names() for start in get_task(task).starts]
+# The layer solver's families at the sizes its datasets use; every other task is the planner's (test_planner).
+LAYER_TASKS = [t for t in task_names() if get_task(t).family == "memory"] + ["doorkey-8x8"]
+CASES = [(task, start) for task in LAYER_TASKS for start in get_task(task).starts]
 IDS = [f"{task}-{start}" for task, start in CASES]
 USED = {"memory": {0, 1, 2}, "doorkey": {0, 1, 2, 3, 5}}  # never done, drop, or Memory's no-op pickup/toggle
 
@@ -137,7 +139,7 @@ def test_expert_registry_and_params():
     ("call", "names"),
     [
         (lambda: make_expert("oracle", "memory-s11"), ["'oracle'", "dp"]),
-        (lambda: make_expert("dp", "memory-s5"), ["'memory-s5'", "memory-s11"]),
+        (lambda: make_expert("dp", "memory-s5"), ["'memory-s5'", "nearest valid: memory-s"]),
         (lambda: make_expert("dp", "memory-s11", depth=3), ["'depth'"]),
     ],
     ids=["expert", "task", "param"],

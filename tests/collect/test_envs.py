@@ -5,7 +5,18 @@ import numpy as np
 import pytest
 from minigrid.minigrid_env import MiniGridEnv
 
-from collect.envs import TASKS, MemoryStartEnv, check_start, get_task, make_env, task_names
+from collect.envs import (
+    REFUSED,
+    TASKS,
+    MemoryStartEnv,
+    canonical_task,
+    check_start,
+    get_task,
+    is_task,
+    make_env,
+    task_names,
+)
+from collect.envs.minigrid_ids import short_name
 from pomdp_datasets.errors import BadInputError
 
 SEEDS = range(200)
@@ -43,8 +54,7 @@ def test_table_names_every_registered_memory_env():
         if s.entry_point == "minigrid.envs:MemoryEnv" and s.id.startswith("MiniGrid-Memory")
     )
     assert sorted(get_task(t).env_id for t in MEMORY) == memory_ids
-    assert task_names() == [
-        "doorkey-8x8",
+    assert MEMORY == [
         "memory-s7",
         "memory-s9",
         "memory-s11",
@@ -57,6 +67,44 @@ def test_table_names_every_registered_memory_env():
     for task in MEMORY:
         assert get_task(task).starts == ("default", "left_room", "aisle", "midpoint")
     assert get_task("memory-s11").gym_id("left_room") == "PomdpIL/MiniGrid-MemoryS11-left_room-v0"
+
+
+def test_every_minigrid_id_is_a_task_named_by_the_rule_or_refused_with_a_reason():
+    ids = {s.id for s in gymnasium.registry.values() if s.id.startswith("MiniGrid-")}
+    served = {spec.env_id for spec in TASKS.values()}
+    assert served | set(REFUSED) == ids and not served & set(REFUSED)
+    assert len(served) >= 40 and len(ids) == 82
+    assert all(name == short_name(spec.env_id) for name, spec in TASKS.items())
+    assert len({short_name(i) for i in ids}) == len(ids)  # the rule never names two ids alike
+    assert short_name("MiniGrid-KeyCorridorS3R1-v0") == "keycorridor-s3-r1"
+    assert short_name("MiniGrid-MemoryS17Random-v0") == "memory-s17-random"
+    assert short_name("MiniGrid-ObstructedMaze-2Dlhb-v1") == "obstructedmaze-2dlhb-v1"
+    assert all("Dynamic-Obstacles" in i or "Playground" in i or "WFC" in i for i in REFUSED)
+    for spec in TASKS.values():
+        assert spec.starts == (
+            ("default", "left_room", "aisle", "midpoint") if spec.family == "memory" else ("default",)
+        )
+
+
+@pytest.mark.parametrize(
+    "name", ["MiniGrid-KeyCorridorS3R1-v0", "keycorridor-s3-r1", "minigrid-keycorridors3r1-v0"]
+)
+def test_a_task_is_found_by_our_name_or_minigrids_id_in_any_case(name):
+    assert get_task(name).name == canonical_task(name) == "keycorridor-s3-r1"
+    assert is_task(name) and make_env(name).unwrapped.spec.id == "MiniGrid-KeyCorridorS3R1-v0"
+
+
+def test_a_refused_id_says_why_and_an_unknown_one_names_the_nearest_in_one_line():
+    with pytest.raises(
+        BadInputError, match=r"^env 'MiniGrid-Dynamic-Obstacles-5x5-v0' is not served: stochastic"
+    ):
+        get_task("MiniGrid-Dynamic-Obstacles-5x5-v0")
+    with pytest.raises(BadInputError, match="not served: it has no goal"):
+        get_task("playground")
+    with pytest.raises(BadInputError) as err:
+        get_task("MiniGrid-KeyCoridorS3R1-v0")
+    assert "\n" not in str(err.value) and "nearest valid: MiniGrid-KeyCorridorS3R1-v0" in str(err.value)
+    assert not is_task("keycoridor") and not is_task(None)
 
 
 @pytest.mark.parametrize(("task", "start"), CASES, ids=IDS)
@@ -133,7 +181,8 @@ CHECKS = {
 def test_start(task, start):
     env, reference = make_env(task, start), gymnasium.make(get_task(task).env_id)
     rng = np.random.default_rng(0)
-    for seed in SEEDS:
+    # Memory's starts are ours and get every seed; any other task's default is MiniGrid's env itself.
+    for seed in SEEDS if get_task(task).family == "memory" else SEEDS[:20]:
         CHECKS[start](task, env, reference, seed, rng)
 
 
@@ -171,8 +220,8 @@ def test_module_prefixed_id_imports_the_registry():
 @pytest.mark.parametrize(
     ("call", "names"),
     [
-        (lambda: make_env("memory-s12"), ["'memory-s12'", "memory-s11", "doorkey-8x8"]),
-        (lambda: get_task("nope"), ["'nope'", "memory-s7"]),
+        (lambda: make_env("memory-s12"), ["'memory-s12'", "nearest valid", "memory-s11", "memory-s13"]),
+        (lambda: get_task("nope"), ["'nope'", "nearest valid", "pomdp tasks lists them"]),
         (lambda: make_env("memory-s11", "nowhere"), ["'nowhere'", "left_room", "midpoint"]),
         (lambda: check_start("memory-s7", "corner"), ["'corner'", "aisle"]),
         (lambda: make_env("doorkey-8x8", "aisle"), ["'aisle'", "'doorkey-8x8'", "does not have", "default"]),

@@ -34,7 +34,7 @@ from pomdp_datasets.store import LocalStore
 from tests.fixtures.policies import TINY, task_features
 
 CASES = [(task, start) for task in task_names() for start in get_task(task).starts]
-# Turns, a no-op and a single step forward: no task can end within them (each needs two moves at least).
+# Turns, a no-op and a single step forward.
 SAFE_ACTIONS = (0, 1, 2, 1, 0, 3)
 TASK, START = "memory-s11", "left_room"
 EPISODES, BATCH = 6, 3
@@ -57,10 +57,15 @@ def test_every_task_and_start_runs_in_lerobots_vector_env_as_our_own_env():
         for action in SAFE_ACTIONS:
             assert np.array_equal(obs["grid"][0], expected["image"]), (task, start)
             assert obs["direction"][0].tolist() == [expected["direction"]], (task, start)
+            assert full_state(vec.envs[0]) == full_state(ours), (task, start)
             obs, _, terminated, truncated, info = vec.step(np.full((2, 1), action))
-            expected, *_ = ours.step(action)
-            assert not (terminated.any() or truncated.any() or info["is_success"].any())
-        assert full_state(vec.envs[0]) == full_state(ours)
+            expected, reward, *ended, _ = ours.step(action)
+            # A few tasks can end within these steps (lava ahead, a goal next to the start): as ours does.
+            assert (bool(terminated[0]), bool(truncated[0])) == tuple(ended), (task, start)
+            ending = info["final_info"] if any(ended) else info  # lerobot's vector env resets on the same step
+            assert bool(ending["is_success"][0]) == (ended[0] and reward > 0), (task, start)
+            if any(ended):
+                break
         batch = preprocess_observation(obs)
         assert batch[GRID].shape == (2, 7, 7, 3) and batch[DIRECTION].shape == (2, 1)
         vec.close()
@@ -117,7 +122,7 @@ def test_reset_seeds_pass_through_unless_pomdp_eval_seed_maps_them_to_pomdp_eval
 @pytest.mark.parametrize(
     ("fields", "message"),
     [
-        ({"task": "memory-s99"}, "unknown env 'memory-s99'; valid choices: doorkey-8x8"),
+        ({"task": "memory-s99"}, "unknown env 'memory-s99'; nearest valid: memory-s9"),
         ({"task": "doorkey-8x8", "start": "aisle"}, "does not have start 'aisle'; valid choices: default"),
         ({"start": "corner"}, "unknown start 'corner'"),
         ({"episode_length": 0}, "bad --env.episode_length 0"),

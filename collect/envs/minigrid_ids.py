@@ -1,0 +1,70 @@
+"""MiniGrid's gymnasium ids as tasks: the rule that names them, their family, and why some are not served.
+
+Every ``MiniGrid-*`` id of gymnasium's registry becomes a task, named by one rule (:func:`short_name`), or
+is refused with its reason (:data:`REFUSED_CLASSES`): the toolkit serves the tasks whose episode a plan
+made at reset can solve, so the env must be deterministic, have a success condition, and build here.
+"""
+
+import re
+
+import gymnasium
+import minigrid  # noqa: F401  (registers the ids this module reads)
+
+PREFIX = "MiniGrid-"
+# A hyphen goes before each size token glued to a word: MemoryS17Random -> memory-s17-random.
+_SIZE_TOKEN = re.compile(r"(?<=[a-z0-9])(?=[SNR]\d|Random)")
+
+# env class name -> why its ids are refused. Checked against minigrid 3.2.0's sources.
+REFUSED_CLASSES: dict[str, str] = {
+    "DynamicObstaclesEnv": "stochastic: its obstacles move at random every step; no plan made at reset holds",
+    "PlaygroundEnv": "it has no goal: no action is ever rewarded and episodes end only at max_steps",
+    **{
+        f"WFC{name}Env": "minigrid 3.2.0's wheel ships without the WFC pattern images: its envs cannot build"
+        for name in (
+            "MazeSimple",
+            "DungeonMazeScaled",
+            "RoomsFabric",
+            "ObstaclesBlackdots",
+            "ObstaclesAngular",
+            "ObstaclesHogs3",
+        )
+    },
+}
+FAMILIES = {"MemoryEnv": "memory", "DoorKeyEnv": "doorkey"}
+
+
+def short_name(env_id: str) -> str:
+    """Our name for a MiniGrid id: without ``MiniGrid-`` and ``-v0``, lower case, a hyphen before each size
+    token (``S<n>``, ``N<n>``, ``R<n>``, ``Random``) glued to a word.
+
+    ``MiniGrid-MemoryS11-v0`` -> ``memory-s11``, ``MiniGrid-DoorKey-8x8-v0`` -> ``doorkey-8x8``,
+    ``MiniGrid-KeyCorridorS3R1-v0`` -> ``keycorridor-s3-r1``, ``MiniGrid-ObstructedMaze-1Q-v1`` ->
+    ``obstructedmaze-1q-v1``.
+    """
+    body = env_id.removeprefix(PREFIX).removesuffix("-v0")
+    return _SIZE_TOKEN.sub("-", body).lower()
+
+
+def env_class(spec: gymnasium.envs.registration.EnvSpec) -> str:
+    """The class name of a registration's entry point (``minigrid.envs:DoorKeyEnv`` -> ``DoorKeyEnv``)."""
+    entry = spec.entry_point
+    return entry.rpartition(":")[2] if isinstance(entry, str) else entry.__name__
+
+
+def family(class_name: str) -> str:
+    """The family of an env class: ``memory``, ``doorkey`` or the class name without ``Env`` and any
+    ``_variant`` suffix, lower case (``ObstructedMaze_Full_V1`` -> ``obstructedmaze``)."""
+    return FAMILIES.get(class_name, class_name.removesuffix("Env").partition("_")[0].lower())
+
+
+def _natural(env_id: str) -> list:
+    return [int(part) if part.isdigit() else part.lower() for part in re.split(r"(\d+)", env_id)]
+
+
+def minigrid_specs() -> list[gymnasium.envs.registration.EnvSpec]:
+    """Every ``MiniGrid-*`` registration, ordered by id, numbers by value (``S7`` before ``S11``)."""
+    specs = (s for s in gymnasium.registry.values() if s.id.startswith(PREFIX))
+    return sorted(specs, key=lambda s: _natural(s.id))
+
+
+__all__ = ["FAMILIES", "PREFIX", "REFUSED_CLASSES", "env_class", "family", "minigrid_specs", "short_name"]
