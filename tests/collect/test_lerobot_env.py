@@ -62,7 +62,7 @@ def test_every_task_and_start_runs_in_lerobots_vector_env_as_our_own_env():
             expected, reward, *ended, _ = ours.step(action)
             # A few tasks can end within these steps (lava ahead, a goal next to the start): as ours does.
             assert (bool(terminated[0]), bool(truncated[0])) == tuple(ended), (task, start)
-            ending = info["final_info"] if any(ended) else info  # lerobot's vector env resets on the same step
+            ending = info["final_info"] if any(ended) else info  # lerobot's vector env resets at once
             assert bool(ending["is_success"][0]) == (ended[0] and reward > 0), (task, start)
             if any(ended):
                 break
