@@ -76,7 +76,7 @@ CASES = {
         "pomdp",
         ["eval", "--policy", "random", "--env", "maze"],
         2,
-        ["'maze'", "memory-s11"],
+        ["'maze'", "nearest valid: obstructedmaze-1dl"],
     ),
     "eval-unknown-start": ("pomdp", ["eval", "--policy", "random", *M, "--start", "x"], 2, ["'x'", "aisle"]),
     "eval-zero-episodes": ("pomdp", ["eval", "--policy", "random", *M, "--episodes", "0"], 2, ["0"]),

@@ -100,8 +100,12 @@ def get_task(name: str) -> TaskSpec:
         env_id = _REFUSED_LOOKUP[key]
         named = f"{name!r}" if name == env_id else f"{name!r} ({env_id})"
         raise BadInputError(f"env {named} is not served: {REFUSED[env_id]}")
-    nearest = difflib.get_close_matches(key or "", list(_LOOKUP), n=NEAREST, cutoff=0.4)
-    hint = ", ".join(_LOOKUP[k].name if k == _LOOKUP[k].name else _LOOKUP[k].env_id for k in nearest)
+    candidates = list(_LOOKUP)
+    nearest = difflib.get_close_matches(key or "", candidates, n=4 * NEAREST, cutoff=0.4)
+    nearest += [k for k in candidates if key and key in k]
+    by_id = bool(key) and key.startswith("minigrid-")  # answer in the same terms as asked
+    named = dict.fromkeys(_LOOKUP[k].env_id if by_id else _LOOKUP[k].name for k in nearest)
+    hint = ", ".join(list(named)[:NEAREST])
     raise BadInputError(
         f"unknown env {name!r}; nearest valid: {hint or 'none'} ({len(TASKS)} tasks: pomdp tasks lists them)"
     )
