@@ -13,6 +13,7 @@ from pathlib import Path
 
 from collect.envs import make_env
 from collect.episodes import MAX_CHUNK, MIN_CHUNK, chunk_bounds, episode_chunks, run_episode
+from collect.full_state import state_layout
 from collect.provenance import manifest_maker
 from collect.request import CollectRequest, episode_seeds, validate
 from collect.resume import report_resume, resume_key, staging
@@ -117,7 +118,8 @@ def collect(
     store.check_writable()
     probe = make_env(request.env, request.start)
     probe.reset(seed=0)
-    features = schema.episode_features(probe.unwrapped.width, probe.unwrapped.height)
+    layout = state_layout(probe.unwrapped)
+    features = schema.episode_features(layout.width, layout.height, layout.hidden)
     seeds = request.seeds()
     with staging(request, store) as (staged, journal), _stop_hint(request, store, journal, len(seeds)):
         info, successes, resumed = _write(request, staged, journal, features, seeds, progress)

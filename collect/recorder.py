@@ -1,34 +1,26 @@
 """Record a MiniGrid env's steps: a ``gym.Wrapper`` that keeps episodes until they are popped as columns."""
 
-import itertools
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from minigrid.core.actions import Actions
-from minigrid.core.constants import OBJECT_TO_IDX
 from minigrid.minigrid_env import MiniGridEnv
 
+from collect.full_state import (
+    EMPTY_CARRY,
+    EMPTY_CELL,
+    GRID_MOVES_EVERY_STEP,
+    HiddenFacts,
+    carried_code,
+    encode_grid,
+)
 from pomdp_datasets.episode import Episode, EpisodeBatch
 
-# Only these actions can change the grid or what the agent carries (a key picked up or dropped, a door
-# opened or unlocked); after any other action the last full-grid encoding is still exact.
+# Only these actions can change the grid, what the agent carries or what a box holds (a key picked up or
+# dropped, a door opened or unlocked, a box opened); after any other action the last full-grid encoding is
+# still exact, except in the envs whose objects move by themselves (GRID_MOVES_EVERY_STEP).
 GRID_CHANGING_ACTIONS = frozenset({Actions.pickup, Actions.drop, Actions.toggle})
-EMPTY_CARRY = (0, 0, 0)
-EMPTY_CELL = (OBJECT_TO_IDX["empty"], 0, 0)
-
-
-def encode_grid(grid) -> np.ndarray:
-    """``grid.encode()`` (W, H, 3) uint8, computed in one pass: about 3x faster than MiniGrid's own loop.
-
-    An episode's full state starts from this encoding, so it is paid once per episode, a sizeable share of
-    a short Memory episode's cost.
-    """
-    codes = (EMPTY_CELL if cell is None else cell.encode() for cell in grid.grid)
-    flat = np.fromiter(
-        itertools.chain.from_iterable(codes), dtype=np.uint8, count=grid.width * grid.height * 3
-    )
-    return flat.reshape(grid.height, grid.width, 3).transpose(1, 0, 2)
 
 
 class EpisodeRecorder(gym.Wrapper):
@@ -37,16 +29,25 @@ class EpisodeRecorder(gym.Wrapper):
     A frame holds the observation the action was chosen from, the action, and the reward/done/success
     that followed (LeRobot's ``next.*`` convention); the observation after the last step is not stored.
     The full state of a frame is the whole grid's encoding, then agent x, y, direction and the carried
-    object. The grid part is encoded at reset and again only after an action that can change the grid;
+    object, then what the env hides from the encoding (:mod:`collect.full_state`; nothing for most envs).
+    The grid part is encoded at reset and again only after an action that can change the grid;
     a step appends the agent's pose and which encoding holds, so a step costs a few list appends and the
     columns are built once per batch. Views are kept by reference until then: the env must return a new
     image array each step, as MiniGrid does.
+
+    Args:
+        env: The env (a MiniGrid env, maybe wrapped).
+        box_slots: How many filled boxes the full state has slots for (the dataset's layout); None: as many
+            as the first reset makes. A reset that makes more is refused.
     """
 
-    def __init__(self, env: gym.Env):
+    def __init__(self, env: gym.Env, box_slots: int | None = None):
         super().__init__(env)
         self._base: MiniGridEnv = env.unwrapped
         self._obs: dict[str, Any] | None = None
+        self._box_slots = box_slots
+        self._hidden: HiddenFacts | None = None
+        self._every_step = isinstance(self._base, GRID_MOVES_EVERY_STEP)
         self._clear()
 
     def _clear(self) -> None:
@@ -62,13 +63,15 @@ class EpisodeRecorder(gym.Wrapper):
         self._truncated: list[bool] = []
         self._grid_codes: list[np.ndarray] = []  # one per grid version
         self._carried: list[tuple[int, int, int]] = []
+        self._hidden_values: list[np.ndarray] = []  # one per grid version
         self._versions: list[int] = []  # per step: the grid version it was taken in
         self._version = -1
 
     def _encode_grid(self) -> None:
         base = self._base
         self._grid_codes.append(encode_grid(base.grid).reshape(-1))
-        self._carried.append(base.carrying.encode() if base.carrying is not None else EMPTY_CARRY)
+        self._carried.append(carried_code(base))
+        self._hidden_values.append(self._hidden.values())
         self._version = len(self._grid_codes) - 1
 
     def _forget_stepless_episode(self) -> None:
@@ -82,6 +85,8 @@ class EpisodeRecorder(gym.Wrapper):
         self._seeds.append(seed)
         self._tasks.append(obs["mission"])
         self._lengths.append(0)
+        self._hidden = HiddenFacts(self._base, self._box_slots)
+        self._box_slots = self._hidden.slots
         self._encode_grid()
         self._obs = obs
         return obs, info
@@ -102,7 +107,7 @@ class EpisodeRecorder(gym.Wrapper):
         self._terminated.append(terminated)
         self._truncated.append(truncated)
         self._lengths[-1] += 1
-        if action in GRID_CHANGING_ACTIONS:
+        if self._every_step or action in GRID_CHANGING_ACTIONS:
             self._encode_grid()
         self._obs = obs
         return obs, reward, terminated, truncated, info
@@ -121,10 +126,12 @@ class EpisodeRecorder(gym.Wrapper):
         versions = np.array(self._versions, dtype=np.intp)
         grid_codes = np.stack(self._grid_codes)
         cells = grid_codes.shape[1]
-        env_state = np.empty((len(versions), cells + 6), dtype=np.uint8)
+        hidden = np.stack(self._hidden_values)
+        env_state = np.empty((len(versions), cells + 6 + hidden.shape[1]), dtype=np.uint8)
         env_state[:, :cells] = grid_codes[versions]
         env_state[:, cells : cells + 3] = self._poses
-        env_state[:, cells + 3 :] = np.array(self._carried, dtype=np.uint8)[versions]
+        env_state[:, cells + 3 : cells + 6] = np.array(self._carried, dtype=np.uint8)[versions]
+        env_state[:, cells + 6 :] = hidden[versions]
         reward = np.array(self._rewards, dtype=np.float32)
         terminated = np.array(self._terminated, dtype=bool)
         batch = EpisodeBatch(
@@ -153,3 +160,6 @@ class EpisodeRecorder(gym.Wrapper):
         if len(batch) != 1:
             raise RuntimeError(f"{len(batch)} episodes were recorded since the last pop; use pop_batch()")
         return batch.episodes()[0]
+
+
+__all__ = ["EMPTY_CARRY", "EMPTY_CELL", "GRID_CHANGING_ACTIONS", "EpisodeRecorder", "encode_grid"]

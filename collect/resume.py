@@ -24,10 +24,12 @@ from pomdp_datasets.v3_writer import V3Writer
 BYTE_SOURCES = (
     "collect/envs",
     "collect/experts",
+    "collect/full_state.py",
     "collect/recorder.py",
     "collect/request.py",
     "collect/episodes.py",
     "collect/collector.py",
+    "pomdp_datasets/env_state.py",
     "pomdp_datasets/episode.py",
     "pomdp_datasets/layouts.py",
     "pomdp_datasets/schema.py",

@@ -1,13 +1,23 @@
 """What each entry of ``observation.environment_state`` is, and which entries vary within a dataset.
 
-The full state of a frame (:mod:`pomdp_datasets.schema`) is MiniGrid's ``grid.encode()`` of the whole grid,
-flattened in (x, y, channel) order, then agent x, y, direction and the carried object's (object, color,
-state). The feature stores only its length, ``W * H * 3 + 6``; every grid of this project's tasks is
-square, so the side is recovered from it (entries of any other length are named by position alone).
+The full state of a frame (:mod:`pomdp_datasets.schema`) is MiniGrid's ``grid.encode()`` of the whole
+``width`` x ``height`` grid, flattened in (x, y, channel) order (cell ``(x, y)``'s channels start at entry
+``(x * height + y) * 3``), then agent x, y, direction and the carried object's (object, color, state), then
+the *hidden* entries: what the env keeps that the grid encoding does not show (a box's contents, the
+mission's target object: :mod:`collect.full_state` says which per env class), named by the task.
+
+The layout is recorded with the dataset: the feature's ``names`` in ``meta/info.json`` name every entry
+(``cell(x,y).object``, ..., ``agent.x``, ..., then each hidden entry's name), so the grid's width and height
+are read, not guessed. A square grid with nothing hidden, the only layout of the datasets written before
+layouts were recorded, keeps ``names: null``: its side is recovered from the length, ``side * side * 3 + 6``
+(:meth:`StateLayout.from_size`), and those datasets keep their bytes.
 """
 
+import itertools
 import math
-from dataclasses import dataclass
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -15,6 +25,7 @@ from pomdp_datasets.schema import AGENT_STATE_SIZE, GRID_CHANNELS
 
 CHANNELS = ("object", "color", "state")
 AGENT_ENTRIES = ("agent.x", "agent.y", "agent.direction", "carried.object", "carried.color", "carried.state")
+_CELL_NAME = re.compile(r"cell\((\d+),(\d+)\)\.state")
 
 
 @dataclass(frozen=True)
@@ -23,44 +34,163 @@ class StateLayout:
 
     Attributes:
         size: The vector's length.
-        side: The square grid's side, or None when ``size`` is not ``side * side * 3 + 6``.
+        width: The grid's width, or None when the layout is unknown (entries are named by position).
+        height: The grid's height (None with ``width``).
+        hidden: The names of the hidden entries after the agent's, in order.
     """
 
     size: int
-    side: int | None
+    width: int | None = None
+    height: int | None = None
+    hidden: tuple[str, ...] = field(default=())
+
+    @classmethod
+    def for_grid(cls, width: int, height: int, hidden: Sequence[str] = ()) -> "StateLayout":
+        """The layout of a ``width`` x ``height`` grid's full state with these ``hidden`` entries.
+
+        Raises:
+            ValueError: For a grid side under 1, or hidden names that repeat or reuse a grid or agent name.
+        """
+        if min(width, height) < 1:
+            raise ValueError(f"a grid of {width} x {height} has no cells")
+        hidden = tuple(str(name) for name in hidden)
+        clash = [n for n in hidden if n in AGENT_ENTRIES or n.startswith("cell(") or n.startswith("state[")]
+        if clash or len(set(hidden)) != len(hidden):
+            raise ValueError(f"hidden entry names must be distinct and not a grid or agent entry's: {hidden}")
+        size = width * height * GRID_CHANNELS + AGENT_STATE_SIZE + len(hidden)
+        return cls(size, width, height, hidden)
 
     @classmethod
     def from_size(cls, size: int) -> "StateLayout":
+        """The layout of a dataset that records none: a square grid with nothing hidden, recovered from
+        ``size``; entries named by position alone when ``size`` is not ``side * side * 3 + 6``."""
         cells, rest = divmod(size - AGENT_STATE_SIZE, GRID_CHANNELS)
-        side = math.isqrt(cells) if cells > 0 and not rest else None
-        return cls(size, side if side is not None and side * side == cells else None)
+        side = math.isqrt(cells) if cells > 0 and not rest else 0
+        return cls.for_grid(side, side) if side and side * side == cells else cls(size)
+
+    @classmethod
+    def from_names(cls, names: Sequence[str]) -> "StateLayout":
+        """The layout whose entries are ``names`` (:meth:`names`), as the feature's ``names`` record it.
+
+        Raises:
+            ValueError: Names that are not a layout's, in its order.
+        """
+        names = list(names)
+        try:
+            grid = names.index(AGENT_ENTRIES[0])
+            width, height = (int(v) + 1 for v in _CELL_NAME.fullmatch(names[grid - 1]).groups())
+            layout = cls.for_grid(width, height, names[grid + AGENT_STATE_SIZE :])
+        except (ValueError, AttributeError, IndexError):
+            layout = None
+        if layout is None or layout.names() != names:
+            raise ValueError(f"these {len(names)} names are not a full state's layout: {names[:4]}...")
+        return layout
+
+    @classmethod
+    def from_feature(cls, feature: dict) -> "StateLayout":
+        """The layout of a dataset's ``observation.environment_state`` feature (``meta/info.json``): its
+        ``names`` where recorded, else :meth:`from_size` of its shape.
+
+        Raises:
+            ValueError: Recorded names that are not a layout's, or not as many as the shape says.
+        """
+        size = int(feature["shape"][0])
+        names = feature.get("names")
+        layout = cls.from_size(size) if names is None else cls.from_names(names)
+        if layout.size != size:
+            raise ValueError(f"the full state's {layout.size} names do not fit its shape [{size}]")
+        return layout
+
+    @property
+    def known(self) -> bool:
+        """Whether the grid's size is known (entries are named by what they are)."""
+        return self.width is not None
+
+    @property
+    def side(self) -> int | None:
+        """The grid's side where it is square, else None."""
+        return self.width if self.width == self.height else None
+
+    @property
+    def cells(self) -> int:
+        """How many cells the grid has (0 when the layout is unknown)."""
+        return self.width * self.height if self.known else 0
 
     @property
     def grid_entries(self) -> int:
         """How many leading entries encode the grid (0 when the layout is unknown)."""
-        return self.side * self.side * GRID_CHANNELS if self.side else 0
+        return self.cells * GRID_CHANNELS
+
+    @property
+    def hidden_start(self) -> int:
+        """The first hidden entry's index (the state's length when there is none)."""
+        return self.grid_entries + AGENT_STATE_SIZE if self.known else self.size
+
+    def feature_names(self) -> list[str] | None:
+        """What the feature's ``names`` records: every entry's name, or None for a square grid with nothing
+        hidden (recovered from the length, as datasets written before layouts were recorded are)."""
+        if self.side is not None and not self.hidden:
+            return None
+        return self.names()
+
+    def names(self) -> list[str]:
+        """Every entry's name, in order (:meth:`name`)."""
+        if not self.known:
+            return [f"state[{i}]" for i in range(self.size)]
+        cells = itertools.product(range(self.width), range(self.height), CHANNELS)
+        cells = [f"cell({x},{y}).{c}" for x, y, c in cells]
+        return cells + list(AGENT_ENTRIES) + list(self.hidden)
 
     def cell_index(self, x: int, y: int, channel: str = "object") -> int:
         """The entry of cell ``(x, y)``'s ``channel`` (``object``, ``color`` or ``state``).
 
         Raises:
-            ValueError: For a layout of unknown side, a cell off the grid or an unknown channel.
+            ValueError: For a layout of unknown size, a cell off the grid or an unknown channel.
         """
-        if self.side is None or not (0 <= x < self.side and 0 <= y < self.side) or channel not in CHANNELS:
+        on_grid = self.known and 0 <= x < self.width and 0 <= y < self.height
+        if not on_grid or channel not in CHANNELS:
             raise ValueError(f"no entry for cell ({x}, {y}) {channel!r} in a full state of {self.size}")
-        return (x * self.side + y) * GRID_CHANNELS + CHANNELS.index(channel)
+        return (x * self.height + y) * GRID_CHANNELS + CHANNELS.index(channel)
+
+    def index(self, name: str) -> int:
+        """The entry called ``name`` (:meth:`name`).
+
+        Raises:
+            ValueError: No entry has that name (the hidden ones are listed).
+        """
+        if name in self.hidden:
+            return self.hidden_start + self.hidden.index(name)
+        if self.known and name in AGENT_ENTRIES:
+            return self.grid_entries + AGENT_ENTRIES.index(name)
+        match = re.fullmatch(r"cell\((\d+),(\d+)\)\.(\w+)", name)
+        if match and self.known:
+            return self.cell_index(int(match[1]), int(match[2]), match[3])
+        raise ValueError(f"no entry {name!r} in this full state; its hidden entries: {list(self.hidden)}")
 
     def name(self, index: int) -> str:
-        """A readable name: ``cell(1,4).object``, ``agent.x``, ``carried.object`` or ``state[i]``."""
+        """A readable name: ``cell(1,4).object``, ``agent.x``, ``carried.object``, a hidden entry's name
+        (``target.color``) or ``state[i]``."""
         if not 0 <= index < self.size:
             raise ValueError(f"entry {index} is outside a full state of {self.size}")
+        if not self.known:
+            return f"state[{index}]"
         if index < self.grid_entries:
             cell, channel = divmod(index, GRID_CHANNELS)
-            x, y = divmod(cell, self.side)
+            x, y = divmod(cell, self.height)
             return f"cell({x},{y}).{CHANNELS[channel]}"
-        if self.side is not None:
+        if index < self.hidden_start:
             return AGENT_ENTRIES[index - self.grid_entries]
-        return f"state[{index}]"
+        return self.hidden[index - self.hidden_start]
+
+    def grid(self, state: np.ndarray) -> np.ndarray:
+        """The grid part of full states: (..., S) -> (..., width, height, 3), as ``grid.encode()`` gives.
+
+        Raises:
+            ValueError: For a layout of unknown size.
+        """
+        if not self.known:
+            raise ValueError(f"a full state of {self.size} entries has no known grid")
+        return state[..., : self.grid_entries].reshape(*state.shape[:-1], self.width, self.height, 3)
 
 
 def varying_entries(states: np.ndarray) -> list[tuple[int, list[int]]]:

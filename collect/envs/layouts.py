@@ -17,7 +17,7 @@ import numpy as np
 from minigrid.minigrid_env import MiniGridEnv
 
 from collect.envs.registry import make_env
-from collect.recorder import EMPTY_CARRY, encode_grid
+from collect.full_state import full_state
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.layouts import layout_id
 
@@ -51,10 +51,9 @@ class ScriptedDraws:
 
 
 def initial_state(base: MiniGridEnv) -> np.ndarray:
-    """The full state right after a reset, as a dataset stores frame 0 (:mod:`pomdp_datasets.env_state`)."""
-    carried = base.carrying.encode() if base.carrying is not None else EMPTY_CARRY
-    pose = (*(int(v) for v in base.agent_pos), int(base.agent_dir))
-    return np.concatenate([encode_grid(base.grid).reshape(-1), np.array([*pose, *carried], dtype=np.uint8)])
+    """The full state right after a reset, as a dataset stores frame 0 (:mod:`collect.full_state`: with
+    what the env hides, so episodes that differ only in the mission's target are different layouts)."""
+    return full_state(base)
 
 
 def _one_try(place_obj: Callable) -> Callable:
