@@ -22,7 +22,7 @@ ENCODER_CLASSES = {
 }
 # Fields that are config fields but not settings: training finds the belief targets from the data, and
 # nothing may be normalized (the config refuses any other mapping).
-NOT_SETTINGS = ("belief_targets", "belief.targets", "normalization_mapping")
+NOT_SETTINGS = ("belief_targets", "belief.targets", "belief.grid", "normalization_mapping")
 # How a default of None is shown: the config fills it in per encoder (its docstring says how).
 PER_ENCODER = "auto"
 # Modules whose names a default may be computed from (light, and below this package).

@@ -69,6 +69,22 @@ class StateLayout:
         return cls.for_grid(side, side) if side and side * side == cells else cls(size)
 
     @classmethod
+    def of(cls, size: int, grid: Sequence[int] | None = None) -> "StateLayout":
+        """The layout of a ``size``-entry state of a ``grid = (width, height)`` grid, its hidden entries
+        named ``hidden[i]`` (what code that knows only the grid's size needs); None: :meth:`from_size`.
+
+        Raises:
+            ValueError: ``size`` is too short for the grid and the agent's entries.
+        """
+        if grid is None:
+            return cls.from_size(size)
+        width, height = (int(v) for v in grid)
+        hidden = size - width * height * GRID_CHANNELS - AGENT_STATE_SIZE
+        if hidden < 0:
+            raise ValueError(f"a full state of {size} entries is too short for a {width} x {height} grid")
+        return cls.for_grid(width, height, [f"hidden[{i}]" for i in range(hidden)])
+
+    @classmethod
     def from_names(cls, names: Sequence[str]) -> "StateLayout":
         """The layout whose entries are ``names`` (:meth:`names`), as the feature's ``names`` record it.
 

@@ -55,6 +55,8 @@ class StoredEpisode:
         grid: (T, 7, 7, 3) uint8 egocentric views.
         action: (T,) int64 actions taken from each state.
         success: Whether the episode ended in success.
+        layout: What the full states' entries are (None: recovered from their length, as for a
+            dataset that records no layout).
     """
 
     index: int
@@ -62,6 +64,7 @@ class StoredEpisode:
     grid: np.ndarray
     action: np.ndarray
     success: bool
+    layout: StateLayout | None = None
 
     def __len__(self) -> int:
         return len(self.action)
@@ -90,6 +93,8 @@ def read_episode(folder: Path | str, episode: int, ref: str | None = None) -> St
     features = info["features"]
     if schema.ENV_STATE not in features:
         raise PomdpError(f"{ref} stores no {schema.ENV_STATE}: its episodes cannot be drawn")
+    with _damaged_files(ref, folder / INFO_PATH):
+        layout = StateLayout.from_feature(features[schema.ENV_STATE])
     location = _episode_location(folder, episode, ref)
     columns = (schema.ENV_STATE, schema.GRID, schema.ACTION, schema.SUCCESS)
     data = folder / DATA_PATH.format(chunk_index=location[0], file_index=location[1])
@@ -104,6 +109,7 @@ def read_episode(folder: Path | str, episode: int, ref: str | None = None) -> St
         grid=arrays[schema.GRID].astype(np.uint8),
         action=arrays[schema.ACTION].astype(np.int64),
         success=bool(arrays[schema.SUCCESS][-1]),
+        layout=layout,
     )
 
 
@@ -131,7 +137,11 @@ def _episode_location(folder: Path, episode: int, ref: str) -> tuple[int, int]:
 
 
 def full_render(
-    state: np.ndarray, view: np.ndarray, tile_size: int = TILE_PIXELS, highlight: bool = True
+    state: np.ndarray,
+    view: np.ndarray,
+    tile_size: int = TILE_PIXELS,
+    highlight: bool = True,
+    layout: StateLayout | None = None,
 ) -> np.ndarray:
     """The whole grid of one stored step, as MiniGrid's ``env.get_frame(highlight, tile_size)``.
 
@@ -140,29 +150,33 @@ def full_render(
         view: (7, 7, 3) uint8 view of the same step: which of its cells are seen gives the highlight.
         tile_size: Pixels per cell.
         highlight: Lighten the cells the agent sees, as MiniGrid does.
+        layout: The dataset's recorded layout (None: a square grid recovered from the state's length).
 
     Returns:
         (H * tile_size, W * tile_size, 3) uint8 RGB.
+
+    Raises:
+        PomdpError: A state whose layout is unknown, or not of ``layout``'s length.
     """
-    layout = StateLayout.from_size(len(state))
-    if layout.side is None:
-        raise PomdpError(f"a full state of {len(state)} entries is no square grid's: it cannot be drawn")
-    grid, _ = Grid.decode(state[: layout.grid_entries].reshape(layout.side, layout.side, 3))
+    layout = StateLayout.from_size(len(state)) if layout is None else layout
+    if not layout.known or layout.size != len(state):
+        raise PomdpError(f"a full state of {len(state)} entries has no known grid: it cannot be drawn")
+    grid, _ = Grid.decode(layout.grid(state))
     x, y, direction = (int(v) for v in state[layout.grid_entries : layout.grid_entries + 3])
-    mask = _seen_cells(view, (x, y), direction, layout.side) if highlight else None
+    mask = _seen_cells(view, (x, y), direction, (layout.width, layout.height)) if highlight else None
     return grid.render(tile_size, (x, y), direction, highlight_mask=mask)
 
 
-def _seen_cells(view: np.ndarray, pos: tuple[int, int], direction: int, side: int) -> np.ndarray:
-    """(side, side) bool: the full-grid cells of the view's seen (not ``unseen``) cells."""
+def _seen_cells(view: np.ndarray, pos: tuple[int, int], direction: int, shape: tuple[int, int]) -> np.ndarray:
+    """(width, height) bool: the full-grid cells of the view's seen (not ``unseen``) cells."""
     size = len(view)
     forward = DIR_TO_VEC[direction]
     right = np.array((-forward[1], forward[0]))
     top_left = np.array(pos) + forward * (size - 1) - right * (size // 2)
-    mask = np.zeros((side, side), dtype=bool)
+    mask = np.zeros(shape, dtype=bool)
     for i, j in zip(*np.nonzero(view[:, :, 0] != _UNSEEN), strict=True):
         cx, cy = top_left - forward * j + right * i
-        if 0 <= cx < side and 0 <= cy < side:
+        if 0 <= cx < shape[0] and 0 <= cy < shape[1]:
             mask[cx, cy] = True
     return mask
 
@@ -188,9 +202,13 @@ def side_by_side(full: np.ndarray, view: np.ndarray) -> np.ndarray:
     return frame
 
 
-def step_frame(state: np.ndarray, view: np.ndarray, tile_size: int = TILE_PIXELS) -> np.ndarray:
-    """A stored step drawn as :func:`side_by_side` of its full grid and its view (no caption)."""
-    return side_by_side(full_render(state, view, tile_size), view_render(view, tile_size))
+def step_frame(
+    state: np.ndarray, view: np.ndarray, tile_size: int = TILE_PIXELS, layout: StateLayout | None = None
+) -> np.ndarray:
+    """A stored step drawn as :func:`side_by_side` of its full grid and its view (no caption); ``layout``
+    as :func:`full_render` takes it."""
+    full = full_render(state, view, tile_size, layout=layout)
+    return side_by_side(full, view_render(view, tile_size))
 
 
 def captioned(frame: np.ndarray, text: str, tile_size: int = TILE_PIXELS) -> np.ndarray:
@@ -221,7 +239,9 @@ def episode_frames(
     steps = range(len(episode)) if steps is None else steps
     return [
         captioned(
-            step_frame(episode.env_state[t], episode.grid[t], tile_size), step_caption(episode, t), tile_size
+            step_frame(episode.env_state[t], episode.grid[t], tile_size, episode.layout),
+            step_caption(episode, t),
+            tile_size,
         )
         for t in steps
     ]

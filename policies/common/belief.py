@@ -31,7 +31,9 @@ PAIRS = tuple((i, j) for i in range(MAX_OBJECTS) for j in range(i + 1, MAX_OBJEC
 ABSENT = MAX_VALUE - 1  # a relation's value where the grid lacks one of its objects
 
 
-def find_belief_targets(states: np.ndarray, objects: str = "types") -> list[BeliefTarget]:
+def find_belief_targets(
+    states: np.ndarray, objects: str = "types", layout: StateLayout | None = None
+) -> list[BeliefTarget]:
     """The belief targets of a dataset: the agent's entries and those of the cells that hold an object
     (not unseen, empty, wall or floor) in every frame, where they vary over the frames; then what
     ``objects`` names of the grid's objects, where it varies: each object's type (:func:`object_types`,
@@ -53,17 +55,20 @@ def find_belief_targets(states: np.ndarray, objects: str = "types") -> list[Beli
     Args:
         states: (N, S) uint8 full states of the training frames.
         objects: ``types`` or ``relations`` (:data:`OBJECT_FACTS`).
+        layout: The dataset's recorded layout (``StateLayout.from_feature``), which names the grid's
+            size and the hidden entries (a box's contents, the mission's target: targets like any agent
+            entry); None: a square grid recovered from the states' length.
 
     Returns:
         One target per chosen entry, in index order (empty when nothing varies); a relation's or an
         object type's index counts on from the state's last entry (:func:`with_relations`).
 
     Raises:
-        ValueError: An unknown ``objects``, or states that are not a square grid's.
+        ValueError: An unknown ``objects``, or states of no known layout.
     """
     check_object_facts(objects)
-    layout = StateLayout.from_size(states.shape[1])
-    extended = with_relations(torch.from_numpy(states.astype(np.int64)), objects == "types")
+    layout = StateLayout.from_size(states.shape[1]) if layout is None else layout
+    extended = with_relations(torch.from_numpy(states.astype(np.int64)), objects == "types", layout)
     states = extended.numpy().astype(np.uint8)
     varying = [(i, values) for i, values in varying_entries(states) if _holds_an_object(states, layout, i)]
     if objects == "types":  # the objects' types instead of their relations (which keep their indices)
@@ -71,14 +76,21 @@ def find_belief_targets(states: np.ndarray, objects: str = "types") -> list[Beli
     return [BeliefTarget(i, entry_name(layout, i), values) for i, values in varying]
 
 
-def _ranked_objects(state: Tensor) -> tuple[Tensor, Tensor]:
-    """Each full state's objects counted column by column: their types and their cells (``x * side + y``),
-    (..., S) int -> two (..., MAX_OBJECTS) long, -1 past the grid's last object."""
-    layout = StateLayout.from_size(state.shape[-1])
-    if layout.side is None:
+def _layout(state: Tensor, layout: StateLayout | None) -> StateLayout:
+    """``layout``, or the square grid's recovered from the state's length; refused where neither is known."""
+    layout = StateLayout.from_size(state.shape[-1]) if layout is None else layout
+    if not layout.known or layout.size != state.shape[-1]:
         raise ValueError(
-            f"the belief targets need a square grid's full state, not one of {layout.size} entries"
+            f"the belief targets need a full state of known layout, not one of {state.shape[-1]} entries "
+            "(a non-square grid's layout is recorded in its dataset's features)"
         )
+    return layout
+
+
+def _ranked_objects(state: Tensor, layout: StateLayout | None = None) -> tuple[Tensor, Tensor]:
+    """Each full state's objects counted column by column: their types and their cells (``x * height +
+    y``), (..., S) int -> two (..., MAX_OBJECTS) long, -1 past the grid's last object."""
+    layout = _layout(state, layout)
     kind = state[..., : layout.grid_entries : GRID_CHANNELS].long()  # (..., cells): each cell's object
     is_object = kind > MAX_STRUCTURE
     rank = torch.where(is_object, is_object.cumsum(-1) - 1, MAX_OBJECTS).clamp(max=MAX_OBJECTS)
@@ -88,29 +100,30 @@ def _ranked_objects(state: Tensor) -> tuple[Tensor, Tensor]:
     return types[..., :MAX_OBJECTS], where[..., :MAX_OBJECTS]  # rank MAX_OBJECTS collects the rest
 
 
-def object_types(state: Tensor) -> Tensor:
+def object_types(state: Tensor, layout: StateLayout | None = None) -> Tensor:
     """The type of each full state's objects: (..., S) int -> (..., MAX_OBJECTS) long.
 
     The objects are those of :func:`relations`, in its order; :data:`ABSENT` where the grid has no such
     object. On random-length Memory object 1 is the upper choice object, which a learner that sees the
-    choice objects before the cue has to keep until it has seen the cue.
+    choice objects before the cue has to keep until it has seen the cue. ``layout`` as
+    :func:`find_belief_targets` takes it.
     """
-    ranked, _ = _ranked_objects(state)
+    ranked, _ = _ranked_objects(state, layout)
     return ranked.masked_fill(ranked < 0, ABSENT)
 
 
-def relations(state: Tensor) -> Tensor:
+def relations(state: Tensor, layout: StateLayout | None = None) -> Tensor:
     """Whether two objects of each full state are of the same type: (..., S) int -> (..., 28) long.
 
     The objects are the cells that hold more than structure (not unseen, empty, wall or floor), counted
     column by column (the state's own order) up to :data:`MAX_OBJECTS`; entry ``p`` is pair
     ``PAIRS[p] = (i, j)``: 1 where objects ``i`` and ``j`` are of the same type, 0 where not, and
-    :data:`ABSENT` where the grid has no object ``j``.
+    :data:`ABSENT` where the grid has no object ``j``. ``layout`` as :func:`find_belief_targets` takes it.
 
     Raises:
-        ValueError: For states that are not a square grid's (:class:`StateLayout`).
+        ValueError: For states of no known layout (:class:`StateLayout`).
     """
-    ranked, _ = _ranked_objects(state)
+    ranked, _ = _ranked_objects(state, layout)
     first, second = _pair_sides(state.device)
     same = (ranked[..., first] == ranked[..., second]).long()
     return same.masked_fill(ranked[..., second] < 0, ABSENT)
@@ -122,10 +135,11 @@ def _pair_sides(device: torch.device) -> tuple[Tensor, Tensor]:
     return first, second
 
 
-def with_relations(state: Tensor, types: bool = False) -> Tensor:
+def with_relations(state: Tensor, types: bool = False, layout: StateLayout | None = None) -> Tensor:
     """The full state with its :func:`relations` after its last entry: (..., S) -> (..., S + 28), and
     with ``types`` its :func:`object_types` after those: (..., S + 36)."""
-    extra = [relations(state), object_types(state)] if types else [relations(state)]
+    extra = [relations(state, layout)]
+    extra += [object_types(state, layout)] if types else []
     return torch.cat([state.long(), *extra], -1)
 
 
@@ -164,11 +178,19 @@ class BeliefHead(nn.Module):
     All targets share one output layer of ``K * C`` logits (``C`` the most classes of any target); the
     classes a target does not have are masked out, so one cross-entropy covers them all. The targets
     index the full state :func:`with_relations` (with the object types after the relations for
-    ``objects="types"``).
+    ``objects="types"``). ``grid``, the training data's ``(width, height)`` (``BeliefConfig.grid``), says
+    which entries are the grid's; None: a square grid recovered from the state's length.
     """
 
-    def __init__(self, in_dim: int, targets: list[BeliefTarget], objects: str = "types"):
+    def __init__(
+        self,
+        in_dim: int,
+        targets: list[BeliefTarget],
+        objects: str = "types",
+        grid: tuple[int, int] | None = None,
+    ):
         super().__init__()
+        self.grid = None if grid is None else tuple(grid)
         if not targets:
             raise ValueError("a belief head needs at least one target")
         check_object_facts(objects)
@@ -200,7 +222,7 @@ class BeliefHead(nn.Module):
 
     def classes_of(self, state: Tensor) -> Tensor:
         """The class index of every target in full states: (..., S) int -> (..., K), IGNORE where unknown."""
-        state = with_relations(state, self.types)
+        state = with_relations(state, self.types, StateLayout.of(state.shape[-1], self.grid))
         values = state.index_select(-1, self.entries).clamp(0, MAX_VALUE - 1)  # (..., K)
         rows = torch.arange(self.n_targets, device=state.device)
         return self.lookup[rows, values]
@@ -212,11 +234,11 @@ class BeliefHead(nn.Module):
         A cell's entry is known once the cell has been in view, a relation once both its objects' cells
         have, an object's type once its cell has; the agent's entries always are.
         """
-        layout = StateLayout.from_size(state.shape[-1])
+        layout = StateLayout.of(state.shape[-1], self.grid)
         cells = seen.shape[-1]
         on_grid = self.entries < layout.grid_entries
         known = seen[..., (self.entries // GRID_CHANNELS).clamp(max=cells - 1)] | ~on_grid
-        _, object_cells = _ranked_objects(state)
+        _, object_cells = _ranked_objects(state, layout)
         object_seen = seen.gather(-1, object_cells.clamp(min=0)) & (object_cells >= 0)  # (..., 8)
         first, second = _pair_sides(state.device)
         extra = torch.cat([object_seen[..., first] & object_seen[..., second], object_seen], -1)

@@ -82,6 +82,10 @@ class BeliefConfig:
         targets: The entries the head decodes, found from the training data when training starts
             (``pomdp train``, ``pomdp a2d``, or lerobot-train from its dataset) and saved here, so
             ``from_pretrained`` rebuilds the same head. Not set by hand.
+        grid: The training data's full grid, ``[width, height]``, found with the targets from the
+            dataset's recorded layout (``pomdp_datasets.env_state``), so the head reads the same entries
+            of a non-square grid's state; None: a square grid recovered from the state's length (configs
+            saved before layouts were recorded). Not set by hand.
     """
 
     weight: float = DEFAULT_BELIEF_WEIGHT
@@ -89,6 +93,7 @@ class BeliefConfig:
     seen_only: bool | None = None
     head_reads_belief: bool | None = None
     targets: list[BeliefTarget] | None = None
+    grid: list[int] | None = None
 
     def __post_init__(self) -> None:
         weight = self.weight
@@ -106,10 +111,16 @@ class BeliefConfig:
             if not targets:
                 raise ValueError("belief.targets must name at least one entry, or be None")
             self.targets = targets
+        if self.grid is not None:
+            grid = list(self.grid)
+            if len(grid) != 2 or any(isinstance(v, bool) or not isinstance(v, int) or v < 1 for v in grid):
+                raise ValueError(f"belief.grid must be [width, height], two whole numbers >= 1, got {grid!r}")
+            self.grid = grid
         if not self.active:
             changed = [name for name in ("seen_only", "head_reads_belief") if getattr(self, name)]
             changed += ["objects"] if self.objects != OBJECT_FACTS[0] else []
             changed += ["targets"] if self.targets is not None else []
+            changed += ["grid"] if self.grid is not None else []
             if changed:
                 raise ValueError(
                     f"belief.weight=0 is plain behaviour cloning, with no belief head, so "

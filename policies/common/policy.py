@@ -21,6 +21,7 @@ from lerobot.configs import PolicyFeature
 from lerobot.policies.pretrained import ActionSelectKwargs, PreTrainedPolicy
 from torch import Tensor, nn
 
+from pomdp_datasets.env_state import StateLayout
 from pomdp_datasets.loader import read_feature
 from pomdp_datasets.schema import DIRECTION, ENV_STATE, GRID, NUM_ACTIONS
 
@@ -49,7 +50,8 @@ class PomdpPolicy(PreTrainedPolicy):
         super().__init__(config)
         config.validate_features()
         if config.belief_active and config.belief.targets is None:
-            config.belief.targets = _targets_from_meta(kwargs.get("dataset_meta"), config.belief.objects)
+            meta = kwargs.get("dataset_meta")
+            config.belief.targets, config.belief.grid = _targets_from_meta(meta, config.belief.objects)
         # The full state is privileged: keep only the inputs the policy reads, so neither the processors
         # nor a saved config claim it. Shapes as tuples, as a saved config reloads them.
         inputs, outputs = config.input_features, config.output_features
@@ -79,7 +81,7 @@ class PomdpPolicy(PreTrainedPolicy):
         self.head = MLPHead(head_dim, config.head_hidden_dim, NUM_ACTIONS)
         self.belief: BeliefHead | None = None
         if targets:
-            self.belief = BeliefHead(feature_dim, targets, config.belief.objects)
+            self.belief = BeliefHead(feature_dim, targets, config.belief.objects, config.belief.grid)
 
     def with_view(self, memory: Tensor, view: Tensor) -> Tensor:
         """The features the heads read: the encoder's, then, where the action head reads the belief
@@ -183,7 +185,8 @@ class PomdpPolicy(PreTrainedPolicy):
         extra = 0.0
         if belief:
             state = steps.target_state()
-            shown = seen_so_far(steps.grid, state) if self.config.belief.seen_only else None
+            grid = self.config.belief.grid
+            shown = seen_so_far(steps.grid, state, grid) if self.config.belief.seen_only else None
             belief_loss, hits, seen = self.belief.loss(self.memory(features), state, mask, shown)
             extra = self.config.belief.weight * belief_loss
             info.update(_belief_info(belief_loss, hits, seen, self.belief.names))
@@ -248,8 +251,9 @@ def _belief_info(loss: Tensor, hits: Tensor, seen: Tensor, names: list[str]) -> 
     }
 
 
-def _targets_from_meta(meta, objects: str) -> list:
-    """The belief targets of the dataset ``make_policy`` was given (lerobot-train), from its full states.
+def _targets_from_meta(meta, objects: str) -> tuple[list, list[int] | None]:
+    """The belief targets of the dataset ``make_policy`` was given (lerobot-train), from its full states,
+    and its grid's ``[width, height]`` (``BeliefConfig.grid``).
 
     Raises:
         ValueError: Without a dataset, or with one that has no full state.
@@ -261,4 +265,6 @@ def _targets_from_meta(meta, objects: str) -> list:
         )
     if ENV_STATE not in meta.features:
         raise ValueError(f"the belief loss needs the dataset's {ENV_STATE}; {meta.root} has none")
-    return find_belief_targets(read_feature(meta.root, ENV_STATE), objects)
+    layout = StateLayout.from_feature(meta.features[ENV_STATE])
+    targets = find_belief_targets(read_feature(meta.root, ENV_STATE), objects, layout)
+    return targets, [layout.width, layout.height] if layout.known else None

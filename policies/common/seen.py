@@ -16,18 +16,19 @@ from pomdp_datasets.env_state import StateLayout
 DIRECTIONS = torch.tensor([[int(v) for v in vec] for vec in DIR_TO_VEC])  # direction -> (dx, dy)
 
 
-def visible_cells(view: Tensor, state: Tensor) -> Tensor:
-    """The full-grid cells each view shows: (..., V, V, 3) long, (..., S) long -> (..., side * side) bool.
+def visible_cells(view: Tensor, state: Tensor, grid: tuple[int, int] | None = None) -> Tensor:
+    """The full-grid cells each view shows: (..., V, V, 3) long, (..., S) long -> (..., W * H) bool.
 
-    Cell ``x * side + y`` is cell ``(x, y)``, the order of the full state's grid entries.
+    Cell ``x * H + y`` is cell ``(x, y)``, the order of the full state's grid entries. ``grid`` is the
+    grid's ``(W, H)`` (``BeliefConfig.grid``); None: a square grid recovered from the state's length.
 
     Raises:
-        ValueError: For states that are not a square grid's (:class:`StateLayout`).
+        ValueError: For states of no known layout (:class:`StateLayout`).
     """
-    layout = StateLayout.from_size(state.shape[-1])
-    if layout.side is None:
-        raise ValueError(f"visible cells need a square grid's full state, not one of {layout.size}")
-    side, size = layout.side, view.shape[-2]
+    layout = StateLayout.of(state.shape[-1], grid)
+    if not layout.known:
+        raise ValueError(f"visible cells need a full state of known layout, not one of {layout.size}")
+    width, height, size = layout.width, layout.height, view.shape[-2]
     pose = state[..., layout.grid_entries : layout.grid_entries + 3].long()
     x, y = pose[..., 0, None, None], pose[..., 1, None, None]
     forward_x, forward_y = DIRECTIONS.to(state.device)[pose[..., 2].clamp(0, 3)].unbind(-1)
@@ -37,14 +38,14 @@ def visible_cells(view: Tensor, state: Tensor) -> Tensor:
     right = (columns - size // 2)[:, None]  # and i - size // 2 cells to its right
     cell_x = x + ahead * forward_x - right * forward_y  # the right of (dx, dy) is (-dy, dx)
     cell_y = y + ahead * forward_y + right * forward_x
-    inside = (cell_x >= 0) & (cell_x < side) & (cell_y >= 0) & (cell_y < side)
+    inside = (cell_x >= 0) & (cell_x < width) & (cell_y >= 0) & (cell_y < height)
     shown = inside & (view[..., 0] != OBJECT_TO_IDX["unseen"])
-    cells = torch.where(shown, cell_x * side + cell_y, side * side).flatten(-2)  # side*side: not a cell
-    visible = torch.zeros((*cells.shape[:-1], side * side + 1), dtype=torch.bool, device=state.device)
+    cells = torch.where(shown, cell_x * height + cell_y, layout.cells).flatten(-2)  # W*H: not a cell
+    visible = torch.zeros((*cells.shape[:-1], layout.cells + 1), dtype=torch.bool, device=state.device)
     return visible.scatter(-1, cells, True)[..., :-1]
 
 
-def seen_so_far(view: Tensor, state: Tensor) -> Tensor:
+def seen_so_far(view: Tensor, state: Tensor, grid: tuple[int, int] | None = None) -> Tensor:
     """The cells shown at or before each step of whole episodes:
-    (B, T, V, V, 3), (B, T, S) -> (B, T, cells) bool."""
-    return visible_cells(view, state).long().cummax(1).values.bool()
+    (B, T, V, V, 3), (B, T, S) -> (B, T, cells) bool (``grid`` as :func:`visible_cells` takes it)."""
+    return visible_cells(view, state, grid).long().cummax(1).values.bool()

@@ -16,13 +16,14 @@ from policies import register_policies
 from policies.common.batch import VIEW_SHAPE
 from policies.common.belief import find_belief_targets
 from policies.common.config import PomdpConfig
+from pomdp_datasets.env_state import StateLayout
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.loader import EpisodeTensors
 from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.refs import parse_ref
 from pomdp_datasets.resolve import resolve_dataset
 from pomdp_datasets.sampling import EpisodeSampler, WindowSampler
-from pomdp_datasets.schema import ACTION, DIRECTION, GRID
+from pomdp_datasets.schema import ACTION, DIRECTION, ENV_STATE, GRID
 from pomdp_datasets.store import LocalStore
 from pomdp_datasets.v3_writer import INFO_PATH
 
@@ -167,6 +168,8 @@ def build_policy_config(config: TrainConfig, data: TrainingData) -> PomdpConfig:
         raise BadInputError(f"{config.policy_type} cannot train on {data.manifest.ref}: {err}") from err
     if policy_config.belief_active and policy_config.belief.targets is None:
         policy_config.belief.targets = belief_targets(data, policy_config.belief.objects)
+        layout = StateLayout.from_feature(data.features[ENV_STATE])
+        policy_config.belief.grid = [layout.width, layout.height] if layout.known else None
     check_episode_lengths(policy_config, data)
     return policy_config
 
@@ -184,7 +187,8 @@ def belief_targets(data: TrainingData, objects: str = "types") -> list:
             "--belief-weight 0 (plain behaviour cloning)"
         )
     try:
-        targets = find_belief_targets(state.cpu().numpy(), objects)
+        layout = StateLayout.from_feature(data.features[ENV_STATE])
+        targets = find_belief_targets(state.cpu().numpy(), objects, layout)
     except ValueError as err:
         raise BadInputError(str(err)) from None
     if not targets:

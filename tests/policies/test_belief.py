@@ -143,7 +143,7 @@ def test_relations_pair_the_objects_column_by_column():
     crowded = state.clone()
     crowded[0 : 3 * side : 3] = 5
     assert relations(crowded).tolist() == [1] * len(PAIRS)
-    with pytest.raises(ValueError, match="need a square grid's full state, not one of 50 entries"):
+    with pytest.raises(ValueError, match="need a full state of known layout, not one of 50 entries"):
         relations(torch.zeros(50, dtype=torch.long))
 
 

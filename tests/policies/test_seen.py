@@ -48,7 +48,7 @@ def test_visible_cells_are_the_cells_minigrid_shows(task):
 
 
 def test_visible_cells_refuse_a_state_that_is_not_a_grid():
-    with pytest.raises(ValueError, match="need a square grid's full state, not one of 50"):
+    with pytest.raises(ValueError, match="need a full state of known layout, not one of 50"):
         visible_cells(torch.zeros(7, 7, 3, dtype=torch.long), torch.zeros(50, dtype=torch.long))
 
 
