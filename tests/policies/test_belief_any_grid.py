@@ -1,0 +1,90 @@
+"""Belief targets and seen cells of non-square grids and hidden entries, read through the recorded layout."""
+
+import numpy as np
+import pytest
+import torch
+from minigrid.core.constants import OBJECT_TO_IDX
+
+from collect.envs.layouts import initial_state
+from policies.common.belief import ABSENT, MAX_OBJECTS, BeliefHead, find_belief_targets, object_types
+from policies.common.seen import seen_so_far, visible_cells
+from tests.fixtures.minigrid_ids import layout_of, make, random_batch
+
+ENV_IDS = ("MiniGrid-KeyCorridorS3R1-v0", "MiniGrid-ObstructedMaze-1Dlh-v0", "MiniGrid-RedBlueDoors-6x6-v0")
+IDS = [i.removeprefix("MiniGrid-").removesuffix("-v0") for i in ENV_IDS]
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS, ids=IDS)
+def test_belief_targets_name_the_entries_of_a_non_square_grid(env_id):
+    layout = layout_of(env_id)
+    batch = random_batch(env_id, seeds=range(20), steps=20)
+    targets = find_belief_targets(batch.env_state, "types", layout)
+    assert targets and all(t.name == layout.name(t.index) for t in targets if t.index < layout.size)
+    for target in targets:  # each takes exactly the values its entry takes in the data
+        if target.index < layout.size:
+            assert target.classes == np.unique(batch.env_state[:, target.index]).tolist(), target.name
+    names = [t.name for t in targets]
+    for name in layout.hidden:  # a hidden entry is a target wherever it varies, as the agent's are
+        varies = len(np.unique(batch.env_state[:, layout.index(name)])) > 1
+        assert (name in names) == varies, name
+    assert any(name in names for name in layout.hidden) == (env_id != "MiniGrid-RedBlueDoors-6x6-v0")
+    if layout.side is None:  # the length alone names no grid: the recorded layout is needed
+        with pytest.raises(ValueError, match="known layout"):
+            find_belief_targets(batch.env_state, "types")
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS, ids=IDS)
+def test_object_types_count_a_non_square_grids_objects_column_by_column(env_id):
+    env, layout = make(env_id), layout_of(env_id)
+    for seed in range(5):
+        env.reset(seed=seed)
+        base = env.unwrapped
+        want = [
+            cell.encode()[0]
+            for x in range(base.width)
+            for y in range(base.height)
+            if (cell := base.grid.get(x, y)) is not None and cell.encode()[0] > OBJECT_TO_IDX["floor"]
+        ][:MAX_OBJECTS]
+        want += [ABSENT] * (MAX_OBJECTS - len(want))
+        state = torch.as_tensor(initial_state(base)).long()
+        assert object_types(state, layout).tolist() == want
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS, ids=IDS)
+def test_visible_cells_of_a_non_square_grid_are_the_cells_minigrid_shows(env_id):
+    env, layout = make(env_id), layout_of(env_id)
+    rng = np.random.default_rng(0)
+    obs, _ = env.reset(seed=0)
+    for _ in range(30):
+        base = env.unwrapped
+        _, shown = base.gen_obs_grid()
+        want = torch.zeros(base.width * base.height, dtype=torch.bool)
+        for x in range(base.width):
+            for y in range(base.height):
+                cell = base.relative_coords(x, y)
+                want[x * base.height + y] = cell is not None and bool(shown[cell])
+        state = torch.as_tensor(initial_state(base)).long()
+        got = visible_cells(torch.as_tensor(obs["image"]).long(), state, (layout.width, layout.height))
+        assert torch.equal(got, want)
+        obs, *_ = env.step(int(rng.integers(0, 3)))
+
+
+def test_the_belief_head_asks_for_seen_cells_and_hidden_entries_of_a_non_square_grid():
+    env_id = "MiniGrid-KeyCorridorS3R1-v0"
+    layout = layout_of(env_id)
+    batch = random_batch(env_id, seeds=range(10), steps=20)
+    targets = find_belief_targets(batch.env_state, "types", layout)
+    head = BeliefHead(16, targets, "types", grid=(layout.width, layout.height))
+    episode = batch.episodes()[0]
+    state = torch.as_tensor(episode.env_state).long()[None]  # (1, T, S)
+    seen = seen_so_far(torch.as_tensor(episode.grid).long()[None], state, (layout.width, layout.height))
+    known = head.known(state, seen)  # (1, T, K)
+    for k, target in enumerate(targets):
+        if target.index < layout.grid_entries:  # a cell's entry: known from the step its cell was seen
+            cell = target.index // 3
+            assert torch.equal(known[0, :, k], seen[0, :, cell]), target.name
+        elif target.index < layout.size:  # the agent's and the hidden entries: always asked for
+            assert bool(known[0, :, k].all()), target.name
+    mask = torch.ones(1, len(episode), dtype=torch.bool)
+    loss, _, counted = head.loss(torch.zeros(1, len(episode), 16), state, mask, seen)
+    assert torch.isfinite(loss) and int(counted.sum()) > 0
