@@ -168,10 +168,23 @@ def build_policy_config(config: TrainConfig, data: TrainingData) -> PomdpConfig:
         raise BadInputError(f"{config.policy_type} cannot train on {data.manifest.ref}: {err}") from err
     if policy_config.belief_active and policy_config.belief.targets is None:
         policy_config.belief.targets = belief_targets(data, policy_config.belief.objects)
-        layout = StateLayout.from_feature(data.features[ENV_STATE])
+    if policy_config.belief_active and ENV_STATE in data.features:  # the grid the targets index
+        layout = state_layout(data)
         policy_config.belief.grid = [layout.width, layout.height] if layout.known else None
     check_episode_lengths(policy_config, data)
     return policy_config
+
+
+def state_layout(data: TrainingData) -> StateLayout:
+    """The layout of the version's full state, as its ``meta/info.json`` records it.
+
+    Raises:
+        BadInputError: Recorded names that are not a full state's layout.
+    """
+    try:
+        return StateLayout.from_feature(data.features[ENV_STATE])
+    except ValueError as err:
+        raise BadInputError(f"{data.manifest.ref}: {err}") from None
 
 
 def belief_targets(data: TrainingData, objects: str = "types") -> list:
@@ -187,8 +200,7 @@ def belief_targets(data: TrainingData, objects: str = "types") -> list:
             "--belief-weight 0 (plain behaviour cloning)"
         )
     try:
-        layout = StateLayout.from_feature(data.features[ENV_STATE])
-        targets = find_belief_targets(state.cpu().numpy(), objects, layout)
+        targets = find_belief_targets(state.cpu().numpy(), objects, state_layout(data))
     except ValueError as err:
         raise BadInputError(str(err)) from None
     if not targets:

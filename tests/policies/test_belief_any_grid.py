@@ -3,12 +3,18 @@
 import numpy as np
 import pytest
 import torch
+from lerobot.policies.factory import get_policy_class
 from minigrid.core.constants import OBJECT_TO_IDX
 
 from collect.envs.layouts import initial_state
 from policies.common.belief import ABSENT, MAX_OBJECTS, BeliefHead, find_belief_targets, object_types
 from policies.common.seen import seen_so_far, visible_cells
+from policies.train import TrainConfig, train
+from pomdp_datasets import schema
+from pomdp_datasets.store import LocalStore
 from tests.fixtures.minigrid_ids import layout_of, make, random_batch
+from tests.fixtures.policies import TINY, TINY_EXTRA
+from tests.fixtures.publish import publish_episodes
 
 ENV_IDS = ("MiniGrid-KeyCorridorS3R1-v0", "MiniGrid-ObstructedMaze-1Dlh-v0", "MiniGrid-RedBlueDoors-6x6-v0")
 IDS = [i.removeprefix("MiniGrid-").removesuffix("-v0") for i in ENV_IDS]
@@ -88,3 +94,31 @@ def test_the_belief_head_asks_for_seen_cells_and_hidden_entries_of_a_non_square_
     mask = torch.ones(1, len(episode), dtype=torch.bool)
     loss, _, counted = head.loss(torch.zeros(1, len(episode), 16), state, mask, seen)
     assert torch.isfinite(loss) and int(counted.sum()) > 0
+
+
+@pytest.mark.parametrize("encoder", ["lstm", "framestack"])
+def test_training_with_the_belief_loss_on_a_non_square_grid_keeps_its_grid(encoder, tmp_path):
+    env_id = "MiniGrid-KeyCorridorS3R1-v0"
+    layout = layout_of(env_id)
+    store = LocalStore(tmp_path / "store")
+    episodes = random_batch(env_id, seeds=range(6), steps=12).episodes()
+    features = schema.episode_features(layout.width, layout.height, layout.hidden)
+    ref = publish_episodes(store, episodes, "keycorridor", features=features).ref
+    overrides = {**TINY, **TINY_EXTRA.get(f"pomdp_{encoder}", {})}
+    config = TrainConfig(
+        policy=encoder,
+        dataset=ref,
+        epochs=2,
+        batch_size=3,
+        eval_every=0,
+        save_every=0,
+        belief_weight=2.0,
+        policy_overrides=overrides,
+        out=str(tmp_path / "run"),
+    )
+    result = train(config, store, progress=False)
+    loaded = get_policy_class(f"pomdp_{encoder}").from_pretrained(result.final)
+    assert loaded.config.belief.grid == [7, 3] and loaded.belief.grid == (7, 3)
+    names = [t.name for t in loaded.config.belief.targets]
+    assert "target.color" in names and all(n in layout.names() or "[" in n for n in names)
+    assert np.isfinite(result.metrics["loss"])
