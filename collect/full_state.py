@@ -106,10 +106,16 @@ def _mission_target(base: MiniGridEnv) -> tuple[tuple[str, ...], Callable | None
     return (), None
 
 
+def _boxes(grid) -> list[tuple[int, int, Box]]:
+    """``(x, y, box)`` of every box on ``grid``, column by column (the full state's order)."""
+    width = grid.width
+    found = [(i % width, i // width, cell) for i, cell in enumerate(grid.grid) if isinstance(cell, Box)]
+    return sorted(found, key=lambda item: item[:2])
+
+
 def filled_boxes(base: MiniGridEnv) -> list[Box]:
     """The boxes on the grid that hold something, column by column (the full state's order)."""
-    cells = (base.grid.get(x, y) for x in range(base.width) for y in range(base.height))
-    return [cell for cell in cells if isinstance(cell, Box) and cell.contains is not None]
+    return [box for _, _, box in _boxes(base.grid) if box.contains is not None]
 
 
 class HiddenFacts:
@@ -142,21 +148,16 @@ class HiddenFacts:
 
     def values(self) -> np.ndarray:
         """The hidden entries now: (len(names()),) uint8."""
-        out = np.zeros(len(self.names()), dtype=np.uint8)
-        on_grid = {id(cell): (x, y) for x, y, cell in self._grid_boxes()}
+        out = np.zeros(5 * self.slots + len(self.target_names), dtype=np.uint8)
+        out[5 * self.slots :] = self._target_values
+        if not self.boxes:  # most envs: no grid scan per grid change
+            return out
+        on_grid = {id(box): (x, y) for x, y, box in _boxes(self.base.grid)}
         for k, box in enumerate(self.boxes):
             where = on_grid.get(id(box), (0, 0) if self.base.carrying is box else None)
             if where is not None:  # else opened: its contents replaced it on the grid
                 out[5 * k : 5 * k + 5] = (*where, *box.contains.encode())
-        out[5 * self.slots :] = self._target_values
         return out
-
-    def _grid_boxes(self):
-        grid = self.base.grid
-        for x, y in itertools.product(range(grid.width), range(grid.height)):
-            cell = grid.get(x, y)
-            if isinstance(cell, Box):
-                yield x, y, cell
 
 
 def carried_code(base: MiniGridEnv) -> tuple[int, int, int]:
