@@ -7,8 +7,9 @@ the agent's, per env class (``x``, ``y`` are cells; ``object``, ``color``, ``sta
 - boxes that hold something (ObstructedMaze's keys): per box, counted column by column at reset,
   ``box[k].x``, ``box[k].y``, ``box[k].object``, ``box[k].color``, ``box[k].state``: where it is and what
   it holds; x = y = 0 while it is carried (cell (0, 0) is the outer wall's, never a box's) and all five 0
-  once it was opened (the grid then shows what it held). As many slots as the task's reset makes boxes
-  with contents (fixed per task; a reset that makes more is refused).
+  once it was opened (the grid then shows what it held) or where the reset made fewer boxes. As many
+  slots as the task's reset can make boxes with contents (:func:`box_slot_count`: fixed per task; a reset that
+  makes more is refused).
 - the mission's target where the env keeps one: ``target.object``, ``target.color`` (Fetch,
   KeyCorridor, UnlockPickup, BlockedUnlockPickup, ObstructedMaze: the object to pick up); with
   ``target.x``, ``target.y`` (GoToObject; GoToDoor, whose target is a door); PutNear has its object to
@@ -31,6 +32,9 @@ from minigrid.envs import (
     GoToDoorEnv,
     GoToObjectEnv,
     KeyCorridorEnv,
+    ObstructedMaze_1Dlhb,
+    ObstructedMaze_Full,
+    ObstructedMaze_Full_V1,
     ObstructedMazeEnv,
     PutNearEnv,
     UnlockPickupEnv,
@@ -113,6 +117,20 @@ def _boxes(grid) -> list[tuple[int, int, Box]]:
     return sorted(found, key=lambda item: item[:2])
 
 
+def box_slot_count(base: MiniGridEnv) -> int:
+    """How many box slots the task's full state has: the most filled boxes its reset can make.
+
+    ObstructedMaze hides one key in a box per locked door where ``key_in_box``: one for 1Dlh(b), two per
+    quarter for the others. Its v0 generator may then put a blocking ball over a box it placed before, so a
+    reset can make fewer (the slot is all 0, as an opened box's). Every other env: the boxes this reset
+    made that hold something (no other MiniGrid env fills one).
+    """
+    if isinstance(base, ObstructedMaze_1Dlhb | ObstructedMaze_Full | ObstructedMaze_Full_V1):
+        doors = 1 if isinstance(base, ObstructedMaze_1Dlhb) else 2 * base.num_quarters
+        return doors if base.key_in_box else 0
+    return len(filled_boxes(base))
+
+
 def filled_boxes(base: MiniGridEnv) -> list[Box]:
     """The boxes on the grid that hold something, column by column (the full state's order)."""
     return [box for _, _, box in _boxes(base.grid) if box.contains is not None]
@@ -123,7 +141,7 @@ class HiddenFacts:
 
     Args:
         base: The unwrapped env, just reset.
-        box_slots: How many box slots the task's layout has (None: as many as this reset's filled boxes).
+        box_slots: How many box slots the task's layout has (None: :func:`box_slot_count`).
 
     Raises:
         ValueError: The reset made more filled boxes than ``box_slots``.
@@ -132,7 +150,7 @@ class HiddenFacts:
     def __init__(self, base: MiniGridEnv, box_slots: int | None = None):
         self.base = base
         self.boxes = filled_boxes(base)
-        self.slots = len(self.boxes) if box_slots is None else box_slots
+        self.slots = box_slot_count(base) if box_slots is None else box_slots
         if len(self.boxes) > self.slots:
             raise ValueError(
                 f"{type(base).__name__}'s reset made {len(self.boxes)} boxes with contents; its full "
@@ -189,6 +207,7 @@ __all__ = [
     "EMPTY_CELL",
     "GRID_MOVES_EVERY_STEP",
     "HiddenFacts",
+    "box_slot_count",
     "carried_code",
     "encode_grid",
     "filled_boxes",

@@ -4,8 +4,10 @@ contents, the mission's target), recorded, written, read back and decoded to the
 import hashlib
 import json
 
+import gymnasium
 import numpy as np
 import pytest
+from gymnasium.error import DependencyNotInstalled
 from minigrid.core.constants import COLOR_TO_IDX, OBJECT_TO_IDX
 from minigrid.core.world_object import Box
 
@@ -122,6 +124,21 @@ def test_every_written_frame_decodes_to_the_envs_true_state(env_id, tmp_path):
     states = read_feature(folder, schema.ENV_STATE).astype(np.uint8)
     np.testing.assert_array_equal(states, batch.env_state)
     assert replay_and_check(env_id, batch, recorded, states) == len(states)
+
+
+def minigrid_ids() -> list[str]:
+    return sorted(i for i in gymnasium.registry if i.startswith("MiniGrid-"))
+
+
+@pytest.mark.parametrize("env_id", minigrid_ids(), ids=lambda i: i.removeprefix("MiniGrid-"))
+def test_every_minigrid_id_records_frames_that_decode_to_its_state(env_id):
+    try:
+        layout = layout_of(env_id)
+    except DependencyNotInstalled as err:  # the WFC envs need minigrid[wfc] (imageio, networkx)
+        pytest.skip(str(err))
+    batch = random_batch(env_id, seeds=range(1, 6), steps=25)  # every seed's boxes fit the slots
+    assert batch.env_state.shape[1] == layout.size
+    assert replay_and_check(env_id, batch, layout, batch.env_state) == len(batch.env_state)
 
 
 def box_script(recorder) -> None:
