@@ -9,6 +9,7 @@ from dataclasses import asdict
 from pomdp_datasets import hub, hub_pull
 from pomdp_datasets.catalog import read_catalog, version_problem
 from pomdp_datasets.cliutil import add_store_argument, positive_int
+from pomdp_datasets.env_state import folder_summary
 from pomdp_datasets.errors import PomdpError
 from pomdp_datasets.integrity import UNPINNED_NOTE, is_pinned
 from pomdp_datasets.layouts import layouts_summary, version_layouts
@@ -215,6 +216,7 @@ def show_dataset(args) -> int:
         ),
         ("frames", str(manifest.frames)),
         ("layouts", _layouts_line(manifest)),
+        ("full state", folder_summary(root) if problem is None else "-"),
         ("success rate", f"{manifest.success_rate:.1%}"),
         ("mean length", f"{manifest.mean_length:.2f} steps"),
         ("content hash", manifest.content_hash),

@@ -14,14 +14,16 @@ layouts were recorded, keeps ``names: null``: its side is recovered from the len
 """
 
 import itertools
+import json
 import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
-from pomdp_datasets.schema import AGENT_STATE_SIZE, GRID_CHANNELS
+from pomdp_datasets.schema import AGENT_STATE_SIZE, ENV_STATE, GRID_CHANNELS
 
 CHANNELS = ("object", "color", "state")
 AGENT_ENTRIES = ("agent.x", "agent.y", "agent.direction", "carried.object", "carried.color", "carried.state")
@@ -142,6 +144,13 @@ class StateLayout:
         """The first hidden entry's index (the state's length when there is none)."""
         return self.grid_entries + AGENT_STATE_SIZE if self.known else self.size
 
+    def summary(self) -> str:
+        """One line: ``7 x 3 grid, agent, 2 hidden (target.object, target.color): 71 entries``."""
+        if not self.known:
+            return f"{self.size} entries of no known layout"
+        hidden = f"{len(self.hidden)} hidden ({', '.join(self.hidden)})" if self.hidden else "nothing hidden"
+        return f"{self.width} x {self.height} grid, agent, {hidden}: {self.size} entries"
+
     def feature_names(self) -> list[str] | None:
         """What the feature's ``names`` records: every entry's name, or None for a square grid with nothing
         hidden (recovered from the length, as datasets written before layouts were recorded are)."""
@@ -209,6 +218,20 @@ class StateLayout:
         return state[..., : self.grid_entries].reshape(*state.shape[:-1], self.width, self.height, 3)
 
 
+def folder_summary(folder: Path | str) -> str:
+    """What a dataset folder's ``observation.environment_state`` holds, in one line
+    (:meth:`StateLayout.summary`), read from its ``meta/info.json``; a dash and why where it cannot be."""
+    from pomdp_datasets.v3_writer import INFO_PATH  # the writer's module is heavier than this one
+
+    try:
+        features = json.loads((Path(folder) / INFO_PATH).read_text())["features"]
+        if ENV_STATE not in features:
+            return "- (not stored)"
+        return StateLayout.from_feature(features[ENV_STATE]).summary()
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as err:
+        return f"- (unreadable: {err})"
+
+
 def varying_entries(states: np.ndarray) -> list[tuple[int, list[int]]]:
     """The entries whose value is not the same in every frame, with the values each takes.
 
@@ -231,4 +254,4 @@ def varying_entries(states: np.ndarray) -> list[tuple[int, list[int]]]:
     return [(int(i), np.flatnonzero(row).tolist()) for i, row in zip(varying, present, strict=True)]
 
 
-__all__ = ["AGENT_ENTRIES", "CHANNELS", "StateLayout", "varying_entries"]
+__all__ = ["AGENT_ENTRIES", "CHANNELS", "StateLayout", "folder_summary", "varying_entries"]

@@ -15,10 +15,12 @@ from collect.envs import make_env
 from collect.envs.layouts import initial_state
 from collect.full_state import state_layout
 from collect.recorder import EpisodeRecorder
+from pomdp_cli import main as pomdp_main
 from pomdp_datasets import schema
 from pomdp_datasets.env_state import StateLayout
 from pomdp_datasets.layouts import layout_id
 from pomdp_datasets.loader import read_feature
+from pomdp_datasets.store import LocalStore
 from pomdp_datasets.v3_writer import INFO_PATH
 from tests.fixtures.minigrid_ids import (
     DROP,
@@ -31,6 +33,7 @@ from tests.fixtures.minigrid_ids import (
     random_batch,
     write,
 )
+from tests.fixtures.publish import publish_episodes
 
 # Non-square grids, boxes with keys in them, missions whose target the env keeps, objects that move.
 ENV_IDS = (
@@ -240,3 +243,15 @@ def test_a_layout_reads_back_from_its_names_and_refuses_names_that_are_not_one()
         StateLayout.from_names(layout.names()[:-3] + ["x", "y", "z"])
     with pytest.raises(ValueError, match="do not fit its shape"):
         StateLayout.from_feature({"shape": [72], "names": layout.names()})
+
+
+def test_datasets_show_names_the_recorded_layout(tmp_path, capsys):
+    store = LocalStore(tmp_path / "store")
+    env_id = "MiniGrid-KeyCorridorS3R1-v0"
+    layout = layout_of(env_id)
+    features = schema.episode_features(layout.width, layout.height, layout.hidden)
+    episodes = random_batch(env_id, seeds=range(2), steps=5).episodes()
+    ref = publish_episodes(store, episodes, "corridor", features=features, env=env_id, env_id=env_id).ref
+    assert pomdp_main(["datasets", "show", ref, "--store", str(store.root)]) == 0
+    line = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("full state"))
+    assert line.split(None, 2)[2] == "7 x 3 grid, agent, 2 hidden (target.object, target.color): 71 entries"
