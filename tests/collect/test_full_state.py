@@ -106,6 +106,8 @@ def replay_and_check(env_id: str, batch, layout: StateLayout, states: np.ndarray
         obs, _ = env.reset(seed=int(episode.seed))
         for t, action in enumerate(episode.action):
             check_decodes(env.unwrapped, states[row], layout, obs["mission"], first=t == 0)
+            if t == 0:  # the layout id the writer records is the one seeds are drawn by
+                assert layout_id(states[row]) == layout_id(initial_state(env.unwrapped))
             obs, *_ = env.step(int(action))
             row += 1
     return row
