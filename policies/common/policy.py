@@ -49,9 +49,10 @@ class PomdpPolicy(PreTrainedPolicy):
         """
         super().__init__(config)
         config.validate_features()
+        if config.belief_active and getattr(kwargs.get("dataset_meta"), "features", None):
+            config.belief.grid = _grid_from_meta(kwargs["dataset_meta"])  # the grid the targets index
         if config.belief_active and config.belief.targets is None:
-            meta = kwargs.get("dataset_meta")
-            config.belief.targets, config.belief.grid = _targets_from_meta(meta, config.belief.objects)
+            config.belief.targets = _targets_from_meta(kwargs.get("dataset_meta"), config.belief.objects)
         # The full state is privileged: keep only the inputs the policy reads, so neither the processors
         # nor a saved config claim it. Shapes as tuples, as a saved config reloads them.
         inputs, outputs = config.input_features, config.output_features
@@ -251,9 +252,17 @@ def _belief_info(loss: Tensor, hits: Tensor, seen: Tensor, names: list[str]) -> 
     }
 
 
-def _targets_from_meta(meta, objects: str) -> tuple[list, list[int] | None]:
-    """The belief targets of the dataset ``make_policy`` was given (lerobot-train), from its full states,
-    and its grid's ``[width, height]`` (``BeliefConfig.grid``).
+def _grid_from_meta(meta) -> list[int] | None:
+    """The full grid's ``[width, height]`` (``BeliefConfig.grid``) of the dataset ``make_policy`` was given,
+    from its recorded layout; None without a full state or a known layout."""
+    if ENV_STATE not in meta.features:
+        return None
+    layout = StateLayout.from_feature(meta.features[ENV_STATE])
+    return [layout.width, layout.height] if layout.known else None
+
+
+def _targets_from_meta(meta, objects: str) -> list:
+    """The belief targets of the dataset ``make_policy`` was given (lerobot-train), from its full states.
 
     Raises:
         ValueError: Without a dataset, or with one that has no full state.
@@ -266,5 +275,4 @@ def _targets_from_meta(meta, objects: str) -> tuple[list, list[int] | None]:
     if ENV_STATE not in meta.features:
         raise ValueError(f"the belief loss needs the dataset's {ENV_STATE}; {meta.root} has none")
     layout = StateLayout.from_feature(meta.features[ENV_STATE])
-    targets = find_belief_targets(read_feature(meta.root, ENV_STATE), objects, layout)
-    return targets, [layout.width, layout.height] if layout.known else None
+    return find_belief_targets(read_feature(meta.root, ENV_STATE), objects, layout)

@@ -166,11 +166,11 @@ def build_policy_config(config: TrainConfig, data: TrainingData) -> PomdpConfig:
         raise _bad_option(config, err) from err
     except ValueError as err:
         raise BadInputError(f"{config.policy_type} cannot train on {data.manifest.ref}: {err}") from err
-    if policy_config.belief_active and policy_config.belief.targets is None:
-        policy_config.belief.targets = belief_targets(data, policy_config.belief.objects)
     if policy_config.belief_active and ENV_STATE in data.features:  # the grid the targets index
         layout = state_layout(data)
         policy_config.belief.grid = [layout.width, layout.height] if layout.known else None
+    if policy_config.belief_active and policy_config.belief.targets is None:
+        policy_config.belief.targets = belief_targets(data, policy_config.belief.objects)
     check_episode_lengths(policy_config, data)
     return policy_config
 
