@@ -21,6 +21,7 @@ from lerobot.configs import PolicyFeature
 from lerobot.policies.pretrained import ActionSelectKwargs, PreTrainedPolicy
 from torch import Tensor, nn
 
+from pomdp_datasets.env_state import StateLayout
 from pomdp_datasets.loader import read_feature
 from pomdp_datasets.schema import DIRECTION, ENV_STATE, GRID, NUM_ACTIONS
 
@@ -48,6 +49,8 @@ class PomdpPolicy(PreTrainedPolicy):
         """
         super().__init__(config)
         config.validate_features()
+        if config.belief_active and getattr(kwargs.get("dataset_meta"), "features", None):
+            config.belief.grid = _grid_from_meta(kwargs["dataset_meta"])  # the grid the targets index
         if config.belief_active and config.belief.targets is None:
             config.belief.targets = _targets_from_meta(kwargs.get("dataset_meta"), config.belief.objects)
         # The full state is privileged: keep only the inputs the policy reads, so neither the processors
@@ -79,7 +82,7 @@ class PomdpPolicy(PreTrainedPolicy):
         self.head = MLPHead(head_dim, config.head_hidden_dim, NUM_ACTIONS)
         self.belief: BeliefHead | None = None
         if targets:
-            self.belief = BeliefHead(feature_dim, targets, config.belief.objects)
+            self.belief = BeliefHead(feature_dim, targets, config.belief.objects, config.belief.grid)
 
     def with_view(self, memory: Tensor, view: Tensor) -> Tensor:
         """The features the heads read: the encoder's, then, where the action head reads the belief
@@ -183,7 +186,8 @@ class PomdpPolicy(PreTrainedPolicy):
         extra = 0.0
         if belief:
             state = steps.target_state()
-            shown = seen_so_far(steps.grid, state) if self.config.belief.seen_only else None
+            grid = self.config.belief.grid
+            shown = seen_so_far(steps.grid, state, grid) if self.config.belief.seen_only else None
             belief_loss, hits, seen = self.belief.loss(self.memory(features), state, mask, shown)
             extra = self.config.belief.weight * belief_loss
             info.update(_belief_info(belief_loss, hits, seen, self.belief.names))
@@ -248,6 +252,15 @@ def _belief_info(loss: Tensor, hits: Tensor, seen: Tensor, names: list[str]) -> 
     }
 
 
+def _grid_from_meta(meta) -> list[int] | None:
+    """The full grid's ``[width, height]`` (``BeliefConfig.grid``) of the dataset ``make_policy`` was given,
+    from its recorded layout; None without a full state or a known layout."""
+    if ENV_STATE not in meta.features:
+        return None
+    layout = StateLayout.from_feature(meta.features[ENV_STATE])
+    return [layout.width, layout.height] if layout.known else None
+
+
 def _targets_from_meta(meta, objects: str) -> list:
     """The belief targets of the dataset ``make_policy`` was given (lerobot-train), from its full states.
 
@@ -261,4 +274,5 @@ def _targets_from_meta(meta, objects: str) -> list:
         )
     if ENV_STATE not in meta.features:
         raise ValueError(f"the belief loss needs the dataset's {ENV_STATE}; {meta.root} has none")
-    return find_belief_targets(read_feature(meta.root, ENV_STATE), objects)
+    layout = StateLayout.from_feature(meta.features[ENV_STATE])
+    return find_belief_targets(read_feature(meta.root, ENV_STATE), objects, layout)
