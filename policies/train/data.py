@@ -121,6 +121,7 @@ def check_policy_options(config: TrainConfig) -> None:
     Raises:
         BadInputError: An unknown policy field or a value its config refuses.
     """
+    register_policies()  # a fresh process (pomdp a2d) may check before anything imported the encoders
     try:
         make_policy_config(config.policy_type, **{"device": config.device, **_run_overrides(config)})
     except (TypeError, ValueError) as err:
