@@ -7,7 +7,6 @@ import json
 import gymnasium
 import numpy as np
 import pytest
-from gymnasium.error import DependencyNotInstalled
 from minigrid.core.constants import COLOR_TO_IDX, OBJECT_TO_IDX
 from minigrid.core.world_object import Box
 
@@ -132,15 +131,14 @@ def test_every_written_frame_decodes_to_the_envs_true_state(env_id, tmp_path):
 
 
 def minigrid_ids() -> list[str]:
-    return sorted(i for i in gymnasium.registry if i.startswith("MiniGrid-"))
+    """Every MiniGrid id the toolkit serves, and the stochastic ones, whose grid changes every step; not
+    the WFC ids, which cannot build here (``pomdp tasks --refused``)."""
+    return sorted(i for i in gymnasium.registry if i.startswith("MiniGrid-") and "WFC" not in i)
 
 
 @pytest.mark.parametrize("env_id", minigrid_ids(), ids=lambda i: i.removeprefix("MiniGrid-"))
 def test_every_minigrid_id_records_frames_that_decode_to_its_state(env_id):
-    try:
-        layout = layout_of(env_id)
-    except DependencyNotInstalled as err:  # the WFC envs need minigrid[wfc] (imageio, networkx)
-        pytest.skip(str(err))
+    layout = layout_of(env_id)
     batch = random_batch(env_id, seeds=range(1, 6), steps=25)  # every seed's boxes fit the slots
     assert batch.env_state.shape[1] == layout.size
     assert replay_and_check(env_id, batch, layout, batch.env_state) == len(batch.env_state)
