@@ -143,3 +143,32 @@ def test_given_reset_seeds_outside_the_split_are_refused():
     )
     with pytest.raises(BadInputError, match=r"reset seeds start outside the train layouts \(the first: "):
         validate(CollectRequest(env="memory-s13-random", episodes=40, reset_seeds=seeds, layouts="train"))
+
+
+def test_a_task_with_many_layouts_is_estimated_from_a_sample_and_says_so():
+    from collect.envs.layouts import SAMPLED_RESETS, chao1, count_layouts, reset_layouts
+
+    counted = count_layouts("doorkey-8x8")
+    assert not counted.exact and counted.resets == SAMPLED_RESETS
+    assert counted.layouts == frozenset(reset_layouts("doorkey-8x8", "default", range(SAMPLED_RESETS)))
+    assert counted.estimate > len(counted.layouts)  # many were seen once: there are more than were seen
+    assert "estimated from 2,000 sampled resets" in counted.describe()
+    exact = count_layouts("memory-s11")
+    assert exact.exact and exact.estimate == 32 and "counted by enumeration" in exact.describe()
+    assert chao1([1, 1, 1, 2]) == 4 + 2 and chao1([3, 4]) == 2 and chao1([1, 1, 1]) is None
+
+
+def test_pomdp_layouts_prints_exact_and_estimated_counts_as_json(capsys):
+    import json
+
+    from pomdp_cli import main as pomdp_main
+
+    assert (
+        pomdp_main(
+            ["layouts", "--env", "memory-s7", "MiniGrid-DoorKey-8x8-v0", "--start", "default", "--json"]
+        )
+        == 0
+    )
+    rows = json.loads(capsys.readouterr().out)
+    assert [(r["task"], r["exact"]) for r in rows] == [("memory-s7", True), ("doorkey-8x8", False)]
+    assert rows[0]["layouts"] == rows[0]["seen"] == 16 and rows[1]["sampled_resets"] == 2000
