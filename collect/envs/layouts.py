@@ -25,20 +25,21 @@ from pomdp_datasets.layouts import layout_id
 
 MAX_PATHS = 200_000  # resets one enumeration may try before it gives up
 MAX_DRAWS = 10_000  # draws one scripted reset may make
-SAMPLED_RESETS = 2_000  # resets sampled to judge whether a task can be enumerated, or to estimate it
-COVERED_SINGLETONS = 0.01  # enumerate when at most this share of the sample made a layout seen once
+SAMPLED_RESETS = 2_000  # resets sampled to estimate the layouts of a task too large to enumerate
+PROBES = 200  # random paths that estimate the size of a task's draw tree
 
 
 class ScriptedDraws:
     """An ``np_random`` whose ``integers`` draws follow ``path``, then take their lowest value.
 
     Attributes:
-        path: The choices, extended with ``low`` for each draw past its end.
+        path: The choices, extended with ``low`` for each draw past its end (or, given ``extend``, a value
+            drawn from it: a random path, for :func:`estimate_paths`).
         ranges: ``(low, high)`` of each draw made, in order.
     """
 
-    def __init__(self, path: list[int]):
-        self.path, self.ranges = list(path), []
+    def __init__(self, path: list[int], extend: np.random.Generator | None = None):
+        self.path, self.ranges, self._extend = list(path), [], extend
 
     def integers(self, low, high=None, size=None, dtype=np.int64, endpoint=False):
         if size is not None:
@@ -50,7 +51,7 @@ class ScriptedDraws:
             raise RuntimeError(f"a reset drew more than {MAX_DRAWS:,} values: not enumerable")
         self.ranges.append((int(low), int(high)))
         if depth == len(self.path):
-            self.path.append(int(low))
+            self.path.append(int(low) if self._extend is None else int(self._extend.integers(low, high)))
         return dtype(self.path[depth])
 
     def __getattr__(self, name):
@@ -88,19 +89,13 @@ def enumerate_layouts(task: str, start: str = "default") -> dict[str, int]:
     Raises:
         RuntimeError: The task's generator draws more than ``MAX_PATHS`` paths.
     """
-    env = make_env(task, start)
+    env = _scripted(task, start)
     base = env.unwrapped
-    base.place_obj = _one_try(base.place_obj)
     layouts: dict[str, int] = {}
     path: list[int] | None = []
     for _ in range(MAX_PATHS):
         draws = ScriptedDraws(path)
-        base.np_random = draws
-        try:
-            env.reset()
-        except RecursionError:  # place_obj's one try was rejected: the siblings cover the retry
-            pass
-        else:
+        if _scripted_reset(env, draws):
             layout = layout_id(initial_state(base))
             layouts[layout] = layouts.get(layout, 0) + 1
         path = _next_path(draws.path, draws.ranges)
@@ -224,20 +219,55 @@ def chao1(counts: Sequence[int]) -> int | None:
     return len(counts) + round(singletons * (singletons - 1) / (2 * (doubletons + 1)))
 
 
+def _scripted(task: str, start: str):
+    env = make_env(task, start)
+    env.unwrapped.place_obj = _one_try(env.unwrapped.place_obj)
+    return env
+
+
+def _scripted_reset(env, draws: ScriptedDraws) -> bool:
+    """Reset ``env`` on ``draws``; False where a placement's one try was rejected."""
+    env.unwrapped.np_random = draws
+    try:
+        env.reset()
+    except RecursionError:  # place_obj's one try was rejected: the siblings cover the retry
+        return False
+    return True
+
+
+def estimate_paths(task: str, start: str = "default", probes: int = PROBES) -> float:
+    """How many paths :func:`enumerate_layouts` would walk, by Knuth's estimator: along a random path the
+    product of every draw's number of values is an unbiased estimate of the tree's leaves; the mean over
+    ``probes`` paths (fixed seed, so the same number every run).
+
+    Raises:
+        RuntimeError, NotImplementedError: The generator draws what the odometer cannot answer.
+    """
+    rng = np.random.default_rng(0)
+    env = _scripted(task, start)
+    total = 0.0
+    try:
+        for _ in range(probes):
+            draws = ScriptedDraws([], extend=rng)
+            _scripted_reset(env, draws)
+            total += float(np.prod([high - low for low, high in draws.ranges], dtype=np.float64))
+    finally:
+        env.close()
+    return total / probes
+
+
 @functools.cache
 def count_layouts(task: str, start: str = "default") -> LayoutCount:
-    """The layouts of ``task`` from ``start``: sample ``SAMPLED_RESETS`` seeded resets (seeds 0, 1, ...);
-    where they cover the task (Good-Turing: under 1% of them made a layout seen once), enumerate it exactly;
-    else estimate the count from the sample. Computed once per process."""
-    sample = collections.Counter(reset_layouts(task, start, range(SAMPLED_RESETS)))
-    singletons = sum(c == 1 for c in sample.values())
-    if singletons <= COVERED_SINGLETONS * SAMPLED_RESETS:
-        try:
+    """The layouts of ``task`` from ``start``: by enumeration where its draw tree is estimated to hold at
+    most ``MAX_PATHS`` paths (:func:`estimate_paths`), else estimated from ``SAMPLED_RESETS`` seeded resets
+    (seeds 0, 1, ...). Computed once per process."""
+    try:
+        if estimate_paths(task, start) <= MAX_PATHS:
             layouts = enumerate_layouts(task, start)
-        except (RuntimeError, NotImplementedError):  # too many paths, or draws the odometer cannot answer
-            pass
-        else:
             return LayoutCount(frozenset(layouts), True, 0, len(layouts))
+    except (RuntimeError, NotImplementedError):  # too many paths, or draws the odometer cannot answer
+        pass
+    sample = collections.Counter(reset_layouts(task, start, range(SAMPLED_RESETS)))
     return LayoutCount(frozenset(sample), False, SAMPLED_RESETS, chao1(list(sample.values())))
 
 

@@ -148,9 +148,9 @@ def test_given_reset_seeds_outside_the_split_are_refused():
 def test_a_task_with_many_layouts_is_estimated_from_a_sample_and_says_so():
     from collect.envs.layouts import SAMPLED_RESETS, chao1, count_layouts, reset_layouts
 
-    counted = count_layouts("doorkey-8x8")
+    counted = count_layouts("unlock")  # its draw tree is estimated at ~300k paths: past MAX_PATHS
     assert not counted.exact and counted.resets == SAMPLED_RESETS
-    assert counted.layouts == frozenset(reset_layouts("doorkey-8x8", "default", range(SAMPLED_RESETS)))
+    assert counted.layouts == frozenset(reset_layouts("unlock", "default", range(SAMPLED_RESETS)))
     assert counted.estimate > len(counted.layouts)  # many were seen once: there are more than were seen
     assert "estimated from 2,000 sampled resets" in counted.describe()
     exact = count_layouts("memory-s11")
@@ -164,11 +164,18 @@ def test_pomdp_layouts_prints_exact_and_estimated_counts_as_json(capsys):
     from pomdp_cli import main as pomdp_main
 
     assert (
-        pomdp_main(
-            ["layouts", "--env", "memory-s7", "MiniGrid-DoorKey-8x8-v0", "--start", "default", "--json"]
-        )
+        pomdp_main(["layouts", "--env", "memory-s7", "MiniGrid-Unlock-v0", "--start", "default", "--json"])
         == 0
     )
     rows = json.loads(capsys.readouterr().out)
-    assert [(r["task"], r["exact"]) for r in rows] == [("memory-s7", True), ("doorkey-8x8", False)]
+    assert [(r["task"], r["exact"]) for r in rows] == [("memory-s7", True), ("unlock", False)]
     assert rows[0]["layouts"] == rows[0]["seen"] == 16 and rows[1]["sampled_resets"] == 2000
+
+
+def test_the_path_estimate_that_picks_enumeration_is_near_the_walked_count():
+    from collect.envs.layouts import MAX_PATHS, enumerate_layouts, estimate_paths
+
+    assert estimate_paths("memory-s11") == sum(enumerate_layouts("memory-s11").values()) == 32  # uniform tree
+    walked = sum(enumerate_layouts("memory-s17-random").values())
+    assert 0.8 * walked <= estimate_paths("memory-s17-random") <= 1.25 * walked
+    assert estimate_paths("fourrooms") > MAX_PATHS
