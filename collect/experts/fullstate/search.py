@@ -1,0 +1,115 @@
+"""A* over the full state, with unit step costs, a bucket queue and a consistent heuristic.
+
+The heuristic is ``h(s) = nav[pose] + extra(s)``. ``nav`` is the exact number of steps from a pose to
+one of the rule's end poses on a *relaxed* grid: walls, lava and the rule's blocked cells stay, every
+door is open and no object is in the way (one backward breadth-first search, ``gridbfs.solve_layer``).
+Each real step moves the pose along a relaxed edge or not at all, so ``nav`` falls by at most one per
+step; ``extra`` (steps owed beyond moving, e.g. emptying the hands) changes only on steps that leave the
+pose alone, by at most one. So ``h`` is consistent, A* pops every state at its optimal cost, and the
+first success popped is a shortest solution. A success is queued as a node of its own at its cost, so it
+is taken only once no cheaper state is left open.
+
+Ties within an ``f`` bucket go last in, first out: the deepest state first, which reaches the end of an
+f-optimal path without widening the front.
+"""
+
+from collect.experts.fullstate.goals import UNREACHABLE, Rule
+from collect.experts.fullstate.model import CONTINUE, SUCCESS, Layout, step
+from collect.experts.gridbfs import solve_layer
+
+_END = "end"
+
+
+def relaxed_distance(layout: Layout, rule: Rule) -> list[int]:
+    """``nav``: per pose, steps to an end pose of ``rule`` on the relaxed grid (``UNREACHABLE`` if none)."""
+    width, kind = layout.width, layout.kind
+    height = len(kind) // width
+    free = [k not in (1, 3) for k in kind]  # not WALL, not LAVA
+    for cell in rule.blocked:
+        free[cell] = False
+    for x in range(width):  # the border blocked, so that every free cell has four neighbours
+        free[x] = free[(height - 1) * width + x] = False
+    for y in range(height):
+        free[y * width] = free[y * width + width - 1] = False
+    sources = [s for s in rule.sources if free[s[0] >> 2]]
+    return solve_layer(width, free, sources).dist
+
+
+def heuristic(nav: list[int], rule: Rule, state: tuple) -> int:
+    """``h(state)``: a lower bound on the steps to the end of the task."""
+    h = nav[state[0]]
+    return h if rule.extra is None else h + rule.extra(state)
+
+
+def shortest_plan(layout: Layout, rule: Rule, nav: list[int], start: tuple, limit: int):
+    """A shortest successful action sequence from ``start`` within ``limit`` steps.
+
+    Args:
+        layout: The env's fixed part.
+        rule: The task's rule.
+        nav: ``relaxed_distance(layout, rule)``.
+        start: The current full state.
+        limit: The steps left before the env truncates the episode.
+
+    Returns:
+        ``(states, actions)``: ``actions[i]`` is taken in ``states[i]``, the last one ends the episode with
+        success; or ``None`` if no success is reachable within ``limit`` steps.
+    """
+    h0 = heuristic(nav, rule, start)
+    if h0 > limit:
+        return None
+    buckets: list[list] = [[] for _ in range(limit + 1)]
+    buckets[h0].append((0, start))
+    best = {start: 0}
+    parent: dict = {start: None}
+    for f in range(h0, limit + 1):
+        bucket = buckets[f]
+        while bucket:
+            g, s = bucket.pop()
+            if s is _END:
+                return _unwind(parent, g)
+            if best[s] != g:
+                continue
+            best[s] = -1  # closed: with a consistent h the first pop is optimal
+            _expand(layout, rule, nav, s, g, limit, buckets, best, parent)
+    return None
+
+
+def _expand(layout, rule, nav, s, g, limit, buckets, best, parent) -> None:
+    judge, extra = rule.judge, rule.extra
+    ng = g + 1
+    for a in rule.actions:
+        nxt, outcome = step(layout, s, a)
+        if judge is not None:
+            outcome = judge(a, s, nxt, outcome)
+        if outcome == SUCCESS:
+            if ng <= limit and _END not in parent or parent[_END][2] > ng:
+                parent[_END] = (s, a, ng)
+                buckets[ng].append((ng, _END))
+            continue
+        if outcome != CONTINUE or nxt is s:
+            continue
+        known = best.get(nxt)
+        if known is not None and (known < 0 or known <= ng):
+            continue
+        f = ng + nav[nxt[0]] + (0 if extra is None else extra(nxt))
+        if f > limit:
+            continue
+        best[nxt] = ng
+        parent[nxt] = (s, a)
+        buckets[f].append((ng, nxt))
+
+
+def _unwind(parent: dict, g: int) -> tuple[list, list]:
+    s, a, _ = parent[_END]
+    states, actions = [s], [a]
+    while parent[s] is not None:
+        s, a = parent[s]
+        states.append(s)
+        actions.append(a)
+    states.reverse()
+    actions.reverse()
+    return states, actions
+
+
+__all__ = ["UNREACHABLE", "heuristic", "relaxed_distance", "shortest_plan"]
