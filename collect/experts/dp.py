@@ -18,12 +18,18 @@ the dropped key, until the other picks it up again), closing a door (likewise), 
 Layers are cached by layout (walls, door, goal and key cells): a Memory task has a handful of layouts, so
 its episodes soon plan nothing; the carried-key DoorKey layers depend only on the walls and the door, so a
 DoorKey episode mostly solves just the layer of its key's cell.
+
+Every other deterministic MiniGrid task goes to the generic full-state planner (``fullstate``: A* over
+the whole state, the task's end read from its env class), which plans once per episode and replans when
+the env leaves its plan.
 """
 
+import gymnasium
 from minigrid.core.world_object import Door, Goal, Key, Wall
 from minigrid.envs import DoorKeyEnv, MemoryEnv
 
 from collect.envs.registry import get_task
+from collect.experts.fullstate import FullStatePlanner
 from collect.experts.gridbfs import FORWARD, PICKUP, TOGGLE, UNREACHABLE, Layer, facing, solve_layer
 from pomdp_datasets.errors import BadInputError
 
@@ -32,6 +38,18 @@ CARRIED = -1
 OPEN, CLOSED, LOCKED = 0, 1, 2  # MiniGrid's door state encoding
 CACHE_SIZE = 4096
 _DOORKEY_TYPES = frozenset({NONE, Wall, Door, Goal})
+LAYER_FAMILIES = frozenset({"memory", "doorkey"})  # the layer solver's fast path; the rest: fullstate
+
+
+def _family(task: str) -> str | None:
+    """The task's family, ``None`` for a MiniGrid id the task table does not list (yet)."""
+    try:
+        return get_task(task).family
+    except BadInputError:
+        # Bridge until the task table lists every MiniGrid id: serve a gymnasium id as it is.
+        if task.startswith("MiniGrid-") and task in gymnasium.registry:
+            return None
+        raise
 
 
 def _door_state(door: Door) -> int:
@@ -50,10 +68,10 @@ def _free_cells(types: tuple[type, ...], width: int) -> list[bool]:
 
 
 class DPExpert:
-    """Optimal expert over the full state (MiniGrid Memory and DoorKey).
+    """Optimal expert over the full state: Memory and DoorKey by layers, every other task by A*.
 
     Args:
-        task: A task name of family ``memory`` or ``doorkey``.
+        task: A task name (or a MiniGrid gymnasium id).
 
     Raises:
         BadInputError: Unknown task.
@@ -63,20 +81,26 @@ class DPExpert:
 
     def __init__(self, task: str):
         self.task = task
-        self.family = get_task(task).family
+        self.family = _family(task)
+        self._planner = None if self.family in LAYER_FAMILIES else FullStatePlanner()
         self._cache: dict[tuple, Layer] = {}
         self._grid = None
 
     def params(self) -> dict:
         """JSON-able parameters recorded in the dataset manifest."""
+        if self._planner is not None:
+            return {"task": self.task, "method": "A* over the full state (shortest solution)"}
         return {"task": self.task, "method": "backward BFS over the full state (shortest solution)"}
 
     def reset(self, env) -> None:
         """Plan the episode that ``env`` was just reset to.
 
         Raises:
-            BadInputError: ``env`` is not a Memory or DoorKey env, or not this task's family.
+            BadInputError: ``env`` is not a Memory or DoorKey env, or not this task's family; or its class
+                is not served by the full-state planner.
         """
+        if self._planner is not None:
+            return self._planner.reset(env)
         u = env.unwrapped
         self._grid = u.grid
         self._width = u.width
@@ -93,6 +117,8 @@ class DPExpert:
         Raises:
             RuntimeError: The goal cannot be reached from this state.
         """
+        if self._planner is not None:
+            return self._planner.act(env)
         layer, s = self._locate(env.unwrapped)
         a = layer.action[s]
         if a < 0:
@@ -101,6 +127,8 @@ class DPExpert:
 
     def value(self, env) -> int:
         """Steps a shortest solution takes from the env's current state (``UNREACHABLE`` if none)."""
+        if self._planner is not None:
+            return self._planner.value(env)
         layer, s = self._locate(env.unwrapped)
         return layer.dist[s]
 

@@ -5,12 +5,14 @@ own ``step``, and states are told apart by hashing the full grid encoding, the a
 carries. Two shortcuts keep it fast, neither of which models the dynamics: the copies skip building
 observations (``step`` never reads them), and a copy is one level deep where ``step`` only rebinds
 attributes: the env, the grid's cell list, each object that is not a wall or goal (``step`` never
-changes those) and the carried one are copied; their attribute values are shared.
+changes those) and the carried one are copied; their attribute values are shared. The env's own
+references to grid objects (``self.obj``, ``self.door``, ``self.red_door``, ...) are pointed at the copies,
+so that the env's ``step`` override judges the copy's objects, not the root's.
 """
 
 import copy
 
-from minigrid.core.world_object import Goal, Lava, Wall
+from minigrid.core.world_object import Goal, Lava, Wall, WorldObj
 
 ALL_ACTIONS = tuple(range(7))
 NO_DROP = (0, 1, 2, 3, 5)  # left, right, forward, pickup, toggle: without drop and done
@@ -29,8 +31,19 @@ def _clone(env):
     """A copy that a ``step`` can change without touching ``env``."""
     child = copy.copy(env)
     child.grid = copy.copy(env.grid)
-    child.grid.grid = [c if c is None or isinstance(c, _IMMUTABLE) else copy.copy(c) for c in env.grid.grid]
-    child.carrying = copy.copy(env.carrying)
+    copies = {}
+    cells = []
+    for c in env.grid.grid:
+        if c is not None and not isinstance(c, _IMMUTABLE):
+            copies[id(c)] = copy.copy(c)
+            c = copies[id(c)]
+        cells.append(c)
+    child.grid.grid = cells
+    if env.carrying is not None:
+        child.carrying = copies[id(env.carrying)] = copy.copy(env.carrying)
+    for name, value in vars(env).items():
+        if isinstance(value, WorldObj) and id(value) in copies:
+            setattr(child, name, copies[id(value)])
     return child
 
 

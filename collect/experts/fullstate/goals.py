@@ -45,16 +45,16 @@ from minigrid.envs import (
 from minigrid.envs.obstructedmaze import ObstructedMazeEnv
 
 from collect.experts.fullstate.model import (
-    CONTINUE,
     DONE,
     DROP,
     EMPTY,
     FAILURE,
     FORWARD,
     GOAL,
+    GONE,
     LAVA,
-    LOCKED,
     LEFT,
+    LOCKED,
     NOTHING,
     OPEN,
     PICKUP,
@@ -62,7 +62,6 @@ from collect.experts.fullstate.model import (
     SUCCESS,
     TOGGLE,
     WALL,
-    GONE,
     Layout,
 )
 from pomdp_datasets.errors import BadInputError
@@ -187,10 +186,10 @@ def pickup_rule(u, layout: Layout) -> Rule:
 
 def fetch_rule(u, layout: Layout) -> Rule:
     """Fetch: any pickup ends it; success iff the object has the target type and colour."""
-    wanted = {
-        i for i, o in enumerate(layout.objects) if o.type == u.targetType and o.color == u.targetColor
-    }
-    cells = [c for c, o in enumerate(u.grid.grid) if o is not None and any(o is layout.objects[i] for i in wanted)]
+    wanted = {i for i, o in enumerate(layout.objects) if o.type == u.targetType and o.color == u.targetColor}
+    cells = [
+        c for c, o in enumerate(u.grid.grid) if o is not None and any(o is layout.objects[i] for i in wanted)
+    ]
 
     def judge(action, state, nxt, base):
         if nxt[1] == NOTHING:

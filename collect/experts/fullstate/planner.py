@@ -40,7 +40,7 @@ class FullStatePlanner:
         """
         i = self._locate(env.unwrapped)
         if i < 0:
-            raise RuntimeError("full-state planner: no success is reachable from this state in the steps left")
+            raise RuntimeError("full-state planner: no success is reachable in the steps left")
         self._next = i + 1
         return self._actions[i]
 
