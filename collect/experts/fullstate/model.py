@@ -19,6 +19,7 @@ top of this is a ``Rule`` (``goals.py``).
 """
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 from minigrid.core.world_object import Ball, Box, Door, Floor, Goal, Key, Lava, Wall
 
@@ -54,21 +55,22 @@ class Layout:
     width: int
     kind: list[int]
     door_at: list[int]
-    front: list[int]
+    front: tuple[int, ...]
     doors: list[Door]
     objects: list
     content: list[int]
     opens: list[tuple[int, ...]]
 
 
-def _front_table(width: int, height: int) -> list[int]:
+@lru_cache(maxsize=64)
+def _front_table(width: int, height: int) -> tuple[int, ...]:
     front = []
     for cell in range(width * height):
         x, y = cell % width, cell // width
         for dx, dy in ((1, 0), (0, 1), (-1, 0), (0, -1)):
             fx, fy = x + dx, y + dy
             front.append(fy * width + fx if 0 <= fx < width and 0 <= fy < height else -1)
-    return front
+    return tuple(front)
 
 
 def build_layout(u) -> Layout:

@@ -1,0 +1,150 @@
+"""The generic DP expert per MiniGrid task: success, optimality against the BFS oracle, planning time.
+
+Per task, over ``--seeds`` episodes: the planner plans at reset and acts through the episode (the
+collection loop), and its actions are replayed in a fresh ``gymnasium.make`` env (the baseline). Reported:
+successes in the replay, the median / p90 planning time at reset, the mean plan length, and the rate of
+the collection loop over the replay's (same actions, same process, so the ratio holds on a noisy
+machine; target >= 0.8 for the small tasks). On the first ``--oracle-seeds`` seeds (fewer once a task's
+oracle has used ``--oracle-budget`` seconds: the count done is reported), the plan length is compared with
+the independent BFS over env copies (``tests/collect/bfs_oracle.py``). ``--plan-budget`` caps a task's
+total planning time the same way (the seeds done are reported).
+
+    python benchmarks/dp_check.py [--tasks MiniGrid-DoorKey-8x8-v0,...] [--seeds 1000] [--oracle-seeds 100]
+"""
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import gymnasium
+import minigrid  # noqa: F401  (registers the MiniGrid ids)
+import numpy as np
+
+from collect.experts.fullstate import FullStatePlanner
+from pomdp_datasets.errors import BadInputError
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the oracle lives in the test tree
+from tests.collect.bfs_oracle import shortest_solution  # noqa: E402
+
+
+def minigrid_ids() -> list[str]:
+    """Every ``MiniGrid-*`` id in gymnasium's registry."""
+    return [k for k in gymnasium.registry if k.startswith("MiniGrid-")]
+
+
+def episode(env, planner, seed: int) -> tuple[float, list[int], float]:
+    """Reset, plan and act to the end: ``(planning seconds, actions, loop seconds)``."""
+    start = time.perf_counter()
+    env.reset(seed=seed)
+    t = time.perf_counter()
+    planner.reset(env)
+    planning = time.perf_counter() - t
+    actions = []
+    while True:
+        actions.append(planner.act(env))
+        _, _, terminated, truncated, _ = env.step(actions[-1])
+        if terminated or truncated:
+            return planning, actions, time.perf_counter() - start
+
+
+def replay(env, seed: int, actions: list[int]) -> tuple[bool, float]:
+    """The same actions in a fresh env: ``(success, seconds)``."""
+    start = time.perf_counter()
+    env.reset(seed=seed)
+    for i, action in enumerate(actions):
+        _, reward, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            ok = i == len(actions) - 1 and terminated and reward > 0
+            return ok, time.perf_counter() - start
+    return False, time.perf_counter() - start
+
+
+def check_task(env_id: str, args) -> dict:
+    """One task's row (or the reason it is not served)."""
+    try:
+        env, fresh = gymnasium.make(env_id), gymnasium.make(env_id)
+        env.reset(seed=0)
+        FullStatePlanner().reset(env)
+    except (BadInputError, gymnasium.error.Error, ImportError) as error:
+        return {"task": env_id, "served": False, "reason": str(error).splitlines()[0]}
+    planner = FullStatePlanner()
+    plans, lengths, successes, loop, base = [], [], 0, 0.0, 0.0
+    for seed in range(args.seeds):
+        planning, actions, seconds = episode(env, planner, seed)
+        ok, replayed = replay(fresh, seed, actions)
+        plans.append(planning)
+        lengths.append(len(actions))
+        successes += ok
+        loop, base = loop + seconds, base + replayed
+        if sum(plans) > args.plan_budget:
+            break
+    agree, tried, spent = 0, 0, 0.0
+    for seed in range(min(args.oracle_seeds, len(lengths))):
+        if spent > args.oracle_budget:
+            break
+        env.reset(seed=seed)
+        t = time.perf_counter()
+        agree += shortest_solution(env, max_depth=lengths[seed]) == lengths[seed]
+        spent += time.perf_counter() - t
+        tried += 1
+    ms = np.array(plans) * 1e3
+    return {
+        "task": env_id,
+        "served": True,
+        "seeds": len(lengths),
+        "successes": successes,
+        "oracle_agree": agree,
+        "oracle_seeds": tried,
+        "plan_ms_median": float(np.median(ms)),
+        "plan_ms_p90": float(np.percentile(ms, 90)),
+        "mean_length": float(np.mean(lengths)),
+        "rate_vs_replay": base / loop,
+    }
+
+
+def table(rows: list[dict]) -> str:
+    """The rows as a Markdown table."""
+    out = [
+        "| task | success | oracle = plan | plan ms median | plan ms p90 | mean length | rate vs replay |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        if not r["served"]:
+            out.append(f"| {r['task']} | not served: {r['reason']} | | | | | |")
+            continue
+        out.append(
+            f"| {r['task']} | {r['successes']}/{r['seeds']} | {r['oracle_agree']}/{r['oracle_seeds']} "
+            f"| {r['plan_ms_median']:.2f} | {r['plan_ms_p90']:.2f} | {r['mean_length']:.1f} "
+            f"| {r['rate_vs_replay']:.2f} |"
+        )
+    return "\n".join(out)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tasks", default=None, help="comma-separated MiniGrid ids (default: all of them)")
+    parser.add_argument("--seeds", type=int, default=1000, help="episodes per task (success, timing)")
+    parser.add_argument(
+        "--oracle-seeds", type=int, default=100, help="episodes per task checked by the oracle"
+    )
+    parser.add_argument("--oracle-budget", type=float, default=30.0, help="oracle seconds per task at most")
+    parser.add_argument("--plan-budget", type=float, default=60.0, help="planning seconds per task at most")
+    parser.add_argument("--out", type=Path, default=Path(tempfile.gettempdir()) / "dp_check.json")
+    args = parser.parse_args()
+    tasks = args.tasks.split(",") if args.tasks else minigrid_ids()
+    rows = []
+    for env_id in tasks:
+        rows.append(check_task(env_id, args))
+        print(table(rows[-1:]).splitlines()[-1], flush=True)
+    args.out.write_text(
+        json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "rows": rows}, indent=2)
+    )
+    print(table(rows))
+    print(f"written to {args.out}")
+
+
+if __name__ == "__main__":
+    main()
