@@ -85,6 +85,8 @@ class Rule:
         extra: ``state -> steps`` still owed beyond the navigation (admissible, changes by at most 1 per
             non-moving step), or ``None``.
         blocked: Cells the relaxed navigation must avoid beyond walls and lava (entering them fails).
+        hands: For ``doors.LockBound``: steps to empty the hands between opening a locked door and the
+            end (1 where the end is a pickup); ``None``: the task gets no such bound.
     """
 
     actions: tuple[int, ...]
@@ -92,6 +94,7 @@ class Rule:
     sources: list[tuple[int, int, int]]
     extra: Callable | None = None
     blocked: tuple[int, ...] = ()
+    hands: int | None = None
 
 
 def _cell(u, pos) -> int:
@@ -153,7 +156,7 @@ def _hands(layout: Layout, drop_goal: bool = False) -> tuple[int, ...]:
 def goal_rule(u, layout: Layout) -> Rule:
     """Reach a goal cell (the base step's own success); lava ends the episode (the base step's failure)."""
     goals = [c for c, k in enumerate(layout.kind) if k == GOAL]
-    return Rule(_hands(layout), None, facing_sources(layout, goals, FORWARD))
+    return Rule(_hands(layout), None, facing_sources(layout, goals, FORWARD), hands=0)
 
 
 def memory_rule(u, layout: Layout) -> Rule:
@@ -181,7 +184,7 @@ def pickup_rule(u, layout: Layout) -> Rule:
     def extra(state):
         return UNREACHABLE if state[2][target] == GONE else _carrying_extra(state)
 
-    return Rule(_hands(layout), judge, facing_sources(layout, [_where(u, u.obj)], PICKUP), extra)
+    return Rule(_hands(layout), judge, facing_sources(layout, [_where(u, u.obj)], PICKUP), extra, hands=1)
 
 
 def fetch_rule(u, layout: Layout) -> Rule:

@@ -1,8 +1,11 @@
 """The full-state planner: plan once per episode at ``reset``, follow the plan, replan when off it."""
 
+from collect.experts.fullstate.doors import LockBound
 from collect.experts.fullstate.goals import UNREACHABLE, make_rule
-from collect.experts.fullstate.model import build_layout, matches, read_state
-from collect.experts.fullstate.search import relaxed_distance, shortest_plan
+from collect.experts.fullstate.model import LOCKED, build_layout, door_state, matches, read_state
+from collect.experts.fullstate.search import Capped, relaxed_distance, relaxed_free, shortest_plan
+
+PLAIN_EXPANSIONS = 400
 
 
 class FullStatePlanner:
@@ -28,7 +31,12 @@ class FullStatePlanner:
         self._u, self._grid = u, u.grid
         self._layout = build_layout(u)
         self._rule = make_rule(u, self._layout)
-        self._nav = relaxed_distance(self._layout, self._rule)
+        free = relaxed_free(self._layout, self._rule)
+        self._nav = relaxed_distance(self._layout, self._rule, free)
+        self._bound = None
+        if self._rule.hands is not None and any(door_state(d) == LOCKED for d in self._layout.doors):
+            ends = {s[0] >> 2 for s in self._rule.sources}
+            self._bound = LockBound(self._layout, free, self._nav, ends, self._rule.hands)
         self._index: dict[tuple, int] | None = None
         self._plan(read_state(self._layout, u))
 
@@ -70,9 +78,20 @@ class FullStatePlanner:
             return i
         return self._plan(state)
 
+    def _search(self, state: tuple, left: int):
+        """A* with the plain heuristic first: where it takes more than ``PLAIN_EXPANSIONS`` states and a
+        lock bound exists, again with the bound (dearer per state, far fewer states behind locked doors)."""
+        args = (self._layout, self._rule, self._nav, state, left)
+        if self._bound is None:
+            return shortest_plan(*args)
+        try:
+            return shortest_plan(*args, max_expanded=PLAIN_EXPANSIONS)
+        except Capped:
+            return shortest_plan(*args, bound=self._bound)
+
     def _plan(self, state: tuple) -> int:
         u = self._u
-        found = shortest_plan(self._layout, self._rule, self._nav, state, u.max_steps - u.step_count)
+        found = self._search(state, u.max_steps - u.step_count)
         self._states, self._actions = found if found is not None else ([], [])
         self._index, self._next = None, 0
         return 0 if found is not None else -1

@@ -1,6 +1,7 @@
 """A* over the full state, with unit step costs, a bucket queue and a consistent heuristic.
 
-The heuristic is ``h(s) = nav[pose] + extra(s)``. ``nav`` is the exact number of steps from a pose to
+The heuristic is ``h(s) = nav[pose] + extra(s)``, or its max with ``doors.LockBound`` where locked doors
+stand between the agent and the end. ``nav`` is the exact number of steps from a pose to
 one of the rule's end poses on a *relaxed* grid: walls, lava and the rule's blocked cells stay, every
 door is open and no object is in the way (one backward breadth-first search, ``gridbfs.solve_layer``).
 Each real step moves the pose along a relaxed edge or not at all, so ``nav`` falls by at most one per
@@ -14,34 +15,46 @@ f-optimal path without widening the front.
 """
 
 from collect.experts.fullstate.goals import UNREACHABLE, Rule
-from collect.experts.fullstate.model import CONTINUE, SUCCESS, Layout, step
+from collect.experts.fullstate.model import CONTINUE, LAVA, SUCCESS, WALL, Layout, step
 from collect.experts.gridbfs import solve_layer
 
 _END = "end"
 
 
-def relaxed_distance(layout: Layout, rule: Rule) -> list[int]:
-    """``nav``: per pose, steps to an end pose of ``rule`` on the relaxed grid (``UNREACHABLE`` if none)."""
+class Capped(Exception):
+    """The search reached its ``max_expanded`` without an answer."""
+
+
+def relaxed_free(layout: Layout, rule: Rule) -> list[bool]:
+    """The relaxed grid's standable cells: not a wall, lava, a rule's blocked cell, or the border."""
     width, kind = layout.width, layout.kind
     height = len(kind) // width
-    free = [k not in (1, 3) for k in kind]  # not WALL, not LAVA
+    free = [k not in (WALL, LAVA) for k in kind]
     for cell in rule.blocked:
         free[cell] = False
     for x in range(width):  # the border blocked, so that every free cell has four neighbours
         free[x] = free[(height - 1) * width + x] = False
     for y in range(height):
         free[y * width] = free[y * width + width - 1] = False
+    return free
+
+
+def relaxed_distance(layout: Layout, rule: Rule, free: list[bool]) -> list[int]:
+    """``nav``: per pose, steps to an end pose of ``rule`` on the relaxed grid (``UNREACHABLE`` if none)."""
     sources = [s for s in rule.sources if free[s[0] >> 2]]
-    return solve_layer(width, free, sources).dist
+    return solve_layer(layout.width, free, sources).dist
 
 
-def heuristic(nav: list[int], rule: Rule, state: tuple) -> int:
+def heuristic(nav: list[int], rule: Rule, state: tuple, bound=None) -> int:
     """``h(state)``: a lower bound on the steps to the end of the task."""
     h = nav[state[0]]
-    return h if rule.extra is None else h + rule.extra(state)
+    h = h if rule.extra is None else h + rule.extra(state)
+    return h if bound is None else max(h, bound(state))
 
 
-def shortest_plan(layout: Layout, rule: Rule, nav: list[int], start: tuple, limit: int):
+def shortest_plan(
+    layout: Layout, rule: Rule, nav: list[int], start: tuple, limit: int, bound=None, max_expanded=None
+):
     """A shortest successful action sequence from ``start`` within ``limit`` steps.
 
     Args:
@@ -50,18 +63,24 @@ def shortest_plan(layout: Layout, rule: Rule, nav: list[int], start: tuple, limi
         nav: ``relaxed_distance(layout, rule)``.
         start: The current full state.
         limit: The steps left before the env truncates the episode.
+        bound: A second consistent lower bound (``doors.LockBound``), or ``None``.
+        max_expanded: Give up (raise ``Capped``) after expanding this many states; ``None``: no cap.
 
     Returns:
         ``(states, actions)``: ``actions[i]`` is taken in ``states[i]``, the last one ends the episode with
         success; or ``None`` if no success is reachable within ``limit`` steps.
+
+    Raises:
+        Capped: ``max_expanded`` states were expanded first.
     """
-    h0 = heuristic(nav, rule, start)
+    h0 = heuristic(nav, rule, start, bound)
     if h0 > limit:
         return None
     buckets: list[list] = [[] for _ in range(limit + 1)]
     buckets[h0].append((0, start))
     best = {start: 0}
     parent: dict = {start: None}
+    expanded, cap = 0, UNREACHABLE if max_expanded is None else max_expanded
     for f in range(h0, limit + 1):
         bucket = buckets[f]
         while bucket:
@@ -71,12 +90,16 @@ def shortest_plan(layout: Layout, rule: Rule, nav: list[int], start: tuple, limi
             if best[s] != g:
                 continue
             best[s] = -1  # closed: with a consistent h the first pop is optimal
-            _expand(layout, rule, nav, s, g, limit, buckets, best, parent)
+            expanded += 1
+            if expanded > cap:
+                raise Capped
+            _expand(layout, rule, (nav, bound), s, g, limit, buckets, best, parent)
     return None
 
 
-def _expand(layout, rule, nav, s, g, limit, buckets, best, parent) -> None:
+def _expand(layout, rule, bounds, s, g, limit, buckets, best, parent) -> None:
     judge, extra = rule.judge, rule.extra
+    nav, bound = bounds
     ng = g + 1
     for a in rule.actions:
         nxt, outcome = step(layout, s, a)
@@ -92,7 +115,10 @@ def _expand(layout, rule, nav, s, g, limit, buckets, best, parent) -> None:
         known = best.get(nxt)
         if known is not None and (known < 0 or known <= ng):
             continue
-        f = ng + nav[nxt[0]] + (0 if extra is None else extra(nxt))
+        h = nav[nxt[0]] + (0 if extra is None else extra(nxt))
+        if bound is not None and h <= limit - ng:
+            h = max(h, bound(nxt))
+        f = ng + h
         if f > limit:
             continue
         best[nxt] = ng
@@ -112,4 +138,4 @@ def _unwind(parent: dict, g: int) -> tuple[list, list]:
     return states, actions
 
 
-__all__ = ["UNREACHABLE", "heuristic", "relaxed_distance", "shortest_plan"]
+__all__ = ["UNREACHABLE", "Capped", "heuristic", "relaxed_distance", "relaxed_free", "shortest_plan"]
