@@ -152,3 +152,34 @@ def test_refused_envs(make, words):
         FullStatePlanner().reset(env)
     for word in words:
         assert word in str(info.value)
+
+
+@pytest.mark.parametrize(
+    "env_id", ["MiniGrid-KeyCorridorS3R1-v0", "MiniGrid-PutNear-6x6-N2-v0", "MiniGrid-GoToObject-8x8-N2-v0"]
+)
+def test_value_drops_by_one_per_step_after_a_random_mixture(env_id):
+    """After random actions mixed with the planner's, every planner step is one step closer, to success."""
+    env, planner = gymnasium.make(env_id), FullStatePlanner()
+    rng = np.random.default_rng(2)
+    checked = 0
+    for seed in range(30):
+        env.reset(seed=seed)
+        planner.reset(env)
+        ended = False
+        for _ in range(int(rng.integers(0, 6))):
+            mixed = int(rng.integers(0, 7)) if rng.random() < 0.5 else planner.act(env)
+            _, _, terminated, truncated, _ = env.step(mixed)
+            if terminated or truncated:
+                ended = True
+                break
+        if ended:
+            continue
+        togo = planner.value(env)
+        if seed < 5:
+            assert shortest_solution(env, max_depth=togo) == togo, f"seed {seed}"
+        for left in range(togo, 0, -1):
+            assert planner.value(env) == left, f"seed {seed}"
+            _, reward, terminated, truncated, _ = env.step(planner.act(env))
+        assert terminated and reward > 0, f"seed {seed}"
+        checked += 1
+    assert checked > 10
