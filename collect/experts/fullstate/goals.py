@@ -20,6 +20,7 @@ is not that class's own (a subclass that changes ``step`` has rules we have not 
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from minigrid.core.world_object import Box
 from minigrid.envs import (
     BlockedUnlockPickupEnv,
     CrossingEnv,
@@ -102,8 +103,15 @@ def _cell(u, pos) -> int:
 
 
 def _where(u, obj) -> int:
-    """The cell that holds ``obj`` (by identity: ``cur_pos`` is not kept by every env)."""
-    return next(c for c, o in enumerate(u.grid.grid) if o is obj)
+    """The cell that holds ``obj`` (by identity: ``cur_pos`` is not kept by every env).
+
+    Raises:
+        BadInputError: ``obj`` is not on the grid (carried, or inside a box).
+    """
+    for c, o in enumerate(u.grid.grid):
+        if o is obj:
+            return c
+    raise BadInputError(f"the full-state planner needs the {type(u).__name__} target on the grid")
 
 
 def _standable(layout: Layout, cell: int) -> bool:
@@ -148,7 +156,7 @@ def _hands(layout: Layout, drop_goal: bool = False) -> tuple[int, ...]:
         actions.append(PICKUP)
     if len(layout.objects) >= 2 or drop_goal:
         actions.append(DROP)
-    if layout.doors or any(c >= 0 for c in layout.content) or layout.objects:
+    if layout.doors or any(isinstance(o, Box) for o in layout.objects):  # toggling a key or ball: nothing
         actions.append(TOGGLE)
     return tuple(actions)
 
