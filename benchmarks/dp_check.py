@@ -4,16 +4,18 @@ Per task, over ``--seeds`` episodes: the planner plans at reset and acts through
 collection loop), and its actions are replayed in a fresh ``gymnasium.make`` env (the baseline). Reported:
 successes in the replay, the median / p90 planning time at reset, the mean plan length, and the rate of
 the collection loop over the replay's (same actions, same process, so the ratio holds on a noisy
-machine; target >= 0.8 for the small tasks). On the first ``--oracle-seeds`` seeds (fewer once a task's
-oracle has used ``--oracle-budget`` seconds: the count done is reported), the plan length is compared with
-the independent BFS over env copies (``tests/collect/bfs_oracle.py``). ``--plan-budget`` caps a task's
-total planning time the same way (the seeds done are reported).
+machine; target >= 0.8 for the small tasks). On the first ``--oracle-seeds`` seeds the plan length is
+compared with the independent BFS over env copies (``tests/collect/bfs_oracle.py``), until the task's
+oracle has used ``--oracle-budget`` seconds (the seed it is on then is abandoned; the count done is
+reported). ``--plan-budget`` caps a task's total planning time the same way (the seeds done are
+reported). The slow families run last.
 
     python benchmarks/dp_check.py [--tasks MiniGrid-DoorKey-8x8-v0,...] [--seeds 1000] [--oracle-seeds 100]
 """
 
 import argparse
 import json
+import signal
 import sys
 import tempfile
 import time
@@ -62,6 +64,26 @@ def replay(env, seed: int, actions: list[int]) -> tuple[bool, float]:
     return False, time.perf_counter() - start
 
 
+class OracleTimeout(Exception):
+    """The oracle ran past ``--oracle-budget`` on one seed."""
+
+
+def _alarm(signum, frame):
+    raise OracleTimeout
+
+
+def oracle_agrees(env, length: int, seconds: float) -> bool | None:
+    """Does the oracle's optimum equal ``length``? ``None`` if it ran past ``seconds``."""
+    signal.signal(signal.SIGALRM, _alarm)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        return shortest_solution(env, max_depth=length) == length
+    except OracleTimeout:
+        return None
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+
+
 def check_task(env_id: str, args) -> dict:
     """One task's row (or the reason it is not served)."""
     try:
@@ -83,13 +105,15 @@ def check_task(env_id: str, args) -> dict:
             break
     agree, tried, spent = 0, 0, 0.0
     for seed in range(min(args.oracle_seeds, len(lengths))):
-        if spent > args.oracle_budget:
+        if spent >= args.oracle_budget:
             break
         env.reset(seed=seed)
         t = time.perf_counter()
-        agree += shortest_solution(env, max_depth=lengths[seed]) == lengths[seed]
+        same = oracle_agrees(env, lengths[seed], args.oracle_budget - spent)
         spent += time.perf_counter() - t
-        tried += 1
+        if same is None:
+            break
+        agree, tried = agree + same, tried + 1
     ms = np.array(plans) * 1e3
     return {
         "task": env_id,
@@ -103,6 +127,10 @@ def check_task(env_id: str, args) -> dict:
         "mean_length": float(np.mean(lengths)),
         "rate_vs_replay": base / loop,
     }
+
+
+def _slow_last(env_id: str) -> tuple[bool, str]:
+    return any(w in env_id for w in ("ObstructedMaze", "BlockedUnlock", "S6R3", "S5R3")), env_id
 
 
 def table(rows: list[dict]) -> str:
@@ -134,7 +162,7 @@ def main() -> None:
     parser.add_argument("--plan-budget", type=float, default=60.0, help="planning seconds per task at most")
     parser.add_argument("--out", type=Path, default=Path(tempfile.gettempdir()) / "dp_check.json")
     args = parser.parse_args()
-    tasks = args.tasks.split(",") if args.tasks else minigrid_ids()
+    tasks = args.tasks.split(",") if args.tasks else sorted(minigrid_ids(), key=_slow_last)
     rows = []
     for env_id in tasks:
         rows.append(check_task(env_id, args))

@@ -6,6 +6,7 @@ from collect.experts.fullstate.model import LOCKED, build_layout, door_state, ma
 from collect.experts.fullstate.search import Capped, relaxed_distance, relaxed_free, shortest_plan
 
 PLAIN_EXPANSIONS = 400
+CACHE_SIZE = 256
 
 
 class FullStatePlanner:
@@ -20,6 +21,7 @@ class FullStatePlanner:
         self._states: list[tuple] = []
         self._actions: list[int] = []
         self._next = 0
+        self._cache: dict[tuple, tuple[list[bool], list[int]]] = {}
 
     def reset(self, env) -> None:
         """Plan the episode that ``env`` (gymnasium or unwrapped) was just reset to.
@@ -31,8 +33,7 @@ class FullStatePlanner:
         self._u, self._grid = u, u.grid
         self._layout = build_layout(u)
         self._rule = make_rule(u, self._layout)
-        free = relaxed_free(self._layout, self._rule)
-        self._nav = relaxed_distance(self._layout, self._rule, free)
+        free, self._nav = self._relaxed()
         self._bound = None
         if self._rule.hands is not None and any(door_state(d) == LOCKED for d in self._layout.doors):
             ends = {s[0] >> 2 for s in self._rule.sources}
@@ -77,6 +78,17 @@ class FullStatePlanner:
         if i >= 0 and len(self._actions) - i <= left:
             return i
         return self._plan(state)
+
+    def _relaxed(self) -> tuple[list[bool], list[int]]:
+        """The relaxed grid and distance, cached by what they depend on (a fixed layout plans once)."""
+        layout, rule = self._layout, self._rule
+        key = (layout.width, tuple(layout.kind), tuple(rule.sources), rule.blocked)
+        if key not in self._cache:
+            if len(self._cache) >= CACHE_SIZE:
+                self._cache.clear()
+            free = relaxed_free(layout, rule)
+            self._cache[key] = free, relaxed_distance(layout, rule, free)
+        return self._cache[key]
 
     def _search(self, state: tuple, left: int):
         """A* with the plain heuristic first: where it takes more than ``PLAIN_EXPANSIONS`` states and a

@@ -76,13 +76,15 @@ def shortest_plan(
     h0 = heuristic(nav, rule, start, bound)
     if h0 > limit:
         return None
-    buckets: list[list] = [[] for _ in range(limit + 1)]
+    buckets = _Buckets()
     buckets[h0].append((0, start))
     best = {start: 0}
     parent: dict = {start: None}
     expanded, cap = 0, UNREACHABLE if max_expanded is None else max_expanded
-    for f in range(h0, limit + 1):
-        bucket = buckets[f]
+    f = h0
+    while f < len(buckets.lists):
+        bucket = buckets.lists[f]
+        f += 1
         while bucket:
             g, s = bucket.pop()
             if s is _END:
@@ -97,6 +99,18 @@ def shortest_plan(
     return None
 
 
+class _Buckets:
+    """One list per ``f`` value, made as far as a push needs (a limit may be thousands of steps)."""
+
+    def __init__(self):
+        self.lists: list[list] = []
+
+    def __getitem__(self, f: int) -> list:
+        while len(self.lists) <= f:
+            self.lists.append([])
+        return self.lists[f]
+
+
 def _expand(layout, rule, bounds, s, g, limit, buckets, best, parent) -> None:
     judge, extra = rule.judge, rule.extra
     nav, bound = bounds
@@ -106,7 +120,7 @@ def _expand(layout, rule, bounds, s, g, limit, buckets, best, parent) -> None:
         if judge is not None:
             outcome = judge(a, s, nxt, outcome)
         if outcome == SUCCESS:
-            if ng <= limit and _END not in parent or parent[_END][2] > ng:
+            if ng <= limit and (_END not in parent or parent[_END][2] > ng):
                 parent[_END] = (s, a, ng)
                 buckets[ng].append((ng, _END))
             continue
