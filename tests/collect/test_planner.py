@@ -183,3 +183,23 @@ def test_value_drops_by_one_per_step_after_a_random_mixture(env_id):
         assert terminated and reward > 0, f"seed {seed}"
         checked += 1
     assert checked > 10
+
+
+def test_a_plan_must_fit_the_steps_left():
+    """With ``max_steps`` equal to the optimum the plan still succeeds (on the last step); one fewer, none."""
+    env = gymnasium.make("MiniGrid-DoorKey-5x5-v0")
+    env.reset(seed=0)
+    best = shortest_solution(env)
+    tight, short = (gymnasium.make("MiniGrid-DoorKey-5x5-v0", max_steps=n) for n in (best, best - 1))
+    planner = FullStatePlanner()
+    tight.reset(seed=0)
+    planner.reset(tight)
+    assert planner.value(tight) == best
+    for _ in range(best):
+        _, reward, terminated, truncated, _ = tight.step(planner.act(tight))
+    assert terminated and truncated and reward > 0
+    short.reset(seed=0)
+    planner.reset(short)
+    assert planner.value(short) > best
+    with pytest.raises(RuntimeError, match="steps left"):
+        planner.act(short)
