@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from minigrid.envs import DoorKeyEnv
 
+import collect.experts.fullstate.planner as planner_module
 from collect.experts import DPExpert
 from collect.experts.fullstate import FullStatePlanner
 from pomdp_datasets.errors import BadInputError
@@ -203,3 +204,29 @@ def test_a_plan_must_fit_the_steps_left():
     assert planner.value(short) > best
     with pytest.raises(RuntimeError, match="steps left"):
         planner.act(short)
+
+
+@pytest.mark.parametrize(
+    "env_id", ["MiniGrid-DoorKey-5x5-v0", "MiniGrid-DoorKey-8x8-v0", "MiniGrid-DoorKey-16x16-v0"]
+)
+def test_the_lock_bound_keeps_plans_shortest_doorkey(env_id, monkeypatch):
+    """With the lock bound from the first state on, DoorKey plans are as long as the layer solver's."""
+    monkeypatch.setattr(planner_module, "PLAIN_EXPANSIONS", 0)
+    env, layers, planner = gymnasium.make(env_id), DPExpert("doorkey-8x8"), FullStatePlanner()
+    for seed in range(200):
+        env.reset(seed=seed)
+        layers.reset(env)
+        planner.reset(env)
+        assert planner._bound is not None and layers.value(env) == planner.value(env), f"seed {seed}"
+
+
+@pytest.mark.parametrize(
+    ("env_id", "seeds"), [("MiniGrid-KeyCorridorS3R1-v0", 10), ("MiniGrid-UnlockPickup-v0", 3)]
+)
+def test_the_lock_bound_keeps_plans_shortest_pickup(env_id, seeds, monkeypatch):
+    monkeypatch.setattr(planner_module, "PLAIN_EXPANSIONS", 0)
+    env, planner = gymnasium.make(env_id), FullStatePlanner()
+    for seed in range(seeds):
+        env.reset(seed=seed)
+        planner.reset(env)
+        assert shortest_solution(env, max_depth=len(planner.plan)) == len(planner.plan), f"seed {seed}"
