@@ -165,8 +165,9 @@ def check_policy_features(policy, task: str, observation_space: gym.spaces.Dict)
 class PolicyAgent:
     """A LeRobot policy (``select_action``), batched over the envs, in eval mode, without gradients.
 
-    The batch is ``observation.grid`` (B, 7, 7, 3) uint8, ``observation.direction`` (B, 1) int64 and
-    ``timestamp`` (B, 1) = step / fps (the config's ``fps``, else the datasets' ``FPS``).
+    The batch is ``observation.grid`` (B, 7, 7, 3) uint8, ``observation.direction`` (B, 1) int64,
+    ``timestamp`` (B, 1) = step / fps (the config's ``fps``, else the datasets' ``FPS``) and ``task``, the
+    envs' missions (B str), which a policy with a mission encoder reads.
 
     The policy is put in eval mode (call ``policy.train()`` afterwards to go on training it); its
     ``reset()`` runs at the start of every batch of episodes.

@@ -63,7 +63,8 @@ class EnvShard(gym.Env):
     observation stacks the envs' ``image`` (size, 7, 7, 3) and ``direction`` (size,). The shard's own
     reward is 0 and it never terminates (the vector env must not reset it); each env's progress is in
     ``info``: ``length``, ``done``, ``success``, and for Memory ``saw_cue`` and ``wrong`` (else False),
-    arrays of ``size``.
+    arrays of ``size``, and ``mission``, each env's MiniGrid mission string (an object array: a string
+    has no gymnasium space that batches, and ``rollout`` hands it to the agent as ``obs["mission"]``).
 
     Args:
         task: Task name.
@@ -92,6 +93,7 @@ class EnvShard(gym.Env):
         self._state = {key: np.zeros(size, bool) for key in INFO_KEYS}
         self._state["length"] = np.zeros(size, np.int64)
         self._cue_codes: list[np.ndarray | None] = [None] * size
+        self._mission = np.full(size, "", dtype=object)
 
     def _observe(self, i: int, obs: dict, acted_on: bool) -> None:
         self._image[i], self._direction[i] = obs["image"], obs["direction"]
@@ -104,7 +106,7 @@ class EnvShard(gym.Env):
             self._state["saw_cue"][i] = view is not None and np.array_equal(obs["image"][view], code)
 
     def _info(self) -> dict[str, np.ndarray]:
-        return {key: value.copy() for key, value in self._state.items()}
+        return {**{key: value.copy() for key, value in self._state.items()}, "mission": self._mission.copy()}
 
     def _obs(self) -> dict[str, np.ndarray]:
         return {"image": self._image.copy(), "direction": self._direction.copy()}
@@ -114,12 +116,13 @@ class EnvShard(gym.Env):
         seeds += [None] * (self.size - len(seeds))
         for value in self._state.values():
             value[:] = 0
-        self._image[:], self._direction[:] = 0, 0
+        self._image[:], self._direction[:], self._mission[:] = 0, 0, ""
         for i, (env, env_seed) in enumerate(zip(self.envs, seeds, strict=True)):
             if env_seed is None:
                 self._state["done"][i] = True
                 continue
             obs, _ = env.reset(seed=int(env_seed))
+            self._mission[i] = obs["mission"]
             if self.memory:
                 cue = env.unwrapped.grid.get(*cue_cell(env.unwrapped))
                 if cue is None:
@@ -239,6 +242,7 @@ def _run_batch(
         observer(envs[:n], ~done)
     while not done.all():
         view = {key: _flat(value, n) for key, value in obs.items()}
+        view["mission"] = _flat(info["mission"], n)  # what a mission-reading policy's task is
         actions = np.zeros(slots, np.int64)
         actions[:n] = agent.act(view, envs[:n] if envs is not None else None, ~done)
         obs, _, _, _, info = vec.step(actions.reshape(vec.action_space.shape))

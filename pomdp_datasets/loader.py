@@ -39,7 +39,16 @@ from pomdp_datasets.store import LocalStore
 from pomdp_datasets.v3_writer import INFO_PATH, TASKS_PATH, array_to_numpy, column_to_numpy
 from pomdp_datasets.verify import DECODE_ERRORS, data_hash_problems, file_problems, read_tasks
 
-COLUMNS = (schema.GRID, schema.DIRECTION, schema.ACTION, "timestamp", "episode_index", "frame_index", "index")
+COLUMNS = (
+    schema.GRID,
+    schema.DIRECTION,
+    schema.ACTION,
+    "timestamp",
+    "episode_index",
+    "frame_index",
+    "index",
+    "task_index",
+)
 OPTIONAL_COLUMNS = (schema.ENV_STATE,)
 
 
@@ -59,6 +68,8 @@ class EpisodeTensors:
         fps: The dataset's nominal frames per second.
         environment_state: (N, S) uint8 privileged full states, or None for a dataset without them. Only
             training reads them (belief targets); no policy input does.
+        task_index: (N,) int64 task of each frame (LeRobot's ``task_index``), or None where not loaded.
+        tasks: The task strings of ``meta/tasks.parquet`` (MiniGrid's missions), task index order.
     """
 
     grid: Tensor
@@ -71,6 +82,8 @@ class EpisodeTensors:
     lengths: Tensor
     fps: int
     environment_state: Tensor | None = None
+    task_index: Tensor | None = None
+    tasks: tuple[str, ...] = ()
 
     @property
     def num_frames(self) -> int:
@@ -91,7 +104,7 @@ class EpisodeTensors:
 
     def to(self, device: torch.device | str) -> "EpisodeTensors":
         """A copy on ``device`` (e.g. the GPU, so batches are gathered there)."""
-        tensors = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "fps"}
+        tensors = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("fps", "tasks")}
         return replace(
             self, **{name: None if tensor is None else tensor.to(device) for name, tensor in tensors.items()}
         )
@@ -145,6 +158,8 @@ class EpisodeTensors:
             lengths=torch.from_numpy(lengths),
             fps=int(info["fps"]),
             environment_state=None if state is None else _tensor(state, np.uint8),
+            task_index=_tensor(arrays["task_index"], np.int64),
+            tasks=_tasks(files, folder),
         )
 
     @classmethod
@@ -178,6 +193,13 @@ def _decoded(column: pa.ChunkedArray, feature: dict) -> np.ndarray:
         out[start : start + len(part)] = part
         start += len(part)
     return out
+
+
+def _tasks(files: "_Files", folder: Path) -> tuple[str, ...]:
+    """The task strings in task index order (LeRobot reads ``tasks.iloc[task_index]``: row order)."""
+    if files.tasks is None:
+        raise PomdpError(f"{folder} is not a LeRobot v3 dataset: no {TASKS_PATH}")
+    return tuple(read_tasks(files.tasks))
 
 
 def _tensor(array: np.ndarray, dtype: type) -> Tensor:

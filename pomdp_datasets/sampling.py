@@ -13,6 +13,11 @@ Every batch follows the contract in ``policies/common/batch.py``; no Python runs
 With ``state=True`` a batch also holds the privileged ``observation.environment_state`` of every supervised
 step (training's belief targets): of each window's last frame, (B, S), or of every episode step, (B, T, S).
 
+With ``task_tokens``, a (num_tasks, L) table of token ids (row = task index: the policy's tokenization of
+the dataset's tasks, MiniGrid's missions), a batch also holds ``observation.language.tokens`` (B, L), the
+row of each item's task (a window's last frame, an episode's first): the mission reaches the learner by
+one gather, never by decoding a string per item.
+
 An epoch visits every item (frame, or episode) exactly once, in an order drawn from ``(seed, epoch)``
 alone, so any epoch can be reproduced on its own, on any device. Iterating a sampler runs its next epoch.
 
@@ -34,6 +39,7 @@ GRID_IS_PAD = f"{GRID}_is_pad"
 DIRECTION_IS_PAD = f"{DIRECTION}_is_pad"
 ACTION_IS_PAD = f"{ACTION}_is_pad"
 TIMESTAMP = "timestamp"
+TASK_TOKENS = "observation.language.tokens"  # lerobot.utils.constants.OBS_LANGUAGE_TOKENS
 
 
 def epoch_generator(seed: int, epoch: int) -> torch.Generator:
@@ -54,7 +60,14 @@ class _EpochSampler:
     block_batches = 1
 
     def __init__(
-        self, data: EpisodeTensors, batch_size: int, seed: int, shuffle: bool, drop_last: bool, state: bool
+        self,
+        data: EpisodeTensors,
+        batch_size: int,
+        seed: int,
+        shuffle: bool,
+        drop_last: bool,
+        state: bool,
+        task_tokens: Tensor | None = None,
     ):
         if batch_size < 1:
             raise ValueError(f"batch_size must be >= 1; got {batch_size!r}")
@@ -69,6 +82,24 @@ class _EpochSampler:
         self.drop_last = drop_last
         self.state = state
         self.epoch = 0
+        self.task_tokens = self._check_task_tokens(data, task_tokens)
+
+    @staticmethod
+    def _check_task_tokens(data: EpisodeTensors, table: Tensor | None) -> Tensor | None:
+        if table is None:
+            return None
+        if data.task_index is None or table.dim() != 2 or table.shape[0] != len(data.tasks):
+            raise ValueError(
+                f"task_tokens must be (num_tasks, L) with one row per task of the data ({len(data.tasks)}); "
+                f"got {tuple(table.shape)}"
+            )
+        return table.to(data.device)
+
+    def _tokens(self, frames: Tensor) -> dict[str, Tensor]:
+        """``{observation.language.tokens: (B, L)}`` of the tasks of frames (B,); {} without a table."""
+        if self.task_tokens is None:
+            return {}
+        return {TASK_TOKENS: self.task_tokens.index_select(0, self.data.task_index.index_select(0, frames))}
 
     def __len__(self) -> int:
         """Batches per epoch."""
@@ -116,6 +147,7 @@ class WindowSampler(_EpochSampler):
         shuffle: Visit frames in a random order per epoch (else in index order).
         drop_last: Drop each epoch's last, short batch.
         state: Add the full state of each window's last frame.
+        task_tokens: (num_tasks, L) token ids per task: add each window's (module docstring).
     """
 
     block_batches = 16
@@ -129,10 +161,11 @@ class WindowSampler(_EpochSampler):
         shuffle: bool = True,
         drop_last: bool = False,
         state: bool = False,
+        task_tokens: Tensor | None = None,
     ):
         if k < 1:
             raise ValueError(f"k must be >= 1; got {k!r}")
-        super().__init__(data, batch_size, seed, shuffle, drop_last, state)
+        super().__init__(data, batch_size, seed, shuffle, drop_last, state, task_tokens)
         self.k = k
         self.num_items = data.num_frames
         # Every frame's window, computed once: a batch is then plain gathers, no arithmetic per batch.
@@ -159,7 +192,8 @@ class WindowSampler(_EpochSampler):
             ``observation.grid_is_pad`` and ``observation.direction_is_pad`` (B, k) bool (True before the
             episode's first frame, whose content fills those steps), ``action`` (B, 1) int64 and
             ``timestamp`` (B, 1) float32 of the last frame, ``index`` (B,) the frames themselves; with
-            ``state``, ``observation.environment_state`` (B, S) uint8 of the last frame.
+            ``state``, ``observation.environment_state`` (B, S) uint8 of the last frame; with
+            ``task_tokens``, ``observation.language.tokens`` (B, L) of the last frame's task.
         """
         b = items.shape[0]
         flat = self._window_index.index_select(0, items).view(-1)  # (B * k,)
@@ -175,6 +209,7 @@ class WindowSampler(_EpochSampler):
             TIMESTAMP: self._timestamp.index_select(0, items),
             "index": items,
             **state,
+            **self._tokens(items),
         }
 
 
@@ -188,6 +223,7 @@ class EpisodeSampler(_EpochSampler):
         shuffle: Visit episodes in a random order per epoch (else in index order).
         drop_last: Drop each epoch's last, short batch.
         state: Add the full state of every step.
+        task_tokens: (num_tasks, L) token ids per task: add each episode's (module docstring).
     """
 
     def __init__(
@@ -198,8 +234,9 @@ class EpisodeSampler(_EpochSampler):
         shuffle: bool = True,
         drop_last: bool = False,
         state: bool = False,
+        task_tokens: Tensor | None = None,
     ):
-        super().__init__(data, batch_size, seed, shuffle, drop_last, state)
+        super().__init__(data, batch_size, seed, shuffle, drop_last, state, task_tokens)
         self.num_items = data.num_episodes
         self._grid_rows = data.grid.view(data.num_frames, -1)
         self._view_shape = tuple(data.grid.shape[1:])
@@ -218,7 +255,8 @@ class EpisodeSampler(_EpochSampler):
             (B, T) int64, ``observation.grid_is_pad``, ``observation.direction_is_pad`` and
             ``action_is_pad`` (B, T) bool (True after the episode's last frame, whose content fills those
             steps), ``timestamp`` (B, 1) float32 of each episode's last frame, ``episode_index`` (B,); with
-            ``state``, ``observation.environment_state`` (B, T, S) uint8, padded the same way.
+            ``state``, ``observation.environment_state`` (B, T, S) uint8, padded the same way; with
+            ``task_tokens``, ``observation.language.tokens`` (B, L) of each episode's task.
         """
         data = self.data
         b = items.shape[0]
@@ -238,6 +276,7 @@ class EpisodeSampler(_EpochSampler):
             TIMESTAMP: self._last_timestamp.index_select(0, items),
             "episode_index": items,
             **state,
+            **self._tokens(data.starts.index_select(0, items)),
         }
 
 

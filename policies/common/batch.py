@@ -13,6 +13,9 @@ batch, ``T`` time; other keys are ignored):
 - ``action_is_pad`` bool ``(B, T)``, optional, with per-step targets.
 - ``timestamp`` float ``(B,)``/``(B, 1)``, optional, read by the transformer only: LeRobot's timestamp of
   each row's last non-pad step.
+- ``task`` (a str for every row, or a list of B str) or ``observation.language.tokens`` int (B, L): the
+  mission of each row, read only by a policy with a mission encoder (``config.mission``,
+  policies/common/mission.py); ``pomdp train``'s samplers give the token ids, LeRobot the text.
 - ``observation.environment_state`` (any int or float holding integers), optional and privileged: read
   only by ``forward``'s belief loss, never to choose an action. ``(B, T, S)`` one full state per step, or
   ``(B, S)`` the state of each row's last non-pad step (with a single target per row).
@@ -66,6 +69,7 @@ class StepBatch:
     state: Tensor | None = (
         None  # (B, T, S) long full states, or (B, 1, S): the last step's; None unless asked
     )
+    mission: Tensor | None = None  # (B, M) each row's mission vector; None for a mission-blind policy
 
     def target_state(self) -> Tensor:
         """The full state at each target: (B, T, S) with per-step targets, (B, 1, S) with ``last_only``.
@@ -260,14 +264,18 @@ def parse_step(batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
     return grid.long(), _time_major(batch[DIRECTION], grid.shape[0], 1, DIRECTION)[:, 0].long()
 
 
-def env_step_batch(obs: dict, step: int, fps: float, device: torch.device | str) -> dict[str, Tensor]:
-    """The ``select_action`` batch of one step of B vector envs' observations (``image``, ``direction``).
+def env_step_batch(obs: dict, step: int, fps: float, device: torch.device | str) -> dict:
+    """The ``select_action`` batch of one step of B vector envs' observations (``image``, ``direction``,
+    and where given ``mission``, B strings, which become the batch's ``task`` list).
 
     ``timestamp`` is ``step / fps`` for every row: the envs run in lockstep from a common reset.
     """
     b = obs["image"].shape[0]
-    return {
+    batch = {
         GRID: torch.from_numpy(obs["image"]).to(device),
         DIRECTION: torch.as_tensor(obs["direction"], dtype=torch.int64).reshape(b, 1).to(device),
         TIMESTAMP: torch.full((b, 1), step / fps, dtype=torch.float32, device=device),
     }
+    if "mission" in obs:
+        batch["task"] = [str(mission) for mission in obs["mission"]]
+    return batch

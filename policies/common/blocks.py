@@ -7,6 +7,8 @@ from torch import Tensor, nn
 
 from pomdp_datasets.schema import VIEW_SIZE
 
+from .mission import FiLM
+
 if TYPE_CHECKING:
     from .config import PomdpConfig
 
@@ -37,10 +39,18 @@ class TileEmbedding(nn.Module):
 
 
 class GridCNN(nn.Module):
-    """Two 3x3 convolutions over the 7x7 view and a linear layer: (N, C, 7, 7) -> (N, D)."""
+    """Two 3x3 convolutions over the 7x7 view and a linear layer: (N, C, 7, 7) -> (N, D).
 
-    def __init__(self, in_channels: int, channels: int, out_dim: int):
+    With ``film_dim``, a :class:`~policies.common.mission.FiLM` of the mission vector scales and shifts the
+    second convolution's maps before its ReLU (BabyAI's place); without, the layers are exactly the
+    mission-blind ones (same parameters, same names).
+    """
+
+    FILM_AT = 3  # net[:3] ends at the second convolution
+
+    def __init__(self, in_channels: int, channels: int, out_dim: int, film_dim: int = 0):
         super().__init__()
+        self.film = FiLM(film_dim, channels) if film_dim else None
         self.net = nn.Sequential(
             nn.Conv2d(in_channels, channels, 3, padding=1),
             nn.ReLU(),
@@ -51,45 +61,70 @@ class GridCNN(nn.Module):
             nn.ReLU(),
         )
 
-    def forward(self, x: Tensor) -> Tensor:
-        return self.net(x)
+    def forward(self, x: Tensor, mission: Tensor | None = None) -> Tensor:
+        """x (N, C, 7, 7), and with FiLM the mission vector of each (N, M) -> (N, D)."""
+        if self.film is None:
+            return self.net(x)
+        return self.net[self.FILM_AT :](self.film(self.net[: self.FILM_AT](x), mission))
 
 
 class StepEncoder(nn.Module):
     """Encodes the view and direction of each step, or of a stack of ``n_frames`` steps.
 
     A stack is laid along the CNN's channels (oldest first) and its directions are concatenated;
-    frames flagged in ``frame_valid`` as absent (before the episode start) contribute zeros.
+    frames flagged in ``frame_valid`` as absent (before the episode start) contribute zeros. With
+    ``mission_dim`` each step is conditioned on its row's mission vector (``conditioning``: ``film`` in the
+    CNN, or ``concat``: appended to the features, which widens ``out_dim`` by ``mission_dim``).
     """
 
     def __init__(
-        self, tile_dim: int, cnn_channels: int, feature_dim: int, direction_dim: int, n_frames: int = 1
+        self,
+        tile_dim: int,
+        cnn_channels: int,
+        feature_dim: int,
+        direction_dim: int,
+        n_frames: int = 1,
+        mission_dim: int = 0,
+        conditioning: str = "film",
     ):
         super().__init__()
         self.n_frames = n_frames
         self.tiles = TileEmbedding(tile_dim)
-        self.cnn = GridCNN(n_frames * self.tiles.out_channels, cnn_channels, feature_dim)
+        film = mission_dim if conditioning == "film" else 0
+        self.cnn = GridCNN(n_frames * self.tiles.out_channels, cnn_channels, feature_dim, film)
         self.direction = nn.Embedding(N_DIRECTIONS, direction_dim)
-        self.out_dim = feature_dim + n_frames * direction_dim
+        self.mission_dim, self.concat = mission_dim, bool(mission_dim) and not film
+        self.out_dim = feature_dim + n_frames * direction_dim + (mission_dim if self.concat else 0)
 
     @classmethod
     def from_config(cls, config: "PomdpConfig", n_frames: int = 1) -> "StepEncoder":
-        """The encoder a :class:`~policies.common.config.PomdpConfig` describes."""
+        """The encoder a :class:`~policies.common.config.PomdpConfig` describes (its mission conditioning
+        where ``config.mission`` is active)."""
+        mission = config.mission
         return cls(
             config.tile_embed_dim,
             config.cnn_channels,
             config.feature_dim,
             config.direction_embed_dim,
             n_frames,
+            mission.hidden_dim if mission.active else 0,
+            mission.conditioning,
         )
 
-    def forward(self, grid: Tensor, direction: Tensor, frame_valid: Tensor | None = None) -> Tensor:
+    def forward(
+        self,
+        grid: Tensor,
+        direction: Tensor,
+        frame_valid: Tensor | None = None,
+        mission: Tensor | None = None,
+    ) -> Tensor:
         """Encode steps.
 
         Args:
             grid: (B, T, 7, 7, 3), or (B, T, K, 7, 7, 3) stacks with K = ``n_frames``.
             direction: (B, T), or (B, T, K).
             frame_valid: (B, T, K) bool, stacks only; None = all frames present.
+            mission: (B, M) each row's mission vector; needed (only) when the encoder has ``mission_dim``.
 
         Returns:
             (B, T, out_dim) features.
@@ -102,8 +137,17 @@ class StepEncoder(nn.Module):
         if frame_valid is not None:
             tiles = tiles * frame_valid[..., None, None, None]
             heading = heading * frame_valid[..., None]
-        features = self.cnn(tiles.flatten(0, 1).flatten(1, 2))  # -> (B*T, K*3E, 7, 7) -> (B*T, D)
-        return torch.cat([features.view(b, t, -1), heading.flatten(2)], dim=-1)  # -> (B, T, D + K*Dd)
+        per_step = None
+        if self.mission_dim:
+            if mission is None:
+                raise ValueError("this encoder reads the mission: give each row's mission vector")
+            per_step = mission[:, None].expand(b, t, mission.shape[-1])  # (B, M) -> (B, T, M)
+        film = per_step.reshape(b * t, -1) if per_step is not None and not self.concat else None
+        features = self.cnn(tiles.flatten(0, 1).flatten(1, 2), film)  # -> (B*T, K*3E, 7, 7) -> (B*T, D)
+        parts = [features.view(b, t, -1), heading.flatten(2)]
+        if self.concat:
+            parts.append(per_step)
+        return torch.cat(parts, dim=-1)  # -> (B, T, D + K*Dd [+ M])
 
 
 class MLPHead(nn.Module):

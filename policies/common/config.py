@@ -10,6 +10,7 @@ from pomdp_datasets.schema import ACTION, DIRECTION, GRID
 
 from .batch import VIEW_SHAPE
 from .configuration_belief import BeliefConfig
+from .configuration_mission import MissionConfig
 
 
 def _identity_mapping() -> dict[str, NormalizationMode]:
@@ -42,6 +43,10 @@ class PomdpConfig(PreTrainedConfig):
     # Belief (training only): the belief loss's settings, on by default (configuration_belief.py).
     belief: BeliefConfig = field(default_factory=BeliefConfig)
 
+    # Mission: MiniGrid's mission string as an input, on when the training data has several
+    # (configuration_mission.py).
+    mission: MissionConfig = field(default_factory=MissionConfig)
+
     # Processors. LeRobot's field, kept so lerobot-train can override its processors; the grid and the
     # actions are categorical, so every feature type must stay IDENTITY.
     normalization_mapping: dict[str, NormalizationMode] = field(default_factory=_identity_mapping)
@@ -62,6 +67,7 @@ class PomdpConfig(PreTrainedConfig):
         if self.optimizer_lr <= 0:
             raise ValueError(f"optimizer_lr must be > 0, got {self.optimizer_lr}")
         self._check_belief()
+        self._check_mission()
         for kind, mode in self.normalization_mapping.items():
             if NormalizationMode(mode) is not NormalizationMode.IDENTITY:
                 raise ValueError(
@@ -74,6 +80,12 @@ class PomdpConfig(PreTrainedConfig):
         if not isinstance(self.belief, BeliefConfig):
             raise ValueError(f"belief must be a BeliefConfig, got {self.belief!r}")
         self.belief.resolve(type(self).per_step_targets)
+
+    def _check_mission(self) -> None:
+        if isinstance(self.mission, dict):  # from --policy-arg mission.KEY=VALUE or a hand-written config
+            self.mission = MissionConfig(**self.mission)
+        if not isinstance(self.mission, MissionConfig):
+            raise ValueError(f"mission must be a MissionConfig, got {self.mission!r}")
 
     @property
     def reads_belief(self) -> bool:

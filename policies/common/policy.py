@@ -12,6 +12,7 @@ view encoding after their features (:meth:`PomdpPolicy.with_view`).
 """
 
 import abc
+import dataclasses
 from collections.abc import Iterator
 from typing import Any, Unpack
 
@@ -28,6 +29,7 @@ from .batch import StepBatch, gather_steps, parse_batch, parse_step
 from .belief import BeliefHead, find_belief_targets
 from .blocks import MLPHead
 from .config import PomdpConfig
+from .mission import MissionEncoder
 from .seen import seen_so_far
 
 
@@ -41,7 +43,10 @@ class PomdpPolicy(PreTrainedPolicy):
         """Check the features; find the belief targets from ``dataset_meta`` where they are still needed.
 
         ``make_policy`` (lerobot-train) passes ``dataset_meta``: with the belief loss on and no
-        ``belief.targets`` yet, they are found from that dataset's full states. ``dataset_stats`` is unused.
+        ``belief.targets`` yet, they are found from that dataset's full states, and with no
+        ``mission.vocabulary`` yet, it is found from its tasks (``mission.enabled``). The mission encoder
+        is built here, before the subclass's encoder, only where the config has a vocabulary.
+        ``dataset_stats`` is unused.
 
         Raises:
             ValueError: Features the policies cannot read, or a belief weight with no way to its targets.
@@ -50,6 +55,10 @@ class PomdpPolicy(PreTrainedPolicy):
         config.validate_features()
         if config.belief_active and config.belief.targets is None:
             config.belief.targets = _targets_from_meta(kwargs.get("dataset_meta"), config.belief.objects)
+        tasks = getattr(kwargs.get("dataset_meta"), "tasks", None)
+        if tasks is not None:
+            config.mission.resolve(str(task) for task in tasks.index)
+        self.mission_encoder = MissionEncoder(config.mission) if config.mission.active else None
         # The full state is privileged: keep only the inputs the policy reads, so neither the processors
         # nor a saved config claim it. Shapes as tuples, as a saved config reloads them.
         inputs, outputs = config.input_features, config.output_features
@@ -114,8 +123,9 @@ class PomdpPolicy(PreTrainedPolicy):
         """Causal features of every step: (B, T, F). Padded steps (t >= lengths) may hold anything."""
 
     @abc.abstractmethod
-    def step_features(self, grid: Tensor, direction: Tensor) -> Tensor:
-        """Features of the current step, (B, 7, 7, 3), (B,) -> (B, F), advancing the episode state."""
+    def step_features(self, grid: Tensor, direction: Tensor, mission: Tensor | None = None) -> Tensor:
+        """Features of the current step, (B, 7, 7, 3), (B,) and the mission vectors (B, M) or None -> (B, F),
+        advancing the episode state."""
 
     def last_features(self, steps: StepBatch) -> Tensor:
         """Features of each row's last non-pad step: (B, F)."""
@@ -131,9 +141,22 @@ class PomdpPolicy(PreTrainedPolicy):
         """Logits of each row's last non-pad step: (B, 7)."""
         return self.action_logits(self.last_features(steps))
 
-    def step_logits(self, grid: Tensor, direction: Tensor) -> Tensor:
+    def step_logits(self, grid: Tensor, direction: Tensor, mission: Tensor | None = None) -> Tensor:
         """Logits for the current step: (B, 7), advancing the episode state."""
-        return self.action_logits(self.step_features(grid, direction))
+        return self.action_logits(self.step_features(grid, direction, mission))
+
+    def mission_vectors(self, batch: dict, rows: int, device: torch.device) -> Tensor | None:
+        """Each row's mission vector (B, M) from the batch's ``task`` or token ids; None where the policy
+        reads no mission (it then ignores them)."""
+        if self.mission_encoder is None:
+            return None
+        return self.mission_encoder.encode_batch(batch, rows, device)
+
+    def parse(self, batch: dict, state: bool = False) -> StepBatch:
+        """:func:`~policies.common.batch.parse_batch` at the policy's fps, with the rows' mission vectors."""
+        steps = parse_batch(batch, fps=self._fps(), state=state)
+        mission = self.mission_vectors(batch, steps.grid.shape[0], steps.grid.device)
+        return steps if mission is None else dataclasses.replace(steps, mission=mission)
 
     def _fps(self) -> float | None:
         """Frames per second to read ``timestamp`` with; None where no step index is needed."""
@@ -163,7 +186,7 @@ class PomdpPolicy(PreTrainedPolicy):
         if reduction not in ("mean", "none"):
             raise ValueError(f"reduction must be 'mean' or 'none', got {reduction!r}")
         belief = self.belief is not None and self.config.belief_active
-        steps = parse_batch(batch, fps=self._fps(), state=belief)
+        steps = self.parse(batch, state=belief)
         if steps.target is None:
             raise ValueError("forward needs 'action' in the batch")
         if steps.last_only:
@@ -194,25 +217,27 @@ class PomdpPolicy(PreTrainedPolicy):
     @torch.no_grad()
     def predict_logits(self, batch: dict[str, Tensor]) -> Tensor:
         """Stateless logits of every step of a batch, in the batch's own time layout: (B, T, 7)."""
-        steps = parse_batch(batch, fps=self._fps())
+        steps = self.parse(batch)
         return steps.unalign(self.sequence_logits(steps))
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs: Unpack[ActionSelectKwargs]) -> Tensor:
         """Stateless greedy action of each row's last non-pad step, the batch being its history: (B, 1, 1)."""
-        return self.last_logits(parse_batch(batch, fps=self._fps())).argmax(-1).view(-1, 1, 1)
+        return self.last_logits(self.parse(batch)).argmax(-1).view(-1, 1, 1)
 
     @torch.no_grad()
     def select_action_logits(self, batch: dict[str, Tensor]) -> Tensor:
         """Like :meth:`select_action`, advancing the episode state, but returns the logits: (B, 7)."""
         grid, direction = parse_step(batch)
-        return self.step_logits(grid, direction)
+        return self.step_logits(grid, direction, self.mission_vectors(batch, grid.shape[0], grid.device))
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs: Unpack[ActionSelectKwargs]) -> Tensor:
         """Greedy action for the current step of each environment, (B, 1) int64; keeps the history.
 
-        Call :meth:`reset` when the (batch of) episodes restarts.
+        A policy that reads the mission (``config.mission``) takes it from the batch's ``task``: a str for
+        every environment, or a list of one str each, as LeRobot's language policies read it. Call
+        :meth:`reset` when the (batch of) episodes restarts.
         """
         return self.select_action_logits(batch).argmax(-1, keepdim=True)
 
@@ -227,7 +252,7 @@ class PomdpPolicy(PreTrainedPolicy):
         """
         if self.belief is None:
             raise ValueError(f"{self.name} has no belief head (it was trained with belief.weight=0)")
-        steps = parse_batch(batch, fps=self._fps())
+        steps = self.parse(batch)
         return steps.unalign(self.belief_logits(self.sequence_features(steps)).softmax(-1))
 
     def _check_batch_size(self, state_batch_size: int | None, batch_size: int) -> None:

@@ -2,6 +2,8 @@
 
 from typing import Any
 
+import dataclasses
+
 import torch
 from torch import Tensor
 
@@ -33,7 +35,7 @@ class FramestackPolicy(PomdpPolicy):
         present = frames >= 0  # rows are left-aligned: t < 0 is before the episode start
         frames = frames.clamp(min=0)
         grid, direction = gather_steps(steps.grid, frames), gather_steps(steps.direction, frames)
-        return self.encoder(grid, direction, present)  # (B, S, K, 7, 7, 3) -> (B, S, F)
+        return self.encoder(grid, direction, present, steps.mission)  # (B, S, K, 7, 7, 3) -> (B, S, F)
 
     def sequence_features(self, steps: StepBatch) -> Tensor:
         b, t = steps.direction.shape
@@ -43,12 +45,12 @@ class FramestackPolicy(PomdpPolicy):
     def last_features(self, steps: StepBatch) -> Tensor:
         return self._stack_features(steps, (steps.lengths - 1)[:, None])[:, 0]
 
-    def step_features(self, grid: Tensor, direction: Tensor) -> Tensor:
+    def step_features(self, grid: Tensor, direction: Tensor, mission: Tensor | None = None) -> Tensor:
         self._check_batch_size(self._buffer.batch_size, grid.shape[0])
         window, directions, is_pad = self._buffer.push(grid, direction)
         # The buffer's window has the layout of a lerobot-train window: read it the same way.
         steps = parse_batch({GRID: window, DIRECTION: directions, GRID_IS_PAD: is_pad})
-        return self.last_features(steps)
+        return self.last_features(dataclasses.replace(steps, mission=mission))
 
     def reset(self) -> None:
         """Forget the stacked frames."""

@@ -47,13 +47,13 @@ class LstmPolicy(PomdpPolicy):
     def sequence_features(self, steps: StepBatch) -> Tensor:
         # Rows are left-aligned, so starting from zero state is starting at the episode's first step,
         # and the end padding comes after every real step: no packing needed.
-        features = self.norm(self.encoder(steps.grid, steps.direction))  # (B, T, 7, 7, 3) -> (B, T, D)
+        features = self.norm(self.encoder(steps.grid, steps.direction, mission=steps.mission))  # (B, T, D)
         hidden, _ = self.lstm(features)  # -> (B, T, H)
         return self.with_view(hidden, features)
 
-    def step_features(self, grid: Tensor, direction: Tensor) -> Tensor:
+    def step_features(self, grid: Tensor, direction: Tensor, mission: Tensor | None = None) -> Tensor:
         self._check_batch_size(None if self._state is None else self._state[0].shape[1], grid.shape[0])
-        features = self.norm(self.encoder(grid[:, None], direction[:, None]))  # (B, 1, D)
+        features = self.norm(self.encoder(grid[:, None], direction[:, None], mission=mission))  # (B, 1, D)
         hidden, self._state = self.lstm(features, self._state)
         return self.with_view(hidden[:, 0], features[:, 0])
 

@@ -23,15 +23,15 @@ class SinglePolicy(PomdpPolicy):
         self.build_heads(self.encoder.out_dim)
 
     def sequence_features(self, steps: StepBatch) -> Tensor:
-        return self.encoder(steps.grid, steps.direction)  # (B, T, ...) -> (B, T, F)
+        return self.encoder(steps.grid, steps.direction, mission=steps.mission)  # (B, T, ...) -> (B, T, F)
 
     def last_features(self, steps: StepBatch) -> Tensor:
         last = (steps.lengths - 1)[:, None]  # (B, 1)
         grid, direction = gather_steps(steps.grid, last), gather_steps(steps.direction, last)
-        return self.encoder(grid, direction)[:, 0]  # (B, 1, ...) -> (B, F)
+        return self.encoder(grid, direction, mission=steps.mission)[:, 0]  # (B, 1, ...) -> (B, F)
 
-    def step_features(self, grid: Tensor, direction: Tensor) -> Tensor:
-        return self.encoder(grid[:, None], direction[:, None])[:, 0]
+    def step_features(self, grid: Tensor, direction: Tensor, mission: Tensor | None = None) -> Tensor:
+        return self.encoder(grid[:, None], direction[:, None], mission=mission)[:, 0]
 
     def reset(self) -> None:
         """Nothing to clear: the policy is memoryless."""

@@ -16,6 +16,7 @@ from policies import register_policies
 from policies.common.batch import VIEW_SHAPE
 from policies.common.belief import find_belief_targets
 from policies.common.config import PomdpConfig
+from policies.common.mission import token_table
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.loader import EpisodeTensors
 from pomdp_datasets.manifest import Manifest
@@ -134,7 +135,8 @@ def _bad_option(config: TrainConfig, err: Exception) -> BadInputError:
 
 def build_policy_config(config: TrainConfig, data: TrainingData) -> PomdpConfig:
     """The policy config of a run: the dataset's features, the run's overrides, its learning rate and
-    belief weight, and with a belief weight the belief targets found from the dataset's full states.
+    belief weight, with a belief weight the belief targets found from the dataset's full states, and the
+    mission vocabulary from its tasks where ``mission.enabled`` asks for one (two or more missions).
 
     Features are split as ``lerobot-train`` does (``make_policy``): the action outputs, every other
     feature in; the policy itself keeps only the view and the direction.
@@ -167,6 +169,7 @@ def build_policy_config(config: TrainConfig, data: TrainingData) -> PomdpConfig:
         raise BadInputError(f"{config.policy_type} cannot train on {data.manifest.ref}: {err}") from err
     if policy_config.belief_active and policy_config.belief.targets is None:
         policy_config.belief.targets = belief_targets(data, policy_config.belief.objects)
+    policy_config.mission.resolve(data.tensors.tasks)
     check_episode_lengths(policy_config, data)
     return policy_config
 
@@ -221,18 +224,21 @@ def make_sampler(
     policy_config: PomdpConfig, data: TrainingData, batch_size: int, seed: int
 ) -> WindowSampler | EpisodeSampler:
     """Whole padded episodes for the sequence models (a target per step), else windows of ``n_obs_steps``;
-    with the full states of the supervised steps when the run trains the belief head."""
-    state = policy_config.belief_active
+    with the full states of the supervised steps when the run trains the belief head, and each item's
+    mission token ids when the policy reads missions."""
+    options = {"batch_size": batch_size, "seed": seed, "state": policy_config.belief_active}
+    if policy_config.mission.active:
+        options["task_tokens"] = token_table(policy_config.mission, data.tensors.tasks)
     if type(policy_config).per_step_targets:
-        return EpisodeSampler(data.tensors, batch_size=batch_size, seed=seed, state=state)
-    return WindowSampler(
-        data.tensors, k=policy_config.n_obs_steps, batch_size=batch_size, seed=seed, state=state
-    )
+        return EpisodeSampler(data.tensors, **options)
+    return WindowSampler(data.tensors, k=policy_config.n_obs_steps, **options)
 
 
 def describe_sampler(sampler: WindowSampler | EpisodeSampler) -> str:
     """One line for the run description: what a batch is."""
     belief = ", with the full state of each target (belief loss)" if sampler.state else ""
+    if sampler.task_tokens is not None:
+        belief += f", with the mission's token ids ({sampler.task_tokens.shape[0]} missions)"
     if isinstance(sampler, EpisodeSampler):
         return f"whole episodes, padded at the end, {sampler.batch_size} per batch, a target per step{belief}"
     return f"windows of the last {sampler.k} frames, {sampler.batch_size} per batch, one target each{belief}"

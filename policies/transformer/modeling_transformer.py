@@ -68,18 +68,18 @@ class TransformerPolicy(PomdpPolicy):
         self._check_positions(steps.first_step + steps.lengths - 1)
         position = steps.first_step[:, None] + torch.arange(t, device=steps.grid.device)  # (B, T)
         # Padding only follows a row's real steps, so the causal mask alone keeps it out of them.
-        view = self.encoder(steps.grid, steps.direction)  # (B, T, 7, 7, 3) -> (B, T, D)
+        view = self.encoder(steps.grid, steps.direction, mission=steps.mission)  # (B, T, 7, 7, 3) -> (B, T, D)
         x = self._embed(view, position.clamp(max=self.config.max_len - 1))
         for block in self.blocks:
             x, _ = block(x)
         return self.with_view(self.norm(x), view)  # (B, T, d_model [+ D])
 
-    def step_features(self, grid: Tensor, direction: Tensor) -> Tensor:
+    def step_features(self, grid: Tensor, direction: Tensor, mission: Tensor | None = None) -> Tensor:
         cached = None if not self._cache else self._cache[0][0].shape[0]
         self._check_batch_size(cached, grid.shape[0])
         position = torch.full((grid.shape[0], 1), self._step, dtype=torch.long, device=grid.device)
         self._check_positions(position)
-        view = self.encoder(grid[:, None], direction[:, None])  # (B, 1, D)
+        view = self.encoder(grid[:, None], direction[:, None], mission=mission)  # (B, 1, D)
         x = self._embed(view, position)  # (B, 1, d_model)
         caches: list[KVCache] = []
         for i, block in enumerate(self.blocks):
