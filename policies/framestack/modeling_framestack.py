@@ -1,8 +1,7 @@
 """The frame-stack policy: CNN over the last k views stacked on channels, their directions, MLP head."""
 
-from typing import Any
-
 import dataclasses
+from typing import Any
 
 import torch
 from torch import Tensor

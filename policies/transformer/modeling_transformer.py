@@ -68,7 +68,7 @@ class TransformerPolicy(PomdpPolicy):
         self._check_positions(steps.first_step + steps.lengths - 1)
         position = steps.first_step[:, None] + torch.arange(t, device=steps.grid.device)  # (B, T)
         # Padding only follows a row's real steps, so the causal mask alone keeps it out of them.
-        view = self.encoder(steps.grid, steps.direction, mission=steps.mission)  # (B, T, 7, 7, 3) -> (B, T, D)
+        view = self.encoder(steps.grid, steps.direction, mission=steps.mission)  # -> (B, T, D)
         x = self._embed(view, position.clamp(max=self.config.max_len - 1))
         for block in self.blocks:
             x, _ = block(x)

@@ -98,7 +98,8 @@ def test_select_action_reads_task_as_a_str_or_a_list(make_policy, policy_type, c
 
     def logits(task) -> torch.Tensor:
         policy.reset()
-        return torch.stack([policy.select_action_logits({**step(episodes, t), "task": task}) for t in range(3)])
+        steps = [policy.select_action_logits({**step(episodes, t), "task": task}) for t in range(3)]
+        return torch.stack(steps)
 
     red = logits("go to the red door")
     assert torch.equal(red, logits(["go to the red door"] * 3))
