@@ -20,9 +20,9 @@ ENCODER_CLASSES = {
     "lstm": "LstmConfig",
     "transformer": "TransformerConfig",
 }
-# Fields that are config fields but not settings: training finds the belief targets from the data, and
-# nothing may be normalized (the config refuses any other mapping).
-NOT_SETTINGS = ("belief_targets", "belief.targets", "normalization_mapping")
+# Fields that are config fields but not settings: training finds the belief targets and the mission
+# vocabulary from the data, and nothing may be normalized (the config refuses any other mapping).
+NOT_SETTINGS = ("belief_targets", "belief.targets", "mission.vocabulary", "normalization_mapping")
 # How a default of None is shown: the config fills it in per encoder (its docstring says how).
 PER_ENCODER = "auto"
 # Modules whose names a default may be computed from (light, and below this package).
