@@ -22,7 +22,7 @@ _LAZY = {
     f"{encoder.capitalize()}{kind}": f".{encoder}"
     for encoder in ("single", "framestack", "lstm", "transformer")
     for kind in ("Config", "Policy")
-} | {"BeliefConfig": ".common.configuration_belief"}
+} | {"BeliefConfig": ".common.configuration_belief", "MissionConfig": ".common.configuration_mission"}
 
 
 def register_policies() -> None:
@@ -41,6 +41,7 @@ __all__ = [
     "FramestackPolicy",
     "LstmConfig",
     "LstmPolicy",
+    "MissionConfig",
     "SingleConfig",
     "SinglePolicy",
     "TransformerConfig",

@@ -13,6 +13,8 @@ _LAZY = {
     "FrameBuffer": ".history",
     "GridCNN": ".blocks",
     "MLPHead": ".blocks",
+    "MissionConfig": ".configuration_mission",
+    "MissionEncoder": ".mission",
     "PomdpConfig": ".config",
     "PomdpPolicy": ".policy",
     "StepBatch": ".batch",

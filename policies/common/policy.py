@@ -9,6 +9,11 @@ reads them, which the belief loss trains on the privileged full state, and so do
 with ``belief.head_reads_belief`` (the sequence models' default), the step's own view encoding and the
 belief head's probabilities instead (:meth:`PomdpPolicy.action_logits`); the sequence models append that
 view encoding after their features (:meth:`PomdpPolicy.with_view`).
+
+A policy whose config has a mission vocabulary (``config.mission``, policies/common/mission.py) also reads
+each row's mission, from the batch's ``task`` (text) or ``observation.language.tokens`` (token ids):
+:meth:`PomdpPolicy.parse` puts the rows' mission vectors in the :class:`StepBatch`, ``select_action`` passes
+them to :meth:`PomdpPolicy.step_features`, and the encoders hand them to their step encoder.
 """
 
 import abc

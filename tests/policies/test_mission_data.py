@@ -3,6 +3,11 @@
 fast samplers' token ids, and the same loss from either.
 """
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import pandas as pd
 import pytest
 import torch
@@ -91,3 +96,34 @@ def test_lerobot_items_with_task_strings_give_our_token_batches_loss(missions, p
     data = EpisodeTensors.from_folder(root)
     ours = WindowSampler(data, k=k, shuffle=False, task_tokens=token_table(config.mission, data.tasks))
     assert torch.equal(policy.forward(theirs)[0], policy.forward(ours.batch(torch.tensor(frames)))[0])
+
+
+@pytest.mark.slow
+def test_lerobot_train_saves_the_vocabulary_of_its_datasets_tasks(missions, tmp_path):
+    _, root = missions
+    output = tmp_path / "train"
+    command = [
+        str(Path(sys.executable).parent / "lerobot-train"),
+        "--discover_packages_path=policies",
+        "--policy.type=pomdp_single",
+        "--dataset.repo_id=local/go-to-door",
+        f"--dataset.root={root}",
+        "--policy.push_to_hub=false",
+        "--policy.belief.weight=0",
+        "--wandb.enable=false",
+        "--steps=2",
+        "--batch_size=4",
+        "--save_freq=2",
+        "--num_workers=0",
+        "--policy.device=cpu",
+        f"--output_dir={output}",
+    ]
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_LEROBOT_HOME": str(tmp_path / "home")}
+    result = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    policy = get_policy_class("pomdp_single").from_pretrained(
+        output / "checkpoints" / "last" / "pretrained_model"
+    )
+    tasks = LeRobotDatasetMetadata("local/go-to-door", root=root).tasks.index
+    assert policy.config.mission.vocabulary == build_vocabulary(tasks)
+    assert policy.mission_encoder is not None
