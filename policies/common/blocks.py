@@ -41,16 +41,16 @@ class TileEmbedding(nn.Module):
 class GridCNN(nn.Module):
     """Two 3x3 convolutions over the 7x7 view and a linear layer: (N, C, 7, 7) -> (N, D).
 
-    With ``film_dim``, a :class:`~policies.common.mission.FiLM` of the mission vector scales and shifts the
-    second convolution's maps before its ReLU (BabyAI's place); without, the layers are exactly the
-    mission-blind ones (same parameters, same names).
+    With ``film_dim``, a :class:`~policies.common.mission.FiLM` of the mission vector scales and shifts each
+    convolution's maps before its ReLU (BabyAI's place); without, the layers are exactly the mission-blind
+    ones (same parameters, same names).
     """
 
-    FILM_AT = 3  # net[:3] ends at the second convolution
+    FILM_AFTER = (0, 2)  # the two convolutions of net
 
     def __init__(self, in_channels: int, channels: int, out_dim: int, film_dim: int = 0):
         super().__init__()
-        self.film = FiLM(film_dim, channels) if film_dim else None
+        self.film = nn.ModuleList(FiLM(film_dim, channels) for _ in self.FILM_AFTER) if film_dim else None
         self.net = nn.Sequential(
             nn.Conv2d(in_channels, channels, 3, padding=1),
             nn.ReLU(),
@@ -65,7 +65,12 @@ class GridCNN(nn.Module):
         """x (N, C, 7, 7), and with FiLM the mission vector of each (N, M) -> (N, D)."""
         if self.film is None:
             return self.net(x)
-        return self.net[self.FILM_AT :](self.film(self.net[: self.FILM_AT](x), mission))
+        films = dict(zip(self.FILM_AFTER, self.film, strict=True))
+        for i, layer in enumerate(self.net):
+            x = layer(x)
+            if i in films:
+                x = films[i](x, mission)
+        return x
 
 
 class StepEncoder(nn.Module):
@@ -73,8 +78,7 @@ class StepEncoder(nn.Module):
 
     A stack is laid along the CNN's channels (oldest first) and its directions are concatenated;
     frames flagged in ``frame_valid`` as absent (before the episode start) contribute zeros. With
-    ``mission_dim`` each step is conditioned on its row's mission vector (``conditioning``: ``film`` in the
-    CNN, or ``concat``: appended to the features, which widens ``out_dim`` by ``mission_dim``).
+    ``mission_dim`` each step is conditioned on its row's mission vector, by FiLM in the CNN.
     """
 
     def __init__(
@@ -85,16 +89,14 @@ class StepEncoder(nn.Module):
         direction_dim: int,
         n_frames: int = 1,
         mission_dim: int = 0,
-        conditioning: str = "film",
     ):
         super().__init__()
         self.n_frames = n_frames
         self.tiles = TileEmbedding(tile_dim)
-        film = mission_dim if conditioning == "film" else 0
-        self.cnn = GridCNN(n_frames * self.tiles.out_channels, cnn_channels, feature_dim, film)
+        self.cnn = GridCNN(n_frames * self.tiles.out_channels, cnn_channels, feature_dim, mission_dim)
         self.direction = nn.Embedding(N_DIRECTIONS, direction_dim)
-        self.mission_dim, self.concat = mission_dim, bool(mission_dim) and not film
-        self.out_dim = feature_dim + n_frames * direction_dim + (mission_dim if self.concat else 0)
+        self.mission_dim = mission_dim
+        self.out_dim = feature_dim + n_frames * direction_dim
 
     @classmethod
     def from_config(cls, config: "PomdpConfig", n_frames: int = 1) -> "StepEncoder":
@@ -108,7 +110,6 @@ class StepEncoder(nn.Module):
             config.direction_embed_dim,
             n_frames,
             mission.hidden_dim if mission.active else 0,
-            mission.conditioning,
         )
 
     def forward(
@@ -137,17 +138,13 @@ class StepEncoder(nn.Module):
         if frame_valid is not None:
             tiles = tiles * frame_valid[..., None, None, None]
             heading = heading * frame_valid[..., None]
-        per_step = None
+        film = None
         if self.mission_dim:
             if mission is None:
                 raise ValueError("this encoder reads the mission: give each row's mission vector")
-            per_step = mission[:, None].expand(b, t, mission.shape[-1])  # (B, M) -> (B, T, M)
-        film = per_step.reshape(b * t, -1) if per_step is not None and not self.concat else None
+            film = mission[:, None].expand(b, t, mission.shape[-1]).reshape(b * t, -1)  # (B, M) -> (B*T, M)
         features = self.cnn(tiles.flatten(0, 1).flatten(1, 2), film)  # -> (B*T, K*3E, 7, 7) -> (B*T, D)
-        parts = [features.view(b, t, -1), heading.flatten(2)]
-        if self.concat:
-            parts.append(per_step)
-        return torch.cat(parts, dim=-1)  # -> (B, T, D + K*Dd [+ M])
+        return torch.cat([features.view(b, t, -1), heading.flatten(2)], dim=-1)  # -> (B, T, D + K*Dd)
 
 
 class MLPHead(nn.Module):

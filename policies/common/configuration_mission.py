@@ -9,7 +9,6 @@ import re
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-CONDITIONINGS = ("film", "concat")  # how the mission vector reaches the view features (MissionConfig)
 SPECIAL_TOKENS = ("<pad>", "<unk>")  # ids 0 and 1; the vocabulary's words follow from id 2
 _WORD = re.compile(r"[a-z0-9]+")
 
@@ -31,17 +30,19 @@ def build_vocabulary(missions: Iterable[str]) -> list[str]:
 @dataclass
 class MissionConfig:
     """Mission conditioning: MiniGrid's mission string (LeRobot's ``task``) is read as words, embedded and
-    run through a GRU into one mission vector, which conditions each step's view features (BabyAI's
-    choice, policies/common/mission.py). With a single distinct mission in the training data it is off:
-    no parameters, the same forward as a mission-blind policy.
+    run through a GRU into one mission vector, which scales and shifts the maps of each of the view CNN's
+    two convolutions (FiLM, BabyAI's choice; policies/common/mission.py). With a single distinct mission in
+    the training data it is off: no parameters, the same forward as a mission-blind policy.
+
+    FiLM was chosen by measurement: appending the mission vector to each step's features instead reached
+    55% against FiLM's 95% on GoToDoor-5x5 and 53.5% against 64.5% on Fetch-5x5-N2 (LSTM, 1,000
+    shortest-path episodes, 20 epochs, no belief loss), so it is not offered; FiLM on both convolutions
+    rather than the second alone took Fetch from 64.5% to 78.5% (results in the README).
 
     Args:
         enabled: Whether the policy reads the mission. None (the default): on when the training data
             holds two or more distinct missions, off with one (Memory, DoorKey). False: never (a
             mission-blind learner, e.g. as a baseline). True: on even with a single mission.
-        conditioning: How the mission vector meets the view features: ``film`` (BabyAI's: a per-channel
-            scale and shift of the CNN's last feature maps, from the mission vector) or ``concat`` (the
-            mission vector appended to each step's features).
         word_dim: Width of the learned word embeddings.
         hidden_dim: Width of the GRU's state, the mission vector.
         vocabulary: The training missions' words (:func:`mission_words`), sorted; found from the training
@@ -52,7 +53,6 @@ class MissionConfig:
     """
 
     enabled: bool | None = None
-    conditioning: str = CONDITIONINGS[0]
     word_dim: int = 32
     hidden_dim: int = 128
     vocabulary: list[str] | None = None
@@ -60,10 +60,6 @@ class MissionConfig:
     def __post_init__(self) -> None:
         if self.enabled is not None and not isinstance(self.enabled, bool):
             raise ValueError(f"mission.enabled must be true, false or null, got {self.enabled!r}")
-        if self.conditioning not in CONDITIONINGS:
-            raise ValueError(
-                f"mission.conditioning must be one of {', '.join(CONDITIONINGS)}, got {self.conditioning!r}"
-            )
         for name in ("word_dim", "hidden_dim"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:

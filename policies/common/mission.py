@@ -7,8 +7,8 @@ gives the mission either as token ids, ``observation.language.tokens`` (B, L) (L
 ``task_description``, ``pomdp eval``'s ``obs["mission"]``). Text is tokenized here, each distinct mission
 once (a cache), so a rollout pays for it once per mission, not per step.
 
-The vector conditions the view features in :class:`~policies.common.blocks.StepEncoder`: FiLM on the CNN's
-last feature maps, or appended to each step's features (``mission.conditioning``).
+The vector conditions the view features in :class:`~policies.common.blocks.StepEncoder`: FiLM on the maps
+of each of the CNN's two convolutions.
 """
 
 from collections.abc import Sequence

@@ -1,7 +1,6 @@
 """``lerobot-eval``'s loop hands our env's mission (``task_description``) to a mission-reading policy as
 ``task``, through its processors, on every step."""
 
-import pytest
 import torch
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.envs.factory import make_env as lerobot_make_env

@@ -31,7 +31,6 @@ def test_unknown_words_are_unk_and_every_mission_has_a_token():
 @pytest.mark.parametrize(
     "fields, message",
     [
-        ({"conditioning": "sum"}, "mission.conditioning must be one of film, concat, got 'sum'"),
         ({"hidden_dim": 0}, "mission.hidden_dim must be an integer >= 1, got 0"),
         ({"enabled": "yes"}, "mission.enabled must be true, false or null, got 'yes'"),
         ({"vocabulary": ["red", "blue"]}, "distinct sorted words"),
@@ -91,9 +90,8 @@ def test_the_vocabulary_and_weights_round_trip_exactly(make_policy, policy_type,
 
 
 @pytest.mark.parametrize("policy_type", POLICY_TYPES, ids=POLICY_IDS)
-@pytest.mark.parametrize("conditioning", ["film", "concat"])
-def test_select_action_reads_task_as_a_str_or_a_list(make_policy, policy_type, conditioning):
-    policy = make_policy(policy_type, mission={"vocabulary": VOCABULARY, "conditioning": conditioning}).eval()
+def test_select_action_reads_task_as_a_str_or_a_list(make_policy, policy_type):
+    policy = make_policy(policy_type, mission={"vocabulary": VOCABULARY}).eval()
     episodes = random_episodes(batch=3, steps=3)
 
     def logits(task) -> torch.Tensor:
