@@ -1,5 +1,7 @@
 """The mission encoder: words and vocabulary, its config, its round trip, and how the policies read it."""
 
+import json
+
 import pytest
 import torch
 from lerobot.policies.factory import get_policy_class
@@ -115,3 +117,17 @@ def test_a_mission_policy_without_a_task_says_what_to_give(make_policy):
         policy.select_action(step(random_episodes(batch=2, steps=1), 0))
     with pytest.raises(ValueError, match=r"'task' must hold one mission per row \(2\), got 3"):
         policy.select_action({**step(random_episodes(batch=2, steps=1), 0), "task": MISSIONS})
+
+
+def test_a_folder_saved_before_missions_loads_as_mission_blind(make_policy, tmp_path):
+    """A ``config.json`` without the ``mission`` key (every folder saved before it existed) loads, with
+    the same outputs."""
+    policy = make_policy("pomdp_lstm", seed=4).eval()
+    policy.save_pretrained(tmp_path)
+    config = json.loads((tmp_path / "config.json").read_text())
+    del config["mission"]
+    (tmp_path / "config.json").write_text(json.dumps(config))
+    loaded = get_policy_class("pomdp_lstm").from_pretrained(tmp_path)
+    assert loaded.mission_encoder is None and loaded.config.mission == MissionConfig()
+    episodes = random_episodes(batch=2, steps=4)
+    assert torch.equal(loaded.predict_logits(episodes), policy.predict_logits(episodes))
