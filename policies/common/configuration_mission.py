@@ -14,7 +14,7 @@ _WORD = re.compile(r"[a-z0-9]+")
 
 
 def mission_words(mission: str) -> list[str]:
-    """A mission's words: lower-cased, split on everything that is not a letter or a digit.
+    """A mission's words: lower-cased, split on everything that is not an ASCII letter or digit.
 
     ``"Go to the red door, then pick up the key."`` -> ``["go", "to", "the", "red", "door", "then", "pick",
     "up", "the", "key"]``.
