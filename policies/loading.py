@@ -15,6 +15,7 @@ from safetensors import SafetensorError, safe_open
 
 from policies import register_policies
 from policies.common.configuration_belief import BeliefTarget, targets_fingerprint
+from policies.common.configuration_mission import vocabulary_fingerprint
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.refs import HUB_PREFIX
 
@@ -83,11 +84,11 @@ def read_policy_config(folder: Path) -> PreTrainedConfig:
 
 
 def _check_trained_targets(config: PreTrainedConfig, run: dict, folder: Path) -> None:
-    """The belief targets in ``config.json`` are the ones the policy was trained with, where
-    ``train_config.json`` recorded them (runs from before it did are not checked).
+    """The belief targets and the mission vocabulary in ``config.json`` are the ones the policy was
+    trained with, where ``train_config.json`` recorded them (runs from before it did are not checked).
 
     Raises:
-        BadInputError: Targets edited after training, even ones that still fit the weights' shapes.
+        BadInputError: Targets or words edited after training, even ones that still fit the weights' shapes.
     """
     trained = run.get("belief_targets_sha256")
     belief = getattr(config, "belief", None)
@@ -95,6 +96,13 @@ def _check_trained_targets(config: PreTrainedConfig, run: dict, folder: Path) ->
         raise BadInputError(
             f"the belief targets in {folder / CONFIG_FILE} are not the ones the policy was trained with "
             f"({RUN_FILE} records another set): the folder was edited; use the folder pomdp train wrote"
+        )
+    words = run.get("mission_vocabulary_sha256")
+    mission = getattr(config, "mission", None)
+    if words is not None and vocabulary_fingerprint(getattr(mission, "vocabulary", None)) != words:
+        raise BadInputError(
+            f"the mission vocabulary in {folder / CONFIG_FILE} is not the one the policy was trained with "
+            f"({RUN_FILE} records another): the folder was edited; use the folder pomdp train wrote"
         )
 
 

@@ -5,6 +5,8 @@ Plain dataclasses and ``re``, no torch: the commands' flags are generated from t
 loads. The encoder itself is :mod:`policies.common.mission`.
 """
 
+import hashlib
+import json
 import re
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -25,6 +27,15 @@ def mission_words(mission: str) -> list[str]:
 def build_vocabulary(missions: Iterable[str]) -> list[str]:
     """The sorted distinct words of ``missions`` (:func:`mission_words`)."""
     return sorted({word for mission in missions for word in mission_words(mission)})
+
+
+def vocabulary_fingerprint(vocabulary: list[str] | None) -> str | None:
+    """A sha256 of the vocabulary (its words, in order); None without one. ``train_config.json`` keeps the
+    trained policy's, so an edit of ``config.json``'s vocabulary that keeps its size (and so the weights'
+    shapes) is found (``policies.loading``)."""
+    if vocabulary is None:
+        return None
+    return hashlib.sha256(json.dumps(list(vocabulary)).encode()).hexdigest()
 
 
 @dataclass

@@ -24,6 +24,7 @@ from torch.nn.utils import clip_grad_norm_
 from tqdm import tqdm
 
 from policies.common.configuration_belief import targets_fingerprint
+from policies.common.configuration_mission import vocabulary_fingerprint
 from policies.common.policy import PomdpPolicy
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.manifest import package_version
@@ -259,6 +260,7 @@ def _set_up(
     sampler = make_sampler(policy_config, data, batch_size, config.seed)
     run = describe_run(config, data, describe_sampler(sampler), command, processes)
     run["belief_targets_sha256"] = targets_fingerprint(policy_config.belief.targets)
+    run["mission_vocabulary_sha256"] = vocabulary_fingerprint(policy_config.mission.vocabulary)
     main = accelerator is None or accelerator.is_main_process
     return _Setup(
         config, data, out, policy, optimizer, preset.grad_clip_norm, sampler, run, accelerator, main

@@ -2,12 +2,16 @@
 (one action per door color), ``pomdp train``'s mission-reading policy learns it and a mission-blind one
 cannot beat guessing which of the four doors the mission names."""
 
+import json
+
 import pytest
 import torch
 
 from policies.common.mission import token_table
+from policies.loading import load_policy
 from policies.train import train
 from policies.train.config import TrainConfig
+from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.loader import EpisodeTensors
 from pomdp_datasets.sampling import WindowSampler
 from pomdp_datasets.store import LocalStore
@@ -54,6 +58,12 @@ def test_only_the_mission_reading_policy_learns_a_mission_set_action(color_store
         assert result.policy.config.mission.vocabulary is not None
         assert token_table(result.policy.config.mission, held_out.tasks).shape[0] == len(held_out.tasks)
         assert accuracy >= 0.95, accuracy
+        assert held_out_accuracy(load_policy(result.final), held_out) == accuracy
+        config = json.loads((result.final / "config.json").read_text())
+        config["mission"]["vocabulary"][-1] += "s"  # the same size and order, one word edited
+        (result.final / "config.json").write_text(json.dumps(config))
+        with pytest.raises(BadInputError, match="the mission vocabulary in .* is not the one the policy"):
+            load_policy(result.final)
     else:
         assert result.policy.mission_encoder is None
         assert accuracy <= 0.5, accuracy
