@@ -1,23 +1,25 @@
 """The generic DP expert per MiniGrid task: success, optimality against the BFS oracle, planning time.
 
-Per task, over ``--seeds`` episodes: the planner plans at reset and acts through the episode (the
-collection loop), and its actions are replayed in a fresh ``gymnasium.make`` env (the baseline). Reported:
-successes in the replay, the median / p90 planning time at reset, the mean plan length, and the rate of
-the collection loop over the replay's (same actions, same process, so the ratio holds on a noisy
-machine; target >= 0.8 for the small tasks). On the first ``--oracle-seeds`` seeds the plan length is
-compared with the independent BFS over env copies (``tests/collect/bfs_oracle.py``), until the task's
-oracle has used ``--oracle-budget`` seconds (the seed it is on then is abandoned; the count done is
-reported). ``--plan-budget`` caps a task's total planning time the same way (the seeds done are
-reported). The slow families run last.
+Per served task (``pomdp tasks``; the refused ones are listed with their reason), over ``--seeds``
+episodes: the expert ``collect --expert dp`` runs (``DPExpert``) plans at reset and acts through the
+episode (the collection loop), and its actions are replayed in a fresh ``gymnasium.make`` env (the
+baseline). Reported: successes in the replay, the median / p90 planning time at reset, the mean plan
+length, and the rate of the collection loop over the replay's (same actions, same process, so the ratio
+holds on a noisy machine; target >= 0.8 for the small tasks). On the first ``--oracle-seeds`` seeds the
+plan length is compared with the independent BFS over env copies (``tests/collect/bfs_oracle.py``),
+until the task's oracle has used ``--oracle-budget`` seconds (the seed it is on then is abandoned; the
+count done is reported). ``--plan-budget`` caps a task's total planning time the same way (the seeds
+done are reported). The slow families run last.
 
     python benchmarks/dp_check.py [--tasks MiniGrid-DoorKey-8x8-v0,...] [--seeds 1000] [--oracle-seeds 100]
+
+Results: ``benchmarks/results/dp_check.json`` and ``.md`` (``--out`` for others).
 """
 
 import argparse
 import json
 import signal
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -25,16 +27,12 @@ import gymnasium
 import minigrid  # noqa: F401  (registers the MiniGrid ids)
 import numpy as np
 
-from collect.experts.fullstate import FullStatePlanner
-from pomdp_datasets.errors import BadInputError
+from collect.envs import REFUSED, TASKS, make_env
+from collect.experts.dp import DPExpert
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the oracle lives in the test tree
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # the oracle lives in the test tree
 from tests.collect.bfs_oracle import shortest_solution  # noqa: E402
-
-
-def minigrid_ids() -> list[str]:
-    """Every ``MiniGrid-*`` id in gymnasium's registry."""
-    return [k for k in gymnasium.registry if k.startswith("MiniGrid-")]
 
 
 def episode(env, planner, seed: int) -> tuple[float, list[int], float]:
@@ -86,13 +84,10 @@ def oracle_agrees(env, length: int, seconds: float) -> bool | None:
 
 def check_task(env_id: str, args) -> dict:
     """One task's row (or the reason it is not served)."""
-    try:
-        env, fresh = gymnasium.make(env_id), gymnasium.make(env_id)
-        env.reset(seed=0)
-        FullStatePlanner().reset(env)
-    except (BadInputError, gymnasium.error.Error, ImportError) as error:
-        return {"task": env_id, "served": False, "reason": str(error).splitlines()[0]}
-    planner = FullStatePlanner()
+    if env_id in REFUSED:
+        return {"task": env_id, "served": False, "reason": REFUSED[env_id]}
+    env, fresh = make_env(env_id), gymnasium.make(env_id)
+    planner = DPExpert(env_id)
     plans, lengths, successes, loop, base = [], [], 0, 0.0, 0.0
     for seed in range(args.seeds):
         planning, actions, seconds = episode(env, planner, seed)
@@ -160,9 +155,10 @@ def main() -> None:
     )
     parser.add_argument("--oracle-budget", type=float, default=30.0, help="oracle seconds per task at most")
     parser.add_argument("--plan-budget", type=float, default=60.0, help="planning seconds per task at most")
-    parser.add_argument("--out", type=Path, default=Path(tempfile.gettempdir()) / "dp_check.json")
+    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/dp_check.json")
     args = parser.parse_args()
-    tasks = args.tasks.split(",") if args.tasks else sorted(minigrid_ids(), key=_slow_last)
+    every = [spec.env_id for spec in TASKS.values()] + list(REFUSED)
+    tasks = args.tasks.split(",") if args.tasks else sorted(every, key=_slow_last)
     rows = []
     for env_id in tasks:
         rows.append(check_task(env_id, args))
@@ -170,8 +166,11 @@ def main() -> None:
     args.out.write_text(
         json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "rows": rows}, indent=2)
     )
+    args.out.with_suffix(".md").write_text(
+        f"`python benchmarks/dp_check.py {' '.join(sys.argv[1:])}`\n\n{table(rows)}\n"
+    )
     print(table(rows))
-    print(f"written to {args.out}")
+    print(f"written to {args.out} and {args.out.with_suffix('.md')}")
 
 
 if __name__ == "__main__":
