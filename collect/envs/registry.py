@@ -90,25 +90,28 @@ def get_task(name: str) -> TaskSpec:
     """Look a task up by our name or MiniGrid's id (either case).
 
     Raises:
-        BadInputError: An id the toolkit does not serve (the line says why), or no task by that name (the
-            line names the nearest valid names).
+        BadInputError: An id the toolkit does not serve (the line says why), or no task by that name;
+            either line names the nearest valid tasks.
     """
     key = name.lower() if isinstance(name, str) else None
     if key in _LOOKUP:
         return _LOOKUP[key]
+    hint = f"nearest valid: {_nearest(key) or 'none'} ({len(TASKS)} tasks: pomdp tasks lists them)"
     if key in _REFUSED_LOOKUP:
         env_id = _REFUSED_LOOKUP[key]
         named = f"{name!r}" if name == env_id else f"{name!r} ({env_id})"
-        raise BadInputError(f"env {named} is not served: {REFUSED[env_id]}")
+        raise BadInputError(f"env {named} is not served: {REFUSED[env_id]}; {hint}")
+    raise BadInputError(f"unknown env {name!r}; {hint}")
+
+
+def _nearest(key: str | None) -> str:
+    """Up to ``NEAREST`` served tasks closest to ``key``, as ids where it is one, else as our names."""
     candidates = list(_LOOKUP)
     nearest = difflib.get_close_matches(key or "", candidates, n=4 * NEAREST, cutoff=0.4)
     nearest += [k for k in candidates if key and key in k]
     by_id = bool(key) and key.startswith("minigrid-")  # answer in the same terms as asked
     named = dict.fromkeys(_LOOKUP[k].env_id if by_id else _LOOKUP[k].name for k in nearest)
-    hint = ", ".join(list(named)[:NEAREST])
-    raise BadInputError(
-        f"unknown env {name!r}; nearest valid: {hint or 'none'} ({len(TASKS)} tasks: pomdp tasks lists them)"
-    )
+    return ", ".join(list(named)[:NEAREST])
 
 
 def canonical_task(name: str) -> str:

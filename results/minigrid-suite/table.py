@@ -9,7 +9,7 @@ from pathlib import Path
 from eval.curves import TRAIN_TIME, with_train_time
 
 RUNS = Path(__file__).parent / "runs"
-LEARNERS = ("lstm", "lstm-bc", "single")
+LEARNERS = ("lstm", "lstm-bc", "single", "lstm-blind")
 
 
 def load(task: str, name: str) -> dict:

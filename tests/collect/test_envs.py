@@ -1,5 +1,7 @@
 """The task table, the starts (checked on the real observation) and make_env's errors."""
 
+import re
+
 import gymnasium
 import numpy as np
 import pytest
@@ -95,10 +97,10 @@ def test_a_task_is_found_by_our_name_or_minigrids_id_in_any_case(name):
 
 
 def test_a_refused_id_says_why_and_an_unknown_one_names_the_nearest_in_one_line():
-    with pytest.raises(
-        BadInputError, match=r"^env 'MiniGrid-Dynamic-Obstacles-5x5-v0' is not served: stochastic"
-    ):
+    with pytest.raises(BadInputError) as refused:
         get_task("MiniGrid-Dynamic-Obstacles-5x5-v0")
+    assert re.match(r"env 'MiniGrid-Dynamic-Obstacles-5x5-v0' is not served: stochastic", str(refused.value))
+    assert "\n" not in str(refused.value) and "; nearest valid: MiniGrid-" in str(refused.value)
     with pytest.raises(BadInputError, match="not served: it has no goal"):
         get_task("playground")
     with pytest.raises(BadInputError) as err:

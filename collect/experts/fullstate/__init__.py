@@ -1,4 +1,4 @@
-"""A generic optimal full-state expert for deterministic MiniGrid tasks (issue #30).
+"""A generic optimal full-state expert for deterministic MiniGrid tasks.
 
 ``model`` holds MiniGrid's step over a compact state, ``goals`` each env class's end of episode,
 ``search`` the A* that finds shortest solutions, ``planner`` the per-episode planner the DP expert uses.
