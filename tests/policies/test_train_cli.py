@@ -103,6 +103,7 @@ def test_belief_weight_zero_is_plain_behaviour_cloning(capsys, tmp_path, ref):
         "seen_only": False,
         "head_reads_belief": False,
         "targets": None,
+        "grid": None,
     }
     record = json.loads((out / "log.jsonl").read_text().splitlines()[-1])
     assert "belief_loss" not in record
