@@ -88,23 +88,36 @@ def check_task(env_id: str, args) -> dict:
         return {"task": env_id, "served": False, "reason": REFUSED[env_id]}
     env, fresh = make_env(env_id), gymnasium.make(env_id)
     planner = DPExpert(env_id)
-    plans, lengths, successes, loop, base = [], [], 0, 0.0, 0.0
+    plans, lengths, successes, loop, base, stopped, errors = [], [], 0, 0.0, 0.0, None, {}
     for seed in range(args.seeds):
-        planning, actions, seconds = episode(env, planner, seed)
+        budget = args.plan_budget - sum(plans)
+        if budget <= 0:
+            break
+        signal.signal(signal.SIGALRM, _alarm)
+        signal.setitimer(signal.ITIMER_REAL, budget)
+        try:
+            planning, actions, seconds = episode(env, planner, seed)
+        except OracleTimeout:
+            stopped = f"seed {seed} ran past the planning budget"
+            break
+        except RuntimeError as error:  # the expert found no success in the steps left
+            errors[seed] = str(error)
+            continue
+        finally:
+            signal.setitimer(signal.ITIMER_REAL, 0)
         ok, replayed = replay(fresh, seed, actions)
         plans.append(planning)
         lengths.append(len(actions))
         successes += ok
         loop, base = loop + seconds, base + replayed
-        if sum(plans) > args.plan_budget:
-            break
     agree, tried, spent = 0, 0, 0.0
-    for seed in range(min(args.oracle_seeds, len(lengths))):
+    planned = [seed for seed in range(len(lengths) + len(errors)) if seed not in errors]
+    for seed, length in list(zip(planned, lengths, strict=True))[: args.oracle_seeds]:
         if spent >= args.oracle_budget:
             break
         env.reset(seed=seed)
         t = time.perf_counter()
-        same = oracle_agrees(env, lengths[seed], args.oracle_budget - spent)
+        same = oracle_agrees(env, length, args.oracle_budget - spent)
         spent += time.perf_counter() - t
         if same is None:
             break
@@ -113,8 +126,10 @@ def check_task(env_id: str, args) -> dict:
     return {
         "task": env_id,
         "served": True,
-        "seeds": len(lengths),
+        "seeds": len(lengths) + len(errors),
         "successes": successes,
+        "errors": {str(k): v for k, v in errors.items()},
+        "stopped": stopped,
         "oracle_agree": agree,
         "oracle_seeds": tried,
         "plan_ms_median": float(np.median(ms)),
@@ -159,18 +174,31 @@ def main() -> None:
     args = parser.parse_args()
     every = [spec.env_id for spec in TASKS.values()] + list(REFUSED)
     tasks = args.tasks.split(",") if args.tasks else sorted(every, key=_slow_last)
-    rows = []
+    kept = json.loads(args.out.read_text())["rows"] if args.out.exists() else []
+    rows = {row["task"]: row for row in kept}  # a rerun of some tasks replaces only their rows
     for env_id in tasks:
-        rows.append(check_task(env_id, args))
-        print(table(rows[-1:]).splitlines()[-1], flush=True)
+        rows[env_id] = check_task(env_id, args)
+        print(table([rows[env_id]]).splitlines()[-1], flush=True)
+        write(args, [rows[k] for k in every if k in rows])
+    print(table([rows[k] for k in every if k in rows]))
+    print(f"written to {args.out} and {args.out.with_suffix('.md')}")
+
+
+def write(args, rows: list[dict]) -> None:
+    """The rows so far, as JSON and as the Markdown table (with each task's errors and stops below it)."""
     args.out.write_text(
         json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "rows": rows}, indent=2)
     )
+    notes = [
+        f"- {r['task']}: "
+        + "; ".join([f"seed {k}: {v}" for k, v in r["errors"].items()] + [r["stopped"] or ""])
+        for r in rows
+        if r.get("errors") or r.get("stopped")
+    ]
+    command = "python benchmarks/dp_check.py " + " ".join(sys.argv[1:])
     args.out.with_suffix(".md").write_text(
-        f"`python benchmarks/dp_check.py {' '.join(sys.argv[1:])}`\n\n{table(rows)}\n"
+        f"`{command.strip()}`\n\n{table(rows)}\n\n" + "\n".join(notes) + "\n"
     )
-    print(table(rows))
-    print(f"written to {args.out} and {args.out.with_suffix('.md')}")
 
 
 if __name__ == "__main__":

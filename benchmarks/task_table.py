@@ -6,8 +6,9 @@ and the DP expert's success and mean episode length over ``dp_check``'s seeds; t
 their reason. The table replaces what stands between the README's ``<!-- tasks:begin -->`` and
 ``<!-- tasks:end -->`` lines; ``tests/test_readme_tasks.py`` checks its ids and names against the registry.
 
-    python benchmarks/dp_check.py        # first: benchmarks/results/dp_check.json
-    python benchmarks/task_table.py [--dp-check PATH] [--readme README.md]
+    python benchmarks/dp_check.py                             # benchmarks/results/dp_check.json
+    pomdp layouts --start default --json > layouts.json       # optional: else counted here
+    python benchmarks/task_table.py [--layouts layouts.json] [--dp-check PATH] [--readme README.md]
 """
 
 import argparse
@@ -36,15 +37,15 @@ def dp_cells(row: dict | None) -> tuple[str, str]:
     return f"{row['successes']}/{row['seeds']}", f"{row['mean_length']:.1f}"
 
 
-def table(dp_rows: dict[str, dict]) -> str:
+def table(dp_rows: dict[str, dict], layouts: dict[str, dict]) -> str:
     out = [
         "| MiniGrid id | `--env` short name | family | layouts | dp success | dp mean length |",
         "|---|---|---|---|---|---|",
     ]
     for spec in TASKS.values():
-        (layouts,) = layout_rows([spec.name], "default")
+        counted = layouts.get(spec.name) or layout_rows([spec.name], "default")[0]
         success, length = dp_cells(dp_rows.get(spec.env_id))
-        cells = [spec.env_id, f"`{spec.name}`", spec.family, layouts_cell(layouts), success, length]
+        cells = [spec.env_id, f"`{spec.name}`", spec.family, layouts_cell(counted), success, length]
         out.append(f"| {' | '.join(cells)} |")
     out += ["", "Refused (one line saying why when named):", ""]
     out += [f"- {env_id}: {reason}" for env_id, reason in REFUSED.items()]
@@ -63,9 +64,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--dp-check", type=Path, default=ROOT / "benchmarks/results/dp_check.json")
     parser.add_argument("--readme", type=Path, default=ROOT / "README.md")
+    parser.add_argument("--layouts", type=Path, help="pomdp layouts --start default --json's output")
     args = parser.parse_args()
     dp_rows = {row["task"]: row for row in json.loads(args.dp_check.read_text())["rows"]}
-    args.readme.write_text(replace_between_markers(args.readme.read_text(), table(dp_rows)))
+    counted = json.loads(args.layouts.read_text()) if args.layouts else []
+    layouts = {row["task"]: row for row in counted if row["start"] == "default"}
+    args.readme.write_text(replace_between_markers(args.readme.read_text(), table(dp_rows, layouts)))
     print(f"{args.readme}: {len(TASKS)} tasks, {len(REFUSED)} refused")
 
 

@@ -1,7 +1,7 @@
 """MiniGrid's gymnasium ids as tasks: the rule that names them, their family, and why some are not served.
 
 Every ``MiniGrid-*`` id of gymnasium's registry becomes a task, named by one rule (:func:`short_name`), or
-is refused with its reason (:data:`REFUSED_CLASSES`): the toolkit serves the tasks whose episode a plan
+is refused with its reason (:func:`refusal`): the toolkit serves the tasks whose episode a plan
 made at reset can solve, so the env must be deterministic, have a success condition, and build here.
 """
 
@@ -31,6 +31,10 @@ REFUSED_CLASSES: dict[str, str] = {
     },
 }
 FAMILIES = {"MemoryEnv": "memory", "DoorKeyEnv": "doorkey"}
+SUPERSEDED = (
+    "superseded by {v1}: the v0 generator can put a blocking ball on the box that holds the key, so some "
+    "of its episodes cannot be solved (fixed in v1, Farama-Foundation/Minigrid#334)"
+)
 
 
 def short_name(env_id: str) -> str:
@@ -51,6 +55,15 @@ def env_class(spec: gymnasium.envs.registration.EnvSpec) -> str:
     return entry.rpartition(":")[2] if isinstance(entry, str) else entry.__name__
 
 
+def refusal(spec: gymnasium.envs.registration.EnvSpec) -> str | None:
+    """Why the toolkit does not serve this registration, or None: its class is refused
+    (:data:`REFUSED_CLASSES`), or it is an ObstructedMaze ``-v0`` whose ``-v1`` is registered."""
+    v1 = spec.id.removesuffix("-v0") + "-v1"
+    if spec.id.startswith(f"{PREFIX}ObstructedMaze") and spec.id.endswith("-v0") and v1 in gymnasium.registry:
+        return SUPERSEDED.format(v1=v1)
+    return REFUSED_CLASSES.get(env_class(spec))
+
+
 def family(class_name: str) -> str:
     """The family of an env class: ``memory``, ``doorkey`` or the class name without ``Env`` and any
     ``_variant`` suffix, lower case (``ObstructedMaze_Full_V1`` -> ``obstructedmaze``)."""
@@ -67,4 +80,13 @@ def minigrid_specs() -> list[gymnasium.envs.registration.EnvSpec]:
     return sorted(specs, key=lambda s: _natural(s.id))
 
 
-__all__ = ["FAMILIES", "PREFIX", "REFUSED_CLASSES", "env_class", "family", "minigrid_specs", "short_name"]
+__all__ = [
+    "FAMILIES",
+    "PREFIX",
+    "REFUSED_CLASSES",
+    "env_class",
+    "family",
+    "minigrid_specs",
+    "refusal",
+    "short_name",
+]

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import gymnasium
 
 from collect.envs.memory_starts import MEMORY_STARTS
-from collect.envs.minigrid_ids import REFUSED_CLASSES, env_class, family, minigrid_specs, short_name
+from collect.envs.minigrid_ids import env_class, family, minigrid_specs, refusal, short_name
 from pomdp_datasets.errors import BadInputError, bad_choice
 
 NAMESPACE = "PomdpIL"
@@ -55,11 +55,11 @@ class TaskSpec:
 def _build_table() -> tuple[dict[str, TaskSpec], dict[str, str]]:
     tasks, refused = {}, {}
     for spec in minigrid_specs():
-        cls = env_class(spec)
-        if cls in REFUSED_CLASSES:
-            refused[spec.id] = REFUSED_CLASSES[cls]
+        why = refusal(spec)
+        if why is not None:
+            refused[spec.id] = why
             continue
-        kind = family(cls)
+        kind = family(env_class(spec))
         starts = MEMORY_STARTS if kind == "memory" else ("default",)
         name = short_name(spec.id)
         tasks[name] = TaskSpec(name, spec.id, starts, kind, spec.kwargs.get("size"), dict(spec.kwargs))

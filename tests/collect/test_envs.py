@@ -81,7 +81,12 @@ def test_every_minigrid_id_is_a_task_named_by_the_rule_or_refused_with_a_reason(
     assert short_name("MiniGrid-KeyCorridorS3R1-v0") == "keycorridor-s3-r1"
     assert short_name("MiniGrid-MemoryS17Random-v0") == "memory-s17-random"
     assert short_name("MiniGrid-ObstructedMaze-2Dlhb-v1") == "obstructedmaze-2dlhb-v1"
-    assert all("Dynamic-Obstacles" in i or "Playground" in i or "WFC" in i for i in REFUSED)
+    assert all(
+        "Dynamic-Obstacles" in i or "Playground" in i or "WFC" in i for i in REFUSED if "Obstructed" not in i
+    )
+    superseded = {i for i in REFUSED if "Obstructed" in i}
+    assert superseded == {f"MiniGrid-ObstructedMaze-{v}-v0" for v in ("1Q", "2Q", "2Dlhb", "Full")}
+    assert all(i.replace("-v0", "-v1") in served and "Minigrid#334" in REFUSED[i] for i in superseded)
     for spec in TASKS.values():
         assert spec.starts == (
             ("default", "left_room", "aisle", "midpoint") if spec.family == "memory" else ("default",)
