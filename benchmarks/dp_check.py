@@ -98,7 +98,7 @@ def check_task(env_id: str, args) -> dict:
         try:
             planning, actions, seconds = episode(env, planner, seed)
         except OracleTimeout:
-            stopped = f"seed {seed} ran past the planning budget"
+            stopped = f"the planning budget (--plan-budget) ran out during seed {seed}"
             break
         except RuntimeError as error:  # the expert found no success in the steps left
             errors[seed] = str(error)
@@ -195,10 +195,11 @@ def write(args, rows: list[dict]) -> None:
         for r in rows
         if r.get("errors") or r.get("stopped")
     ]
-    command = "python benchmarks/dp_check.py " + " ".join(sys.argv[1:])
-    args.out.with_suffix(".md").write_text(
-        f"`{command.strip()}`\n\n{table(rows)}\n\n" + "\n".join(notes) + "\n"
+    budgets = f"--oracle-budget {args.oracle_budget:g} --plan-budget {args.plan_budget:g}"
+    command = (
+        f"python benchmarks/dp_check.py --seeds {args.seeds} --oracle-seeds {args.oracle_seeds} {budgets}"
     )
+    args.out.with_suffix(".md").write_text(f"`{command}`\n\n{table(rows)}\n\n" + "\n".join(notes) + "\n")
 
 
 if __name__ == "__main__":
