@@ -53,14 +53,35 @@ def row(task: str) -> str:
     return "| " + " | ".join(cells) + " |"
 
 
+def failures(task: str) -> str:
+    """Per learner: of its failed test episodes, how many ran out of steps and how many ended otherwise
+    (a wrong object picked, a wrong door, lava)."""
+    cells = [task]
+    for learner in LEARNERS:
+        if not (RUNS / task / f"eval-{learner}.json").exists():
+            cells.append("—")
+            continue
+        result = load(task, f"eval-{learner}.json")
+        failed = [r for r in result["records"] if not r["success"]]
+        timeouts = sum(r["length"] >= result["max_steps"] for r in failed)
+        cells.append(f"{timeouts} / {len(failed) - timeouts}")
+    return "| " + " | ".join(cells) + " |"
+
+
 def main() -> None:
     heads = ["task", "layouts in data", "dp success", "dp length"]
     for learner in LEARNERS:
         heads += [f"{learner} success", f"{learner} length / dp", f"{learner} train s"]
     print("| " + " | ".join(heads) + " |")
     print("|" + "---|" * len(heads))
-    for task in sorted(p.name for p in RUNS.iterdir() if (p / "eval-dp.json").exists()):
+    tasks = sorted(p.name for p in RUNS.iterdir() if (p / "eval-dp.json").exists())
+    for task in tasks:
         print(row(task))
+    print("\nFailed test episodes of 500: ran out of steps / ended otherwise (wrong object, door, lava)\n")
+    print("| task | " + " | ".join(LEARNERS) + " |")
+    print("|" + "---|" * (len(LEARNERS) + 1))
+    for task in tasks:
+        print(failures(task))
 
 
 if __name__ == "__main__":
