@@ -17,6 +17,7 @@ Results: ``benchmarks/results/dp_check.json`` and ``.md`` (``--out`` for others)
 """
 
 import argparse
+import contextlib
 import json
 import signal
 import sys
@@ -24,7 +25,6 @@ import time
 from pathlib import Path
 
 import gymnasium
-import minigrid  # noqa: F401  (registers the MiniGrid ids)
 import numpy as np
 
 from collect.envs import REFUSED, TASKS, make_env
@@ -62,24 +62,32 @@ def replay(env, seed: int, actions: list[int]) -> tuple[bool, float]:
     return False, time.perf_counter() - start
 
 
-class OracleTimeout(Exception):
-    """The oracle ran past ``--oracle-budget`` on one seed."""
+class BudgetSpent(Exception):
+    """A budget (``--oracle-budget``, ``--plan-budget``) ran out in the middle of a seed."""
 
 
 def _alarm(signum, frame):
-    raise OracleTimeout
+    raise BudgetSpent
+
+
+@contextlib.contextmanager
+def deadline(seconds: float):
+    """Raise :class:`BudgetSpent` inside the block once ``seconds`` have passed."""
+    signal.signal(signal.SIGALRM, _alarm)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
 
 
 def oracle_agrees(env, length: int, seconds: float) -> bool | None:
     """Does the oracle's optimum equal ``length``? ``None`` if it ran past ``seconds``."""
-    signal.signal(signal.SIGALRM, _alarm)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
     try:
-        return shortest_solution(env, max_depth=length) == length
-    except OracleTimeout:
+        with deadline(seconds):
+            return shortest_solution(env, max_depth=length) == length
+    except BudgetSpent:
         return None
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
 
 
 def check_task(env_id: str, args) -> dict:
@@ -88,31 +96,29 @@ def check_task(env_id: str, args) -> dict:
         return {"task": env_id, "served": False, "reason": REFUSED[env_id]}
     env, fresh = make_env(env_id), gymnasium.make(env_id)
     planner = DPExpert(env_id)
-    plans, lengths, successes, loop, base, stopped, errors = [], [], 0, 0.0, 0.0, None, {}
+    plans, successes, loop, base, stopped = [], 0, 0.0, 0.0, None
+    lengths: dict[int, int] = {}  # seed -> plan length, for the seeds planned
+    errors: dict[int, str] = {}  # seed -> why the expert found no success in the steps left
     for seed in range(args.seeds):
         budget = args.plan_budget - sum(plans)
         if budget <= 0:
             break
-        signal.signal(signal.SIGALRM, _alarm)
-        signal.setitimer(signal.ITIMER_REAL, budget)
         try:
-            planning, actions, seconds = episode(env, planner, seed)
-        except OracleTimeout:
+            with deadline(budget):
+                planning, actions, seconds = episode(env, planner, seed)
+        except BudgetSpent:
             stopped = f"the planning budget (--plan-budget) ran out during seed {seed}"
             break
-        except RuntimeError as error:  # the expert found no success in the steps left
+        except RuntimeError as error:
             errors[seed] = str(error)
             continue
-        finally:
-            signal.setitimer(signal.ITIMER_REAL, 0)
         ok, replayed = replay(fresh, seed, actions)
         plans.append(planning)
-        lengths.append(len(actions))
+        lengths[seed] = len(actions)
         successes += ok
         loop, base = loop + seconds, base + replayed
     agree, tried, spent = 0, 0, 0.0
-    planned = [seed for seed in range(len(lengths) + len(errors)) if seed not in errors]
-    for seed, length in list(zip(planned, lengths, strict=True))[: args.oracle_seeds]:
+    for seed, length in list(lengths.items())[: args.oracle_seeds]:
         if spent >= args.oracle_budget:
             break
         env.reset(seed=seed)
@@ -134,7 +140,7 @@ def check_task(env_id: str, args) -> dict:
         "oracle_seeds": tried,
         "plan_ms_median": float(np.median(ms)),
         "plan_ms_p90": float(np.percentile(ms, 90)),
-        "mean_length": float(np.mean(lengths)),
+        "mean_length": float(np.mean(list(lengths.values()))),
         "rate_vs_replay": base / loop,
     }
 
