@@ -1,8 +1,10 @@
-"""MiniGrid's gymnasium ids as tasks: the rule that names them, their family, and why some are not served.
+"""MiniGrid's and BabyAI's gymnasium ids as tasks: the rule that names them, their family and suite, and
+why some are not served.
 
-Every ``MiniGrid-*`` id of gymnasium's registry becomes a task, named by one rule (:func:`short_name`), or
-is refused with its reason (:func:`refusal`): the toolkit serves the tasks whose episode a plan
-made at reset can solve, so the env must be deterministic, have a success condition, and build here.
+Every ``MiniGrid-*`` and ``BabyAI-*`` id of gymnasium's registry becomes a task, named by one rule
+(:func:`short_name`), or is refused with its reason (:func:`refusal`): the toolkit serves the tasks whose
+episode a plan made at reset can solve, so the env must be deterministic, have a success condition, and
+build here. Every BabyAI level is served as a task; which expert serves it is the expert's to say.
 """
 
 import re
@@ -11,6 +13,8 @@ import gymnasium
 import minigrid  # noqa: F401  (registers the ids this module reads)
 
 PREFIX = "MiniGrid-"
+BABYAI_PREFIX = "BabyAI-"
+SUITES = {"minigrid": PREFIX, "babyai": BABYAI_PREFIX}  # suite -> the prefix of its ids
 # A hyphen goes before each size token glued to a word: MemoryS17Random -> memory-s17-random.
 _SIZE_TOKEN = re.compile(r"(?<=[a-z0-9])(?=[SNR]\d|Random)")
 
@@ -37,15 +41,29 @@ SUPERSEDED = (
 )
 
 
+def suite(env_id: str) -> str:
+    """``"minigrid"`` or ``"babyai"``, by the id's prefix.
+
+    Raises:
+        ValueError: Neither prefix.
+    """
+    for name, prefix in SUITES.items():
+        if env_id.startswith(prefix):
+            return name
+    raise ValueError(f"{env_id!r} is neither a MiniGrid nor a BabyAI id")
+
+
 def short_name(env_id: str) -> str:
-    """Our name for a MiniGrid id: without ``MiniGrid-`` and ``-v0``, lower case, a hyphen before each size
-    token (``S<n>``, ``N<n>``, ``R<n>``, ``Random``) glued to a word.
+    """Our name for an id: without ``MiniGrid-`` and ``-v0``, lower case, a hyphen before each size token
+    (``S<n>``, ``N<n>``, ``R<n>``, ``Random``) glued to a word; a BabyAI id keeps ``babyai-`` in front.
 
     ``MiniGrid-MemoryS11-v0`` -> ``memory-s11``, ``MiniGrid-DoorKey-8x8-v0`` -> ``doorkey-8x8``,
     ``MiniGrid-KeyCorridorS3R1-v0`` -> ``keycorridor-s3-r1``, ``MiniGrid-ObstructedMaze-1Q-v1`` ->
-    ``obstructedmaze-1q-v1``.
+    ``obstructedmaze-1q-v1``, ``BabyAI-GoToLocalS8N7-v0`` -> ``babyai-gotolocal-s8-n7``.
     """
     body = env_id.removeprefix(PREFIX).removesuffix("-v0")
+    if body.startswith(BABYAI_PREFIX):
+        return "babyai-" + _SIZE_TOKEN.sub("-", body.removeprefix(BABYAI_PREFIX)).lower()
     return _SIZE_TOKEN.sub("-", body).lower()
 
 
@@ -64,9 +82,12 @@ def refusal(spec: gymnasium.envs.registration.EnvSpec) -> str | None:
     return REFUSED_CLASSES.get(env_class(spec))
 
 
-def family(class_name: str) -> str:
+def family(class_name: str, env_id: str = PREFIX) -> str:
     """The family of an env class: ``memory``, ``doorkey`` or the class name without ``Env`` and any
-    ``_variant`` suffix, lower case (``ObstructedMaze_Full_V1`` -> ``obstructedmaze``)."""
+    ``_variant`` suffix, lower case (``ObstructedMaze_Full_V1`` -> ``obstructedmaze``); a BabyAI level's
+    family is ``babyai-`` and its class (``BabyAI-GoToLocalS8N7-v0`` -> ``babyai-gotolocal``)."""
+    if env_id.startswith(BABYAI_PREFIX):
+        return "babyai-" + class_name.lower()
     return FAMILIES.get(class_name, class_name.removesuffix("Env").partition("_")[0].lower())
 
 
@@ -74,19 +95,29 @@ def _natural(env_id: str) -> list:
     return [int(part) if part.isdigit() else part.lower() for part in re.split(r"(\d+)", env_id)]
 
 
-def minigrid_specs() -> list[gymnasium.envs.registration.EnvSpec]:
-    """Every ``MiniGrid-*`` registration, ordered by id, numbers by value (``S7`` before ``S11``)."""
-    specs = (s for s in gymnasium.registry.values() if s.id.startswith(PREFIX))
+def minigrid_specs(prefix: str = PREFIX) -> list[gymnasium.envs.registration.EnvSpec]:
+    """Every ``MiniGrid-*`` registration (or those with ``prefix``), ordered by id, numbers by value (``S7``
+    before ``S11``)."""
+    specs = (s for s in gymnasium.registry.values() if s.id.startswith(prefix))
     return sorted(specs, key=lambda s: _natural(s.id))
 
 
+def babyai_specs() -> list[gymnasium.envs.registration.EnvSpec]:
+    """Every ``BabyAI-*`` registration, ordered as :func:`minigrid_specs`."""
+    return minigrid_specs(BABYAI_PREFIX)
+
+
 __all__ = [
+    "BABYAI_PREFIX",
     "FAMILIES",
     "PREFIX",
     "REFUSED_CLASSES",
+    "SUITES",
+    "babyai_specs",
     "env_class",
     "family",
     "minigrid_specs",
     "refusal",
     "short_name",
+    "suite",
 ]

@@ -1,18 +1,29 @@
 """The task table (env x start), built from gymnasium's registry, and ``make_env``; importing it registers
 our start variants with gymnasium.
 
-Every ``MiniGrid-*`` id is a task, named by :func:`~collect.envs.minigrid_ids.short_name`; a task is looked
-up by that name or by its id. The ids the toolkit cannot serve stay out of the table, with their reason
-(:data:`REFUSED`), so naming one says why in one line.
+Every ``MiniGrid-*`` and ``BabyAI-*`` id is a task, named by :func:`~collect.envs.minigrid_ids.short_name`;
+a task is looked up by that name or by its id. The ids the toolkit cannot serve stay out of the table, with
+their reason (:data:`REFUSED`), so naming one says why in one line.
 """
 
+import contextlib
 import difflib
+import io
 from dataclasses import dataclass, field
 
 import gymnasium
 
 from collect.envs.memory_starts import MEMORY_STARTS
-from collect.envs.minigrid_ids import env_class, family, minigrid_specs, refusal, short_name
+from collect.envs.minigrid_ids import (
+    SUITES,
+    babyai_specs,
+    env_class,
+    family,
+    minigrid_specs,
+    refusal,
+    short_name,
+    suite,
+)
 from pomdp_datasets.errors import BadInputError, bad_choice
 
 NAMESPACE = "PomdpIL"
@@ -28,9 +39,11 @@ class TaskSpec:
         name: Our name, e.g. ``"memory-s11"`` (the id's short name).
         env_id: MiniGrid's gymnasium id, e.g. ``"MiniGrid-MemoryS11-v0"`` (the ``default`` start).
         starts: The starts this task offers; ``"default"`` first. Only Memory has others.
-        family: ``"memory"``, ``"doorkey"`` or the env class's name in lower case without ``Env``.
+        family: ``"memory"``, ``"doorkey"`` or the env class's name in lower case without ``Env``
+            (``babyai-`` and the level's class for a BabyAI level).
         size: The registration's ``size`` (the grid's side), or None where it takes none.
         env_kwargs: The gymnasium registration's kwargs (e.g. ``size``, ``random_length``).
+        suite: ``"minigrid"`` or ``"babyai"``.
     """
 
     name: str
@@ -39,6 +52,7 @@ class TaskSpec:
     family: str
     size: int | None
     env_kwargs: dict = field(default_factory=dict, hash=False)
+    suite: str = "minigrid"
 
     def gym_id(self, start: str = "default") -> str:
         """The gymnasium id of this task with ``start``: MiniGrid's own id for ``default``.
@@ -54,15 +68,16 @@ class TaskSpec:
 
 def _build_table() -> tuple[dict[str, TaskSpec], dict[str, str]]:
     tasks, refused = {}, {}
-    for spec in minigrid_specs():
+    for spec in minigrid_specs() + babyai_specs():
         why = refusal(spec)
         if why is not None:
             refused[spec.id] = why
             continue
-        kind = family(env_class(spec))
+        kind = family(env_class(spec), spec.id)
         starts = MEMORY_STARTS if kind == "memory" else ("default",)
         name = short_name(spec.id)
-        tasks[name] = TaskSpec(name, spec.id, starts, kind, spec.kwargs.get("size"), dict(spec.kwargs))
+        size = spec.kwargs.get("size", spec.kwargs.get("room_size"))
+        tasks[name] = TaskSpec(name, spec.id, starts, kind, size, dict(spec.kwargs), suite(spec.id))
     return tasks, refused
 
 
@@ -76,9 +91,15 @@ _REFUSED_LOOKUP: dict[str, str] = {
 ALL_STARTS: tuple[str, ...] = tuple(dict.fromkeys(s for spec in TASKS.values() for s in spec.starts))
 
 
-def task_names() -> list[str]:
-    """The task names, in table order (by MiniGrid id)."""
-    return list(TASKS)
+def task_names(suite: str | None = None) -> list[str]:
+    """The task names, in table order (MiniGrid's ids, then BabyAI's); only ``suite``'s where given.
+
+    Raises:
+        BadInputError: An unknown suite.
+    """
+    if suite is not None and suite not in SUITES:
+        raise bad_choice("suite", suite, SUITES)
+    return [name for name, spec in TASKS.items() if suite in (None, spec.suite)]
 
 
 def is_task(name: object) -> bool:
@@ -96,7 +117,8 @@ def get_task(name: str) -> TaskSpec:
     key = name.lower() if isinstance(name, str) else None
     if key in _LOOKUP:
         return _LOOKUP[key]
-    hint = f"nearest valid: {_nearest(key) or 'none'} ({len(TASKS)} tasks: pomdp tasks lists them)"
+    nearest = _nearest(name if key else None) or "none"
+    hint = f"nearest valid: {nearest} ({len(TASKS)} tasks: pomdp tasks lists them)"
     if key in _REFUSED_LOOKUP:
         env_id = _REFUSED_LOOKUP[key]
         named = f"{name!r}" if name == env_id else f"{name!r} ({env_id})"
@@ -104,12 +126,14 @@ def get_task(name: str) -> TaskSpec:
     raise BadInputError(f"unknown env {name!r}; {hint}")
 
 
-def _nearest(key: str | None) -> str:
-    """Up to ``NEAREST`` served tasks closest to ``key``, as ids where it is one, else as our names."""
+def _nearest(name: str | None) -> str:
+    """Up to ``NEAREST`` served tasks closest to ``name``, as ids where it is one, else as our names."""
+    key = name.lower() if name else None
     candidates = list(_LOOKUP)
     nearest = difflib.get_close_matches(key or "", candidates, n=4 * NEAREST, cutoff=0.4)
     nearest += [k for k in candidates if key and key in k]
-    by_id = bool(key) and key.startswith("minigrid-")  # answer in the same terms as asked
+    # Answer in the same terms as asked: ours start "babyai-" in lower case, BabyAI's ids "BabyAI-".
+    by_id = bool(key) and (key.startswith("minigrid-") or name.startswith(tuple(SUITES.values())))
     named = dict.fromkeys(_LOOKUP[k].env_id if by_id else _LOOKUP[k].name for k in nearest)
     return ", ".join(list(named)[:NEAREST])
 
@@ -153,12 +177,25 @@ def make_env(task: str, start: str = "default", render_mode: str | None = None, 
         **kwargs: Passed to ``gymnasium.make`` (env kwargs such as ``max_steps``, or ``disable_env_checker``).
 
     Returns:
-        The env; its observations are MiniGrid's dict (``image`` (7, 7, 3), ``direction``, ``mission``).
+        The env; its observations are MiniGrid's dict (``image`` (7, 7, 3), ``direction``, ``mission``). A
+        BabyAI level comes wrapped in :class:`QuietGeneration`.
 
     Raises:
         BadInputError: Unknown task or start.
     """
-    return gymnasium.make(get_task(task).gym_id(start), render_mode=render_mode, **kwargs)
+    spec = get_task(task)
+    env = gymnasium.make(spec.gym_id(start), render_mode=render_mode, **kwargs)
+    return QuietGeneration(env) if spec.suite == "babyai" else env
+
+
+class QuietGeneration(gymnasium.Wrapper):
+    """A BabyAI level whose ``reset`` does not print: its generator prints a line to stdout each time it
+    rejects a layout ("Sampling rejected: unreachable object"), which would mix into a command's output.
+    Nothing else changes (same observations, same seeds)."""
+
+    def reset(self, **kwargs):
+        with contextlib.redirect_stdout(io.StringIO()):
+            return self.env.reset(**kwargs)
 
 
 def _register_variants() -> None:

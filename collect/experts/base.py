@@ -33,6 +33,7 @@ class Expert(Protocol):
 EXPERTS: dict[str, str] = {
     "dp": "collect.experts.dp:DPExpert",
     "a2d": "collect.experts.a2d:A2DExpert",
+    "bot": "collect.experts.bot:BotExpert",
 }
 
 

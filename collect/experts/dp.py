@@ -30,6 +30,7 @@ from minigrid.envs import DoorKeyEnv, MemoryEnv
 
 from collect.envs.registry import get_task
 from collect.experts.fullstate import FullStatePlanner
+from collect.experts.fullstate.instructions import LEVELS
 from collect.experts.gridbfs import FORWARD, PICKUP, TOGGLE, UNREACHABLE, Layer, facing, solve_layer
 from pomdp_datasets.errors import BadInputError
 
@@ -50,6 +51,18 @@ def _family(task: str) -> str | None:
         if task.startswith("MiniGrid-") and task in gymnasium.registry:
             return None
         raise
+
+
+_LEVEL_FAMILIES = frozenset(f"babyai-{level.lower()}" for level in LEVELS)
+
+
+def _check_level(task: str, family: str | None) -> None:
+    """Refuse a BabyAI level whose instructions the planner does not serve (sequences, put next)."""
+    if family is not None and family.startswith("babyai-") and family not in _LEVEL_FAMILIES:
+        raise BadInputError(
+            f"the dp expert does not serve {get_task(task).env_id}: the full-state planner serves BabyAI "
+            "levels of one go to, pick up or open instruction, not sequences or put next; use --expert bot"
+        )
 
 
 def _door_state(door: Door) -> int:
@@ -82,6 +95,7 @@ class DPExpert:
     def __init__(self, task: str):
         self.task = task
         self.family = _family(task)
+        _check_level(task, self.family)
         self._planner = None if self.family in LAYER_FAMILIES else FullStatePlanner()
         self._cache: dict[tuple, Layer] = {}
         self._grid = None

@@ -7,7 +7,9 @@ observations (``step`` never reads them), and a copy is one level deep where ``s
 attributes: the env, the grid's cell list, each object that is not a wall or goal (``step`` never
 changes those) and the carried one are copied; their attribute values are shared. The env's own
 references to grid objects (``self.obj``, ``self.door``, ``self.red_door``, ...) are pointed at the copies,
-so that the env's ``step`` override judges the copy's objects, not the root's.
+so that the env's ``step`` override judges the copy's objects, not the root's. A BabyAI level's verifier
+holds its own references (to the env and the described objects) and state, so there every child is a
+``copy.deepcopy`` (``clone=copy.deepcopy``): slower, and still the env's own ``step``.
 """
 
 import copy
@@ -47,13 +49,16 @@ def _clone(env):
     return child
 
 
-def shortest_solution(env, actions: tuple[int, ...] = ALL_ACTIONS, max_depth: int = 200) -> int | None:
+def shortest_solution(
+    env, actions: tuple[int, ...] = ALL_ACTIONS, max_depth: int = 200, clone=_clone
+) -> int | None:
     """The fewest steps from the env's current state to a successful end (positive reward).
 
     Args:
         env: A reset (gymnasium or unwrapped) MiniGrid env; it is not changed.
         actions: The actions to try in every state.
         max_depth: Give up beyond this many steps.
+        clone: Makes a child that a ``step`` can change without touching its parent.
 
     Returns:
         The optimal number of steps, or ``None`` if no success is reachable within ``max_depth``.
@@ -68,7 +73,7 @@ def shortest_solution(env, actions: tuple[int, ...] = ALL_ACTIONS, max_depth: in
         nxt = []
         for parent in frontier:
             for a in actions:
-                child = _clone(parent)
+                child = clone(parent)
                 _, reward, terminated, truncated, _ = child.step(a)
                 if terminated:
                     if reward > 0:

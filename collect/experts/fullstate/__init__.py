@@ -4,7 +4,7 @@
 ``search`` the A* that finds shortest solutions, ``planner`` the per-episode planner the DP expert uses.
 """
 
-from collect.experts.fullstate.goals import RULES, served_class
 from collect.experts.fullstate.planner import FullStatePlanner
+from collect.experts.fullstate.rules import RULES, served_class
 
 __all__ = ["RULES", "FullStatePlanner", "served_class"]

@@ -13,37 +13,13 @@ navigation ends (``sources``, plus a per-state ``extra`` lower bound). Actions l
   that does nothing to its key and ball);
 * Fetch ends at any pickup, so it never drops or toggles (no doors or boxes).
 
-Dispatch walks ``type(env).__mro__`` to the first class served here and refuses the env if its ``step``
-is not that class's own (a subclass that changes ``step`` has rules we have not read).
+Which rule an env gets is ``rules.py``'s to say; BabyAI levels' rules are in ``instructions.py``.
 """
 
 from collections.abc import Callable
 from dataclasses import dataclass
 
 from minigrid.core.world_object import Box
-from minigrid.envs import (
-    BlockedUnlockPickupEnv,
-    CrossingEnv,
-    DistShiftEnv,
-    DoorKeyEnv,
-    DynamicObstaclesEnv,
-    EmptyEnv,
-    FetchEnv,
-    FourRoomsEnv,
-    GoToDoorEnv,
-    GoToObjectEnv,
-    KeyCorridorEnv,
-    LavaGapEnv,
-    LockedRoomEnv,
-    MemoryEnv,
-    MultiRoomEnv,
-    PlaygroundEnv,
-    PutNearEnv,
-    RedBlueDoorEnv,
-    UnlockEnv,
-    UnlockPickupEnv,
-)
-from minigrid.envs.obstructedmaze import ObstructedMazeEnv
 
 from collect.experts.fullstate.model import (
     DONE,
@@ -68,11 +44,6 @@ from collect.experts.fullstate.model import (
 from pomdp_datasets.errors import BadInputError
 
 UNREACHABLE = 1 << 30
-WFC_CLASS = "minigrid.envs.wfc.wfcenv.WFCEnv"  # matched by name: importing it needs minigrid[wfc]
-REFUSED = {
-    DynamicObstaclesEnv: "its obstacles move at random (not deterministic)",
-    PlaygroundEnv: "it has no goal",
-}
 
 
 @dataclass
@@ -102,7 +73,7 @@ def _cell(u, pos) -> int:
     return int(pos[1]) * u.width + int(pos[0])
 
 
-def _where(u, obj) -> int:
+def cell_of(u, obj) -> int:
     """The cell that holds ``obj`` (by identity: ``cur_pos`` is not kept by every env).
 
     Raises:
@@ -149,7 +120,7 @@ def facing_sources(layout: Layout, cells, action: int, blocked=()) -> list[tuple
     ]
 
 
-def _hands(layout: Layout, drop_goal: bool = False) -> tuple[int, ...]:
+def object_actions(layout: Layout, drop_goal: bool = False) -> tuple[int, ...]:
     """left, right, forward and the object actions that can matter here (see the module docstring)."""
     actions = [LEFT, RIGHT, FORWARD]
     if layout.objects:
@@ -164,7 +135,7 @@ def _hands(layout: Layout, drop_goal: bool = False) -> tuple[int, ...]:
 def goal_rule(u, layout: Layout) -> Rule:
     """Reach a goal cell (the base step's own success); lava ends the episode (the base step's failure)."""
     goals = [c for c, k in enumerate(layout.kind) if k == GOAL]
-    return Rule(_hands(layout), None, facing_sources(layout, goals, FORWARD), hands=0)
+    return Rule(object_actions(layout), None, facing_sources(layout, goals, FORWARD), hands=0)
 
 
 def memory_rule(u, layout: Layout) -> Rule:
@@ -178,7 +149,7 @@ def memory_rule(u, layout: Layout) -> Rule:
     return Rule((LEFT, RIGHT, FORWARD), judge, facing_sources(layout, [win], FORWARD, (lose,)), None, (lose,))
 
 
-def _carrying_extra(state) -> int:
+def carrying_extra(state) -> int:
     return 0 if state[1] == NOTHING else 1  # the hands must be emptied first
 
 
@@ -190,9 +161,11 @@ def pickup_rule(u, layout: Layout) -> Rule:
         return SUCCESS if action == PICKUP and nxt[1] == target else base
 
     def extra(state):
-        return UNREACHABLE if state[2][target] == GONE else _carrying_extra(state)
+        return UNREACHABLE if state[2][target] == GONE else carrying_extra(state)
 
-    return Rule(_hands(layout), judge, facing_sources(layout, [_where(u, u.obj)], PICKUP), extra, hands=1)
+    return Rule(
+        object_actions(layout), judge, facing_sources(layout, [cell_of(u, u.obj)], PICKUP), extra, hands=1
+    )
 
 
 def fetch_rule(u, layout: Layout) -> Rule:
@@ -220,7 +193,7 @@ def goto_rule(u, layout: Layout) -> Rule:
             return SUCCESS if nxt[0] >> 2 in near else FAILURE
         return FAILURE if action == TOGGLE else base
 
-    actions = tuple(a for a in _hands(layout) if a != TOGGLE) + (DONE,)
+    actions = tuple(a for a in object_actions(layout) if a != TOGGLE) + (DONE,)
     return Rule(actions, judge, [(c * 4 + d, 1, DONE) for c in sorted(near) for d in range(4)])
 
 
@@ -250,7 +223,7 @@ def putnear_rule(u, layout: Layout) -> Rule:
         if 0 <= tx + dx < w and 0 <= (ty + dy) * w + tx + dx < len(layout.kind)
     ]
     spots = [c for c in spots if layout.kind[c] == EMPTY]
-    return Rule(_hands(layout, drop_goal=True), judge, facing_sources(layout, spots, DROP), extra)
+    return Rule(object_actions(layout, drop_goal=True), judge, facing_sources(layout, spots, DROP), extra)
 
 
 def unlock_rule(u, layout: Layout) -> Rule:
@@ -262,9 +235,9 @@ def unlock_rule(u, layout: Layout) -> Rule:
         return SUCCESS if action == TOGGLE and nxt[3][door] == OPEN else base
 
     def extra(state):
-        return 0 if state[3][door] != LOCKED or state[1] in opens else (1 + _carrying_extra(state))
+        return 0 if state[3][door] != LOCKED or state[1] in opens else (1 + carrying_extra(state))
 
-    return Rule(_hands(layout), judge, facing_sources(layout, [_where(u, u.door)], TOGGLE), extra)
+    return Rule(object_actions(layout), judge, facing_sources(layout, [cell_of(u, u.door)], TOGGLE), extra)
 
 
 def red_blue_rule(u, layout: Layout) -> Rule:
@@ -283,54 +256,5 @@ def red_blue_rule(u, layout: Layout) -> Rule:
     def extra(state):
         return 0 if state[3][red] == OPEN else 1
 
-    blue_cell = _where(u, u.blue_door)
-    return Rule(_hands(layout), judge, facing_sources(layout, [blue_cell], TOGGLE), extra)
-
-
-RULES: dict[type, Callable] = {
-    EmptyEnv: goal_rule,
-    FourRoomsEnv: goal_rule,
-    DoorKeyEnv: goal_rule,
-    CrossingEnv: goal_rule,
-    LavaGapEnv: goal_rule,
-    DistShiftEnv: goal_rule,
-    MultiRoomEnv: goal_rule,
-    LockedRoomEnv: goal_rule,
-    MemoryEnv: memory_rule,
-    UnlockEnv: unlock_rule,
-    UnlockPickupEnv: pickup_rule,
-    BlockedUnlockPickupEnv: pickup_rule,
-    KeyCorridorEnv: pickup_rule,
-    ObstructedMazeEnv: pickup_rule,
-    FetchEnv: fetch_rule,
-    GoToObjectEnv: goto_rule,
-    GoToDoorEnv: goto_rule,
-    PutNearEnv: putnear_rule,
-    RedBlueDoorEnv: red_blue_rule,
-}
-
-
-def served_class(u) -> type:
-    """The class in ``type(u).__mro__`` whose rule applies.
-
-    Raises:
-        BadInputError: No served class, a refused one, or a subclass that overrides ``step``.
-    """
-    for cls in type(u).__mro__:
-        if cls in REFUSED:
-            raise BadInputError(f"the full-state planner refuses {type(u).__name__}: {REFUSED[cls]}")
-        if cls in RULES or f"{cls.__module__}.{cls.__qualname__}" == WFC_CLASS:
-            if type(u).step is not cls.step:
-                raise BadInputError(f"{type(u).__name__} overrides step() of {cls.__name__}: not served")
-            return cls
-    served = ", ".join(sorted(c.__name__ for c in RULES)) + ", WFCEnv"
-    raise BadInputError(f"the full-state planner does not serve {type(u).__name__}; served classes: {served}")
-
-
-def make_rule(u, layout: Layout) -> Rule:
-    """The rule of ``u``'s task (unwrapped env, just reset or mid-episode).
-
-    Raises:
-        BadInputError: The env's class is not served (see ``served_class``).
-    """
-    return RULES.get(served_class(u), goal_rule)(u, layout)
+    blue_cell = cell_of(u, u.blue_door)
+    return Rule(object_actions(layout), judge, facing_sources(layout, [blue_cell], TOGGLE), extra)

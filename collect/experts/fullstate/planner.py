@@ -1,8 +1,9 @@
 """The full-state planner: plan once per episode at ``reset``, follow the plan, replan when off it."""
 
 from collect.experts.fullstate.doors import LockBound
-from collect.experts.fullstate.goals import UNREACHABLE, make_rule
+from collect.experts.fullstate.goals import UNREACHABLE
 from collect.experts.fullstate.model import LOCKED, build_layout, door_state, matches, read_state
+from collect.experts.fullstate.rules import make_rule
 from collect.experts.fullstate.search import Capped, relaxed_distance, relaxed_free, shortest_plan
 
 PLAIN_EXPANSIONS = 400
