@@ -20,7 +20,7 @@ from policies.loading import load_policy
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.schema import ACTION, DIRECTION, ENV_STATE, FPS, GRID
 
-BUILTIN_AGENTS = ("dp", "random")
+BUILTIN_AGENTS = ("dp", "bot", "random")
 
 
 @runtime_checkable
@@ -206,13 +206,14 @@ class PolicyAgent:
 
 
 def make_agent(spec: str, seed: int = 0, device: str | None = None) -> Agent:
-    """An agent from a command-line name: ``dp``, ``random`` (seeded with ``seed``) or a policy folder.
+    """An agent from a command-line name: an expert (``dp``; ``bot`` on BabyAI levels), ``random`` (seeded
+    with ``seed``) or a policy folder.
 
     Raises:
         BadInputError: See :func:`load_policy`.
     """
-    if spec == "dp":
-        return ExpertAgent("dp")
+    if spec in ("dp", "bot"):
+        return ExpertAgent(spec)
     if spec == "random":
         return RandomAgent(seed)
     policy = load_policy(spec, device)

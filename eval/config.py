@@ -16,7 +16,7 @@ class EvalConfig:
     before a policy is loaded."""
 
     policy: str
-    """A save_pretrained policy folder, or dp (the expert) or random."""
+    """A save_pretrained policy folder, or an expert (dp; bot on BabyAI levels) or random."""
     env: str
     """Task, by our name or MiniGrid's id: memory-s11, MiniGrid-Unlock-v0 (pomdp tasks lists them)."""
     start: str = "default"

@@ -41,6 +41,8 @@ class EpisodeRecord:
         length: Steps taken.
         success: Ended on the goal (DoorKey) or the matching object's cell (Memory).
         reward: :func:`study_reward` of the episode.
+        max_steps: The episode's own step limit (a BabyAI level sets it at reset from its mission); None in
+            records written before it was kept.
         saw_cue: Memory: the cue object was visible (in the 7x7 view, not occluded) in an observation the
             agent acted on; None for other tasks.
         wrong: Memory: terminated on the failure cell (chose the wrong object); None for other tasks.
@@ -52,6 +54,7 @@ class EpisodeRecord:
     reward: float
     saw_cue: bool | None = None
     wrong: bool | None = None
+    max_steps: int | None = None
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from collect.envs import make_env
+from collect.envs import make_env, step_limit
 from eval.agents import Agent
 from eval.metrics import EpisodeRecord
 from eval.rollout import rollout
@@ -42,9 +42,7 @@ def render_gif(
         The episodes' records.
     """
     probe = make_env(task, start)
-    agent.prepare(
-        task, probe.observation_space, probe.action_space, probe.unwrapped.max_steps, full_state=True
-    )
+    agent.prepare(task, probe.observation_space, probe.action_space, step_limit(task, start), full_state=True)
     frames: list[np.ndarray] = []
     durations: list[int] = []
 

@@ -29,7 +29,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv, VectorEnv
 
-from collect.envs import check_start, get_task, make_env
+from collect.envs import check_start, get_task, make_env, step_limit
 from eval.metrics import EpisodeRecord, EvalResult, study_reward
 from pomdp_datasets.errors import BadInputError, check_whole
 from pomdp_datasets.limits import check_episodes, check_seed
@@ -43,7 +43,7 @@ if TYPE_CHECKING:
 ENVS_PER_WORKER = 16  # default batch size per worker process
 MAX_SEED = 2**32 - 1
 # Shard info keys, one value per env of the shard.
-INFO_KEYS = ("length", "done", "success", "saw_cue", "wrong")
+INFO_KEYS = ("length", "max_steps", "done", "success", "saw_cue", "wrong")
 
 # Called after a batch's reset and after each step with the envs (workers=1 only) and which envs just
 # produced a new observation.
@@ -62,7 +62,8 @@ class EnvShard(gym.Env):
     that slot idle) and uses the slice of this shard, ``seeds[index * size : (index + 1) * size]``. The
     observation stacks the envs' ``image`` (size, 7, 7, 3) and ``direction`` (size,). The shard's own
     reward is 0 and it never terminates (the vector env must not reset it); each env's progress is in
-    ``info``: ``length``, ``done``, ``success``, and for Memory ``saw_cue`` and ``wrong`` (else False),
+    ``info``: ``length``, ``max_steps`` (the episode's own limit: a BabyAI level sets it at reset), ``done``,
+    ``success``, and for Memory ``saw_cue`` and ``wrong`` (else False),
     arrays of ``size``, and ``mission``, each env's MiniGrid mission string (an object array: a string
     has no gymnasium space that batches, and ``rollout`` hands it to the agent as ``obs["mission"]``).
 
@@ -92,6 +93,7 @@ class EnvShard(gym.Env):
         self._direction = np.zeros(size, np.int64)
         self._state = {key: np.zeros(size, bool) for key in INFO_KEYS}
         self._state["length"] = np.zeros(size, np.int64)
+        self._state["max_steps"] = np.zeros(size, np.int64)
         self._cue_codes: list[np.ndarray | None] = [None] * size
         self._mission = np.full(size, "", dtype=object)
 
@@ -123,6 +125,7 @@ class EnvShard(gym.Env):
                 continue
             obs, _ = env.reset(seed=int(env_seed))
             self._mission[i] = obs["mission"]
+            self._state["max_steps"][i] = env.unwrapped.max_steps
             if self.memory:
                 cue = env.unwrapped.grid.get(*cue_cell(env.unwrapped))
                 if cue is None:
@@ -212,12 +215,11 @@ def rollout(
     vec = make_vector_env(task, start, batch, workers, render_mode)
     records: list[EpisodeRecord] = []
     try:
-        max_steps = _max_steps(task, start)
         memory = get_task(task).family == "memory"
         for first in range(0, len(seeds), batch):
             chunk = seeds[first : first + batch]
             info = _run_batch(vec, agent, chunk, observer, finished)
-            records.extend(_records(chunk, info, max_steps, memory))
+            records.extend(_records(chunk, info, memory))
     except BaseException:
         # An interrupt may have cut a worker's reply short on its pipe: waiting for it would hang.
         vec.close(terminate=True)
@@ -254,14 +256,16 @@ def _run_batch(
     return {key: _flat(info[key], n) for key in INFO_KEYS}
 
 
-def _records(seeds: Sequence[int], info: dict[str, np.ndarray], max_steps: int, memory: bool):
+def _records(seeds: Sequence[int], info: dict[str, np.ndarray], memory: bool):
     for i, seed in enumerate(seeds):
         length, success = int(info["length"][i]), bool(info["success"][i])
+        max_steps = int(info["max_steps"][i])
         yield EpisodeRecord(
             seed=seed,
             length=length,
             success=success,
             reward=study_reward(length, max_steps, success),
+            max_steps=max_steps,
             saw_cue=bool(info["saw_cue"][i]) if memory else None,
             wrong=bool(info["wrong"][i]) if memory else None,
         )
@@ -272,8 +276,9 @@ def _probe(task: str, start: str) -> gym.Env:
     return make_env(task, start)
 
 
+@functools.cache
 def _max_steps(task: str, start: str) -> int:
-    return int(_probe(task, start).unwrapped.max_steps)
+    return step_limit(task, start)
 
 
 def _check_count(name: str, value: int | None, allow_none: bool = False) -> None:

@@ -1,4 +1,4 @@
-"""The task table (MiniGrid env x start) and ``make_env``.
+"""The task table (MiniGrid and BabyAI env x start), ``make_env`` and ``step_limit``.
 
 Importing this package registers the start variants with gymnasium (``PomdpIL/...`` ids), so
 ``gymnasium.make`` works in this process; elsewhere use ``gymnasium.make("collect.envs:<id>")``.
@@ -14,6 +14,7 @@ from collect.envs.registry import (
     get_task,
     is_task,
     make_env,
+    step_limit,
     task_names,
 )
 
@@ -28,5 +29,6 @@ __all__ = [
     "get_task",
     "is_task",
     "make_env",
+    "step_limit",
     "task_names",
 ]

@@ -12,6 +12,7 @@ and the sibling paths hold the positions a retry would have reached.
 
 import collections
 import functools
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -250,7 +251,7 @@ def estimate_paths(task: str, start: str = "default", probes: int = PROBES) -> f
         for _ in range(probes):
             draws = ScriptedDraws([], extend=rng)
             _scripted_reset(env, draws)
-            total += float(np.prod([high - low for low, high in draws.ranges], dtype=np.float64))
+            total += math.prod(float(high - low) for low, high in draws.ranges)  # inf past a float's range
     finally:
         env.close()
     return total / probes

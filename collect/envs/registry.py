@@ -9,6 +9,7 @@ their reason (:data:`REFUSED`), so naming one says why in one line.
 import contextlib
 import difflib
 import io
+import warnings
 from dataclasses import dataclass, field
 
 import gymnasium
@@ -165,6 +166,34 @@ def _check_start(spec: TaskSpec, start: str) -> None:
             f"task {spec.name!r} does not have start {start!r}; valid choices: {', '.join(spec.starts)}"
         )
     raise bad_choice("start", start, spec.starts)
+
+
+# A BabyAI instruction needs at most 8 navigations: a sequence of two "and" pairs of "put next" (2 each).
+BABYAI_MOST_NAVIGATIONS = 8
+
+
+def step_limit(task: str, start: str = "default") -> int:
+    """The most steps an episode of ``task`` can run before it is truncated.
+
+    A MiniGrid task's limit is fixed (``5 * size**2`` for Memory). A BabyAI level sets its own at each
+    reset from its instruction (``room_size**2 * rooms`` for each navigation the instruction needs), so its
+    bound is that for the most navigations an instruction can need; each episode's own limit is its env's
+    ``max_steps`` after reset.
+
+    Raises:
+        BadInputError: Unknown task or start.
+    """
+    spec = get_task(task)
+    with warnings.catch_warnings():  # gymnasium's "out of date" note on a v0 id that has a v1
+        warnings.simplefilter("ignore", DeprecationWarning)
+        env = make_env(spec.name, start)
+    try:
+        u = env.unwrapped
+        if spec.suite == "babyai" and not u.fixed_max_steps:
+            return BABYAI_MOST_NAVIGATIONS * u.room_size**2 * u.num_rows * u.num_cols
+        return int(u.max_steps)
+    finally:
+        env.close()
 
 
 def make_env(task: str, start: str = "default", render_mode: str | None = None, **kwargs) -> gymnasium.Env:

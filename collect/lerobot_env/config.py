@@ -8,7 +8,7 @@ from lerobot.configs import FeatureType, PipelineFeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.processor import ObservationProcessorStep, PolicyProcessorPipeline
 
-from collect.envs import canonical_task, check_start, make_env
+from collect.envs import canonical_task, check_start, step_limit
 from pomdp_datasets.errors import bad_choice, check_whole
 from pomdp_datasets.limits import check_seed
 from pomdp_datasets.schema import ACTION, DIRECTION, FPS, GRID, GRID_CHANNELS, VIEW_SIZE
@@ -34,8 +34,9 @@ def _features_map() -> dict[str, str]:
 
 @functools.cache
 def task_max_steps(task: str, start: str) -> int:
-    """MiniGrid's own step limit of ``task`` (``5 * size**2`` for Memory, ``10 * size**2`` for DoorKey)."""
-    return int(make_env(task, start).unwrapped.max_steps)
+    """The task's own step limit (``5 * size**2`` for Memory; a BabyAI level's bound over its missions:
+    :func:`~collect.envs.registry.step_limit`)."""
+    return step_limit(task, start)
 
 
 @dataclass

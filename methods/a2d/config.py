@@ -5,7 +5,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import ClassVar
 
-from collect.envs import canonical_task, check_start, get_task, make_env
+from collect.envs import canonical_task, check_start, get_task, step_limit
 from collect.envs.layouts import check_eligible
 from collect.experts.a2d import DEFAULT_LOOK_STEPS
 from collect.experts.learnable_env import DEFAULT_MEMORY_CAP
@@ -208,7 +208,7 @@ class A2DConfig:
         if self.policy == "transformer" and "max_len" not in overrides:
             from policies.transformer.configuration_transformer import TransformerConfig  # torch: when used
 
-            max_steps = int(make_env(self.env, self.start).unwrapped.max_steps)
+            max_steps = step_limit(self.env, self.start)
             overrides["max_len"] = max(max_steps, TransformerConfig.max_len)
         return TrainConfig(
             policy=self.policy,

@@ -63,6 +63,8 @@ class MissionEncoder(nn.Module):
         self.embed = nn.Embedding(self.tokenizer.size, config.word_dim, padding_idx=PAD)
         self.gru = nn.GRU(config.word_dim, config.hidden_dim, batch_first=True)
         self.out_dim = config.hidden_dim
+        self._known: dict[str, Tensor] = {}  # mission text -> its vector, out of training
+        self._known_for: tuple[int, ...] = ()  # the parameters' versions they were encoded with
 
     def forward(self, tokens: Tensor) -> Tensor:
         tokens = tokens.long()
@@ -90,8 +92,25 @@ class MissionEncoder(nn.Module):
         return self.tokenizer(missions, device)
 
     def encode_batch(self, batch: dict, rows: int, device: torch.device) -> Tensor:
-        """The mission vector of every row of a batch: (B, ``hidden_dim``)."""
-        return self(self.batch_tokens(batch, rows, device))
+        """The mission vector of every row of a batch: (B, ``hidden_dim``).
+
+        Out of training and of autograd, missions given as text are encoded once each and kept while the
+        weights stay as they are (a rollout asks for the same few every step)."""
+        task = batch.get(TASK)
+        if self.training or torch.is_grad_enabled() or TASK_TOKENS in batch or task is None:
+            return self(self.batch_tokens(batch, rows, device))
+        # Every in-place change of a parameter (an optimizer step, load_state_dict) bumps its version.
+        weights = tuple(param._version for param in self.parameters())
+        if weights != self._known_for:
+            self._known, self._known_for = {}, weights
+        missions = [task] * rows if isinstance(task, str) else list(task)
+        new = [m for m in dict.fromkeys(missions) if m not in self._known]
+        if new:
+            vectors = self(self.batch_tokens({TASK: new}, len(new), device))
+            self._known.update(zip(new, vectors, strict=True))
+        if len(missions) != rows:
+            raise ValueError(f"{TASK!r} must hold one mission per row ({rows}), got {len(missions)}")
+        return torch.stack([self._known[m] for m in missions]).to(device)
 
 
 class FiLM(nn.Module):

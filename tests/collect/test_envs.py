@@ -22,8 +22,15 @@ from collect.envs.minigrid_ids import short_name
 from pomdp_datasets.errors import BadInputError
 
 SEEDS = range(200)
+# Every task and start; a BabyAI level (default start only: MiniGrid's env itself) gets fewer seeds below.
 CASES = [(task, start) for task in task_names() for start in get_task(task).starts]
 IDS = [f"{task}-{start}" for task, start in CASES]
+
+
+def _seeds(task: str, count: int) -> range:
+    return range(count if get_task(task).suite == "minigrid" else 2)
+
+
 MEMORY = [t for t in task_names() if get_task(t).family == "memory"]
 
 
@@ -73,7 +80,7 @@ def test_table_names_every_registered_memory_env():
 
 def test_every_minigrid_id_is_a_task_named_by_the_rule_or_refused_with_a_reason():
     ids = {s.id for s in gymnasium.registry.values() if s.id.startswith("MiniGrid-")}
-    served = {spec.env_id for spec in TASKS.values()}
+    served = {spec.env_id for spec in TASKS.values() if spec.suite == "minigrid"}
     assert served | set(REFUSED) == ids and not served & set(REFUSED)
     assert len(served) >= 40 and len(ids) == 82
     assert all(name == short_name(spec.env_id) for name, spec in TASKS.items())
@@ -128,7 +135,7 @@ def test_obs_format_and_gymnasium_make(task, start):
 @pytest.mark.parametrize(("task", "start"), CASES, ids=IDS)
 def test_same_seed_same_layout_and_start(task, start):
     a, b, default = make_env(task, start), make_env(task, start), make_env(task)
-    for seed in range(50):
+    for seed in _seeds(task, 50):
         obs_a, _ = a.reset(seed=seed)
         obs_b, _ = b.reset(seed=seed)
         default.reset(seed=seed)
@@ -189,7 +196,7 @@ def test_start(task, start):
     env, reference = make_env(task, start), gymnasium.make(get_task(task).env_id)
     rng = np.random.default_rng(0)
     # Memory's starts are ours and get every seed; any other task's default is MiniGrid's env itself.
-    for seed in SEEDS if get_task(task).family == "memory" else SEEDS[:20]:
+    for seed in SEEDS if get_task(task).family == "memory" else _seeds(task, 20):
         CHECKS[start](task, env, reference, seed, rng)
 
 

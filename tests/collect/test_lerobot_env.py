@@ -19,7 +19,7 @@ from lerobot.policies.factory import make_policy, make_pre_post_processors
 from lerobot.scripts.lerobot_eval import eval_policy
 
 from collect.collector import CollectRequest, collect
-from collect.envs import get_task, make_env, task_names
+from collect.envs import get_task, make_env, step_limit, task_names
 from collect.experts import make_expert
 from collect.lerobot_env import ENV_TYPE, GYM_ID, LeRobotMiniGridEnv, PomdpMiniGridEnv, task_max_steps
 from eval import cli as eval_cli
@@ -52,7 +52,8 @@ def test_every_task_and_start_runs_in_lerobots_vector_env_as_our_own_env():
         ours = make_env(task, start)
         obs, info = vec.reset(seed=[7, 8])
         expected, _ = ours.reset(seed=7)
-        assert vec.call("_max_episode_steps") == (ours.unwrapped.max_steps,) * 2, (task, start)
+        assert vec.call("_max_episode_steps") == (step_limit(task, start),) * 2, (task, start)
+        assert ours.unwrapped.max_steps <= step_limit(task, start), (task, start)
         assert not info["is_success"].any()
         for action in SAFE_ACTIONS:
             assert np.array_equal(obs["grid"][0], expected["image"]), (task, start)

@@ -7,7 +7,7 @@ import torch
 from lerobot.policies.factory import get_policy_class
 
 from policies.common.configuration_mission import MissionConfig, build_vocabulary, mission_words
-from policies.common.mission import PAD, UNK, Tokenizer
+from policies.common.mission import PAD, UNK, MissionEncoder, Tokenizer
 from tests.policies.synthetic import POLICY_IDS, POLICY_TYPES, random_episodes, step
 
 MISSIONS = ["go to the red door", "go to the blue door", "Go to the GREEN door."]
@@ -131,3 +131,24 @@ def test_a_folder_saved_before_missions_loads_as_mission_blind(make_policy, tmp_
     assert loaded.mission_encoder is None and loaded.config.mission == MissionConfig()
     episodes = random_episodes(batch=2, steps=4)
     assert torch.equal(loaded.predict_logits(episodes), policy.predict_logits(episodes))
+
+
+def test_a_rollouts_missions_are_encoded_once_and_again_after_the_weights_change():
+    encoder = MissionEncoder(
+        MissionConfig(enabled=True, vocabulary=sorted(["go", "to", "the", "red", "ball", "door"]))
+    )
+    encoder.eval()
+    calls = []
+    encoder.register_forward_hook(lambda module, args, out: calls.append(args[0].shape[0]))
+    batch = {"task": ["go to the red ball", "go to the door", "go to the red ball"]}
+    with torch.no_grad():
+        first = encoder.encode_batch(batch, 3, torch.device("cpu"))
+        again = encoder.encode_batch(batch, 3, torch.device("cpu"))
+        assert calls == [2] and torch.equal(first, again)  # two distinct missions, encoded once
+        assert torch.equal(first[0], first[2])
+        assert torch.allclose(first, encoder(encoder.batch_tokens(batch, 3, torch.device("cpu"))))
+        encoder.gru.weight_hh_l0.add_(0.5)  # what an optimizer step does: the kept vectors are stale
+        changed = encoder.encode_batch(batch, 3, torch.device("cpu"))
+    assert calls == [2, 3, 2] and not torch.allclose(changed, first)
+    encoder.encode_batch(batch, 3, torch.device("cpu"))  # with autograd on: encoded every time
+    assert calls == [2, 3, 2, 3]
