@@ -66,7 +66,8 @@ def _expert_cells(cell: dict | None) -> list[str]:
     if not cell or not cell.get("served") or not cell.get("seeds"):
         return ["", "", ""]
     length = f"{cell['mean_length']:.1f}" if cell["mean_length"] is not None else ""
-    return [f"{cell['successes']}/{cell['seeds']}", length, f"{cell['episodes_per_s']:.0f}"]
+    rate = f"{cell['episodes_per_s']:.0f}" if cell["episodes_per_s"] is not None else ""
+    return [f"{cell['successes']}/{cell['seeds']}", length, rate]
 
 
 def served_by(env_id: str, row: dict | None) -> str:

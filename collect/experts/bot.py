@@ -14,9 +14,20 @@ from minigrid.utils.baby_ai_bot import BabyAIBot
 from collect.envs.registry import get_task
 from pomdp_datasets.errors import BadInputError
 
-# Levels the bot does not solve, measured by benchmarks/bot_check.py (MiniGrid 3.2.0): the reason and the
-# bot's success on 1,000 seeds. Naming one with --expert bot is refused in one line.
-BOT_REFUSED: dict[str, str] = {}
+# Every level on which the bot failed a seed in benchmarks/babyai_check.py (MiniGrid 3.2.0, seeds from 0
+# within a 15 s budget a level): its success there and how it fails. Naming one with --expert bot is one line.
+_USE_DP = "; use --expert dp"
+_DEBUG = "which ends a Debug level's episode"
+BOT_REFUSED: dict[str, str] = {
+    "BabyAI-KeyInBox-v0": "it solved 0 of 637 seeds (it asserts: it cannot plan a key in a box)" + _USE_DP,
+    "BabyAI-OpenDoorsOrderN2Debug-v0": f"it solved 178 of 510 seeds (it toggles a wrong door, {_DEBUG})",
+    "BabyAI-OpenDoorsOrderN4Debug-v0": f"it solved 91 of 278 seeds (it toggles a wrong door, {_DEBUG})",
+    "BabyAI-PickupDistDebug-v0": f"it solved 312 of 315 seeds (it picks up a distractor, {_DEBUG})" + _USE_DP,
+    "BabyAI-PutNextS5N2Carrying-v0": "it solved 0 of 324 seeds (it asserts: 'nothing left to explore')",
+    "BabyAI-PutNextS6N3Carrying-v0": "it solved 0 of 167 seeds (it asserts: 'nothing left to explore')",
+    "BabyAI-PutNextS7N4Carrying-v0": "it solved 0 of 85 seeds (it asserts: 'nothing left to explore')",
+    "BabyAI-SynthS5R2-v0": "it solved 26 of 27 seeds (seed 18 ran out of its 150 steps)",
+}
 
 
 class BotExpert:

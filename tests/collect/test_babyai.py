@@ -2,6 +2,7 @@
 refusals, and collections of both stored, loaded and hashed like any other."""
 
 import copy
+import re
 
 import gymnasium
 import pytest
@@ -185,5 +186,5 @@ def test_the_bot_refuses_the_levels_it_is_measured_to_fail():
     for env_id, reason in BOT_REFUSED.items():
         with pytest.raises(BadInputError, match=f"does not serve {env_id}"):
             make_expert("bot", env_id)
-        assert "of 1,000 seeds" in reason
+        assert re.search(r"solved \d+ of \d+ seeds", reason)
     assert make_expert("bot", "babyai-gotolocal").name == "bot"
