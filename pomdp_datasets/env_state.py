@@ -232,6 +232,35 @@ def folder_summary(folder: Path | str) -> str:
         return f"- (unreadable: {err})"
 
 
+CHUNK_ROWS = 8192  # states counted at a time: a few MB of int32, whatever the dataset's size
+
+
+class EntryValues:
+    """The distinct values each entry of (N, S) uint8 states takes, counted chunk by chunk (constant
+    memory: the states may be memory-mapped and larger than RAM).
+
+    Args:
+        size: S, the entries per state.
+    """
+
+    def __init__(self, size: int):
+        self.present = np.zeros((size, 256), dtype=bool)  # (S, 256): whether entry i took value v
+        self._offsets = (256 * np.arange(size, dtype=np.int32))[None, :]
+
+    def add(self, states: np.ndarray) -> None:
+        """Count the values of more states, (n, S) uint8."""
+        for low in range(0, len(states), CHUNK_ROWS):
+            part = np.asarray(states[low : low + CHUNK_ROWS]).astype(np.int32) + self._offsets
+            self.present |= np.bincount(part.reshape(-1), minlength=self.present.size).reshape(-1, 256) > 0
+
+    def varying(self) -> list[tuple[int, list[int]]]:
+        """``(index, sorted distinct values)`` of each entry that took more than one value, in index order."""
+        return [
+            (int(i), np.flatnonzero(self.present[i]).tolist())
+            for i in np.flatnonzero(self.present.sum(1) > 1)
+        ]
+
+
 def varying_entries(states: np.ndarray) -> list[tuple[int, list[int]]]:
     """The entries whose value is not the same in every frame, with the values each takes.
 
@@ -246,12 +275,9 @@ def varying_entries(states: np.ndarray) -> list[tuple[int, list[int]]]:
     """
     if states.ndim != 2 or states.dtype != np.uint8 or not len(states):
         raise ValueError(f"states must be a non-empty (N, S) uint8 array; got {states.dtype} {states.shape}")
-    varying = np.flatnonzero((states != states[0]).any(axis=0))
-    present = np.zeros((len(varying), 256), dtype=bool)
-    if len(varying):
-        columns = states[:, varying].astype(np.int64) + 256 * np.arange(len(varying))
-        present.reshape(-1)[np.unique(columns)] = True
-    return [(int(i), np.flatnonzero(row).tolist()) for i, row in zip(varying, present, strict=True)]
+    values = EntryValues(states.shape[1])
+    values.add(states)
+    return values.varying()
 
 
-__all__ = ["AGENT_ENTRIES", "CHANNELS", "StateLayout", "folder_summary", "varying_entries"]
+__all__ = ["AGENT_ENTRIES", "CHANNELS", "EntryValues", "StateLayout", "folder_summary", "varying_entries"]

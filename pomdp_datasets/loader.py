@@ -146,7 +146,7 @@ class EpisodeTensors:
             if hasher is not None:
                 _check_data_hash(folder, files, hasher, [future.result for future in hashed])
         state = arrays.get(schema.ENV_STATE)
-        starts, lengths = _episode_bounds(arrays, int(info["total_frames"]), folder)
+        starts, lengths = episode_bounds(arrays, int(info["total_frames"]), folder)
         return cls(
             grid=_tensor(arrays[schema.GRID], np.uint8),
             direction=_tensor(arrays[schema.DIRECTION], np.int64),
@@ -319,23 +319,41 @@ def _check_data_hash(folder: Path, files: _Files, hasher: DataHasher, waits: lis
         raise IntegrityError(f"{folder} does not match its manifest: {'; '.join(problems)}")
 
 
-def _episode_bounds(arrays: dict[str, np.ndarray], total_frames: int, folder: Path) -> tuple[np.ndarray, ...]:
+def episode_bounds(
+    arrays: dict[str, np.ndarray], total_frames: int, folder: Path, chunk: int = 1 << 16
+) -> tuple[np.ndarray, ...]:
     """Episode starts and lengths, after checking the rows are episodes in order, frames in order.
 
     The samplers find a frame's episode by index arithmetic, so a dataset whose rows are not laid out
-    like this would give wrong windows silently; refuse it instead.
+    like this would give wrong windows silently; refuse it instead. Read ``chunk`` rows at a time, so
+    memory-mapped columns are checked in constant memory.
+
+    Raises:
+        PomdpError: Rows that are not frames 0..N-1, episodes that are not contiguous runs 0, 1, 2, ...
+            in order, or a ``frame_index`` that does not count 0, 1, ... within each episode.
     """
     index, episode, frame = arrays["index"], arrays["episode_index"], arrays["frame_index"]
     n = len(index)
-    if n != total_frames or not np.array_equal(index, np.arange(n)):
+    if n != total_frames:
         raise PomdpError(f"{folder}: rows are not frames 0..{total_frames - 1} in order ({n} rows read)")
-    starts = np.flatnonzero(np.r_[True, episode[1:] != episode[:-1]])
+    changes, previous = [], None
+    for low in range(0, n, chunk):
+        part = episode[low : low + chunk]
+        if not np.array_equal(index[low : low + chunk], np.arange(low, low + len(part))):
+            raise PomdpError(f"{folder}: rows are not frames 0..{total_frames - 1} in order ({n} rows read)")
+        first = np.array([previous is None or part[0] != previous])
+        changes.append(low + np.flatnonzero(np.r_[first, part[1:] != part[:-1]]))
+        previous = part[-1]
+    starts = np.concatenate(changes) if changes else np.zeros(0, np.int64)
     lengths = np.diff(np.r_[starts, n])
     if not np.array_equal(episode[starts], np.arange(len(starts))):
         raise PomdpError(f"{folder}: episodes are not stored as contiguous runs 0, 1, 2, ... in order")
-    if not np.array_equal(frame, np.arange(n) - np.repeat(starts, lengths)):
-        raise PomdpError(f"{folder}: frame_index does not count 0, 1, ... within each episode")
+    for low in range(0, n, chunk):
+        part = np.asarray(episode[low : low + chunk])  # now known to be each row's episode number
+        rows = np.arange(low, low + len(part))
+        if not np.array_equal(frame[low : low + chunk], rows - starts[part]):
+            raise PomdpError(f"{folder}: frame_index does not count 0, 1, ... within each episode")
     return starts.astype(np.int64), lengths.astype(np.int64)
 
 
-__all__ = ["EpisodeTensors", "read_feature"]
+__all__ = ["EpisodeTensors", "episode_bounds", "read_feature"]

@@ -168,13 +168,9 @@ class WindowSampler(_EpochSampler):
         super().__init__(data, batch_size, seed, shuffle, drop_last, state, task_tokens)
         self.k = k
         self.num_items = data.num_frames
-        # Every frame's window, computed once: a batch is then plain gathers, no arithmetic per batch.
-        # (N, k) int32 + bool: 5k bytes per frame (k=5: 25 B, beside the grid's 147 B).
-        frames = torch.arange(data.num_frames, device=data.device)
-        query = frames[:, None] + torch.arange(1 - k, 1, device=data.device)  # (N, k)
-        first = data.episode_start[:, None]
-        self._window_pad = query < first  # before the episode's first frame
-        self._window_index = torch.maximum(query, first).to(torch.int32)  # LeRobot's clamp to that frame
+        # A window's frames come from its last frame's episode start, per batch: nothing is kept per frame
+        # (the frames may be memory-mapped, and a table per frame would grow with the version).
+        self._offsets = torch.arange(1 - k, 1, device=data.device)[None, :]  # (1, k)
         # index_select on (N, 147) rows is several times faster than advanced indexing on (N, 7, 7, 3).
         self._grid_rows = data.grid.view(data.num_frames, -1)
         self._window_shape = (k, *data.grid.shape[1:])
@@ -196,9 +192,11 @@ class WindowSampler(_EpochSampler):
             ``task_tokens``, ``observation.language.tokens`` (B, L) of the last frame's task.
         """
         b = items.shape[0]
-        flat = self._window_index.index_select(0, items).view(-1)  # (B * k,)
-        pad = self._window_pad.index_select(0, items)  # (B, k)
         data = self.data
+        first = data.starts.index_select(0, data.episode_index.index_select(0, items))[:, None]  # (B, 1)
+        query = items[:, None] + self._offsets  # (B, k)
+        pad = query < first  # before the episode's first frame
+        flat = torch.maximum(query, first).view(-1)  # (B * k,): LeRobot's clamp to that frame
         state = {ENV_STATE: data.environment_state.index_select(0, items)} if self.state else {}
         return {
             GRID: self._grid_rows.index_select(0, flat).view(b, *self._window_shape),

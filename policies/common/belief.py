@@ -19,13 +19,14 @@ import torch.nn.functional as F
 from minigrid.core.constants import OBJECT_TO_IDX
 from torch import Tensor, nn
 
-from pomdp_datasets.env_state import StateLayout, varying_entries
+from pomdp_datasets.env_state import EntryValues, StateLayout
 from pomdp_datasets.schema import GRID_CHANNELS
 
 from .configuration_belief import MAX_VALUE, BeliefTarget, check_object_facts
 
 MAX_STRUCTURE = OBJECT_TO_IDX["floor"]  # unseen, empty, wall, floor: what the objects choice leaves out
 IGNORE = -100  # a value the head has no class for (unseen when the targets were found): not counted
+BELIEF_CHUNK = 8192  # states extended at a time (their relations and types, as int64: ~25 MB on S11)
 MAX_OBJECTS = 8  # objects the relations are found among; a grid's later objects are left out
 PAIRS = tuple((i, j) for i in range(MAX_OBJECTS) for j in range(i + 1, MAX_OBJECTS))
 ABSENT = MAX_VALUE - 1  # a relation's value where the grid lacks one of its objects
@@ -67,10 +68,22 @@ def find_belief_targets(
         ValueError: An unknown ``objects``, or states of no known layout.
     """
     check_object_facts(objects)
+    if states.ndim != 2 or not len(states):
+        raise ValueError(f"states must be a non-empty (N, S) uint8 array; got {states.dtype} {states.shape}")
     layout = StateLayout.from_size(states.shape[1]) if layout is None else layout
-    extended = with_relations(torch.from_numpy(states.astype(np.int64)), objects == "types", layout)
-    states = extended.numpy().astype(np.uint8)
-    varying = [(i, values) for i, values in varying_entries(states) if _holds_an_object(states, layout, i)]
+    values, holds = (
+        None,
+        None,
+    )  # values each entry takes; whether each grid entry's cell always holds an object
+    for low in range(0, len(states), BELIEF_CHUNK):  # in chunks: the states may be memory-mapped
+        part = torch.from_numpy(np.asarray(states[low : low + BELIEF_CHUNK]).astype(np.int64))
+        extended = with_relations(part, objects == "types", layout).numpy().astype(np.uint8)
+        if values is None:
+            values = EntryValues(extended.shape[1])
+        values.add(extended)
+        cells = (extended[:, : layout.grid_entries] > MAX_STRUCTURE).all(axis=0)
+        holds = cells if holds is None else holds & cells
+    varying = [(i, v) for i, v in values.varying() if _holds_an_object(holds, layout, i)]
     if objects == "types":  # the objects' types instead of their relations (which keep their indices)
         varying = [(i, values) for i, values in varying if not _is_relation(layout, i)]
     return [BeliefTarget(i, entry_name(layout, i), values) for i, values in varying]
@@ -163,13 +176,13 @@ def _is_relation(layout: StateLayout, index: int) -> bool:
     return layout.size <= index < layout.size + len(PAIRS)
 
 
-def _holds_an_object(states: np.ndarray, layout: StateLayout, index: int) -> bool:
+def _holds_an_object(holds: np.ndarray, layout: StateLayout, index: int) -> bool:
     """Whether entry ``index`` is the agent's (or a relation or an object's type), or of a cell that holds
-    more than structure in every frame."""
+    more than structure in every frame (``holds``: (grid entries,) whether each entry's value was past
+    structure in every frame)."""
     if index >= layout.grid_entries:
         return True
-    cell = index - index % GRID_CHANNELS  # the cell's object channel
-    return bool((states[:, cell] > MAX_STRUCTURE).all())
+    return bool(holds[index - index % GRID_CHANNELS])  # the cell's object channel
 
 
 class BeliefHead(nn.Module):
