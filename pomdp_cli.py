@@ -40,7 +40,11 @@ COMMANDS = {
 # (``datasets export`` replays episodes in their env, which ``pomdp_datasets`` cannot import) or from
 # modules of their own (``datasets delete``).
 SUBCOMMANDS: dict[str, tuple[str, ...]] = {
-    "datasets": ("collect.export_cli:add_export_parser", "pomdp_datasets.delete_cli:add_delete_parser")
+    "datasets": (
+        "collect.export_cli:add_export_parser",
+        "pomdp_datasets.delete_cli:add_delete_parser",
+        "pomdp_datasets.cache_cli:add_cache_parser",
+    )
 }
 
 

@@ -10,6 +10,7 @@ from pomdp_datasets.limits import check_seed, check_workers
 from pomdp_datasets.paths import check_output_folder
 
 ENCODERS = ("single", "framestack", "lstm", "transformer")
+LOADERS = ("mapped", "memory")
 DEFAULT_OUT_ROOT = Path("outputs/train")
 # Items per batch when none is given: windows for the frame-based encoders, whole episodes otherwise.
 DEFAULT_WINDOW_BATCH = 256
@@ -24,6 +25,7 @@ RESUMABLE_CHANGES = (
     "save_every",
     "keep_last",
     "workers",
+    "loader",
 )
 
 
@@ -43,7 +45,7 @@ def policy_type(encoder: str) -> str:
 class TrainConfig:
     """One behaviour-cloning run of an encoder on a dataset version."""
 
-    CHOICES: ClassVar[dict] = {"policy": ENCODERS}
+    CHOICES: ClassVar[dict] = {"policy": ENCODERS, "loader": LOADERS}
 
     policy: str
     """Encoder to train."""
@@ -76,7 +78,11 @@ class TrainConfig:
     workers: int = 1
     """Env processes for the evaluations."""
     device: str = "cpu"
-    """Torch device of the weights and the in-memory dataset."""
+    """Torch device of the weights and the dataset's frames."""
+    loader: str = "mapped"
+    """How the frames are read: mapped (decoded once into a cache on disk, $POMDP_CACHE or STORE/.cache,
+    and memory-mapped, so memory does not grow with the version; its data hash is checked on every run)
+    or memory (decoded into RAM on every run). Both give the same batches."""
     policy_overrides: dict = field(default_factory=dict)
     """A policy config field to set, e.g. feature_dim=64 or belief.objects=relations (the keys and their
     defaults are listed below)."""
@@ -90,6 +96,8 @@ class TrainConfig:
         check_device("device", self.device)
         check_output_folder("out", self.out)
         check_workers("workers", self.workers)
+        if self.loader not in LOADERS:
+            raise bad_choice("loader", self.loader, LOADERS)
         if self.batch_size is not None:
             check_whole("batch_size", self.batch_size, 1)
         if self.lr is not None and not self.lr > 0:

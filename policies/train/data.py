@@ -21,6 +21,7 @@ from pomdp_datasets.env_state import StateLayout
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.loader import EpisodeTensors
 from pomdp_datasets.manifest import Manifest
+from pomdp_datasets.mapped import cache_root, load_mapped
 from pomdp_datasets.refs import parse_ref
 from pomdp_datasets.resolve import resolve_dataset
 from pomdp_datasets.sampling import EpisodeSampler, WindowSampler
@@ -49,6 +50,7 @@ class TrainingData:
         hub_repo: ``ORG/REPO`` when it was given as a Hub reference, else None.
         features: LeRobot ``features`` from ``meta/info.json``.
         tensors: Every frame, as tensors on the run's device.
+        loader: How they were read: ``mapped`` (memory-mapped from the column cache) or ``memory``.
     """
 
     manifest: Manifest
@@ -56,6 +58,7 @@ class TrainingData:
     hub_repo: str | None
     features: dict[str, dict]
     tensors: EpisodeTensors
+    loader: str = "memory"
 
     @property
     def source(self) -> str:
@@ -91,21 +94,38 @@ def check_dataset_features(features: dict[str, dict], ref: str) -> None:
             )
 
 
-def load_training_data(ref: str, store: LocalStore | None = None, device: str = "cpu") -> TrainingData:
-    """Resolve ``ref``, check its features, load it (sha256-verified) onto ``device``.
+def load_training_data(
+    ref: str, store: LocalStore | None = None, device: str = "cpu", loader: str = "mapped"
+) -> TrainingData:
+    """Resolve ``ref``, check its features, read its frames (sha256- and data-hash-verified) onto ``device``.
+
+    Args:
+        ref: The dataset reference.
+        store: The local store; the default store when None.
+        device: Where the frames go (a GPU: copied there whole, from the maps).
+        loader: ``mapped`` (:func:`pomdp_datasets.mapped.load_mapped`: the version's column cache,
+            built on first use, memory-mapped) or ``memory`` (decoded into RAM). A version without a data
+            hash (written before data hashes) cannot key a cache and is read into memory.
 
     Raises:
         BadInputError: An unknown reference, or features the policies cannot read.
         IntegrityError: Files that do not match the version's manifest.
+        WriteFailed: A column cache that cannot be written (a full disk).
     """
+    store = store if store is not None else LocalStore()
     parsed = parse_ref(ref)
     manifest, folder = resolve_dataset(parsed, store)
     features = json.loads((folder / INFO_PATH).read_text())["features"]
     check_dataset_features(features, manifest.ref)
-    tensors = EpisodeTensors.from_folder(folder)
+    mapped = loader == "mapped" and bool(manifest.data_hash)
+    if mapped:
+        tensors = load_mapped(folder, manifest, cache_root(store.root))
+    else:
+        tensors = EpisodeTensors.from_folder(folder)
     if device != "cpu":
         tensors = tensors.to(device)
-    return TrainingData(manifest, folder, parsed.name if parsed.hub else None, features, tensors)
+    hub_repo = parsed.name if parsed.hub else None
+    return TrainingData(manifest, folder, hub_repo, features, tensors, "mapped" if mapped else "memory")
 
 
 def _run_overrides(config: TrainConfig) -> dict:

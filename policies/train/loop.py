@@ -88,6 +88,7 @@ def describe_run(
         "processes": processes,
         "dataset": {**manifest.identity(), "source": data.source},
         "sampler": sampler_text,
+        "loader": data.loader,
         "eval_seed_root": manifest.seed,
         "package_version": package_version(),
         "torch_version": torch.__version__,
@@ -234,7 +235,7 @@ def _set_up(
     if accelerator is not None:  # each rank on its own device: cpu, or cuda:LOCAL_RANK
         config = replace(config, device=distributed.process_device(accelerator))
     processes = 1 if accelerator is None else accelerator.num_processes
-    data = load_training_data(config.dataset, store, config.device)
+    data = load_training_data(config.dataset, store, config.device, config.loader)
     manifest = data.manifest
     default = default_out(manifest.name, manifest.version, config.policy, config.seed)
     out = Path(config.out) if config.out else default
