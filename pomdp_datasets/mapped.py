@@ -65,7 +65,7 @@ CACHE_FORMAT = 1
 CACHE_FILE = "cache.json"
 BUILDING = ".building-"
 DISCARDED = ".discarded-"
-CHUNK_ROWS = 1 << 16  # rows decoded, hashed and checked at a time: a few MB, whatever the version's size
+CHUNK_ROWS = 1 << 14  # rows decoded, hashed and checked at a time: ~10 MB, whatever the version's size
 _META = (INFO_PATH, TASKS_PATH)
 
 
@@ -278,18 +278,21 @@ def _write_columns(folder: Path, features: dict, frames: int, tasks: list[str], 
         for key, handle in handles.items():
             _start_npy(handle, features[key], frames)
         for path in sorted(folder / rel for rel in dataset_files(folder) if _is_data(rel)):
-            for batch in pq.ParquetFile(path).iter_batches(batch_size=CHUNK_ROWS, columns=list(features)):
-                written += batch.num_rows
+            parquet = pq.ParquetFile(path)
+            # A column of a row group at a time (the writer's row group is 256 episodes): memory stays
+            # at the largest such column, whatever the version's size.
+            for group in range(parquet.metadata.num_row_groups):
+                written += parquet.metadata.row_group(group).num_rows
                 if written > frames:
                     raise IntegrityError(
                         f"{folder} does not match its manifest: data: more than {frames} rows"
                     )
                 for key, handle in handles.items():
-                    values = array_to_numpy(batch.column(key), features[key]["shape"])
-                    values = np.ascontiguousarray(values.reshape(len(values), *_row_shape(features[key])))
-                    values = values.astype(features[key]["dtype"], copy=False)
-                    hasher.update_column(key, values)
-                    handle.write(values.view(np.uint8).reshape(-1).data)
+                    column = parquet.read_row_group(group, columns=[key]).column(0)
+                    for chunk in column.chunks:
+                        values = _values(chunk, features[key])
+                        hasher.update_column(key, values)
+                        handle.write(values.view(np.uint8).reshape(-1).data)
         for handle in handles.values():
             handle.flush()
             os.fsync(handle.fileno())
@@ -301,6 +304,13 @@ def _write_columns(folder: Path, features: dict, frames: int, tasks: list[str], 
     with open(out / CACHE_FILE, "rb") as handle:
         os.fsync(handle.fileno())
     _fsync_dir(out)
+
+
+def _values(chunk, feature: dict) -> np.ndarray:
+    """One Arrow chunk of a column as C-contiguous (n, *row shape) values of the declared dtype."""
+    values = array_to_numpy(chunk, feature["shape"])
+    values = values.reshape(len(values), *_row_shape(feature))
+    return np.ascontiguousarray(values.astype(feature["dtype"], copy=False))
 
 
 def _start_npy(handle, feature: dict, frames: int) -> None:
