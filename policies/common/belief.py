@@ -26,7 +26,7 @@ from .configuration_belief import MAX_VALUE, BeliefTarget, check_object_facts
 
 MAX_STRUCTURE = OBJECT_TO_IDX["floor"]  # unseen, empty, wall, floor: what the objects choice leaves out
 IGNORE = -100  # a value the head has no class for (unseen when the targets were found): not counted
-BELIEF_CHUNK = 8192  # states extended at a time (their relations and types, as int64: ~25 MB on S11)
+BELIEF_CHUNK = 2048  # states extended at a time: ~20 MB of intermediates on S11 (8192: ~100 MB), as fast
 MAX_OBJECTS = 8  # objects the relations are found among; a grid's later objects are left out
 PAIRS = tuple((i, j) for i in range(MAX_OBJECTS) for j in range(i + 1, MAX_OBJECTS))
 ABSENT = MAX_VALUE - 1  # a relation's value where the grid lacks one of its objects
