@@ -280,7 +280,9 @@ def _write_columns(folder: Path, features: dict, frames: int, tasks: list[str], 
         for path in sorted(folder / rel for rel in dataset_files(folder) if _is_data(rel)):
             parquet = pq.ParquetFile(path)
             # A column of a row group at a time (the writer's row group is 256 episodes): memory stays
-            # at the largest such column, whatever the version's size.
+            # at the largest such column, whatever the version's size. On this thread: one column gains
+            # nothing from Arrow's pool, whose threads each kept their own heap (private memory measured
+            # under RLIMIT_DATA, 100,000 S11-shaped frames: 29-48 MB for the whole run instead of ~95).
             for group in range(parquet.metadata.num_row_groups):
                 written += parquet.metadata.row_group(group).num_rows
                 if written > frames:
@@ -288,7 +290,7 @@ def _write_columns(folder: Path, features: dict, frames: int, tasks: list[str], 
                         f"{folder} does not match its manifest: data: more than {frames} rows"
                     )
                 for key, handle in handles.items():
-                    column = parquet.read_row_group(group, columns=[key]).column(0)
+                    column = parquet.read_row_group(group, columns=[key], use_threads=False).column(0)
                     for chunk in column.chunks:
                         values = _values(chunk, features[key])
                         hasher.update_column(key, values)
