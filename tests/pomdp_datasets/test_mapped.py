@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import torch
 
+from pomdp_cli import main as pomdp_main
 from pomdp_datasets import mapped, schema, v3_writer
 from pomdp_datasets.errors import WriteFailed
 from pomdp_datasets.loader import EpisodeTensors
@@ -157,3 +158,15 @@ def test_a_full_disk_stops_the_build_with_one_line_and_keeps_nothing(
     with pytest.raises(WriteFailed, match=r"^disk full writing the training cache in .* free space, or set"):
         load_mapped(store.path(manifest.ref), manifest, root)
     assert list(root.iterdir()) == []
+
+
+def test_cache_clear_command_deletes_the_caches_and_says_what_it_freed(store, version, capsys):
+    manifest, folder = version
+    root = cache_root(store.root)
+    load_mapped(folder, manifest, root)
+    assert pomdp_main(["datasets", "cache", "clear", "--store", str(store.root)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("removed 1 cache folder (") and str(root) in out
+    assert list(root.iterdir()) == []
+    assert store.manifest(manifest.ref) == manifest  # the version itself is untouched
+    assert_same_frames(load_mapped(folder, manifest, root), EpisodeTensors.from_folder(folder))
