@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from collect.collector import CollectRequest, collect
 from pomdp_datasets.cliconfig import add_config_arguments, config_from_args
 from pomdp_datasets.cliutil import OneLineParser, add_store_argument, run
+from pomdp_datasets.ray_session import LOCAL
 from pomdp_datasets.store import LocalStore
 
 
@@ -17,7 +18,11 @@ def add_arguments(parser: OneLineParser) -> None:
         parser,
         CollectRequest,
         skip=("parent", "extra", "reset_seeds"),
-        parsers={"shard": (shard_arg, "I/N"), "expert_params": (json_object, "JSON")},
+        parsers={
+            "shard": (shard_arg, "I/N"),
+            "expert_params": (json_object, "JSON"),
+            "ray": (str, "ADDRESS", "?", LOCAL),
+        },
     )
     add_store_argument(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -15,6 +15,7 @@ from collect.envs import make_env
 from collect.episodes import MAX_CHUNK, MIN_CHUNK, chunk_bounds, episode_chunks, run_episode
 from collect.full_state import state_layout
 from collect.provenance import manifest_maker
+from collect.ray_episodes import ray_episode_chunks
 from collect.request import CollectRequest, episode_seeds, validate
 from collect.resume import report_resume, resume_key, staging
 from collect.reuse import same_request
@@ -146,7 +147,8 @@ def _write(
         bar = QuietBar(
             total=len(seeds), initial=resumed, unit="ep", desc=request.dataset_name, disable=not progress
         )
-        with episode_chunks(request, seeds[resumed:]) as chunks, bar:
+        engine = episode_chunks if request.ray is None else ray_episode_chunks
+        with engine(request, seeds[resumed:]) as chunks, bar:
             for chunk in chunks:
                 writer.add(chunk)
                 bar.update(len(chunk))

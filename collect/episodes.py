@@ -47,7 +47,8 @@ def _worker_setup(env_name: str, start: str, expert: str, params: str) -> tuple[
     return EpisodeRecorder(make_env(env_name, start)), make_expert(expert, env_name, **json.loads(params))
 
 
-def _run_chunk(request: CollectRequest, seeds: Sequence[int]) -> EpisodeBatch:
+def run_chunk(request: CollectRequest, seeds: Sequence[int]) -> EpisodeBatch:
+    """The episodes of ``seeds``, in order, as one batch; the env and expert are made once per process."""
     # JSON as the cache key: expert parameters may be tables (an a2d reward), which do not hash.
     env, expert = _worker_setup(
         request.env, request.start, request.expert, json.dumps(request.expert_params, sort_keys=True)
@@ -74,7 +75,7 @@ def episode_chunks(request: CollectRequest, seeds: Sequence[int]) -> Iterator[It
     with ProcessPoolExecutor(
         request.workers, mp_context=worker_context(), initializer=watch_parent, initargs=(os.getpid(),)
     ) as pool:
-        results = pool.map(functools.partial(_run_chunk, request), chunks)
+        results = pool.map(functools.partial(run_chunk, request), chunks)
         try:
             yield results
         except BaseException:

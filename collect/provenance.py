@@ -18,6 +18,8 @@ from pomdp_datasets.v3_writer import WRITER_FORMAT
 
 def _extra(request: CollectRequest) -> dict:
     extra: dict = {**request.extra, "workers": request.workers}
+    if request.ray is not None:
+        extra["ray"] = request.ray
     if request.layouts != "all":
         skipped = request.layout_draw().skipped if request.reset_seeds is None else None
         extra["layout_split"] = {

@@ -9,6 +9,7 @@ from collect.experts import make_expert
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.layouts import DEFAULT_TEST_SHARE, SPLITS, check_split, in_split
 from pomdp_datasets.limits import check_episodes, check_seed, check_workers
+from pomdp_datasets.ray_session import check_ray
 from pomdp_datasets.refs import check_name, check_reserved_name, shard_bounds, shard_name
 from pomdp_datasets.seeds import collection_seeds
 
@@ -39,6 +40,10 @@ class CollectRequest:
             Layouts). With a split, the reset seeds are the first ``episodes`` of
             the root seed's stream whose layout is in it (given ``reset_seeds`` must all be in it).
         test_share: The share of the task's layouts the split puts in ``test``.
+        ray: Run the episodes as Ray tasks: on the cluster at this address (HOST:PORT, as ``ray start
+            --head`` prints it, or ``auto``), or, with the flag alone, on a Ray started on this machine
+            with ``--workers`` CPUs and stopped with the command. The same bytes as without it (needs
+            the ray extra: ``pip install -e '.[ray]'``).
     """
 
     env: str
@@ -56,6 +61,7 @@ class CollectRequest:
     resume: bool = False
     layouts: str = "all"
     test_share: float = DEFAULT_TEST_SHARE
+    ray: str | None = None
 
     CHOICES = {"layouts": SPLITS}
 
@@ -120,6 +126,7 @@ def validate(request: CollectRequest) -> None:
             f"{len(request.reset_seeds)} reset seeds for {request.episodes} episodes; give one per episode"
         )
     check_workers("--workers", request.workers)
+    check_ray(request.ray)
     check_seed("--seed", request.seed)
     if request.shard is not None:
         index, count = request.shard

@@ -28,6 +28,7 @@ BYTE_SOURCES = (
     "collect/recorder.py",
     "collect/request.py",
     "collect/episodes.py",
+    "collect/ray_episodes.py",
     "collect/collector.py",
     "pomdp_datasets/env_state.py",
     "pomdp_datasets/episode.py",
@@ -43,8 +44,8 @@ BYTE_LIBRARIES = ("numpy", "pyarrow", "datasets", "gymnasium", "minigrid")
 
 def resume_key(request: CollectRequest) -> str:
     """What names a collection's resumable staging: everything its bytes depend on (the task, start,
-    expert and parameters, seeds, shard, name, and this code), not what they do not (workers, parent,
-    extra, resume)."""
+    expert and parameters, seeds, shard, name, and this code), not what they do not (workers, ray,
+    parent, extra, resume)."""
     seeds = np.asarray(request.seeds(), dtype=np.int64)
     identity = {
         "env": request.env,

@@ -18,7 +18,7 @@ REQUEST_FIELDS = (
     "writer_format",
 )
 # Facts in ``extra`` about how a run went, not what it was asked: they change no byte.
-RUN_EXTRA = ("workers", "resumed_at_episode")
+RUN_EXTRA = ("workers", "ray", "resumed_at_episode")
 
 
 def same_request(latest: Manifest, new: Manifest) -> bool:

@@ -117,8 +117,9 @@ def add_config_arguments(
     parsers: Mapping[str, tuple] | None = None,
 ) -> None:
     """Add one option per field of dataclass ``cls`` (module docstring); ``skip`` leaves fields out;
-    ``parsers`` gives a field its own ``(parse, METAVAR)`` (e.g. ``--shard I/N``), or ``(parse, METAVAR,
-    "+")`` for a tuple field given as several values (``--encoders lstm transformer``)."""
+    ``parsers`` gives a field its own ``(parse, METAVAR)`` (e.g. ``--shard I/N``), ``(parse, METAVAR,
+    "+")`` for a tuple field given as several values (``--encoders lstm transformer``), or ``(parse,
+    METAVAR, "?", CONST)`` for a flag whose value may be left out (``--ray [ADDRESS]``)."""
     flags, parsers = dict(flags or {}), dict(parsers or {})
     docs, hints = field_docs(cls), typing.get_type_hints(cls)
     choices = getattr(cls, "CHOICES", {})
@@ -155,6 +156,8 @@ def _option(f: dataclasses.Field, hint, flag: str, parsers: Mapping[str, tuple])
         kwargs.update(type=parse, metavar=metavar, default=default)
         if nargs:
             kwargs["nargs"] = nargs[0]
+        if len(nargs) > 1:  # ("?", CONST): the flag alone stands for CONST
+            kwargs["const"] = nargs[1]
         return kwargs, _default_note(default)
     if hint is bool:
         kwargs.pop("metavar")
