@@ -13,8 +13,11 @@ if writing were free. Another runs ``--workers 2`` with the writer as it was bef
 and data hashes, back to back with the writer as it is: their cost, judged by CPU (target >= 0.95x), as
 wall-clock pairs vary by 20% and more here.
 
-The number of episodes matters: each collection starts a fork server (~1-3 s of imports here), which
-4,000 episodes (~26,000 frames on Memory S11 default) do not amortize; 20,000 do.
+The number of episodes matters: a collection with workers starts a fork server (~1-3 s of imports here,
+more on a busy machine), which 4,000 episodes (~26,000 frames on Memory S11 default) do not amortize;
+20,000 do. ``--workers 1`` runs its episodes in the calling process, between the writes, and starts no
+process; the row ``collect_1_pool`` runs it as it ran before, in a pool of one worker process, in the
+same run, and both must give the same data hash.
 
     python benchmarks/bench_collect.py [--env memory-s11] [--start left_room] [--episodes 4000]
 """
@@ -32,6 +35,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import report_folder  # beside this script (run as python benchmarks/NAME.py)
 
+from collect import collector, episodes
 from collect.collector import CollectRequest, collect, episode_chunks
 from collect.envs import make_env
 from pomdp_datasets import stats, v3_writer
@@ -79,6 +83,24 @@ def without_quantiles_and_data_hash():
         v3_writer.DataHasher = hasher
 
 
+@contextlib.contextmanager
+def one_worker_in_a_pool():
+    """``--workers 1`` as before: its episodes in a pool of one worker process, the writing here."""
+    chunks = collector.episode_chunks
+
+    @contextlib.contextmanager
+    def in_a_pool(request, seeds):
+        bounds = episodes.chunk_bounds(len(seeds), request.workers)
+        with episodes.worker_pool_chunks(request, [seeds[first:end] for first, end in bounds]) as results:
+            yield results
+
+    collector.episode_chunks = in_a_pool
+    try:
+        yield
+    finally:
+        collector.episode_chunks = chunks
+
+
 def timed_episodes(request: CollectRequest) -> tuple[float, float, int]:
     """The collection's episodes alone: the same worker processes, every batch dropped unwritten."""
     start, cpu, frames = time.perf_counter(), cpu_seconds(), 0
@@ -118,24 +140,27 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     report_folder.add_argument(parser)
     args = parser.parse_args()
-    runs = ("replay", "collect_1", "collect_2", "collect_2_before", "episodes_2")
+    runs = ("replay", "collect_1", "collect_1_pool", "collect_2", "collect_2_before", "episodes_2")
     rates: dict[str, list[float]] = {run: [] for run in runs}
     cpu_per_frame: dict[str, list[float]] = {run: [] for run in runs}
+    data_hashes: dict[str, set[str]] = {run: set() for run in runs}
+    variants = {"collect_2_before": without_quantiles_and_data_hash, "collect_1_pool": one_worker_in_a_pool}
     with tempfile.TemporaryDirectory() as tmp:
         store = LocalStore(tmp)
         for repeat in range(args.repeats):
-            # The A/B pair (collect_2, collect_2_before) runs back to back, in turns first.
-            pair = ("collect_2", "collect_2_before")
-            for run in ("collect_1", *(pair if repeat % 2 == 0 else pair[::-1])):
-                workers = 1 if run == "collect_1" else 2
+            # Each A/B pair runs back to back, in turns first.
+            ones, twos = ("collect_1", "collect_1_pool"), ("collect_2", "collect_2_before")
+            order = (*ones, *twos) if repeat % 2 == 0 else (*ones[::-1], *twos[::-1])
+            for run in order:
+                workers = 1 if run.startswith("collect_1") else 2
                 request = CollectRequest(
                     env=args.env, start=args.start, episodes=args.episodes, seed=0, workers=workers
                 )
-                before = run == "collect_2_before"
-                with without_quantiles_and_data_hash() if before else contextlib.nullcontext():
+                with variants[run]() if run in variants else contextlib.nullcontext():
                     seconds, cpu, frames, ref = timed_collect(request, store)
                 rates[run].append(frames / seconds)
                 cpu_per_frame[run].append(cpu / frames * 1e6)
+                data_hashes[run].add(store.manifest(ref).data_hash)
             seconds, cpu, frames = timed_episodes(request)
             rates["episodes_2"].append(frames / seconds)
             cpu_per_frame["episodes_2"].append(cpu / frames * 1e6)
@@ -156,6 +181,15 @@ def main() -> None:
         "cpu_us_per_frame": cpu,
         "load_average": os.getloadavg(),
         "ratio_1_worker": best["collect_1"] / best["replay"],
+        "ratio_1_worker_pool": best["collect_1_pool"] / best["replay"],
+        # Wall clock: the median over the repeats of each back-to-back pair's ratio.
+        "ratio_1_worker_here_vs_pool": float(
+            np.median(np.array(rates["collect_1"]) / np.array(rates["collect_1_pool"]))
+        ),
+        "same_data_hash": len(set().union(*(data_hashes[run] for run in runs if run.startswith("collect_1"))))
+        == 1
+        and len(data_hashes["collect_1"] | data_hashes["collect_2"]) == 1,
+        "data_hash": sorted(data_hashes["collect_1"]),
         "ratio_2_workers": best["collect_2"] / best["replay"],
         "ratio_2_workers_nothing_written": best["episodes_2"] / best["replay"],
         # Wall clock: the median over the repeats of each back-to-back pair's ratio (noisy here).
@@ -178,8 +212,10 @@ def main() -> None:
         "| run | frames/s | vs replay | target |",
         "|---|---|---|---|",
         f"| env replay of the same actions (1 process) | {best['replay']:.0f} | 1.00x | |",
-        f"| DP collection, --workers 1 | {best['collect_1']:.0f} | {report['ratio_1_worker']:.2f}x "
-        "| >= 0.8x |",
+        f"| DP collection, --workers 1 (episodes in this process) | {best['collect_1']:.0f} | "
+        f"{report['ratio_1_worker']:.2f}x | >= 0.8x |",
+        f"| DP collection, --workers 1 as before (a pool of one, from a fork server) | "
+        f"{best['collect_1_pool']:.0f} | {report['ratio_1_worker_pool']:.2f}x | |",
         f"| DP collection, --workers 2 | {best['collect_2']:.0f} | {report['ratio_2_workers']:.2f}x "
         "| >= 1.7x |",
         f"| DP episodes in 2 workers, nothing written | {best['episodes_2']:.0f} | "
@@ -200,8 +236,16 @@ def main() -> None:
     ]
     lines += [
         "",
+        f"--workers 1 in this process against a pool of one: {report['ratio_1_worker_here_vs_pool']:.3f}x "
+        "(median of the back-to-back pairs: "
+        + ", ".join(f"{a / b:.2f}" for a, b in zip(rates["collect_1"], rates["collect_1_pool"], strict=True))
+        + f"). Same data hash for every run of both and of --workers 2: {report['same_data_hash']} "
+        f"({', '.join(report['data_hash'])}).",
+    ]
+    lines += [
+        "",
         f"CPU time per frame of the calling process (the workers' is not counted): the env replay "
-        f"{cpu['replay']:.1f} us; collection {cpu['collect_1']:.1f} us (--workers 1) and "
+        f"{cpu['replay']:.1f} us; collection {cpu['collect_1']:.1f} us (--workers 1: its episodes too) and "
         f"{cpu['collect_2']:.1f} us (--workers 2), of which {cpu['collect_2'] - cpu['episodes_2']:.1f} us "
         "writing (the rest takes the workers' results). "
         f"Load average during the run: {', '.join(f'{x:.2f}' for x in os.getloadavg())}.",

@@ -42,17 +42,27 @@ def run_episode(env: EpisodeRecorder, expert: Expert, seed: int) -> None:
         done = terminated or truncated
 
 
-@functools.cache
-def _worker_setup(env_name: str, start: str, expert: str, params: str) -> tuple[EpisodeRecorder, Expert]:
+def _setup(env_name: str, start: str, expert: str, params: str) -> tuple[EpisodeRecorder, Expert]:
     return EpisodeRecorder(make_env(env_name, start)), make_expert(expert, env_name, **json.loads(params))
 
 
+# In a worker process (a pool's or Ray's): one env and expert for all the chunks it runs.
+_worker_setup = functools.cache(_setup)
+
+
 def run_chunk(request: CollectRequest, seeds: Sequence[int]) -> EpisodeBatch:
-    """The episodes of ``seeds``, in order, as one batch; the env and expert are made once per process."""
+    """In a worker process: the episodes of ``seeds``, in order, as one batch (the env and expert are
+    made once per process)."""
+    return _run_seeds(_worker_setup(*_setup_key(request)), seeds)
+
+
+def _setup_key(request: CollectRequest) -> tuple[str, str, str, str]:
     # JSON as the cache key: expert parameters may be tables (an a2d reward), which do not hash.
-    env, expert = _worker_setup(
-        request.env, request.start, request.expert, json.dumps(request.expert_params, sort_keys=True)
-    )
+    return request.env, request.start, request.expert, json.dumps(request.expert_params, sort_keys=True)
+
+
+def _run_seeds(setup: tuple[EpisodeRecorder, Expert], seeds: Sequence[int]) -> EpisodeBatch:
+    env, expert = setup
     for seed in seeds:
         run_episode(env, expert, seed)
     return env.pop_batch()
@@ -60,15 +70,31 @@ def run_chunk(request: CollectRequest, seeds: Sequence[int]) -> EpisodeBatch:
 
 @contextlib.contextmanager
 def episode_chunks(request: CollectRequest, seeds: Sequence[int]) -> Iterator[Iterator[EpisodeBatch]]:
-    """Episodes for ``seeds``, in seed order, as chunks, run across ``request.workers`` processes.
+    """Episodes for ``seeds``, in seed order, as chunks: in this process for one worker, else across
+    ``request.workers`` processes.
 
-    Episodes always run in worker processes, even with one worker, and the caller only writes: writing
-    then overlaps the episode loop on another core without sharing its GIL. The pool is started on
-    entry, before the caller starts threads (a progress bar's monitor, so the bar is a
-    :class:`QuietBar`), with :func:`~pomdp_datasets.processes.worker_context`: forked where this process
-    is single-threaded, from a fork server where it is not (after torch has started its threads).
+    One worker runs here, between the writes, with an env and expert of this collection's own: a pool of
+    one would write beside the episodes on another core, but it starts its worker from a fork server
+    (below), whose imports (1-3 s, more on a busy machine) cost a 20,000-episode collection more than the
+    overlap saves (``benchmarks/results/collect.md``). More workers start in a pool on entry, before
+    the caller starts threads (a progress bar's monitor, so the bar is a :class:`QuietBar`), with
+    :func:`~pomdp_datasets.processes.worker_context`: forked where this process is single-threaded, from
+    a fork server where it is not (numpy's and pyarrow's threads, torch's).
     """
     chunks = [seeds[first:end] for first, end in chunk_bounds(len(seeds), request.workers)]
+    if request.workers == 1:
+        setup = _setup(*_setup_key(request))
+        yield (_run_seeds(setup, chunk) for chunk in chunks)
+        return
+    with worker_pool_chunks(request, chunks) as results:
+        yield results
+
+
+@contextlib.contextmanager
+def worker_pool_chunks(
+    request: CollectRequest, chunks: list[Sequence[int]]
+) -> Iterator[Iterator[EpisodeBatch]]:
+    """The batches of ``chunks``, in order, from a pool of ``request.workers`` processes."""
     # Not multiprocessing.Pool: its worker-handler thread also waits on the result pipe, so while a large
     # result is being read it spins, costing the caller ~7 us of CPU per frame. The executor's one
     # manager thread waits on the pipe and reads it itself. It starts every worker up front.

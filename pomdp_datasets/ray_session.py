@@ -77,12 +77,15 @@ def ray_session(address: str, num_cpus: int) -> Iterator[ModuleType]:
     with _undone_after() as handlers, _quiet("ray"):
         options = {"include_dashboard": False, "configure_logging": False, "log_to_driver": False}
         try:
-            if address == LOCAL:
-                ray.init(num_cpus=num_cpus, **options)
+            if address == LOCAL:  # Ray's own "local": a new Ray here even where $RAY_ADDRESS names one
+                ray.init(address="local", num_cpus=num_cpus, **options)
             else:
                 ray.init(address=address, **options)
         except (ConnectionError, RuntimeError, ValueError) as err:
-            raise PomdpError(f"no Ray cluster at --ray {address}: {str(err).splitlines()[0]}") from None
+            what = (
+                "could not start a Ray on this machine" if address == LOCAL else f"no Ray at --ray {address}"
+            )
+            raise PomdpError(f"{what}: {str(err).splitlines()[0]}") from None
         try:
             _restore_signals(handlers)
             yield ray
