@@ -19,7 +19,7 @@ from collections.abc import Iterator, Sequence
 from collect.episodes import chunk_bounds, run_chunk
 from collect.request import CollectRequest
 from pomdp_datasets.episode import EpisodeBatch
-from pomdp_datasets.ray_session import ray_session
+from pomdp_datasets.ray_session import cancelling, ray_session
 
 MAX_RETRIES = 5  # per task: how many lost workers or nodes a chunk survives
 IN_FLIGHT_PER_CPU = 2
@@ -37,12 +37,8 @@ def ray_episode_chunks(request: CollectRequest, seeds: Sequence[int]) -> Iterato
         task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES, retry_exceptions=False)(run_chunk)
         chunks = [seeds[first:end] for first, end in chunk_bounds(len(seeds), cpus)]
         pending: deque = deque()
-        try:
+        with cancelling(ray, pending):  # the tasks not yet taken back
             yield _in_order(ray, functools.partial(task.remote, request), chunks, cpus, pending)
-        except BaseException:
-            for ref in pending:
-                ray.cancel(ref, force=True)
-            raise
 
 
 def _in_order(ray, submit, chunks: list, cpus: int, pending: deque) -> Iterator[EpisodeBatch]:

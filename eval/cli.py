@@ -6,8 +6,14 @@ from collections.abc import Sequence
 
 from pomdp_datasets.cliconfig import add_config_arguments, config_from_args
 from pomdp_datasets.cliutil import OneLineParser, add_store_argument, run
+from pomdp_datasets.ray_session import LOCAL
 
-FILES = {"json": (str, "FILE"), "gif": (str, "FILE"), "held_out_from": (str, "REF", "+")}
+FILES = {
+    "json": (str, "FILE"),
+    "gif": (str, "FILE"),
+    "held_out_from": (str, "REF", "+"),
+    "ray": (str, "ADDRESS", "?", LOCAL),
+}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

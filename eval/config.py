@@ -7,6 +7,7 @@ from pomdp_datasets.errors import check_whole
 from pomdp_datasets.layouts import DEFAULT_TEST_SHARE, SPLITS, check_split
 from pomdp_datasets.limits import check_workers
 from pomdp_datasets.paths import check_output_file
+from pomdp_datasets.ray_session import check_ray
 from pomdp_datasets.refs import parse_ref
 
 
@@ -43,6 +44,10 @@ class EvalConfig:
     """The share of the task's layouts the split puts in test."""
     held_out_from: tuple[str, ...] = ()
     """Only episodes whose layout none of these dataset versions holds (refs: NAME@rN, NAME, hub:...)."""
+    ray: str | None = None
+    """Run the episodes as Ray tasks: on the cluster at this address (HOST:PORT, as ray start --head prints
+    it, or auto), or, with the flag alone, on a Ray of --workers CPUs started here and stopped with the
+    command. The same results as without it (needs the ray extra: pip install -e '.[ray]')."""
 
     CHOICES = {"layouts": SPLITS}
 
@@ -57,6 +62,7 @@ class EvalConfig:
         check_start(self.env, self.start)
         resolve_seeds(self.episodes, self.seed, None)
         check_workers("--workers", self.workers)
+        check_ray(self.ray)
         check_device("--device", self.device)
         if self.batch_size is not None:
             check_whole("--batch-size", self.batch_size, 1)

@@ -35,6 +35,7 @@ from pomdp_datasets.errors import BadInputError, check_whole
 from pomdp_datasets.limits import check_episodes, check_seed
 from pomdp_datasets.processes import WatchedCall, worker_context
 from pomdp_datasets.progress import bar as progress_bar
+from pomdp_datasets.ray_session import check_ray
 from pomdp_datasets.seeds import eval_seeds
 
 if TYPE_CHECKING:
@@ -311,6 +312,7 @@ def evaluate(
     workers: int = 1,
     batch_size: int | None = None,
     progress: bool = False,
+    ray: str | None = None,
 ) -> EvalResult:
     """Evaluate ``agent`` on ``task`` from ``start``.
 
@@ -325,6 +327,9 @@ def evaluate(
         batch_size: Envs stepped together (and batched through the policy); default
             ``min(episodes, 16 * workers)``. Results do not depend on it.
         progress: Show a bar of the episodes finished on stderr.
+        ray: Run the episodes as Ray tasks on the cluster at this address, or on a Ray of ``workers``
+            CPUs started here for :data:`~pomdp_datasets.ray_session.LOCAL` (:mod:`eval.ray_rollouts`):
+            the same records. Each task steps its envs itself, so the ``dp`` expert runs there too.
 
     Returns:
         The :class:`EvalResult`.
@@ -339,14 +344,19 @@ def evaluate(
     _check_count("workers", workers)
     _check_count("batch_size", batch_size, allow_none=True)
     run_seeds = resolve_seeds(episodes, seed, seeds)
+    check_ray(ray)
     probe = _probe(task, start)
-    agent.prepare(
-        task, probe.observation_space, probe.action_space, _max_steps(task, start), full_state=workers == 1
-    )
+    full_state = workers == 1 or ray is not None
+    agent.prepare(task, probe.observation_space, probe.action_space, _max_steps(task, start), full_state)
     with progress_bar(len(run_seeds), "ep", f"eval {agent.name} {task} {start}", progress) as bar:
-        records = rollout(
-            agent, task, start, run_seeds, workers=workers, batch_size=batch_size, on_finished=bar.update
-        )
+        if ray is not None:
+            from eval.ray_rollouts import ray_rollout  # Ray: only when asked for
+
+            records = ray_rollout(agent, task, start, run_seeds, ray, workers, batch_size, bar.update)
+        else:
+            records = rollout(
+                agent, task, start, run_seeds, workers=workers, batch_size=batch_size, on_finished=bar.update
+            )
     return EvalResult.from_records(
         records,
         agent=agent.name,

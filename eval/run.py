@@ -30,6 +30,7 @@ def run_evaluation(config: EvalConfig, store: LocalStore, progress: bool = False
         workers=config.workers,
         batch_size=config.batch_size,
         progress=progress,
+        ray=config.ray,
     )
     named = draw.named(config.env, config.start)
     report = layout_report(named, layouts, training_layouts(config.policy, store))

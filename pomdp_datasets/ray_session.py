@@ -94,6 +94,18 @@ def ray_session(address: str, num_cpus: int) -> Iterator[ModuleType]:
 
 
 @contextlib.contextmanager
+def cancelling(ray: ModuleType, refs) -> Iterator[None]:
+    """Every task of ``refs`` still running is cancelled (force: its worker is killed) when the block
+    raises: Ctrl-C, SIGTERM or a failed task stops the cluster's work too."""
+    try:
+        yield
+    except BaseException:
+        for ref in refs:
+            ray.cancel(ref, force=True)
+        raise
+
+
+@contextlib.contextmanager
 def _undone_after() -> Iterator[dict]:
     """Put back what ``ray.init`` changes in this process: signal handlers (yielded, to put back early
     too) and ``RAY_*`` variables."""
