@@ -6,6 +6,7 @@ from methods.a2d.config import A2DConfig
 from policies.keys import policy_keys_help
 from pomdp_datasets.cliconfig import add_config_arguments, config_from_args
 from pomdp_datasets.cliutil import add_store_argument
+from pomdp_datasets.ray_session import LOCAL
 from pomdp_datasets.store import LocalStore
 
 
@@ -14,7 +15,12 @@ def add_parser(subparsers, help_text: str) -> None:
     parser = subparsers.add_parser(
         "a2d", help=help_text, epilog=policy_keys_help(), formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    add_config_arguments(parser, A2DConfig, flags={"policy_overrides": "--policy-arg"})
+    add_config_arguments(
+        parser,
+        A2DConfig,
+        flags={"policy_overrides": "--policy-arg"},
+        parsers={"ray": (str, "ADDRESS", "?", LOCAL)},
+    )
     add_store_argument(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     parser.add_argument(

@@ -16,6 +16,7 @@ from pomdp_datasets.errors import BadInputError, check_number, check_whole
 from pomdp_datasets.layouts import DEFAULT_TEST_SHARE, SPLITS, check_split, in_split
 from pomdp_datasets.limits import check_episodes, check_workers
 from pomdp_datasets.paths import check_output_folder
+from pomdp_datasets.ray_session import check_ray
 from pomdp_datasets.refs import check_name, check_reserved_name
 
 
@@ -47,7 +48,12 @@ class A2DConfig:
     seed: int = 0
     """Root seed: round ``k`` collects with ``seed + k``; training, evaluation and updates derive theirs."""
     workers: int = 1
-    """Collection processes."""
+    """Collection processes (the CPUs of a local Ray with ``ray``)."""
+    ray: str | None = None
+    """Run the rounds' collections and evaluations as Ray tasks: on the cluster at this address (HOST:PORT,
+    as ray start --head prints it, or auto), or, with the flag alone, on one Ray of --workers CPUs started
+    here for the whole run. The same datasets and numbers as without it; the reward-update rollouts (one
+    random stream over all their episodes) and the training stay in this process."""
     look_steps: int = DEFAULT_LOOK_STEPS
     """The expert's look horizon."""
     chooser: str = "stop"
@@ -140,6 +146,7 @@ class A2DConfig:
         check_episodes("a2d episodes", self.episodes)
         check_episodes("a2d eval_episodes", self.eval_episodes)
         check_workers("a2d workers", self.workers)
+        check_ray(self.ray)
         check_whole("a2d look_steps", self.look_steps, 0)
         check_number("a2d gamma", self.gamma, 0, 1)
         check_number("a2d alpha", self.alpha, 0, open_low=True)

@@ -8,17 +8,24 @@ from collect.envs import make_env
 from collect.envs.layouts import draw_seeds
 from collect.experts.learnable_env import LearnedReward, Trajectory
 from eval.metrics import EvalResult
+from eval.ray_rollouts import ray_rollout
 from eval.rollout import rollout
 from methods.a2d.config import A2DConfig
 from methods.a2d.mixture import LearnerRollouts
 from pomdp_datasets.seeds import a2d_eval_seeds, a2d_mixture_seed, a2d_update_seeds
 
 
-def _rollouts(agent: LearnerRollouts, config: A2DConfig, start: str, seeds: list[int]):
-    """Run ``agent`` on ``seeds`` from ``start`` in this process, recording its trajectories."""
+def _rollouts(
+    agent: LearnerRollouts, config: A2DConfig, start: str, seeds: list[int], ray: str | None = None
+):
+    """Run ``agent`` on ``seeds`` from ``start``, recording its trajectories: in this process, or as Ray
+    tasks on ``ray`` (an agent whose draws are one stream over the rollout must stay here)."""
     probe = make_env(config.env, start)
     max_steps = int(probe.unwrapped.max_steps)
     agent.prepare(config.env, probe.observation_space, probe.action_space, max_steps, True)
+    if ray is not None:
+        records = ray_rollout(agent, config.env, start, seeds, ray, config.workers, recording=True)
+        return records, max_steps
     return rollout(agent, config.env, start, seeds, observer=agent.observe), max_steps
 
 
@@ -77,17 +84,20 @@ def evaluate_learner(
     policy, config: A2DConfig, reward: LearnedReward, expert_params: dict, k: int
 ) -> tuple[dict, list[Trajectory]]:
     """Round ``k``'s learner alone, greedy, on every eval start, on the loop's own evaluation seeds
-    (:func:`pomdp_datasets.seeds.a2d_eval_seeds`: never ``pomdp eval``'s).
+    (:func:`pomdp_datasets.seeds.a2d_eval_seeds`: never ``pomdp eval``'s); as Ray tasks with
+    ``config.ray`` (greedy: each episode's actions follow from its own history, so the same numbers).
 
     Returns:
         Metrics per start, and the learner's trajectories from the collection start (if evaluated).
     """
     metrics, trajectories = {}, []
+    if config.ray is not None:  # the file is on this machine only; the table itself goes to the tasks
+        expert_params = expert_params | {"reward": reward.to_dict()}
     for start in config.eval_starts:
         seeds = _loop_seeds(config, start, functools.partial(a2d_eval_seeds, config.seed, k))
         seeds = seeds[: config.eval_episodes]
         agent = LearnerRollouts(policy, config.env, expert_params, handover=False)
-        records, max_steps = _rollouts(agent, config, start, seeds)
+        records, max_steps = _rollouts(agent, config, start, seeds, config.ray)
         result = EvalResult.from_records(
             records, agent=agent.name, task=config.env, start=start, seed=config.seed, max_steps=max_steps
         )

@@ -25,6 +25,7 @@ with the policy's own belief defaults, evaluated on the last round's evaluation 
 record in ``OUT/final.json``).
 """
 
+import contextlib
 import json
 import time
 from collections.abc import Callable, Sequence
@@ -46,6 +47,7 @@ from policies.train import TrainResult, train
 from pomdp_datasets.errors import InterruptedByUser
 from pomdp_datasets.layouts import layout_id
 from pomdp_datasets.manifest import Manifest
+from pomdp_datasets.ray_session import ray_session
 from pomdp_datasets.seeds import a2d_round_seed
 from pomdp_datasets.store import LocalStore
 
@@ -132,7 +134,8 @@ def run_a2d(
     state = open_run(config, store, _initial_reward(config), resume)
     stopped: BaseException | None = None
     try:
-        _run_rounds(config, store, state, progress, echo, command)
+        with _engine(config):
+            _run_rounds(config, store, state, progress, echo, command)
     except (KeyboardInterrupt, InterruptedByUser) as err:
         stopped = err
     if stopped is not None:
@@ -163,6 +166,14 @@ def _run_rounds(
         final = final_pass(config, store, state.records[-1], out, progress, [*command, "(final)"])
         if echo is not None:
             echo(describe_final(final))
+
+
+def _engine(config: A2DConfig) -> contextlib.AbstractContextManager:
+    """With ``ray``, one Ray session for the whole run (a local Ray starts once, not per collection and
+    evaluation: the collections and evaluations inside use the session the process has)."""
+    if config.ray is None:
+        return contextlib.nullcontext()
+    return ray_session(config.ray, config.workers)
 
 
 def _stopped(config: A2DConfig, state: RunState, err: BaseException) -> InterruptedByUser:
@@ -275,7 +286,10 @@ def _round_request(
         test_share=config.test_share,
         name=config.dataset_name,
         workers=config.workers,
-        expert_params=expert_params,
+        ray=config.ray,
+        # On a cluster the reward file is on this machine only: the table itself goes to the tasks (the
+        # manifest records the table either way).
+        expert_params=expert_params if config.ray is None else expert_params | {"reward": reward.to_dict()},
         parent=parent,
         extra={
             "a2d": {

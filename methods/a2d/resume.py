@@ -98,11 +98,16 @@ def _where(out: Path) -> str:
     return f"stopped after {finished} finished round{'s' * (finished != 1)}"
 
 
+ENGINE = ("ray",)  # where the episodes run: no byte or number depends on it, so a resume may change it
+
+
 def check_same_settings(config: A2DConfig, saved: dict, out: Path) -> None:
     """Raises BadInputError naming every setting of ``config`` that differs from the run saved in ``out``."""
     now = json.loads(json.dumps(asdict(config)))  # tuples as the saved lists
     differ = [
-        f"{key} {saved.get(key)!r} -> {value!r}" for key, value in now.items() if saved.get(key) != value
+        f"{key} {saved.get(key)!r} -> {value!r}"
+        for key, value in now.items()
+        if saved.get(key) != value and key not in ENGINE
     ]
     if differ:
         raise BadInputError(f"cannot resume {out} with other settings: {'; '.join(differ)}")
