@@ -302,6 +302,17 @@ def resolve_seeds(episodes: int, seed: int, seeds: Sequence[int] | None) -> list
     return eval_seeds(seed, episodes)
 
 
+def _run_episodes(agent, task, start, seeds, workers, batch_size, ray, on_finished) -> list[EpisodeRecord]:
+    """:func:`rollout` here, or as Ray tasks on ``ray``."""
+    if ray is None:
+        return rollout(
+            agent, task, start, seeds, workers=workers, batch_size=batch_size, on_finished=on_finished
+        )
+    from eval.ray_rollouts import ray_rollout  # Ray: only when asked for
+
+    return ray_rollout(agent, task, start, seeds, ray, workers, batch_size, on_finished)
+
+
 def evaluate(
     agent: "Agent",
     task: str,
@@ -349,14 +360,7 @@ def evaluate(
     full_state = workers == 1 or ray is not None
     agent.prepare(task, probe.observation_space, probe.action_space, _max_steps(task, start), full_state)
     with progress_bar(len(run_seeds), "ep", f"eval {agent.name} {task} {start}", progress) as bar:
-        if ray is not None:
-            from eval.ray_rollouts import ray_rollout  # Ray: only when asked for
-
-            records = ray_rollout(agent, task, start, run_seeds, ray, workers, batch_size, bar.update)
-        else:
-            records = rollout(
-                agent, task, start, run_seeds, workers=workers, batch_size=batch_size, on_finished=bar.update
-            )
+        records = _run_episodes(agent, task, start, run_seeds, workers, batch_size, ray, bar.update)
     return EvalResult.from_records(
         records,
         agent=agent.name,

@@ -62,9 +62,10 @@ def import_ray() -> ModuleType:
 
 
 @contextlib.contextmanager
-def ray_session(address: str, num_cpus: int) -> Iterator[ModuleType]:
+def ray_session(address: str, num_cpus: int | None) -> Iterator[ModuleType]:
     """``ray``, initialized on the cluster at ``address`` (or, for :data:`LOCAL`, on a Ray of
-    ``num_cpus`` CPUs started here) while inside; shut down on exit unless it was initialized before.
+    ``num_cpus`` CPUs started here, None: all of this machine's) while inside; shut down on exit unless
+    it was initialized before.
 
     Raises:
         BadInputError: The ray extra is missing.

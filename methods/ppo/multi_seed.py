@@ -14,6 +14,7 @@ import statistics
 from dataclasses import asdict, replace
 from pathlib import Path
 
+from methods.sweep import run_all
 from pomdp_datasets.errors import check_whole
 from pomdp_datasets.limits import check_seed
 
@@ -104,17 +105,21 @@ def summarize(folder: Path | str) -> dict:
     return summary
 
 
-def run_seeds(args: Args, seeds: int, out: Path | str, first_seed: int = 0) -> dict:
-    """Run ``args`` for ``seeds`` seeds from ``first_seed`` into ``out/seed<N>/``, then summarize.
+def run_seeds(args: Args, seeds: int, out: Path | str, first_seed: int = 0, ray: str | None = None) -> dict:
+    """Run ``args`` for ``seeds`` seeds from ``first_seed`` into ``out/seed<N>/``, then summarize: one
+    after another here, or one Ray task each on ``ray`` (:func:`methods.sweep.run_all`).
 
     A seed whose ``result.json`` holds the same args is kept, not rerun: an interrupted study resumes.
     """
     out = Path(out)
+    runs = []
     for seed in range(first_seed, first_seed + seeds):
         run = replace(args, seed=seed, out=str(out / f"seed{seed}"))
         done = out / f"seed{seed}" / "result.json"
         if done.is_file() and json.loads(done.read_text())["args"] == asdict(run):
             print(f"{done.parent}: already done with these args, kept")
             continue
-        main(run)
+        runs.append(run)
+    needs = [args.init] if args.init is not None else []
+    run_all(main, runs, ray=ray, threads=args.threads, needs=needs)
     return summarize(out)

@@ -6,6 +6,7 @@ from dataclasses import asdict
 from policies.keys import policy_keys_help
 from pomdp_datasets.cliconfig import add_config_arguments, config_from_args
 from pomdp_datasets.cliutil import add_store_argument
+from pomdp_datasets.ray_session import LOCAL
 from pomdp_datasets.store import LocalStore
 
 
@@ -19,7 +20,7 @@ def add_plot_parser(subparsers, help_text: str) -> None:
 
 
 FLAGS = {"policy_args": "--policy-arg"}
-PARSERS = {"encoders": (str, "ENCODER", "+")}
+PARSERS = {"encoders": (str, "ENCODER", "+"), "ray": (str, "ADDRESS", "?", LOCAL)}
 
 
 def add_reproduce_parser(subparsers, help_text: str) -> None:
@@ -49,7 +50,9 @@ def add_reproduce_parser(subparsers, help_text: str) -> None:
     held_out = experiments.add_parser(
         "held-out", help="pomdp a2d --layouts train with its defaults, per seed, on layouts it never saw"
     )
-    add_config_arguments(held_out, HeldOutStudy, flags={"a2d_args": "--a2d-arg"})
+    add_config_arguments(
+        held_out, HeldOutStudy, flags={"a2d_args": "--a2d-arg"}, parsers={"ray": PARSERS["ray"]}
+    )
     held_out.add_argument("--progress", action="store_true", help="show progress bars")
     held_out.set_defaults(func=run_reproduce_held_out)
 

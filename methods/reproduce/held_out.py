@@ -11,6 +11,7 @@ go to ``runs_root``. Run again, the study takes up its runs where they stopped (
 re-evaluates the finished ones.
 """
 
+import functools
 import json
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -24,10 +25,12 @@ from methods.a2d.config import A2DConfig
 from methods.a2d.final import FINAL
 from methods.a2d.loop import run_a2d
 from methods.a2d.resume import CONFIG_FILE, FINAL_FILE, ROUNDS_FILE, check_same_settings
+from methods.sweep import run_all
 from policies.train.config import ENCODERS
 from pomdp_datasets.errors import BadInputError, bad_choice, check_whole
 from pomdp_datasets.limits import check_episodes, check_seed
 from pomdp_datasets.paths import check_output_folder
+from pomdp_datasets.ray_session import check_ray
 from pomdp_datasets.store import LocalStore
 
 TASKS = ("memory-s13-random", "memory-s17-random")
@@ -56,6 +59,10 @@ class HeldOutStudy:
     a2d_args: dict = field(default_factory=dict)
     """A2D settings that differ from pomdp a2d's defaults, e.g. rounds=1 (for a small check; the table
     is the defaults')."""
+    ray: str | None = None
+    """Run each seed's run as a Ray task (one CPU): on the cluster at this address, or, with the flag alone,
+    on a Ray started here on every core. The same rows; on several machines the folders must be on a
+    filesystem every node shares."""
 
     def __post_init__(self) -> None:
         if self.task not in TASKS:
@@ -67,6 +74,7 @@ class HeldOutStudy:
         check_episodes("test_episodes", self.test_episodes)
         check_output_folder("out", self.out)
         check_output_folder("runs_root", self.runs_root)
+        check_ray(self.ray)
         self.run_config(self.first_seed)  # the A2D settings fail here, before anything runs
 
     @property
@@ -103,15 +111,21 @@ def run_held_out(
 ) -> dict:
     """Run (or finish: a run whose ``final.json`` exists is only re-evaluated) every seed; returns the
     summary also written to ``OUT/summary.json``, with ``OUT/table.md``."""
-    rows = []
-    for seed in range(study.first_seed, study.first_seed + study.seeds):
-        rows.append(_run_one(study, seed, progress, echo))
+    seeds = range(study.first_seed, study.first_seed + study.seeds)
+    here = study.ray is None  # a Ray task's bars and round lines would be lost: its row is echoed here
+    one = functools.partial(_run_one, study, progress=progress and here, echo=echo if here else None)
+    rows = run_all(one, list(seeds), ray=study.ray, on_result=lambda seed, row: _echo(row, echo))
     summary = {"study": asdict(study), "runs": rows}
     out = study.out_folder
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     (out / "table.md").write_text(held_out_table(summary))
     return summary
+
+
+def _echo(row: dict, echo: Callable[[str], None] | None) -> None:
+    if echo is not None:
+        echo(f"seed {row['seed']}: {row['test_success']:.1%} on {row['test_episodes']} test-layout episodes")
 
 
 def _run_one(study: HeldOutStudy, seed: int, progress: bool, echo: Callable[[str], None] | None) -> dict:
@@ -150,8 +164,6 @@ def _run_one(study: HeldOutStudy, seed: int, progress: bool, echo: Callable[[str
         "test_episodes": result.episodes,
         "test_layouts": result.layouts,
     }
-    if echo is not None:
-        echo(f"seed {seed}: {row['test_success']:.1%} on {row['test_episodes']} test-layout episodes")
     return row
 
 

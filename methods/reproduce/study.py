@@ -37,6 +37,7 @@ from eval.curves import (
 )
 from eval.plots import plot_curves
 from eval.training import RolloutEvaluator
+from methods.sweep import run_all
 from policies.train.config import ENCODERS, TrainConfig
 from policies.train.loop import train
 from pomdp_datasets.cliutil import setup_process
@@ -45,6 +46,7 @@ from pomdp_datasets.limits import check_seed, check_workers
 from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.paths import check_output_folder
 from pomdp_datasets.processes import watch_parent
+from pomdp_datasets.ray_session import check_ray
 from pomdp_datasets.store import LocalStore
 
 # task -> the start the study used and the default sizes (what fits this 2-core box; see the README).
@@ -83,6 +85,9 @@ class EncoderStudy:
         jobs: Training runs at once, each in its own process with one torch thread (1 = in this process).
         belief_weight: Weight of the belief loss of every run; 0 (the default here) = the study's plain
             behaviour cloning.
+        ray: Run each training run as a Ray task (one CPU, one torch thread): on the cluster at this
+            address, or, with the flag alone, on a Ray of ``jobs`` CPUs started here. The same runs; on
+            several machines the store and the folders must be on a filesystem every node shares.
     """
 
     CHOICES: ClassVar[dict] = {"task": tuple(TASKS), "encoders": ENCODERS}
@@ -103,6 +108,7 @@ class EncoderStudy:
     episode_batch: int | None = 32
     jobs: int = 1
     belief_weight: float = 0.0
+    ray: str | None = None
 
     def __post_init__(self) -> None:
         if self.task not in TASKS:
@@ -117,6 +123,7 @@ class EncoderStudy:
         if not 0 <= self.belief_weight < float("inf"):
             raise BadInputError(f"bad belief_weight {self.belief_weight!r}; it must be >= 0 (0 = plain BC)")
         check_workers("workers", self.workers)
+        check_ray(self.ray)
         check_seed("collect_seed", self.collect_seed)
         if self.lr is not None:
             check_number("lr", self.lr, 0, open_low=True)
@@ -280,12 +287,19 @@ def _train_in_child(config: TrainConfig, store_root: str) -> str:
     return config.out
 
 
-def train_all(configs: Sequence[TrainConfig], store: LocalStore, jobs: int, progress: bool) -> None:
-    """Run ``configs``: in this process one after another, or ``jobs`` at a time in fresh processes.
+def train_all(
+    configs: Sequence[TrainConfig], store: LocalStore, jobs: int, progress: bool, ray: str | None = None
+) -> None:
+    """Run ``configs``: in this process one after another, ``jobs`` at a time in fresh processes, or one
+    Ray task each on ``ray`` (:func:`methods.sweep.run_all`; a local Ray of ``jobs`` CPUs).
 
     The processes are spawned, not forked (torch's thread pools do not survive a fork), and each gets one
     torch thread, so ``jobs`` runs share the cores instead of contending for them.
     """
+    if ray is not None:
+        work = functools.partial(_train_in_child, store_root=str(store.root))
+        run_all(work, configs, ray=ray, cpus=jobs, needs=[str(store.root)])
+        return
     if jobs == 1 or len(configs) <= 1:
         for config in configs:
             train_with_eval(config, store, progress=progress)
@@ -335,7 +349,7 @@ def run_study(
     for config in pending:
         if Path(config.out).exists():
             shutil.rmtree(config.out)  # an unfinished or different earlier try of this run
-    train_all(pending, store, study.jobs, progress)
+    train_all(pending, store, study.jobs, progress, study.ray)
     runs = [load_run(config.out) for config in configs]
     summary = summarize(study, manifest, reused, runs, commands, command)
     # This call's seconds (near 0 when every run was already done) and the runs' own, summed.
