@@ -27,7 +27,7 @@ class EvalConfig:
     seed: int = 0
     """Root seed of the episodes' reset seeds (and of the random agent)."""
     workers: int = 1
-    """Env processes."""
+    """Env processes (the CPUs of a local Ray with --ray)."""
     batch_size: int | None = None
     """Envs stepped together (default: 16 per worker)."""
     device: str | None = None
