@@ -53,17 +53,6 @@ def local_hashes(tmp_path_factory) -> dict[str, tuple[str, str]]:
     }
 
 
-def test_a_local_ray_gives_the_bytes_of_two_workers_and_leaves_the_process_as_it_was(store, local_hashes):
-    before = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
-    hook = sys.excepthook
-    assert hashes(CollectRequest(**SMALL, workers=2, ray=LOCAL), store) == local_hashes["small"]
-    assert not ray.is_initialized(), "the command's own Ray is shut down with it"
-    assert {signum: signal.getsignal(signum) for signum in before} == before
-    assert sys.excepthook is hook
-    # Its raylet, GCS and workers are gone: the suite's leftover check (tests/fixtures/leftovers.py) fails
-    # the test otherwise, as they were this process's children.
-
-
 def test_a_two_node_cluster_gives_the_bytes_of_two_workers(cluster, store, local_hashes):
     assert len([node for node in ray_nodes(cluster.address) if node["Alive"]]) == 2
     assert hashes(CollectRequest(**SMALL, ray=cluster.address), store) == local_hashes["small"]
@@ -101,11 +90,15 @@ def test_ctrl_c_publishes_nothing_leaves_no_ray_process_and_resumes_on_the_clust
     while alive(ray_processes) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert alive(ray_processes) == set(), "a Ray process outlived the command"
-    resumed = CollectRequest(**LONG, ray=cluster.address, resume=True)
-    assert hashes(resumed, LocalStore(tmp_path)) == local_hashes["long"]
+    # Resumed by the command, as a user would, on the cluster.
+    resumed = start_collect(tmp_path, "--resume", "--ray", cluster.address)
+    out, err = resumed.communicate(timeout=300)
+    assert resumed.returncode == 0, err
+    manifest = LocalStore(tmp_path).manifest(out.strip().splitlines()[-1])
+    assert (manifest.data_hash, manifest.content_hash) == local_hashes["long"]
 
 
-# Last in the module: the cluster has one node after it.
+# Last of the cluster's tests: the cluster has one node after it.
 def test_a_node_lost_mid_collection_gives_the_same_bytes(cluster, store, local_hashes):
     removed_while_running = threading.Event()
 
@@ -126,3 +119,16 @@ def test_a_node_lost_mid_collection_gives_the_same_bytes(cluster, store, local_h
     finally:
         remover.join(timeout=200)
     assert removed_while_running.is_set(), "the node was removed after the collection had ended"
+
+
+# After the cluster's tests: with this test first, the in-process drivers of the Ctrl-C test's resume and
+# of the node-lost test got OwnerDiedError for their first result (2 runs in 2; both pass without it).
+def test_a_local_ray_gives_the_bytes_of_two_workers_and_leaves_the_process_as_it_was(store, local_hashes):
+    before = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
+    hook = sys.excepthook
+    assert hashes(CollectRequest(**SMALL, workers=2, ray=LOCAL), store) == local_hashes["small"]
+    assert not ray.is_initialized(), "the command's own Ray is shut down with it"
+    assert {signum: signal.getsignal(signum) for signum in before} == before
+    assert sys.excepthook is hook
+    # Its raylet, GCS and workers are gone: the suite's leftover check (tests/fixtures/leftovers.py) fails
+    # the test otherwise, as they were this process's children.
