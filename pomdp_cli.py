@@ -16,7 +16,7 @@ COMMANDS = {
     "collect": ("collect.cli", "collect expert demonstrations (same as `collect`)"),
     "datasets": (
         "pomdp_datasets.cli",
-        "list, show, view, verify, diff, merge, push, pull, export and delete dataset versions",
+        "list, show, view, verify, diff, merge, push, pull, export, delete versions; clear caches",
     ),
     "train": ("methods.train_cli", "behaviour-clone a policy on a dataset version"),
     "eval": ("eval.cli", "evaluate a policy (or the dp/random agents) on seeded episodes"),

@@ -299,9 +299,15 @@ def _write_columns(folder: Path, features: dict, frames: int, tasks: list[str], 
             handle.flush()
             os.fsync(handle.fileno())
     found = hasher.hexdigest(tasks)
-    if written != frames or found != data_hash:
-        what = f"{written} rows, not {frames}" if written != frames else f"data hash {found}, not {data_hash}"
-        raise IntegrityError(f"{folder} does not match its manifest: data: decoded {what}")
+    if written != frames:
+        raise IntegrityError(
+            f"{folder} does not match its manifest: data: decoded {written} rows, not {frames}"
+        )
+    if found != data_hash:
+        raise IntegrityError(
+            f"{folder} does not match its manifest: data: data hash {data_hash} does not match the decoded "
+            f"data ({found})"
+        )
     (out / CACHE_FILE).write_text(json.dumps(_expected(features, frames, data_hash)) + "\n")
     with open(out / CACHE_FILE, "rb") as handle:
         os.fsync(handle.fileno())

@@ -246,9 +246,9 @@ def loop_seeds(monkeypatch) -> list[int]:
     used: list[int] = []
     real = learner_rollouts._rollouts
 
-    def recording(agent, config, start, seeds):
+    def recording(agent, config, start, seeds, *engine):
         used.extend(seeds)
-        return real(agent, config, start, seeds)
+        return real(agent, config, start, seeds, *engine)
 
     monkeypatch.setattr(learner_rollouts, "_rollouts", recording)
     return used

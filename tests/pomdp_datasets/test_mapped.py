@@ -142,7 +142,7 @@ def test_data_that_does_not_give_the_data_hash_is_never_cached(store, version):
     root = cache_root(store.root)
     features = json.loads((folder / INFO_PATH).read_text())["features"]
     wrong = "sha256:" + "0" * 64
-    with pytest.raises(IntegrityError, match="data: decoded data hash"):
+    with pytest.raises(IntegrityError, match="data: data hash .* does not match the decoded data"):
         mapped._build(folder, features, manifest.frames, ["go", "stay"], wrong, cache_folder(root, wrong))
     assert list(root.iterdir()) == []
 
