@@ -23,13 +23,12 @@ levels replaces only their rows. The bot runs on the levels ``collect`` refuses 
 """
 
 import argparse
-import contextlib
 import json
-import signal
 import time
 from pathlib import Path
 
 import numpy as np
+from expert_episodes import BudgetSpent, deadline, episode, replay  # beside this script
 
 from collect.envs import TASKS, make_env
 from collect.experts.bot import BotExpert
@@ -37,51 +36,6 @@ from collect.experts.dp import DPExpert
 from pomdp_datasets.errors import BadInputError
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-class BudgetSpent(Exception):
-    """A level's budget ran out in the middle of a seed."""
-
-
-def _alarm(signum, frame):
-    raise BudgetSpent
-
-
-@contextlib.contextmanager
-def deadline(seconds: float):
-    """Raise :class:`BudgetSpent` inside the block once ``seconds`` have passed."""
-    signal.signal(signal.SIGALRM, _alarm)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-
-
-def episode(env, expert, seed: int) -> tuple[float, list[int], float]:
-    """Reset, let the expert plan and act to the end: ``(planning seconds, actions, loop seconds)``."""
-    start = time.perf_counter()
-    env.reset(seed=seed)
-    t = time.perf_counter()
-    expert.reset(env)
-    planning = time.perf_counter() - t
-    actions = []
-    while True:
-        actions.append(expert.act(env))
-        _, _, terminated, truncated, _ = env.step(actions[-1])
-        if terminated or truncated:
-            return planning, actions, time.perf_counter() - start
-
-
-def replay(env, seed: int, actions: list[int]) -> tuple[bool, float]:
-    """The same actions in a fresh env: ``(success, seconds)``."""
-    start = time.perf_counter()
-    env.reset(seed=seed)
-    for i, action in enumerate(actions):
-        _, reward, terminated, truncated, _ = env.step(action)
-        if terminated or truncated:
-            return i == len(actions) - 1 and terminated and reward > 0, time.perf_counter() - start
-    return False, time.perf_counter() - start
 
 
 def run_expert(env_id: str, expert, seeds: int, budget: float) -> dict:

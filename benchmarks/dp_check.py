@@ -17,15 +17,14 @@ Results: ``benchmarks/results/dp_check.json`` and ``.md`` (``--out`` for others)
 """
 
 import argparse
-import contextlib
 import json
-import signal
 import sys
 import time
 from pathlib import Path
 
 import gymnasium
 import numpy as np
+from expert_episodes import BudgetSpent, deadline, episode, replay  # beside this script
 
 from collect.envs import REFUSED, TASKS, make_env
 from collect.experts.dp import DPExpert
@@ -33,52 +32,6 @@ from collect.experts.dp import DPExpert
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # the oracle lives in the test tree
 from tests.collect.bfs_oracle import shortest_solution  # noqa: E402
-
-
-def episode(env, planner, seed: int) -> tuple[float, list[int], float]:
-    """Reset, plan and act to the end: ``(planning seconds, actions, loop seconds)``."""
-    start = time.perf_counter()
-    env.reset(seed=seed)
-    t = time.perf_counter()
-    planner.reset(env)
-    planning = time.perf_counter() - t
-    actions = []
-    while True:
-        actions.append(planner.act(env))
-        _, _, terminated, truncated, _ = env.step(actions[-1])
-        if terminated or truncated:
-            return planning, actions, time.perf_counter() - start
-
-
-def replay(env, seed: int, actions: list[int]) -> tuple[bool, float]:
-    """The same actions in a fresh env: ``(success, seconds)``."""
-    start = time.perf_counter()
-    env.reset(seed=seed)
-    for i, action in enumerate(actions):
-        _, reward, terminated, truncated, _ = env.step(action)
-        if terminated or truncated:
-            ok = i == len(actions) - 1 and terminated and reward > 0
-            return ok, time.perf_counter() - start
-    return False, time.perf_counter() - start
-
-
-class BudgetSpent(Exception):
-    """A budget (``--oracle-budget``, ``--plan-budget``) ran out in the middle of a seed."""
-
-
-def _alarm(signum, frame):
-    raise BudgetSpent
-
-
-@contextlib.contextmanager
-def deadline(seconds: float):
-    """Raise :class:`BudgetSpent` inside the block once ``seconds`` have passed."""
-    signal.signal(signal.SIGALRM, _alarm)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
 
 
 def oracle_agrees(env, length: int, seconds: float) -> bool | None:
