@@ -13,6 +13,7 @@ against the data hash, so a corrupted or edited version is never trained on.
 
 import hashlib
 import json
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
@@ -145,21 +146,44 @@ class EpisodeTensors:
             arrays = {key: _decoded(table.column(key), features[key]) for key in columns}
             if hasher is not None:
                 _check_data_hash(folder, files, hasher, [future.result for future in hashed])
+        return cls.from_columns(
+            arrays, int(info["total_frames"]), int(info["fps"]), _tasks(files, folder), folder
+        )
+
+    @classmethod
+    def from_columns(
+        cls,
+        arrays: dict[str, np.ndarray],
+        frames: int,
+        fps: int,
+        tasks: Sequence[str],
+        folder: Path,
+        tensor: Callable[[np.ndarray, type], Tensor] | None = None,
+    ) -> "EpisodeTensors":
+        """The dataset over its decoded (or memory-mapped) columns, one array of ``frames`` rows per feature.
+
+        Args:
+            tensor: Makes a column a tensor of a dtype (default: over the array, cast only where needed).
+
+        Raises:
+            PomdpError: Rows that are not one contiguous run of frames per episode, in order.
+        """
+        tensor = tensor or _tensor
         state = arrays.get(schema.ENV_STATE)
-        starts, lengths = episode_bounds(arrays, int(info["total_frames"]), folder)
+        starts, lengths = episode_bounds(arrays, frames, folder)
         return cls(
-            grid=_tensor(arrays[schema.GRID], np.uint8),
-            direction=_tensor(arrays[schema.DIRECTION], np.int64),
-            action=_tensor(arrays[schema.ACTION], np.int64),
-            timestamp=_tensor(arrays["timestamp"], np.float32),
-            episode_index=_tensor(arrays["episode_index"], np.int64),
-            frame_index=_tensor(arrays["frame_index"], np.int64),
+            grid=tensor(arrays[schema.GRID], np.uint8),
+            direction=tensor(arrays[schema.DIRECTION], np.int64),
+            action=tensor(arrays[schema.ACTION], np.int64),
+            timestamp=tensor(arrays["timestamp"], np.float32),
+            episode_index=tensor(arrays["episode_index"], np.int64),
+            frame_index=tensor(arrays["frame_index"], np.int64),
             starts=torch.from_numpy(starts),
             lengths=torch.from_numpy(lengths),
-            fps=int(info["fps"]),
-            environment_state=None if state is None else _tensor(state, np.uint8),
-            task_index=_tensor(arrays["task_index"], np.int64),
-            tasks=_tasks(files, folder),
+            fps=fps,
+            environment_state=None if state is None else tensor(state, np.uint8),
+            task_index=tensor(arrays["task_index"], np.int64),
+            tasks=tuple(tasks),
         )
 
     @classmethod

@@ -50,11 +50,10 @@ import numpy as np
 import pyarrow.parquet as pq
 import torch
 
-from pomdp_datasets import schema
 from pomdp_datasets.data_hash import DataHasher
 from pomdp_datasets.errors import PomdpError, WriteFailed, is_disk_full, write_failure
 from pomdp_datasets.integrity import check_no_links, manifest_problems
-from pomdp_datasets.loader import EpisodeTensors, episode_bounds
+from pomdp_datasets.loader import EpisodeTensors
 from pomdp_datasets.manifest import IntegrityError, Manifest, dataset_files
 from pomdp_datasets.processes import process_alive
 from pomdp_datasets.v3_writer import INFO_PATH, TASKS_PATH, array_to_numpy
@@ -121,22 +120,7 @@ def load_mapped(folder: Path | str, manifest: Manifest, root: Path | str) -> Epi
         arrays = _open(target, features, frames, tasks, manifest.data_hash)
         if arrays is None:
             raise IntegrityError(f"{target}: the cache just built does not give {manifest.ref}'s data hash")
-    starts, lengths = episode_bounds(arrays, frames, folder)
-    state = arrays.get(schema.ENV_STATE)
-    return EpisodeTensors(
-        grid=_tensor(arrays[schema.GRID], np.uint8),
-        direction=_tensor(arrays[schema.DIRECTION], np.int64),
-        action=_tensor(arrays[schema.ACTION], np.int64),
-        timestamp=_tensor(arrays["timestamp"], np.float32),
-        episode_index=_tensor(arrays["episode_index"], np.int64),
-        frame_index=_tensor(arrays["frame_index"], np.int64),
-        starts=torch.from_numpy(starts),
-        lengths=torch.from_numpy(lengths),
-        fps=int(info["fps"]),
-        environment_state=None if state is None else _tensor(state, np.uint8),
-        task_index=_tensor(arrays["task_index"], np.int64),
-        tasks=tuple(tasks),
-    )
+    return EpisodeTensors.from_columns(arrays, frames, int(info["fps"]), tasks, folder, tensor=_tensor)
 
 
 def clear_cache(root: Path | str) -> tuple[int, int]:
