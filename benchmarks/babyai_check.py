@@ -18,7 +18,8 @@ An episode either expert fails to end within the level's step limit counts as a 
 
 Results: ``benchmarks/results/babyai_check.json`` and ``.md`` (``--out`` for others); a rerun of some
 levels replaces only their rows. The bot runs on the levels ``collect`` refuses it too
-(``BotExpert.measuring``): ``collect.experts.bot.BOT_REFUSED`` and the README's BabyAI table
+(``BotExpert.measuring``), and dp on those ``collect`` refuses it (``DPExpert.measuring``):
+``collect.experts.bot.BOT_REFUSED``, ``collect.experts.dp.DP_REFUSED`` and the README's BabyAI table
 (``benchmarks/task_table.py``) are read from them.
 """
 
@@ -87,7 +88,7 @@ def check_level(env_id: str, args) -> dict:
     row = {"task": env_id}
     for name, make, budget in (
         ("bot", BotExpert.measuring, args.bot_budget),
-        ("dp", DPExpert, args.dp_budget),
+        ("dp", DPExpert.measuring, args.dp_budget),
     ):
         try:
             expert = make(env_id)

@@ -23,6 +23,7 @@ from pathlib import Path
 
 from collect.envs import REFUSED, TASKS, task_names
 from collect.experts.bot import BOT_REFUSED
+from collect.experts.dp import DP_REFUSED
 from collect.layouts_cli import layout_rows
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -72,7 +73,7 @@ def _expert_cells(cell: dict | None) -> list[str]:
 
 def served_by(env_id: str, row: dict | None) -> str:
     """``bot, dp``, ``bot``, ``dp`` or ``none``: the experts ``collect`` takes on the level."""
-    dp = bool(row and row["dp"].get("served"))
+    dp = bool(row and row["dp"].get("served")) and env_id not in DP_REFUSED
     experts = (["bot"] if env_id not in BOT_REFUSED else []) + (["dp"] if dp else [])
     return ", ".join(experts) or "none"
 
@@ -88,9 +89,10 @@ def babyai_table(rows: dict[str, dict]) -> str:
         cells = [spec.env_id, f"`{spec.name}`", served_by(spec.env_id, row)]
         cells += _expert_cells(row and row["bot"]) + _expert_cells(row and row["dp"])
         out.append(f"| {' | '.join(cells)} |")
-    if BOT_REFUSED:
-        out += ["", "The bot is refused on (one line saying why when named):", ""]
-        out += [f"- {env_id}: {reason}" for env_id, reason in BOT_REFUSED.items()]
+    for expert, refused in (("The bot", BOT_REFUSED), ("dp", DP_REFUSED)):
+        if refused:
+            out += ["", f"{expert} is refused on (one line saying why when named):", ""]
+            out += [f"- {env_id}: {reason}" for env_id, reason in refused.items()]
     return "\n".join(out)
 
 
@@ -117,7 +119,8 @@ def main() -> None:
     text = replace_between_markers(args.readme.read_text(), table(dp_rows, layouts))
     args.readme.write_text(replace_between_markers(text, babyai_table(babyai_rows), "babyai"))
     print(f"{args.readme}: {len(task_names('minigrid'))} MiniGrid tasks, {len(REFUSED)} refused; ", end="")
-    print(f"{len(task_names('babyai'))} BabyAI levels, the bot refused on {len(BOT_REFUSED)}")
+    babyai = len(task_names("babyai"))
+    print(f"{babyai} BabyAI levels, the bot refused on {len(BOT_REFUSED)}, dp on {len(DP_REFUSED)}")
 
 
 if __name__ == "__main__":

@@ -5,7 +5,7 @@ from pathlib import Path
 
 from collect.envs import REFUSED, TASKS, task_names
 from collect.experts.bot import BOT_REFUSED
-from collect.experts.dp import DPExpert
+from collect.experts.dp import DP_REFUSED, DPExpert
 from pomdp_datasets.errors import BadInputError
 
 README = Path(__file__).resolve().parents[1] / "README.md"
@@ -43,5 +43,5 @@ def test_the_readme_lists_every_babyai_level_with_the_experts_that_serve_it():
     for (env_id, _, served), task in zip(rows, levels, strict=True):
         expected = (["bot"] if env_id not in BOT_REFUSED else []) + (["dp"] if _dp_serves(task) else [])
         assert served.strip() == (", ".join(expected) or "none"), env_id
-    assert re.findall(r"^- (BabyAI-\S+): ", table, flags=re.M) == list(BOT_REFUSED)
+    assert re.findall(r"^- (BabyAI-\S+): ", table, flags=re.M) == list(BOT_REFUSED) + list(DP_REFUSED)
     assert len(rows) == 96

@@ -30,7 +30,7 @@ from minigrid.envs import DoorKeyEnv, MemoryEnv
 
 from collect.envs.registry import get_task
 from collect.experts.fullstate import FullStatePlanner
-from collect.experts.fullstate.instructions import LEVELS
+from collect.experts.fullstate.instructions import LEVELS, SEQUENCE_LEVELS
 from collect.experts.gridbfs import FORWARD, PICKUP, TOGGLE, UNREACHABLE, Layer, facing, solve_layer
 from pomdp_datasets.errors import BadInputError
 
@@ -53,16 +53,23 @@ def _family(task: str) -> str | None:
         raise
 
 
-_LEVEL_FAMILIES = frozenset(f"babyai-{level.lower()}" for level in LEVELS)
+_LEVEL_FAMILIES = frozenset(f"babyai-{level.lower()}" for level in LEVELS | SEQUENCE_LEVELS)
+# BabyAI levels measured in benchmarks/babyai_check.py (MiniGrid 3.2.0, seeds from 0) on which the planner
+# failed a seed: its record there and why. Naming one with --expert dp is one line.
+DP_REFUSED: dict[str, str] = {}
 
 
-def _check_level(task: str, family: str | None) -> None:
-    """Refuse a BabyAI level whose instructions the planner does not serve (sequences, put next)."""
-    if family is not None and family.startswith("babyai-") and family not in _LEVEL_FAMILIES:
+def _check_level(task: str, family: str | None, refuse: bool = True) -> None:
+    """Refuse a BabyAI level the planner does not serve, or (``refuse``) is measured to fail."""
+    if family is None or not family.startswith("babyai-"):
+        return
+    env_id = get_task(task).env_id
+    if family not in _LEVEL_FAMILIES:
         raise BadInputError(
-            f"the dp expert does not serve {get_task(task).env_id}: the full-state planner serves BabyAI "
-            "levels of one go to, pick up or open instruction, not sequences or put next; use --expert bot"
+            f"the dp expert does not serve {env_id}: the full-state planner has no rule for its class"
         )
+    if refuse and env_id in DP_REFUSED:
+        raise BadInputError(f"the dp expert does not serve {env_id}: {DP_REFUSED[env_id]}")
 
 
 def _door_state(door: Door) -> int:
@@ -87,18 +94,24 @@ class DPExpert:
         task: A task name (or a MiniGrid gymnasium id).
 
     Raises:
-        BadInputError: Unknown task.
+        BadInputError: Unknown task, or a BabyAI level it is measured to fail (:data:`DP_REFUSED`).
     """
 
     name = "dp"
 
-    def __init__(self, task: str):
+    def __init__(self, task: str, _refuse: bool = True):
         self.task = task
         self.family = _family(task)
-        _check_level(task, self.family)
+        _check_level(task, self.family, _refuse)
         self._planner = None if self.family in LAYER_FAMILIES else FullStatePlanner()
         self._cache: dict[tuple, Layer] = {}
         self._grid = None
+
+    @classmethod
+    def measuring(cls, task: str) -> "DPExpert":
+        """dp on any level it has a rule for, refused ones too: what ``benchmarks/babyai_check.py``
+        measures."""
+        return cls(task, _refuse=False)
 
     def params(self) -> dict:
         """JSON-able parameters recorded in the dataset manifest."""

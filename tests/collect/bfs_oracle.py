@@ -29,6 +29,28 @@ def state_key(env) -> tuple:
     return tuple(int(v) for v in u.agent_pos), int(u.agent_dir), carrying, cells
 
 
+def _verifier_key(instr) -> tuple:
+    """What a BabyAI instruction's verifier holds between steps: progress flags, object cells, hands."""
+    parts = []
+    for name in ("a_done", "b_done", "lastStepMatch"):
+        parts.append(getattr(instr, name, None))
+    carried = getattr(instr, "preCarrying", None)
+    parts.append(None if carried is None else carried.encode())
+    for name in ("desc", "desc_move", "desc_fixed"):
+        desc = getattr(instr, name, None)
+        if desc is not None:
+            parts.append(tuple(tuple(int(v) for v in p) for p in desc.obj_poss))
+    for name in ("instr_a", "instr_b"):
+        if hasattr(instr, name):
+            parts.append(_verifier_key(getattr(instr, name)))
+    return tuple(parts)
+
+
+def babyai_state_key(env) -> tuple:
+    """``state_key`` plus the level's verifier state: two grids alike can differ in what is done."""
+    return state_key(env), _verifier_key(env.unwrapped.instrs)
+
+
 def _clone(env):
     """A copy that a ``step`` can change without touching ``env``."""
     child = copy.copy(env)
@@ -50,7 +72,7 @@ def _clone(env):
 
 
 def shortest_solution(
-    env, actions: tuple[int, ...] = ALL_ACTIONS, max_depth: int = 200, clone=_clone
+    env, actions: tuple[int, ...] = ALL_ACTIONS, max_depth: int = 200, clone=_clone, key=state_key
 ) -> int | None:
     """The fewest steps from the env's current state to a successful end (positive reward).
 
@@ -59,6 +81,7 @@ def shortest_solution(
         actions: The actions to try in every state.
         max_depth: Give up beyond this many steps.
         clone: Makes a child that a ``step`` can change without touching its parent.
+        key: Tells states apart (``babyai_state_key`` where a verifier holds state of its own).
 
     Returns:
         The optimal number of steps, or ``None`` if no success is reachable within ``max_depth``.
@@ -67,7 +90,7 @@ def shortest_solution(
     root.render_mode = None
     root.gen_obs = lambda: None
 
-    seen = {state_key(root)}
+    seen = {key(root)}
     frontier = [root]
     for depth in range(1, max_depth + 1):
         nxt = []
@@ -81,9 +104,9 @@ def shortest_solution(
                     continue
                 if truncated:
                     continue
-                key = state_key(child)
-                if key not in seen:
-                    seen.add(key)
+                seen_as = key(child)
+                if seen_as not in seen:
+                    seen.add(seen_as)
                     nxt.append(child)
         if not nxt:
             return None

@@ -5,6 +5,7 @@ import copy
 import re
 
 import gymnasium
+import numpy as np
 import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from minigrid.envs.babyai.core.verifier import GoToInstr, OpenInstr, PickupInstr
@@ -15,12 +16,14 @@ from collect.envs import TASKS, get_task, make_env, task_names
 from collect.envs.minigrid_ids import env_class, short_name
 from collect.experts import make_expert
 from collect.experts.bot import BOT_REFUSED
+from collect.experts.dp import DP_REFUSED, DPExpert
 from collect.experts.fullstate import FullStatePlanner
-from collect.experts.fullstate.instructions import LEVELS
+from collect.experts.fullstate.goals import UNREACHABLE
+from collect.experts.fullstate.instructions import LEVELS, SEQUENCE_LEVELS
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.seeds import collection_seeds
 from pomdp_datasets.store import STAGING, LocalStore
-from tests.collect.bfs_oracle import shortest_solution
+from tests.collect.bfs_oracle import babyai_state_key, shortest_solution
 from tests.collect.test_planner import replay
 
 BABYAI_IDS = sorted(s for s in gymnasium.registry if s.startswith("BabyAI-"))
@@ -36,6 +39,15 @@ SMALL = [
     "BabyAI-OpenDoorDebug-v0",
     "BabyAI-UnlockLocal-v0",
     "BabyAI-KeyInBox-v0",
+]
+# Put next and sequences (sequences.py): small levels of each class, strict clauses too.
+SEQUENCES = [
+    "BabyAI-PutNextS4N1-v0",
+    "BabyAI-PutNextLocalS5N3-v0",
+    "BabyAI-GoToSeqS5R2-v0",
+    "BabyAI-OpenRedBlueDoorsDebug-v0",
+    "BabyAI-OpenDoorsOrderN2-v0",
+    "BabyAI-MoveTwoAcrossS5N2-v0",
 ]
 
 
@@ -87,6 +99,7 @@ def test_the_planners_levels_make_only_instructions_it_serves(level):
         env.reset(seed=seed)
         kinds.add(type(env.unwrapped.instrs))
     assert (level in LEVELS) == (kinds <= SERVED), kinds
+    assert (level in LEVELS) != (level in SEQUENCE_LEVELS)  # every class has a rule, one only
 
 
 @pytest.mark.parametrize("env_id", SMALL)
@@ -104,6 +117,52 @@ def test_dp_plans_succeed_in_the_real_level_and_are_shortest(env_id):
     assert oracle_checked >= 1
 
 
+@pytest.mark.parametrize("env_id", SEQUENCES)
+def test_dp_plans_put_next_and_sequences_that_win_and_are_shortest_from_a_detour(env_id):
+    """A detour near the end makes the planner read the verifier's progress mid-episode; from there the
+    deep-copying oracle, which tells states apart by the verifier's own state too, agrees on the length."""
+    env, planner = make_env(env_id), FullStatePlanner()
+    rng = np.random.default_rng(0)
+    checked = 0
+    for seed in range(10):
+        env.reset(seed=seed)
+        planner.reset(env)
+        plan = planner.plan
+        assert planner.value(env) == len(plan) > 0 and replay(env_id, seed, plan), f"seed {seed}"
+        for _ in range(max(0, len(plan) - 4)):
+            env.step(planner.act(env))
+        _, _, terminated, truncated, _ = env.step(int(rng.integers(0, 6)))  # any action but done
+        if terminated or truncated:
+            continue
+        togo = planner.value(env)
+        if togo <= 6 and checked < 4:
+            found = shortest_solution(env, tuple(range(6)), togo, copy.deepcopy, babyai_state_key)
+            assert found == togo, f"seed {seed}"
+            checked += 1
+        for _ in range(togo):
+            _, reward, terminated, truncated, _ = env.step(planner.act(env))
+        assert terminated and reward > 0, f"seed {seed}"
+    assert checked >= 2
+
+
+def test_a_strict_debug_sequence_cannot_be_won_and_dp_says_so():
+    """OpenDoorsOrderN2Debug asks "open A, then open B" with strict clauses: at the toggle that opens A the
+    verifier asks B too, facing A, and B's strict clause fails. The planner finds no plan, and the oracle
+    exhausts every state the level can reach (the verifier's included) without a success."""
+    env, planner = make_env("BabyAI-OpenDoorsOrderN2Debug-v0"), FullStatePlanner()
+    seeds = []
+    for seed in range(30):
+        env.reset(seed=seed)
+        if ", then " in env.unwrapped.mission or " after you " in env.unwrapped.mission:
+            planner.reset(env)
+            assert planner.value(env) == UNREACHABLE, seed
+            seeds.append(seed)
+    assert len(seeds) >= 3
+    env.reset(seed=seeds[0])
+    limit = env.unwrapped.max_steps
+    assert shortest_solution(env, tuple(range(6)), limit, copy.deepcopy, babyai_state_key) is None
+
+
 @pytest.mark.parametrize(
     "env_id",
     [
@@ -115,6 +174,10 @@ def test_dp_plans_succeed_in_the_real_level_and_are_shortest(env_id):
         "BabyAI-KeyCorridorS3R1-v0",
         "BabyAI-BlockedUnlockPickup-v0",
         "BabyAI-ActionObjDoor-v0",
+        "BabyAI-PutNextLocal-v0",
+        "BabyAI-GoToSeqS5R2-v0",
+        "BabyAI-OpenTwoDoors-v0",
+        "BabyAI-MoveTwoAcrossS5N2-v0",
     ],
 )
 def test_dp_is_never_longer_than_the_bot_on_the_same_seed(env_id):
@@ -165,11 +228,10 @@ def test_dp_takes_fewer_steps_than_the_bot_on_a_stored_level(capsys, tmp_path):
     ("argv", "words"),
     [
         (["--env", "doorkey-8x8", "--expert", "bot"], ["BabyAI levels only", "MiniGrid-DoorKey-8x8-v0"]),
-        (["--env", "babyai-bosslevel", "--expert", "dp"], ["BabyAI-BossLevel-v0", "--expert bot"]),
-        (["--env", "babyai-putnext-s4-n1", "--expert", "dp"], ["BabyAI-PutNextS4N1-v0", "put next"]),
+        (["--env", "babyai-bosslevel", "--expert", "dp"], ["BabyAI-BossLevel-v0", "planned", "--expert bot"]),
         (["--env", "babyai-gotolocl", "--expert", "bot"], ["'babyai-gotolocl'", "babyai-gotolocal"]),
     ],
-    ids=["bot-on-minigrid", "dp-on-a-sequence-level", "dp-on-put-next", "unknown-level"],
+    ids=["bot-on-minigrid", "dp-on-a-level-too-large-to-search", "unknown-level"],
 )
 def test_an_expert_that_cannot_serve_a_level_is_one_line_exit_2_and_writes_nothing(
     capsys, tmp_path, argv, words
@@ -188,3 +250,13 @@ def test_the_bot_refuses_the_levels_it_is_measured_to_fail():
             make_expert("bot", env_id)
         assert re.search(r"solved \d+ of \d+ seeds", reason)
     assert make_expert("bot", "babyai-gotolocal").name == "bot"
+
+
+def test_dp_refuses_the_levels_it_is_measured_to_fail_and_still_measures_them():
+    assert "BabyAI-BossLevel-v0" in DP_REFUSED
+    for env_id, reason in DP_REFUSED.items():
+        with pytest.raises(BadInputError, match=f"does not serve {env_id}"):
+            make_expert("dp", env_id)
+        assert re.search(r"planned \d+ of \d+ seeds", reason)
+        assert DPExpert.measuring(env_id).name == "dp"
+    assert make_expert("dp", "babyai-putnext-s4-n1").name == "dp"

@@ -11,8 +11,9 @@
 * open (``OpenInstr``): a toggle that opens a described door wins (a door that was not open before: the
   model never closes doors); in strict mode a toggle facing any other door loses.
 
-Sequences (``and``, ``before``, ``after``) and put-next (whose fixed object the agent may move, which no
-fixed heuristic bounds) are refused: the levels that make them are not in :data:`LEVELS`.
+The levels of :data:`SEQUENCE_LEVELS` make put next or sequences (``and``, ``then``, ``after``), whose
+objects other parts may move first: their rule is an ``Instruction`` (``sequences.py``), a search over the
+full state and the instruction's progress.
 """
 
 from minigrid.envs.babyai.core.verifier import GoToInstr, OpenInstr, PickupInstr
@@ -36,6 +37,7 @@ from collect.experts.fullstate.model import (
     SUCCESS,
     TOGGLE,
 )
+from collect.experts.fullstate.sequences import Instruction
 from pomdp_datasets.errors import BadInputError
 
 # The BabyAI level classes whose generator makes one go-to, pick-up or open instruction on every seed
@@ -70,6 +72,25 @@ LEVELS = frozenset(
         "FindObjS5",
         "KeyCorridor",
         "OneRoomS8",
+    }
+)
+
+
+# The level classes that make put next or sequences (the rest of minigrid 3.2's BabyAI classes).
+SEQUENCE_LEVELS = frozenset(
+    {
+        "PutNextLocal",
+        "PutNext",
+        "MoveTwoAcross",
+        "GoToSeq",
+        "OpenTwoDoors",
+        "OpenDoorsOrder",
+        "Synth",
+        "SynthLoc",
+        "SynthSeq",
+        "MiniBossLevel",
+        "BossLevel",
+        "BossLevelNoUnlock",
     }
 )
 
@@ -141,18 +162,21 @@ def open_rule(u, layout) -> Rule:
 RULES = {GoToInstr: goto_rule, PickupInstr: pickup_rule, OpenInstr: open_rule}
 
 
-def instruction_rule(u, layout) -> Rule:
-    """The rule of a BabyAI level's instruction.
+def instruction_rule(u, layout) -> Rule | Instruction:
+    """The rule of a BabyAI level's instruction: a ``Rule`` for one go to, pick up or open instruction, an
+    ``Instruction`` for put next and sequences.
 
     Raises:
-        BadInputError: The level is not one of :data:`LEVELS`, or its instruction is not one the planner
-            serves.
+        BadInputError: The level is in neither :data:`LEVELS` nor :data:`SEQUENCE_LEVELS`, or its
+            instruction is not one the planner serves.
     """
     level = type(u).__name__
     rule = RULES.get(type(u.instrs))
-    if level not in LEVELS or rule is None:
-        raise BadInputError(
-            f"the full-state planner does not serve BabyAI level {level} ({u.mission!r}): it serves one go "
-            "to, pick up or open instruction, not sequences or put next"
-        )
-    return rule(u, layout)
+    if (level in LEVELS or level in SEQUENCE_LEVELS) and rule is not None:
+        return rule(u, layout)  # one go to, pick up or open instruction (on these levels' seeds too)
+    if level in SEQUENCE_LEVELS:
+        return Instruction(u, layout)
+    raise BadInputError(
+        f"the full-state planner does not serve BabyAI level {level} ({u.mission!r}): it serves the "
+        f"classes {', '.join(sorted(LEVELS | SEQUENCE_LEVELS))}"
+    )

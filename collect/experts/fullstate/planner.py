@@ -1,12 +1,16 @@
 """The full-state planner: plan once per episode at ``reset``, follow the plan, replan when off it."""
 
+from functools import partial
+
 from collect.experts.fullstate.doors import LockBound
 from collect.experts.fullstate.goals import UNREACHABLE
 from collect.experts.fullstate.model import LOCKED, build_layout, door_state, matches, read_state
 from collect.experts.fullstate.rules import make_rule
 from collect.experts.fullstate.search import Capped, relaxed_distance, relaxed_free, shortest_plan
+from collect.experts.fullstate.sequences import Instruction
 
 PLAIN_EXPANSIONS = 400
+SEQUENCE_EXPANSIONS = 100_000  # ~10 s here; levels measured to pass it are refused (dp.DP_REFUSED)
 CACHE_SIZE = 256
 
 
@@ -29,24 +33,31 @@ class FullStatePlanner:
 
         Raises:
             BadInputError: The env's class is not served.
+            RuntimeError: As ``act``: the search for put next or a sequence passed its cap.
         """
         u = env.unwrapped
         self._u, self._grid = u, u.grid
         self._layout = build_layout(u)
         self._rule = make_rule(u, self._layout)
+        self._index: dict[tuple, int] | None = None
+        if isinstance(self._rule, Instruction):  # put next, sequences: the state holds the progress
+            self._read, self._matches = self._rule.read, self._rule.matches
+            self._plan(self._read(u))
+            return
+        self._read, self._matches = partial(read_state, self._layout), partial(matches, self._layout)
         free, self._nav = self._relaxed()
         self._bound = None
         if self._rule.hands is not None and any(door_state(d) == LOCKED for d in self._layout.doors):
             ends = {s[0] >> 2 for s in self._rule.sources}
             self._bound = LockBound(self._layout, free, self._nav, ends, self._rule.hands)
-        self._index: dict[tuple, int] | None = None
-        self._plan(read_state(self._layout, u))
+        self._plan(self._read(u))
 
     def act(self, env) -> int:
         """The next action of a shortest solution from the env's current state.
 
         Raises:
-            RuntimeError: No success is reachable within the steps left.
+            RuntimeError: No success is reachable within the steps left, or (put next, sequences) none was
+                found within ``SEQUENCE_EXPANSIONS`` states.
         """
         i = self._locate(env.unwrapped)
         if i < 0:
@@ -70,9 +81,9 @@ class FullStatePlanner:
             self.reset(u)
         left = u.max_steps - u.step_count
         i = self._next
-        if i < len(self._states) and matches(self._layout, u, self._states[i]):
+        if i < len(self._states) and self._matches(u, self._states[i]):
             return i if len(self._actions) - i <= left else -1
-        state = read_state(self._layout, u)
+        state = self._read(u)
         if self._index is None:
             self._index = {s: k for k, s in enumerate(self._states)}
         i = self._index.get(state, -1)
@@ -87,13 +98,21 @@ class FullStatePlanner:
         if key not in self._cache:
             if len(self._cache) >= CACHE_SIZE:
                 self._cache.clear()
-            free = relaxed_free(layout, rule)
+            free = relaxed_free(layout, rule.blocked)
             self._cache[key] = free, relaxed_distance(layout, rule, free)
         return self._cache[key]
 
     def _search(self, state: tuple, left: int):
         """A* with the plain heuristic first: where it takes more than ``PLAIN_EXPANSIONS`` states and a
         lock bound exists, again with the bound (dearer per state, far fewer states behind locked doors)."""
+        if isinstance(self._rule, Instruction):
+            try:
+                return self._rule.plan(state, left, SEQUENCE_EXPANSIONS)
+            except Capped:
+                raise RuntimeError(
+                    f"full-state planner: no plan within {SEQUENCE_EXPANSIONS:,} states for "
+                    f"{self._u.mission!r}; benchmarks/babyai_check.py measures how often a level needs more"
+                ) from None
         args = (self._layout, self._rule, self._nav, state, left)
         if self._bound is None:
             return shortest_plan(*args)

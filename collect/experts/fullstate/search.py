@@ -8,7 +8,9 @@ Each real step moves the pose along a relaxed edge or not at all, so ``nav`` fal
 step; ``extra`` (steps owed beyond moving, e.g. emptying the hands) changes only on steps that leave the
 pose alone, by at most one. So ``h`` is consistent, A* pops every state at its optimal cost, and the
 first success popped is a shortest solution. A success is queued as a node of its own at its cost, so it
-is taken only once no cheaper state is left open.
+is taken only once no cheaper state is left open. The loop itself (``best_first``) also serves searches
+whose heuristic is admissible but not consistent (``sequences.py``): a state found again more cheaply is
+opened again.
 
 Ties within an ``f`` bucket go last in, first out: the deepest state first, which reaches the end of an
 f-optimal path without widening the front.
@@ -25,12 +27,12 @@ class Capped(Exception):
     """The search reached its ``max_expanded`` without an answer."""
 
 
-def relaxed_free(layout: Layout, rule: Rule) -> list[bool]:
-    """The relaxed grid's standable cells: not a wall, lava, a rule's blocked cell, or the border."""
+def relaxed_free(layout: Layout, blocked=()) -> list[bool]:
+    """The relaxed grid's standable cells: not a wall, lava, a ``blocked`` cell (a rule's), or the border."""
     width, kind = layout.width, layout.kind
     height = len(kind) // width
     free = [k not in (WALL, LAVA) for k in kind]
-    for cell in rule.blocked:
+    for cell in blocked:
         free[cell] = False
     for x in range(width):  # the border blocked, so that every free cell has four neighbours
         free[x] = free[(height - 1) * width + x] = False
@@ -73,61 +75,88 @@ def shortest_plan(
     Raises:
         Capped: ``max_expanded`` states were expanded first.
     """
-    h0 = heuristic(nav, rule, start, bound)
+
+    def expand(s, g, f, frontier):
+        _expand(layout, rule, (nav, bound), s, g, f, limit, frontier)
+
+    return best_first(start, heuristic(nav, rule, start, bound), expand, limit, max_expanded)
+
+
+class Frontier:
+    """A*'s open list: one list per ``f`` value (made as far as a push needs: a limit may be thousands of
+    steps), the best cost found per state and each state's parent ``(state, action)``."""
+
+    def __init__(self):
+        self.lists: list[list] = []
+        self.best: dict = {}
+        self.parent: dict = {}
+
+    def push(self, f: int, g: int, state, parent) -> None:
+        while len(self.lists) <= f:
+            self.lists.append([])
+        self.lists[f].append((g, state))
+        self.best[state] = g
+        self.parent[state] = parent
+
+    def end(self, s, a, g: int) -> None:
+        """A success reached by ``a`` from ``s`` at cost ``g``: queued at ``f = g``, kept if cheapest."""
+        if _END not in self.parent or self.parent[_END][2] > g:
+            self.parent[_END] = (s, a, g)
+            while len(self.lists) <= g:
+                self.lists.append([])
+            self.lists[g].append((g, _END))
+
+
+def best_first(start, h0: int, expand, limit: int, max_expanded=None):
+    """A* over any states, from ``start`` with ``h(start) = h0``, within ``limit`` steps.
+
+    ``expand(state, g, f, frontier)`` pushes the successors of a state popped at cost ``g`` from bucket
+    ``f`` (``Frontier.push`` at ``f`` at least: the pop order must not go back) and its successes
+    (``Frontier.end``). A state found again at a lower cost is opened again, so an admissible heuristic
+    that is not consistent still gives a shortest solution; with a consistent one no state is reopened.
+
+    Returns / Raises: as ``shortest_plan``.
+    """
     if h0 > limit:
         return None
-    buckets = _Buckets()
-    buckets[h0].append((0, start))
-    best = {start: 0}
-    parent: dict = {start: None}
+    frontier = Frontier()
+    frontier.push(h0, 0, start, None)
+    best, parent, lists = frontier.best, frontier.parent, frontier.lists
     expanded, cap = 0, UNREACHABLE if max_expanded is None else max_expanded
     f = h0
-    while f < len(buckets.lists):
-        bucket = buckets.lists[f]
-        f += 1
+    while f < len(lists):
+        bucket = lists[f]
         while bucket:
             g, s = bucket.pop()
             if s is _END:
                 return _unwind(parent, g)
-            if best[s] != g:
+            if best[s] != g:  # found again more cheaply since it was queued
                 continue
-            best[s] = -1  # closed: with a consistent h the first pop is optimal
             expanded += 1
             if expanded > cap:
                 raise Capped
-            _expand(layout, rule, (nav, bound), s, g, limit, buckets, best, parent)
+            expand(s, g, f, frontier)
+        f += 1
     return None
 
 
-class _Buckets:
-    """One list per ``f`` value, made as far as a push needs (a limit may be thousands of steps)."""
-
-    def __init__(self):
-        self.lists: list[list] = []
-
-    def __getitem__(self, f: int) -> list:
-        while len(self.lists) <= f:
-            self.lists.append([])
-        return self.lists[f]
-
-
-def _expand(layout, rule, bounds, s, g, limit, buckets, best, parent) -> None:
+def _expand(layout, rule, bounds, s, g, fcur, limit, frontier) -> None:
     judge, extra = rule.judge, rule.extra
     nav, bound = bounds
+    best = frontier.best
     ng = g + 1
     for a in rule.actions:
         nxt, outcome = step(layout, s, a)
         if judge is not None:
             outcome = judge(a, s, nxt, outcome)
         if outcome == SUCCESS:
-            if ng <= limit and (_END not in parent or parent[_END][2] > ng):
-                parent[_END] = (s, a, ng)
-                buckets[ng].append((ng, _END))
+            if ng <= limit:
+                frontier.end(s, a, ng)
             continue
         if outcome != CONTINUE or nxt is s:
             continue
         known = best.get(nxt)
-        if known is not None and (known < 0 or known <= ng):
+        if known is not None and known <= ng:
             continue
         h = nav[nxt[0]] + (0 if extra is None else extra(nxt))
         if bound is not None and h <= limit - ng:
@@ -135,9 +164,7 @@ def _expand(layout, rule, bounds, s, g, limit, buckets, best, parent) -> None:
         f = ng + h
         if f > limit:
             continue
-        best[nxt] = ng
-        parent[nxt] = (s, a)
-        buckets[f].append((ng, nxt))
+        frontier.push(max(f, fcur), ng, nxt, (s, a))
 
 
 def _unwind(parent: dict, g: int) -> tuple[list, list]:
@@ -152,4 +179,13 @@ def _unwind(parent: dict, g: int) -> tuple[list, list]:
     return states, actions
 
 
-__all__ = ["UNREACHABLE", "Capped", "heuristic", "relaxed_distance", "relaxed_free", "shortest_plan"]
+__all__ = [
+    "UNREACHABLE",
+    "Capped",
+    "Frontier",
+    "best_first",
+    "heuristic",
+    "relaxed_distance",
+    "relaxed_free",
+    "shortest_plan",
+]
