@@ -18,15 +18,22 @@ from pomdp_datasets.errors import BadInputError
 # within a 15 s budget a level): its success there and how it fails. Naming one with --expert bot is one line.
 _USE_DP = "; use --expert dp"
 _DEBUG = "which ends a Debug level's episode"
+_ALL_WINNABLE = (
+    ", every one that can be won (the others are two-door sequences no agent can win: the strict verifier "
+    "fails the toggle that opens the first door, judging it against the second too)"
+)
 BOT_REFUSED: dict[str, str] = {
     "BabyAI-KeyInBox-v0": "it solved 0 of 637 seeds (it asserts: it cannot plan a key in a box)" + _USE_DP,
-    "BabyAI-OpenDoorsOrderN2Debug-v0": f"it solved 178 of 510 seeds (it toggles a wrong door, {_DEBUG})",
-    "BabyAI-OpenDoorsOrderN4Debug-v0": f"it solved 91 of 278 seeds (it toggles a wrong door, {_DEBUG})",
+    "BabyAI-OpenDoorsOrderN2Debug-v0": "it solved 151 of 426 seeds" + _ALL_WINNABLE,
+    "BabyAI-OpenDoorsOrderN4Debug-v0": "it solved 241 of 761 seeds" + _ALL_WINNABLE,
     "BabyAI-PickupDistDebug-v0": f"it solved 312 of 315 seeds (it picks up a distractor, {_DEBUG})" + _USE_DP,
-    "BabyAI-PutNextS5N2Carrying-v0": "it solved 0 of 324 seeds (it asserts: 'nothing left to explore')",
-    "BabyAI-PutNextS6N3Carrying-v0": "it solved 0 of 167 seeds (it asserts: 'nothing left to explore')",
-    "BabyAI-PutNextS7N4Carrying-v0": "it solved 0 of 85 seeds (it asserts: 'nothing left to explore')",
-    "BabyAI-SynthS5R2-v0": "it solved 26 of 27 seeds (seed 18 ran out of its 150 steps)",
+    "BabyAI-PutNextS5N2Carrying-v0": "it solved 0 of 1000 seeds (it asserts: 'nothing left to explore')"
+    + _USE_DP,
+    "BabyAI-PutNextS6N3Carrying-v0": "it solved 0 of 518 seeds (it asserts: 'nothing left to explore')"
+    + _USE_DP,
+    "BabyAI-PutNextS7N4Carrying-v0": "it solved 0 of 237 seeds (it asserts: 'nothing left to explore')"
+    + _USE_DP,
+    "BabyAI-SynthS5R2-v0": "it solved 325 of 332 seeds (3 ran out of their 150 steps, on 4 it raised)",
 }
 
 
