@@ -15,6 +15,7 @@ and episodes a second in one process over ``babyai_check``'s seeds.
     python benchmarks/babyai_check.py                         # benchmarks/results/babyai_check.json
     pomdp layouts --start default --json > layouts.json       # optional: else counted here
     python benchmarks/task_table.py [--layouts layouts.json] [--dp-check PATH] [--babyai-check PATH]
+    python benchmarks/task_table.py --suite babyai            # only the BabyAI table (no layout counting)
 """
 
 import argparse
@@ -111,16 +112,21 @@ def main() -> None:
     parser.add_argument("--babyai-check", type=Path, default=ROOT / "benchmarks/results/babyai_check.json")
     parser.add_argument("--readme", type=Path, default=ROOT / "README.md")
     parser.add_argument("--layouts", type=Path, help="pomdp layouts --start default --json's output")
+    parser.add_argument("--suite", choices=("all", *MARKERS), default="all", help="which table to write")
     args = parser.parse_args()
-    dp_rows = {row["task"]: row for row in json.loads(args.dp_check.read_text())["rows"]}
-    counted = json.loads(args.layouts.read_text()) if args.layouts else []
-    layouts = {row["task"]: row for row in counted if row["start"] == "default"}
-    babyai_rows = {row["task"]: row for row in json.loads(args.babyai_check.read_text())["rows"]}
-    text = replace_between_markers(args.readme.read_text(), table(dp_rows, layouts))
-    args.readme.write_text(replace_between_markers(text, babyai_table(babyai_rows), "babyai"))
-    print(f"{args.readme}: {len(task_names('minigrid'))} MiniGrid tasks, {len(REFUSED)} refused; ", end="")
-    babyai = len(task_names("babyai"))
-    print(f"{babyai} BabyAI levels, the bot refused on {len(BOT_REFUSED)}, dp on {len(DP_REFUSED)}")
+    text = args.readme.read_text()
+    if args.suite in ("all", "minigrid"):
+        dp_rows = {row["task"]: row for row in json.loads(args.dp_check.read_text())["rows"]}
+        counted = json.loads(args.layouts.read_text()) if args.layouts else []
+        layouts = {row["task"]: row for row in counted if row["start"] == "default"}
+        text = replace_between_markers(text, table(dp_rows, layouts))
+        print(f"{args.readme}: {len(task_names('minigrid'))} MiniGrid tasks, {len(REFUSED)} refused")
+    if args.suite in ("all", "babyai"):
+        babyai_rows = {row["task"]: row for row in json.loads(args.babyai_check.read_text())["rows"]}
+        text = replace_between_markers(text, babyai_table(babyai_rows), "babyai")
+        refused = f"the bot refused on {len(BOT_REFUSED)}, dp on {len(DP_REFUSED)}"
+        print(f"{args.readme}: {len(task_names('babyai'))} BabyAI levels, {refused}")
+    args.readme.write_text(text)
 
 
 if __name__ == "__main__":
