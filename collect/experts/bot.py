@@ -50,29 +50,23 @@ class BotExpert:
 
     name = "bot"
 
-    def __init__(self, task: str):
-        env_id = self._babyai(task).env_id
-        if env_id in BOT_REFUSED:
-            raise BadInputError(f"the bot expert does not serve {env_id}: {BOT_REFUSED[env_id]}")
-
-    @classmethod
-    def measuring(cls, task: str) -> "BotExpert":
-        """The bot on any BabyAI level, refused ones too: what ``benchmarks/babyai_check.py`` measures."""
-        expert = cls.__new__(cls)
-        expert._babyai(task)
-        return expert
-
-    def _babyai(self, task: str):
+    def __init__(self, task: str, _refuse: bool = True):
         spec = get_task(task)
         if spec.suite != "babyai":
             raise BadInputError(
                 f"the bot expert serves BabyAI levels only; {spec.env_id} has no BabyAI instruction: "
                 "use --expert dp"
             )
+        if _refuse and spec.env_id in BOT_REFUSED:
+            raise BadInputError(f"the bot expert does not serve {spec.env_id}: {BOT_REFUSED[spec.env_id]}")
         self.task = spec.name
         self._bot = None
         self._grid = None
-        return spec
+
+    @classmethod
+    def measuring(cls, task: str) -> "BotExpert":
+        """The bot on any BabyAI level, refused ones too: what ``benchmarks/babyai_check.py`` measures."""
+        return cls(task, _refuse=False)
 
     def params(self) -> dict:
         """JSON-able parameters recorded in the dataset manifest."""
