@@ -3,6 +3,9 @@ manifests, the per-epoch training logs, the evaluations). Prints Markdown. Uses 
 files and ``eval.curves.with_train_time``.
 
     python results/babyai/table.py [EPISODES ...]    # default: every runs/ folder
+
+First every learner's test success at every size, then one table a size with the lengths, training
+seconds and failures.
 """
 
 import json
@@ -64,10 +67,34 @@ def row(folder: Path) -> tuple[str, str]:
     return "| " + " | ".join(cells) + " |", "| " + " | ".join(fails) + " |"
 
 
+def level_folders(size: str) -> list[Path]:
+    """The levels run at this size (both experts' datasets recorded)."""
+    return sorted(p for p in (RUNS / size).iterdir() if (p / "dataset-bot.json").exists())
+
+
+def success(folder: Path, learner: str) -> str:
+    file = folder / f"eval-{learner}.json"
+    return f"{load(folder, file.name)['success_rate']:.1%}" if file.exists() else "—"
+
+
+def summary(sizes: list[str]) -> None:
+    """One row a level: every learner's test success at every size (a dash: not run)."""
+    levels = sorted({folder.name for size in sizes for folder in level_folders(size)})
+    heads = ["level"] + [f"{learner} {int(size) // 1000}k" for size in sizes for learner in LEARNERS]
+    print("## Test success at a glance\n")
+    print("| " + " | ".join(heads) + " |")
+    print("|" + "---|" * len(heads))
+    for level in levels:
+        cells = [success(RUNS / size / level, learner) for size in sizes for learner in LEARNERS]
+        print("| " + " | ".join([level, *cells]) + " |")
+    print()
+
+
 def main() -> None:
     sizes = sys.argv[1:] or sorted((p.name for p in RUNS.iterdir() if p.is_dir()), key=int)
+    summary(sizes)
     for size in sizes:
-        folders = sorted(p for p in (RUNS / size).iterdir() if (p / "dataset-bot.json").exists())
+        folders = level_folders(size)
         heads = ["level", "expert success dp / bot", "demo length dp / bot"]
         for learner in LEARNERS:
             heads += [f"{learner} success", f"{learner} length / dp", f"{learner} train s"]
