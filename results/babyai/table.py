@@ -78,15 +78,20 @@ def success(folder: Path, learner: str) -> str:
 
 
 def summary(sizes: list[str]) -> None:
-    """One row a level: every learner's test success at every size (a dash: not run)."""
+    """One row a level: every learner's test success at every size (a dash: not run), , and how many
+    test episodes and distinct test layouts they were."""
     levels = sorted({folder.name for size in sizes for folder in level_folders(size)})
-    heads = ["level"] + [f"{learner} {int(size) // 1000}k" for size in sizes for learner in LEARNERS]
+    heads = ["level", "test episodes (layouts)"]
+    heads += [f"{learner} {int(size) // 1000}k" for size in sizes for learner in LEARNERS]
     print("## Test success at a glance\n")
     print("| " + " | ".join(heads) + " |")
     print("|" + "---|" * len(heads))
     for level in levels:
+        first = next(RUNS / size / level for size in sizes if (RUNS / size / level / "eval-dp.json").exists())
+        test = load(first, "eval-dp.json")
+        episodes = f"{test['episodes']} ({test['layouts']['evaluated']})"
         cells = [success(RUNS / size / level, learner) for size in sizes for learner in LEARNERS]
-        print("| " + " | ".join([level, *cells]) + " |")
+        print("| " + " | ".join([level, str(episodes), *cells]) + " |")
     print()
 
 
