@@ -12,20 +12,17 @@ offered as the expert of a mixture in which a learner acts in between (a2d uses 
 from minigrid.utils.baby_ai_bot import BabyAIBot
 
 from collect.envs.registry import get_task
+from collect.experts.fullstate.sequences import ONLY_THE_WINNABLE
 from pomdp_datasets.errors import BadInputError
 
 # Every level on which the bot failed a seed in benchmarks/babyai_check.py (MiniGrid 3.2.0, seeds from 0
 # within a 15 s budget a level): its success there and how it fails. Naming one with --expert bot is one line.
 _USE_DP = "; use --expert dp"
 _DEBUG = "which ends a Debug level's episode"
-_ALL_WINNABLE = (
-    ", every one that can be won (the others are two-door sequences no agent can win: the strict verifier "
-    "fails the toggle that opens the first door, judging it against the second too)"
-)
 BOT_REFUSED: dict[str, str] = {
     "BabyAI-KeyInBox-v0": "it solved 0 of 637 seeds (it asserts: it cannot plan a key in a box)" + _USE_DP,
-    "BabyAI-OpenDoorsOrderN2Debug-v0": "it solved 151 of 426 seeds" + _ALL_WINNABLE,
-    "BabyAI-OpenDoorsOrderN4Debug-v0": "it solved 241 of 761 seeds" + _ALL_WINNABLE,
+    "BabyAI-OpenDoorsOrderN2Debug-v0": "it solved 151 of 426 seeds" + ONLY_THE_WINNABLE,
+    "BabyAI-OpenDoorsOrderN4Debug-v0": "it solved 241 of 761 seeds" + ONLY_THE_WINNABLE,
     "BabyAI-PickupDistDebug-v0": f"it solved 312 of 315 seeds (it picks up a distractor, {_DEBUG})" + _USE_DP,
     "BabyAI-PutNextS5N2Carrying-v0": "it solved 0 of 1000 seeds (it asserts: 'nothing left to explore')"
     + _USE_DP,

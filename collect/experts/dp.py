@@ -32,6 +32,7 @@ from collect.envs.registry import get_task
 from collect.experts.fullstate import FullStatePlanner
 from collect.experts.fullstate.instructions import LEVELS, SEQUENCE_LEVELS
 from collect.experts.fullstate.planner import SEQUENCE_EXPANSIONS
+from collect.experts.fullstate.sequences import ONLY_THE_WINNABLE
 from collect.experts.gridbfs import FORWARD, PICKUP, TOGGLE, UNREACHABLE, Layer, facing, solve_layer
 from pomdp_datasets.errors import BadInputError
 
@@ -59,18 +60,14 @@ _LEVEL_FAMILIES = frozenset(f"babyai-{level.lower()}" for level in LEVELS | SEQU
 # the planner failed a seed: its record there and why. Naming one with --expert dp is one line.
 _USE_BOT = "; use --expert bot"
 _TOO_LARGE = f"the search passed its cap of {SEQUENCE_EXPANSIONS:,} states or the 20 s budget"
-_ALL_WINNABLE = (
-    ", every one that can be won (the others are two-door sequences no agent can win: the strict verifier "
-    "fails the toggle that opens the first door, judging it against the second too)"
-)
 DP_REFUSED: dict[str, str] = {
     "BabyAI-BossLevel-v0": f"it planned 3 of 4 seeds (on seed 0 {_TOO_LARGE})" + _USE_BOT,
     "BabyAI-BossLevelNoUnlock-v0": f"it planned 0 of 1 seeds (on seed 0 {_TOO_LARGE})" + _USE_BOT,
     "BabyAI-GoToSeq-v0": f"it planned 0 of 1 seeds (on seed 0 {_TOO_LARGE})" + _USE_BOT,
     "BabyAI-MiniBossLevel-v0": f"it planned 1 of 2 seeds (on seed 1 {_TOO_LARGE})" + _USE_BOT,
     "BabyAI-MoveTwoAcrossS8N9-v0": f"it planned 0 of 1 seeds (on seed 0 {_TOO_LARGE})" + _USE_BOT,
-    "BabyAI-OpenDoorsOrderN2Debug-v0": "it planned 352 of 1000 seeds" + _ALL_WINNABLE,
-    "BabyAI-OpenDoorsOrderN4Debug-v0": "it planned 322 of 1000 seeds" + _ALL_WINNABLE,
+    "BabyAI-OpenDoorsOrderN2Debug-v0": "it planned 352 of 1000 seeds" + ONLY_THE_WINNABLE,
+    "BabyAI-OpenDoorsOrderN4Debug-v0": "it planned 322 of 1000 seeds" + ONLY_THE_WINNABLE,
     "BabyAI-SynthS5R2-v0": f"it planned 293 of 294 seeds (on seed 3 {_TOO_LARGE}); no expert serves it",
     "BabyAI-SynthSeq-v0": f"it planned 23 of 27 seeds (on seeds 0, 4, 7 and 22 {_TOO_LARGE})" + _USE_BOT,
 }

@@ -30,6 +30,12 @@ from collect.experts.fullstate.search import best_first, relaxed_free
 from pomdp_datasets.errors import BadInputError
 
 AND, THEN, AFTER = "and", "then", "after"
+# Why an expert that wins only some seeds of OpenDoorsOrder*Debug still wins all it can (bot.py, dp.py
+# say it in their refusals): the strict "then" above asks b at the toggle that opens a.
+ONLY_THE_WINNABLE = (
+    ", every one that can be won (the others are two-door sequences no agent can win: the strict verifier "
+    "fails the toggle that opens the first door, judging it against the second too)"
+)
 
 
 @dataclass(frozen=True)
