@@ -5,7 +5,7 @@ The belief head reads what the encoder holds at a step (the LSTM state, the tran
 the frame-stack or single-state embedding) and predicts, per *target*, the value of one entry of that
 state: the agent's pose and carried object, the cells that always hold an object, and each object's type
 (or, with ``objects="relations"``, whether two objects are of the same type: Memory's turn is whether the
-cue matches the upper choice object), wherever they vary within the training data
+cue matches the upper choice object), color, state and cell, wherever they vary within the training data
 (:func:`find_belief_targets`). Its cross-entropy, weighted by ``BeliefConfig.weight``, is added to
 behaviour cloning's, so the encoder is pushed to keep what the task hides (Memory's cue) before the action
 head has learned to use it (belief regularization; Gangwani et al.). Actions never read the full state;
@@ -30,15 +30,18 @@ BELIEF_CHUNK = 2048  # states extended at a time: ~20 MB of intermediates on S11
 MAX_OBJECTS = 8  # objects the relations are found among; a grid's later objects are left out
 PAIRS = tuple((i, j) for i in range(MAX_OBJECTS) for j in range(i + 1, MAX_OBJECTS))
 ABSENT = MAX_VALUE - 1  # a relation's value where the grid lacks one of its objects
+OBJECT_ENTRIES = ("type", "color", "state", "x", "y")  # what object_facts gives of each object, in order
+EXTRA_ENTRIES = len(PAIRS) + len(OBJECT_ENTRIES) * MAX_OBJECTS  # with_relations' entries past the state
 
 
 def find_belief_targets(
     states: np.ndarray, objects: str = "types", layout: StateLayout | None = None
 ) -> list[BeliefTarget]:
     """The belief targets of a dataset: the agent's entries and those of the cells that hold an object
-    (not unseen, empty, wall or floor) in every frame, where they vary over the frames; then what
-    ``objects`` names of the grid's objects, where it varies: each object's type (:func:`object_types`,
-    ``"types"``) or whether two are of the same type (:func:`relations`, ``"relations"``).
+    (not unseen, empty, wall or floor) in every frame, where they vary over the frames; then, where they
+    vary, what ``objects`` names of the grid's objects: each object's type (:func:`object_types`,
+    ``"types"``) or whether two are of the same type (:func:`relations`, ``"relations"``); and each
+    object's color, state and cell (:func:`object_facts`).
 
     Walls and floors are left out because they vary with the layout wherever layouts are random, and
     then drown what a memory has to hold: on random-length Memory (S13Random) the hallway's walls and
@@ -50,7 +53,11 @@ def find_belief_targets(
     asks for each object's type: on random-length Memory the cue's and the upper choice object's,
     wherever the hallway ends, which a learner that sees the choice objects before the cue has to keep;
     the turn is left to the action head. ``relations`` asks whether two objects are of the same type:
-    on Memory ``same_type[0,1]`` (the cue, the upper choice object) is the turn itself. With
+    on Memory ``same_type[0,1]`` (the cue, the upper choice object) is the turn itself. The objects'
+    colors, states and cells are asked for with either: where the action head reads only the belief
+    (``head_reads_belief``) they are its memory of what it has done and where things are, which on
+    RedBlueDoors-6x6 (whether the red door is open, the blue door's row) took the LSTM from 35% to 91%
+    of train-layout episodes. With
     ``seen_only`` (:meth:`BeliefHead.known`) each is asked for only once its cell has been in view.
 
     Args:
@@ -77,15 +84,15 @@ def find_belief_targets(
     )  # values each entry takes; whether each grid entry's cell always holds an object
     for low in range(0, len(states), BELIEF_CHUNK):  # in chunks: the states may be memory-mapped
         part = torch.from_numpy(np.asarray(states[low : low + BELIEF_CHUNK]).astype(np.int64))
-        extended = with_relations(part, objects == "types", layout).numpy().astype(np.uint8)
+        extended = with_relations(part, layout).numpy().astype(np.uint8)
         if values is None:
             values = EntryValues(extended.shape[1])
         values.add(extended)
         cells = (extended[:, : layout.grid_entries] > MAX_STRUCTURE).all(axis=0)
         holds = cells if holds is None else holds & cells
     varying = [(i, v) for i, v in values.varying() if _holds_an_object(holds, layout, i)]
-    if objects == "types":  # the objects' types instead of their relations (which keep their indices)
-        varying = [(i, values) for i, values in varying if not _is_relation(layout, i)]
+    dropped = _is_relation if objects == "types" else _is_object_type  # one way to say what objects are
+    varying = [(i, values) for i, values in varying if not dropped(layout, i)]
     return [BeliefTarget(i, entry_name(layout, i), values) for i, values in varying]
 
 
@@ -121,8 +128,29 @@ def object_types(state: Tensor, layout: StateLayout | None = None) -> Tensor:
     choice objects before the cue has to keep until it has seen the cue. ``layout`` as
     :func:`find_belief_targets` takes it.
     """
-    ranked, _ = _ranked_objects(state, layout)
-    return ranked.masked_fill(ranked < 0, ABSENT)
+    return object_facts(state, layout)[..., :MAX_OBJECTS]
+
+
+def object_facts(state: Tensor, layout: StateLayout | None = None) -> Tensor:
+    """Each of :data:`OBJECT_ENTRIES` of each full state's objects: (..., S) int -> (..., 5 *
+    MAX_OBJECTS) long: every object's type, then every object's color, state (a door's open, closed or
+    locked), column and row; objects in :func:`relations`' order, :data:`ABSENT` past the last.
+
+    A fact of an object that moves with the layout has no cell of its own to be a target at: on
+    RedBlueDoors-6x6 the doors' rows vary, so whether the red door is open and where the blue door is,
+    what a learner has to remember once it has turned from one to the other, are ``object[0].state`` and
+    ``object[1].y``.
+    """
+    layout = _layout(state, layout)
+    _, where = _ranked_objects(state, layout)
+    first = (where.clamp(min=0) * GRID_CHANNELS).unsqueeze(-2)  # (..., 1, MAX_OBJECTS): object channels
+    channels = torch.arange(GRID_CHANNELS, device=state.device)[:, None]
+    facts = (
+        state.long().gather(-1, (first + channels).flatten(-2)).unflatten(-1, (GRID_CHANNELS, MAX_OBJECTS))
+    )
+    x, y = where.clamp(min=0).div(layout.height, rounding_mode="floor"), where.clamp(min=0) % layout.height
+    facts = torch.cat([facts, x.unsqueeze(-2), y.unsqueeze(-2)], -2)
+    return facts.masked_fill((where < 0).unsqueeze(-2), ABSENT).flatten(-2)
 
 
 def relations(state: Tensor, layout: StateLayout | None = None) -> Tensor:
@@ -148,32 +176,35 @@ def _pair_sides(device: torch.device) -> tuple[Tensor, Tensor]:
     return first, second
 
 
-def with_relations(state: Tensor, types: bool = False, layout: StateLayout | None = None) -> Tensor:
-    """The full state with its :func:`relations` after its last entry: (..., S) -> (..., S + 28), and
-    with ``types`` its :func:`object_types` after those: (..., S + 36)."""
-    extra = [relations(state, layout)]
-    extra += [object_types(state, layout)] if types else []
-    return torch.cat([state.long(), *extra], -1)
+def with_relations(state: Tensor, layout: StateLayout | None = None) -> Tensor:
+    """The full state with its :func:`relations` after its last entry, then its :func:`object_facts`:
+    (..., S) -> (..., S + EXTRA_ENTRIES)."""
+    return torch.cat([state.long(), relations(state, layout), object_facts(state, layout)], -1)
 
 
 def entry_name(layout: StateLayout, index: int) -> str:
-    """A readable name of entry ``index`` of a full state, or of its relations past the state's end
-    (``same_type[0,1]``)."""
+    """A readable name of entry ``index`` of a full state, or of what :func:`with_relations` adds past
+    the state's end (``same_type[0,1]``, ``object[2].state``)."""
     if index < layout.size:
         return layout.name(index)
     extra = index - layout.size
-    if not 0 <= extra < len(PAIRS) + MAX_OBJECTS:
+    if not 0 <= extra < EXTRA_ENTRIES:
         raise ValueError(
             f"entry {index} is outside a full state of {layout.size}, its {len(PAIRS)} relations and "
-            f"{MAX_OBJECTS} object types"
+            f"{MAX_OBJECTS} objects' {', '.join(OBJECT_ENTRIES)}"
         )
     if extra >= len(PAIRS):
-        return f"object[{extra - len(PAIRS)}].type"
+        fact, number = divmod(extra - len(PAIRS), MAX_OBJECTS)
+        return f"object[{number}].{OBJECT_ENTRIES[fact]}"
     return "same_type[{},{}]".format(*PAIRS[extra])
 
 
 def _is_relation(layout: StateLayout, index: int) -> bool:
     return layout.size <= index < layout.size + len(PAIRS)
+
+
+def _is_object_type(layout: StateLayout, index: int) -> bool:
+    return layout.size + len(PAIRS) <= index < layout.size + len(PAIRS) + MAX_OBJECTS
 
 
 def _holds_an_object(holds: np.ndarray, layout: StateLayout, index: int) -> bool:
@@ -190,8 +221,8 @@ class BeliefHead(nn.Module):
 
     All targets share one output layer of ``K * C`` logits (``C`` the most classes of any target); the
     classes a target does not have are masked out, so one cross-entropy covers them all. The targets
-    index the full state :func:`with_relations` (with the object types after the relations for
-    ``objects="types"``). ``grid``, the training data's ``(width, height)`` (``BeliefConfig.grid``), says
+    index the full state :func:`with_relations` (``BeliefConfig.objects`` chose them, so the head does
+    not need it). ``grid``, the training data's ``(width, height)`` (``BeliefConfig.grid``), says
     which entries are the grid's; None: a square grid recovered from the state's length.
     """
 
@@ -199,15 +230,12 @@ class BeliefHead(nn.Module):
         self,
         in_dim: int,
         targets: list[BeliefTarget],
-        objects: str = "types",
         grid: tuple[int, int] | None = None,
     ):
         super().__init__()
         self.grid = None if grid is None else tuple(grid)
         if not targets:
             raise ValueError("a belief head needs at least one target")
-        check_object_facts(objects)
-        self.types = objects == "types"
         self.names = [t.name for t in targets]
         self.n_targets = len(targets)
         out = self.width(targets)
@@ -235,7 +263,7 @@ class BeliefHead(nn.Module):
 
     def classes_of(self, state: Tensor) -> Tensor:
         """The class index of every target in full states: (..., S) int -> (..., K), IGNORE where unknown."""
-        state = with_relations(state, self.types, StateLayout.of(state.shape[-1], self.grid))
+        state = with_relations(state, StateLayout.of(state.shape[-1], self.grid))
         values = state.index_select(-1, self.entries).clamp(0, MAX_VALUE - 1)  # (..., K)
         rows = torch.arange(self.n_targets, device=state.device)
         return self.lookup[rows, values]
@@ -245,7 +273,7 @@ class BeliefHead(nn.Module):
         -> (..., K) bool.
 
         A cell's entry is known once the cell has been in view, a relation once both its objects' cells
-        have, an object's type once its cell has; the agent's entries always are.
+        have, an object's type, color or state once its cell has; the agent's entries always are.
         """
         layout = StateLayout.of(state.shape[-1], self.grid)
         cells = seen.shape[-1]
@@ -254,7 +282,8 @@ class BeliefHead(nn.Module):
         _, object_cells = _ranked_objects(state, layout)
         object_seen = seen.gather(-1, object_cells.clamp(min=0)) & (object_cells >= 0)  # (..., 8)
         first, second = _pair_sides(state.device)
-        extra = torch.cat([object_seen[..., first] & object_seen[..., second], object_seen], -1)
+        pairs_seen = object_seen[..., first] & object_seen[..., second]
+        extra = torch.cat([pairs_seen, *[object_seen] * len(OBJECT_ENTRIES)], -1)
         offset = self.entries - layout.size
         return torch.where(offset >= 0, extra[..., offset.clamp(min=0)], known)
 

@@ -70,8 +70,9 @@ class BeliefConfig:
             belief still names them) or ``relations`` (whether two objects are of the same type: on
             Memory, the turn itself). The targets are found from the training data: the agent's entries
             and those of the cells that hold an object in every frame (walls and floors, which vary
-            with random layouts, never), then these facts of the objects. ``pomdp a2d``'s collecting
-            learner asks for ``relations`` (results/memory-held-out/).
+            with random layouts, never), then these facts of the objects and, with either, each
+            object's color, state (a door's open, closed or locked) and cell, where they vary.
+            ``pomdp a2d``'s collecting learner asks for ``relations`` (results/memory-held-out/).
         seen_only: Ask for an entry only from the step its cells have first been in the agent's view,
             so the belief is a memory of what was seen, never a guess from the layouts the data holds.
             Needs whole episodes: only the sequence models (lstm, transformer), where it is the default

@@ -96,7 +96,7 @@ class PomdpPolicy(PreTrainedPolicy):
         self.head = MLPHead(head_dim, config.head_hidden_dim, NUM_ACTIONS)
         self.belief: BeliefHead | None = None
         if targets:
-            self.belief = BeliefHead(feature_dim, targets, config.belief.objects, config.belief.grid)
+            self.belief = BeliefHead(feature_dim, targets, config.belief.grid)
 
     def with_view(self, memory: Tensor, view: Tensor) -> Tensor:
         """The features the heads read: the encoder's, then, where the action head reads the belief

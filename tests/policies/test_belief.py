@@ -12,12 +12,15 @@ from collect.collector import CollectRequest, collect
 from policies.common.batch import parse_batch
 from policies.common.belief import (
     ABSENT,
+    EXTRA_ENTRIES,
     MAX_OBJECTS,
+    OBJECT_ENTRIES,
     PAIRS,
     BeliefHead,
     BeliefTarget,
     entry_name,
     find_belief_targets,
+    object_facts,
     object_types,
     relations,
     with_relations,
@@ -105,7 +108,7 @@ def test_relations_pair_the_objects_column_by_column():
     side = 8  # 8x8: 192 grid entries, then the agent's six
     state = torch.zeros(198, dtype=torch.long)
     state[: side * side * 3 : 3] = 2  # walls everywhere
-    cells = {(6, 2): (5, 1, 0), (1, 6): (4, 2, 1), (1, 5): (6, 1, 0)}  # a key, an open door, a ball
+    cells = {(6, 2): (5, 1, 0), (1, 6): (4, 2, 1), (1, 5): (6, 1, 0)}  # a key, a closed door, a ball
     for (x, y), fields in cells.items():
         state[(x * side + y) * 3 : (x * side + y) * 3 + 3] = torch.tensor(fields)
     assert len(PAIRS) == MAX_OBJECTS * (MAX_OBJECTS - 1) // 2
@@ -118,15 +121,22 @@ def test_relations_pair_the_objects_column_by_column():
     both = relations(torch.stack([state, ball_door]))  # batched states are paired one by one
     assert both[:, :2].tolist() == [[0, 0], [1, 0]]
     extended = with_relations(state)
-    assert torch.equal(extended[:198], state) and torch.equal(extended[198:], relations(state))
+    assert torch.equal(extended[:198], state) and torch.equal(
+        extended[198 : 198 + len(PAIRS)], relations(state)
+    )
     assert object_types(state).tolist() == [6, 4, 5] + [ABSENT] * (MAX_OBJECTS - 3)
     assert object_types(ball_door)[1] == 6
-    typed = with_relations(state, types=True)
-    assert torch.equal(typed[: 198 + len(PAIRS)], extended) and torch.equal(
-        typed[-MAX_OBJECTS:], object_types(state)
+    facts = object_facts(state).view(len(OBJECT_ENTRIES), MAX_OBJECTS)  # type, color, state of each
+    # The ball at (1, 5), the closed (1) blue door at (1, 6), the green key at (6, 2).
+    assert facts[:, :3].tolist() == [[6, 4, 5], [1, 2, 1], [0, 1, 0], [1, 1, 6], [5, 6, 2]]
+    assert (facts[:, 3:] == ABSENT).all()
+    assert (
+        torch.equal(extended[198 + len(PAIRS) :], object_facts(state))
+        and len(extended) == 198 + EXTRA_ENTRIES
     )
     layout = StateLayout.from_size(198)
     named = (45, 192, 198, 199, 198 + len(PAIRS) - 1, 198 + len(PAIRS), 198 + len(PAIRS) + MAX_OBJECTS - 1)
+    named += (198 + len(PAIRS) + MAX_OBJECTS, 198 + EXTRA_ENTRIES - 1)
     assert [entry_name(layout, i) for i in named] == [
         "cell(1,7).object",
         "agent.x",
@@ -135,10 +145,12 @@ def test_relations_pair_the_objects_column_by_column():
         f"same_type[{MAX_OBJECTS - 2},{MAX_OBJECTS - 1}]",
         "object[0].type",
         f"object[{MAX_OBJECTS - 1}].type",
+        "object[0].color",
+        f"object[{MAX_OBJECTS - 1}].y",
     ]
-    message = "entry 234 is outside a full state of 198, its 28 relations and 8 object types"
+    message = "entry 266 is outside a full state of 198, its 28 relations and 8 objects. type, color, state"
     with pytest.raises(ValueError, match=message):
-        entry_name(layout, 198 + len(PAIRS) + MAX_OBJECTS)
+        entry_name(layout, 198 + EXTRA_ENTRIES)
     # Objects past MAX_OBJECTS are left out: x = 0 holds keys in every row, then the ball and the door.
     crowded = state.clone()
     crowded[0 : 3 * side : 3] = 5
@@ -152,19 +164,22 @@ def test_relations_ask_for_the_turn_wherever_the_hallway_ends(random_length_stat
     targets = find_belief_targets(states, "relations")
     objects = without(find_belief_targets(states), "object[")
     assert targets[: len(objects)] == objects  # the cue and the agent's entries, then the relations
-    assert [t.name for t in targets[len(objects) :]] == ["same_type[0,1]", "same_type[0,2]"]
+    # and the choice objects' column (the hallway's end): the same facts as with types
+    moving = ["object[1].x", "object[2].x"]
+    assert [t.name for t in targets[len(objects) :]] == ["same_type[0,1]", "same_type[0,2]", *moving]
+    assert [t.name for t in find_belief_targets(states)[-2:]] == moving
     # Object 0 is the cue at (1, 5), object 1 the upper choice object at (hallway end + 1, 4): it moves.
     h = 13
     upper_x = [np.flatnonzero(s[4 * 3 : h * h * 3 : h * 3] > 3)[0] for s in states]
     assert len(set(upper_x)) > 3
     upper = states[np.arange(len(states)), [(x * h + 4) * 3 for x in upper_x]]
     cue = states[:, (1 * h + 5) * 3]
-    head = BeliefHead(4, targets, objects="relations")
-    assert not head.types
+    head = BeliefHead(4, targets)
     classes = head.classes_of(torch.from_numpy(states).long())
     assert (classes >= 0).all()
-    assert (classes[:, -2].numpy() == (cue == upper)).all()  # the cue matches the upper object
-    assert (classes[:, -1].numpy() == (cue != upper)).all()
+    assert (classes[:, -4].numpy() == (cue == upper)).all()  # the cue matches the upper object
+    assert (classes[:, -3].numpy() == (cue != upper)).all()
+    assert (np.array(targets[-2].classes)[classes[:, -2].numpy()] == np.array(upper_x)).all()
     assert {(int(c), int(u)) for c, u in zip(cue, upper, strict=True)} == {(5, 5), (5, 6), (6, 5), (6, 6)}
 
 
@@ -172,18 +187,18 @@ def test_types_ask_for_the_choice_objects_wherever_the_hallway_ends(random_lengt
     states = random_length_states
     targets = find_belief_targets(states, "types")
     assert targets == find_belief_targets(states)  # the default
-    # The objects' cells and the agent's entries, then the objects' types, no relation.
-    assert targets[:-3] == without(find_belief_targets(states, "relations"), "same_type")
-    assert [t.name for t in targets[-3:]] == ["object[0].type", "object[1].type", "object[2].type"]
+    # The objects' cells and the agent's entries, then the objects' types, no relation, then the
+    # choice objects' column.
+    assert targets[:-5] + targets[-2:] == without(find_belief_targets(states, "relations"), "same_type")
+    assert [t.name for t in targets[-5:-2]] == ["object[0].type", "object[1].type", "object[2].type"]
     h = 13  # object 1 is the upper choice object at (hallway end + 1, 4), object 2 the lower at (.., 8)
     upper_x = [np.flatnonzero(s[4 * 3 : h * h * 3 : h * 3] > 3)[0] for s in states]
     upper = states[np.arange(len(states)), [(x * h + 4) * 3 for x in upper_x]]
     lower = states[np.arange(len(states)), [(x * h + 8) * 3 for x in upper_x]]
-    head = BeliefHead(4, targets, objects="types")
-    assert head.types
+    head = BeliefHead(4, targets)
     classes = head.classes_of(torch.from_numpy(states).long())
-    assert (classes >= 0).all() and all(t.classes == [5, 6] for t in targets[-3:])  # a key or a ball
-    assert (classes[:, -2].numpy() == upper - 5).all() and (classes[:, -1].numpy() == lower - 5).all()
+    assert (classes >= 0).all() and all(t.classes == [5, 6] for t in targets[-5:-2])  # a key or a ball
+    assert (classes[:, -4].numpy() == upper - 5).all() and (classes[:, -3].numpy() == lower - 5).all()
     assert (upper != lower).all()
 
 
@@ -209,7 +224,7 @@ def test_relations_on_fixed_layouts_add_the_match_to_the_objects_targets(memory_
     assert targets[:-2] == without(find_belief_targets(states), "object[")
     assert [t.name for t in targets[-2:]] == ["same_type[0,1]", "same_type[0,2]"]  # choices never match
     cue, upper = states[:, targets[0].index], states[:, targets[1].index]  # cells (1,4) and (9,3)
-    match = BeliefHead(4, targets, objects="relations").classes_of(torch.from_numpy(states).long())[:, -2]
+    match = BeliefHead(4, targets).classes_of(torch.from_numpy(states).long())[:, -2]
     assert (match.numpy() == (cue == upper)).all()
 
 
@@ -285,7 +300,7 @@ def test_relations_belief_loss_trains_and_reloads(random_length_states, make_con
     assert set(info["belief_target_accuracy"]) == {t.name for t in targets}
     policy.save_pretrained(tmp_path)
     loaded = get_policy_class("pomdp_lstm").from_pretrained(tmp_path)
-    assert loaded.config.belief.objects == objects and loaded.belief.types == (objects == "types")
+    assert loaded.config.belief.objects == objects and loaded.belief.names == [t.name for t in targets]
     assert loaded.forward(episodes)[1]["belief_loss"] == pytest.approx(info["belief_loss"], rel=1e-6)
 
 

@@ -6,10 +6,20 @@ import torch
 from lerobot.policies.factory import get_policy_class
 from minigrid.core.constants import OBJECT_TO_IDX
 
+from collect.collector import CollectRequest, collect
 from collect.envs.layouts import initial_state
-from policies.common.belief import ABSENT, MAX_OBJECTS, BeliefHead, find_belief_targets, object_types
+from policies.common.belief import (
+    ABSENT,
+    MAX_OBJECTS,
+    OBJECT_ENTRIES,
+    BeliefHead,
+    find_belief_targets,
+    object_facts,
+    object_types,
+)
 from policies.common.seen import seen_so_far, visible_cells
 from policies.train import TrainConfig, train
+from policies.train.data import load_training_data, state_layout
 from pomdp_datasets import schema
 from pomdp_datasets.store import LocalStore
 from tests.fixtures.minigrid_ids import layout_of, make, random_batch
@@ -54,6 +64,40 @@ def test_object_types_count_a_non_square_grids_objects_column_by_column(env_id):
         want += [ABSENT] * (MAX_OBJECTS - len(want))
         state = torch.as_tensor(initial_state(base)).long()
         assert object_types(state, layout).tolist() == want
+        facts = [  # each object's (type, color, state, x, y), column by column
+            (*cell.encode(), x, y)
+            for x in range(base.width)
+            for y in range(base.height)
+            if (cell := base.grid.get(x, y)) is not None and cell.encode()[0] > OBJECT_TO_IDX["floor"]
+        ][:MAX_OBJECTS]
+        facts += [(ABSENT,) * len(OBJECT_ENTRIES)] * (MAX_OBJECTS - len(facts))
+        got = object_facts(state, layout).view(len(OBJECT_ENTRIES), MAX_OBJECTS).T
+        assert got.tolist() == [list(f) for f in facts]
+
+
+def test_the_belief_remembers_the_red_door_and_where_the_blue_one_is(tmp_path):
+    # The doors' rows vary with the layout, so no cell always holds a door: their state and rows are
+    # asked for as the objects' facts, from the step the door was first seen.
+    store = LocalStore(tmp_path / "store")
+    collect(CollectRequest(env="redbluedoors-6x6", episodes=20, seed=0), store, progress=False)
+    data = load_training_data("redbluedoors-6x6-dp-default@r1", store)
+    layout = state_layout(data)
+    targets = find_belief_targets(data.tensors.environment_state.numpy(), "types", layout)
+    facts = {t.name: t.classes for t in targets if t.name.startswith("object[")}
+    open_, closed = 0, 1  # MiniGrid's door states
+    assert facts["object[0].state"] == [open_, closed]  # the red door (left wall), opened on the way
+    assert len(facts["object[0].y"]) > 1 and len(facts["object[1].y"]) > 1  # both doors' rows vary
+    assert "object[1].state" not in facts  # opening the blue door ends the episode: never seen open
+    head = BeliefHead(4, targets, grid=(layout.width, layout.height))
+    frames = data.tensors
+    first = slice(int(frames.starts[0]), int(frames.starts[0] + frames.lengths[0]))  # the first episode
+    state = torch.as_tensor(frames.environment_state[first]).long()[None]  # (1, T, S)
+    seen = seen_so_far(torch.as_tensor(frames.grid[first]).long()[None], state, (layout.width, layout.height))
+    facts = object_facts(state[0, 0], layout)
+    x, y = (int(facts[OBJECT_ENTRIES.index(name) * MAX_OBJECTS]) for name in ("x", "y"))  # the red door's
+    known = head.known(state, seen)[0, :, [t.name for t in targets].index("object[0].state")]
+    assert torch.equal(known, seen[0, :, x * layout.height + y])  # asked for once the door has been in view
+    assert bool(known[-1])  # the red door was opened, so seen, before the episode ended
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS, ids=IDS)
@@ -80,7 +124,7 @@ def test_the_belief_head_asks_for_seen_cells_and_hidden_entries_of_a_non_square_
     layout = layout_of(env_id)
     batch = random_batch(env_id, seeds=range(10), steps=20)
     targets = find_belief_targets(batch.env_state, "types", layout)
-    head = BeliefHead(16, targets, "types", grid=(layout.width, layout.height))
+    head = BeliefHead(16, targets, grid=(layout.width, layout.height))
     episode = batch.episodes()[0]
     state = torch.as_tensor(episode.env_state).long()[None]  # (1, T, S)
     seen = seen_so_far(torch.as_tensor(episode.grid).long()[None], state, (layout.width, layout.height))

@@ -4,7 +4,7 @@ import pytest
 from lerobot.policies.factory import make_policy_config
 
 from policies import BeliefConfig
-from policies.common.belief import BeliefHead, BeliefTarget, find_belief_targets
+from policies.common.belief import BeliefTarget, find_belief_targets
 from policies.common.configuration_belief import DEFAULT_BELIEF_WEIGHT, OBJECT_FACTS
 from tests.policies.synthetic import POLICY_IDS, POLICY_TYPES, random_episodes
 
@@ -130,10 +130,8 @@ def test_bad_belief_values_are_named_with_the_choices(options, message):
     assert str(error.value) == message
 
 
-def test_the_head_and_the_targets_refuse_unknown_objects_as_the_config_does():
+def test_the_targets_refuse_unknown_objects_as_the_config_does():
     message = "belief.objects must be one of types, relations, got 'cells'"
-    with pytest.raises(ValueError, match=message):
-        BeliefHead(4, [BeliefTarget(**TARGET)], objects="cells")
     with pytest.raises(ValueError, match=message):
         find_belief_targets(
             random_episodes(batch=1, steps=2)["observation.environment_state"][0].numpy(), "cells"

@@ -100,14 +100,14 @@ def test_lerobot_train_adds_the_belief_loss(tmp_path, policy_type):
     assert belief.seen_only is sequence and belief.head_reads_belief is sequence
     states = read_feature(tmp_path / "dataset", ENV_STATE)
     assert belief.targets == find_belief_targets(states)
-    # The object's cell (its three entries), the agent's six entries, the object's type: not the
-    # structure that varies everywhere else.
+    # The object's cell (its three entries), the agent's six entries, the object's type, color and
+    # state (its cell never moves): not the structure that varies everywhere else.
     cell, agent = ("object", "color", "state"), ("x", "y", "direction")
     assert [t.name for t in belief.targets] == [
         *(f"cell(1,7).{name}" for name in cell),
         *(f"agent.{name}" for name in agent),
         *(f"carried.{name}" for name in cell),
-        "object[0].type",
+        *(f"object[0].{name}" for name in ("type", "color", "state")),
     ]
     assert [t.index for t in belief.targets][:9] == [*range(OBJECT_CELL, OBJECT_CELL + 3), *range(192, 198)]
     assert sorted(policy.config.input_features) == ["observation.direction", "observation.grid"]

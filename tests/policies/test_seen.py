@@ -68,7 +68,7 @@ def test_a_target_is_known_once_its_cells_have_been_seen(random_length, objects)
     data, episodes = random_length
     view, state = episodes[GRID].long(), episodes[ENV_STATE].long()
     targets = find_belief_targets(data.environment_state.numpy(), objects)
-    head = BeliefHead(4, targets, objects=objects)
+    head = BeliefHead(4, targets)
     seen = seen_so_far(view, state)
     known = head.known(state, seen)
     names = [t.name for t in targets]
@@ -95,7 +95,7 @@ def test_the_seen_only_loss_counts_only_known_steps(random_length):
     data, episodes = random_length
     view, state = episodes[GRID].long(), episodes[ENV_STATE].long()
     targets = find_belief_targets(data.environment_state.numpy(), "types")
-    head = BeliefHead(4, targets, objects="types")
+    head = BeliefHead(4, targets)
     features, mask = torch.randn(*state.shape[:2], 4), ~episodes["action_is_pad"]
     seen = seen_so_far(view, state)
     _, _, counted = head.loss(features, state, mask, seen)
