@@ -20,6 +20,7 @@ import argparse
 import json
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 import gymnasium
@@ -133,10 +134,12 @@ def main() -> None:
     args = parser.parse_args()
     every = [spec.env_id for spec in TASKS.values()] + list(REFUSED)
     tasks = args.tasks.split(",") if args.tasks else sorted(every, key=_slow_last)
-    kept = json.loads(args.out.read_text())["rows"] if args.out.exists() else []
-    rows = {row["task"]: row for row in kept}  # a rerun of some tasks replaces only their rows
+    earlier = json.loads(args.out.read_text()) if args.out.exists() else {"rows": []}
+    for row in earlier["rows"]:  # rows written before each row kept its command: the file's command
+        row.setdefault("command", command_of(earlier["args"]))
+    rows = {row["task"]: row for row in earlier["rows"]}  # a rerun of some tasks replaces only their rows
     for env_id in tasks:
-        rows[env_id] = check_task(env_id, args)
+        rows[env_id] = {**check_task(env_id, args), "command": command_of(vars(args))}
         print(table([rows[env_id]]).splitlines()[-1], flush=True)
         write(args, [rows[k] for k in every if k in rows])
     print(table([rows[k] for k in every if k in rows]))
@@ -154,11 +157,19 @@ def write(args, rows: list[dict]) -> None:
         for r in rows
         if r.get("errors") or r.get("stopped")
     ]
-    budgets = f"--oracle-budget {args.oracle_budget:g} --plan-budget {args.plan_budget:g}"
-    command = (
-        f"python benchmarks/dp_check.py --seeds {args.seeds} --oracle-seeds {args.oracle_seeds} {budgets}"
+    commands = Counter(r["command"] for r in rows)
+    made = "\n".join(f"- `{command}`: {n} tasks" for command, n in commands.items())
+    args.out.with_suffix(".md").write_text(
+        f"Made by\n\n{made}\n\n{table(rows)}\n\n" + "\n".join(notes) + "\n"
     )
-    args.out.with_suffix(".md").write_text(f"`{command}`\n\n{table(rows)}\n\n" + "\n".join(notes) + "\n")
+
+
+def command_of(args: dict) -> str:
+    """The command line of a run with these arguments (``vars(args)``, or the strings the JSON keeps)."""
+    budgets = f"--oracle-budget {float(args['oracle_budget']):g} --plan-budget {float(args['plan_budget']):g}"
+    tasks = "" if args.get("tasks") in (None, "None") else f" --tasks {args['tasks']}"
+    seeds = f"--seeds {args['seeds']} --oracle-seeds {args['oracle_seeds']}"
+    return f"python benchmarks/dp_check.py{tasks} {seeds} {budgets}"
 
 
 if __name__ == "__main__":
