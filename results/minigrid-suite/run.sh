@@ -38,6 +38,7 @@ for task in $TASKS; do
       single) flags=(--policy single) ;;
       lstm-blind) flags=(--policy lstm --policy-arg mission.enabled=false) ;;
     esac
+    [ -f "$KEEP/$task/eval-$learner.json" ] && continue  # recorded: delete the file to run it again
     [ -f "$run/final/train_config.json" ] || $P train "${flags[@]}" --dataset "$name@r1" --epochs "$EPOCHS" \
       --eval-every 0 --seed 0 --out "$run" --store "$STORE" --quiet
     cp "$run/log.jsonl" "$KEEP/$task/log-$learner.jsonl"
