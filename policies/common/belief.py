@@ -91,7 +91,7 @@ def find_belief_targets(
         cells = (extended[:, : layout.grid_entries] > MAX_STRUCTURE).all(axis=0)
         holds = cells if holds is None else holds & cells
     varying = [(i, v) for i, v in values.varying() if _holds_an_object(holds, layout, i)]
-    dropped = _is_relation if objects == "types" else _is_object_type  # one way to say what objects are
+    dropped = _is_relation if objects == "types" else _is_object_type  # types or relations, never both
     varying = [(i, values) for i, values in varying if not dropped(layout, i)]
     return [BeliefTarget(i, entry_name(layout, i), values) for i, values in varying]
 
@@ -208,7 +208,7 @@ def _is_object_type(layout: StateLayout, index: int) -> bool:
 
 
 def _holds_an_object(holds: np.ndarray, layout: StateLayout, index: int) -> bool:
-    """Whether entry ``index`` is the agent's (or a relation or an object's type), or of a cell that holds
+    """Whether entry ``index`` is the agent's (or one :func:`with_relations` adds), or of a cell that holds
     more than structure in every frame (``holds``: (grid entries,) whether each entry's value was past
     structure in every frame)."""
     if index >= layout.grid_entries:
@@ -273,7 +273,7 @@ class BeliefHead(nn.Module):
         -> (..., K) bool.
 
         A cell's entry is known once the cell has been in view, a relation once both its objects' cells
-        have, an object's type, color or state once its cell has; the agent's entries always are.
+        have, an object's type, color, state or cell once its cell has; the agent's entries always are.
         """
         layout = StateLayout.of(state.shape[-1], self.grid)
         cells = seen.shape[-1]
