@@ -20,20 +20,23 @@ $P datasets show s11-left_room@r1 --store "$STORE" > /dev/null 2>&1 || $P collec
   --start left_room --episodes 500 --seed 0 --store "$STORE" --quiet --name s11-left_room
 $P datasets show doorkey-8x8@r1 --store "$STORE" > /dev/null 2>&1 || $P collect --env doorkey-8x8 --expert dp \
   --episodes 1000 --seed 0 --store "$STORE" --quiet --name doorkey-8x8
-for seed in 0 1 2; do
+for seed in ${SEEDS:-0 1 2}; do
   for policy in lstm transformer single framestack; do
     run=s11-left_room-$policy-s$seed
+    [ -f "$KEEP/$run/train_config.json" ] && continue  # recorded: delete runs/RUN to run it again
     [ -f "$OUT/$run/final/train_config.json" ] || $P train --policy $policy --dataset s11-left_room@r1 \
       --epochs 10 --eval-every 1 --eval-episodes 100 --seed $seed --out "$OUT/$run" --store "$STORE" --quiet
     keep_train $run
   done
   for policy in lstm transformer single framestack; do
     run=doorkey-8x8-$policy-s$seed
+    [ -f "$KEEP/$run/train_config.json" ] && continue
     [ -f "$OUT/$run/final/train_config.json" ] || $P train --policy $policy --dataset doorkey-8x8@r1 \
       --epochs 20 --eval-every 5 --eval-episodes 300 --seed $seed --out "$OUT/$run" --store "$STORE" --quiet
     keep_train $run
   done
   run=s11-a2d-s$seed
+  [ -f "$KEEP/$run/eval-aisle.json" ] && continue
   if [ ! -f "$OUT/$run/final.json" ]; then
     rm -rf "$OUT/$run" "$OUT/store-$run"
     $P a2d --env memory-s11 --seed $seed --out "$OUT/$run" --store "$OUT/store-$run" --quiet
