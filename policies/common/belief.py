@@ -128,7 +128,8 @@ def object_types(state: Tensor, layout: StateLayout | None = None) -> Tensor:
     choice objects before the cue has to keep until it has seen the cue. ``layout`` as
     :func:`find_belief_targets` takes it.
     """
-    return object_facts(state, layout)[..., :MAX_OBJECTS]
+    ranked, _ = _ranked_objects(state, layout)
+    return ranked.masked_fill(ranked < 0, ABSENT)
 
 
 def object_facts(state: Tensor, layout: StateLayout | None = None) -> Tensor:
@@ -143,6 +144,11 @@ def object_facts(state: Tensor, layout: StateLayout | None = None) -> Tensor:
     """
     layout = _layout(state, layout)
     _, where = _ranked_objects(state, layout)
+    return _facts_at(state, where, layout)
+
+
+def _facts_at(state: Tensor, where: Tensor, layout: StateLayout) -> Tensor:
+    """:func:`object_facts` of the objects at ``where`` (:func:`_ranked_objects`' cells)."""
     first = (where.clamp(min=0) * GRID_CHANNELS).unsqueeze(-2)  # (..., 1, MAX_OBJECTS): object channels
     channels = torch.arange(GRID_CHANNELS, device=state.device)[:, None]
     facts = (
@@ -165,7 +171,12 @@ def relations(state: Tensor, layout: StateLayout | None = None) -> Tensor:
         ValueError: For states of no known layout (:class:`StateLayout`).
     """
     ranked, _ = _ranked_objects(state, layout)
-    first, second = _pair_sides(state.device)
+    return _same_type(ranked)
+
+
+def _same_type(ranked: Tensor) -> Tensor:
+    """:func:`relations` of the objects' types ``ranked`` (:func:`_ranked_objects`' types)."""
+    first, second = _pair_sides(ranked.device)
     same = (ranked[..., first] == ranked[..., second]).long()
     return same.masked_fill(ranked[..., second] < 0, ABSENT)
 
@@ -178,8 +189,10 @@ def _pair_sides(device: torch.device) -> tuple[Tensor, Tensor]:
 
 def with_relations(state: Tensor, layout: StateLayout | None = None) -> Tensor:
     """The full state with its :func:`relations` after its last entry, then its :func:`object_facts`:
-    (..., S) -> (..., S + EXTRA_ENTRIES)."""
-    return torch.cat([state.long(), relations(state, layout), object_facts(state, layout)], -1)
+    (..., S) -> (..., S + EXTRA_ENTRIES). The objects are ranked once for both."""
+    layout = _layout(state, layout)
+    ranked, where = _ranked_objects(state, layout)
+    return torch.cat([state.long(), _same_type(ranked), _facts_at(state, where, layout)], -1)
 
 
 def entry_name(layout: StateLayout, index: int) -> str:
