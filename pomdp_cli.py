@@ -31,6 +31,10 @@ COMMANDS = {
         "reproduce the studies behind results/ (`reproduce encoders`, `reproduce belief`)",
     ),
     "a2d": ("methods.a2d.cli", "A2D rounds: collect, train, evaluate, learn the expert's reward"),
+    "dagger": (
+        "methods.dagger.cli",
+        "DAgger rounds: the learner acts, the full-state dp expert labels, aggregate, train",
+    ),
     "layouts": ("collect.layouts_cli", "count each task's layouts (distinct initial states) by enumeration"),
     "tasks": ("collect.tasks_cli", "list the tasks (--env), their MiniGrid ids, starts and step limits"),
     "policy": ("policies.cli", "what a trained policy folder is: type, dataset, training, metrics"),

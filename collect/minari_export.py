@@ -27,7 +27,7 @@ import gymnasium
 from gymnasium import spaces
 
 from collect.envs import get_task, make_env
-from collect.replay import replay_episode
+from collect.replay import check_replayable, replay_episode
 from pomdp_datasets.episode import Episode
 from pomdp_datasets.errors import PomdpError, WriteFailed, write_failure
 from pomdp_datasets.manifest import IntegrityError, Manifest, fsync_dir, fsync_tree
@@ -113,7 +113,9 @@ def export_minari(
         BadInputError: ``out`` is a file or cannot be written.
         IntegrityError: The version's files do not match its manifest.
         ReplayMismatch: A replayed episode differs from the stored one; nothing is written.
+        BadInputError: Also for a version whose actions are labels, not the actions taken (``pomdp dagger``).
     """
+    check_replayable(manifest)
     minari = import_minari()
     check_output_folder("--out", out)
     dataset_id = minari_dataset_id(manifest)

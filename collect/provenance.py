@@ -39,7 +39,8 @@ def _extra(request: CollectRequest) -> dict:
     return extra
 
 
-def _git_commit() -> str | None:
+def git_commit_of_code() -> str | None:
+    """The commit of the checkout this code runs from, or None outside a git checkout."""
     try:
         out = subprocess.run(
             ["git", "-C", str(Path(__file__).resolve().parent), "rev-parse", "HEAD"],
@@ -64,7 +65,7 @@ def manifest_maker(
     """The manifest of the collected version, given the version the store assigns it."""
     spec = get_task(request.env)
     expert_params = make_expert(request.expert, request.env, **request.expert_params).params()
-    git_commit = _git_commit()
+    git_commit = git_commit_of_code()
     extra = _extra(request) | ({"resumed_at_episode": resumed} if resumed else {})
 
     def make_manifest(version: str) -> Manifest:

@@ -26,8 +26,9 @@ GRID_CHANGING_ACTIONS = frozenset({Actions.pickup, Actions.drop, Actions.toggle}
 class EpisodeRecorder(gym.Wrapper):
     """Records every step of a MiniGrid env, episode after episode, until ``pop_batch()`` returns them.
 
-    A frame holds the observation the action was chosen from, the action, and the reward/done/success
-    that followed (LeRobot's ``next.*`` convention); the observation after the last step is not stored.
+    A frame holds the observation the action was chosen from, the action (or the label given with it:
+    :meth:`step`), and the reward/done/success that followed (LeRobot's ``next.*`` convention); the
+    observation after the last step is not stored.
     The full state of a frame is the whole grid's encoding, then agent x, y, direction and the carried
     object, then what the env hides from the encoding (:mod:`collect.full_state`; nothing for most envs).
     The grid part is encoded at reset and again only after an action that can change the grid;
@@ -91,7 +92,9 @@ class EpisodeRecorder(gym.Wrapper):
         self._obs = obs
         return obs, info
 
-    def step(self, action):
+    def step(self, action, label: int | None = None):
+        """Step the env with ``action``; the frame records ``label`` as its action when given (the action
+        an expert would take there, in a DAgger collection where a learner acts), else ``action``."""
         last = self._obs
         if last is None:
             raise RuntimeError("call reset() before step()")
@@ -102,7 +105,7 @@ class EpisodeRecorder(gym.Wrapper):
         self._views.append(last["image"])
         self._directions.append(last["direction"])
         obs, reward, terminated, truncated, info = self.env.step(action)
-        self._actions.append(action)
+        self._actions.append(action if label is None else label)
         self._rewards.append(reward)
         self._terminated.append(terminated)
         self._truncated.append(truncated)
@@ -111,6 +114,18 @@ class EpisodeRecorder(gym.Wrapper):
             self._encode_grid()
         self._obs = obs
         return obs, reward, terminated, truncated, info
+
+    def cut(self) -> None:
+        """End the episode in progress at its last recorded step, as a truncation (for a caller that stops
+        an episode before the env ends it); a reset must follow.
+
+        Raises:
+            RuntimeError: The episode has no step yet.
+        """
+        if not self._lengths or self._lengths[-1] == 0:
+            raise RuntimeError("cut() needs a recorded step in the episode")
+        self._truncated[-1] = True
+        self._obs = None
 
     def pop_batch(self) -> EpisodeBatch:
         """Every episode recorded since the last pop, in order, as one :class:`EpisodeBatch` (new arrays).

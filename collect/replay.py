@@ -14,11 +14,29 @@ import numpy as np
 from minigrid.minigrid_env import MiniGridEnv
 
 from pomdp_datasets.episode import Episode
-from pomdp_datasets.errors import PomdpError
+from pomdp_datasets.errors import BadInputError, PomdpError
+from pomdp_datasets.manifest import Manifest
+
+# The manifest ``extra`` key of a version whose actions are an expert's labels of the states a learner's
+# actions led to (``pomdp dagger``), not the actions taken: its episodes cannot be replayed.
+LABELLED = "dagger"
 
 
 class ReplayMismatch(PomdpError):
     """A replayed episode differs from the stored one."""
+
+
+def check_replayable(manifest: Manifest) -> None:
+    """Refuse, in one line, a version whose stored actions are not the actions taken (:data:`LABELLED`).
+
+    Raises:
+        BadInputError: ``manifest`` is such a version.
+    """
+    if LABELLED in manifest.extra:
+        raise BadInputError(
+            f"{manifest.ref} cannot be replayed: its actions are the dp expert's labels of the states a "
+            "learner's actions led to (a pomdp dagger version), not the actions taken"
+        )
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from collect.replay import replay_steps
+from collect.replay import check_replayable, replay_steps
 from pomdp_datasets.loader import EpisodeTensors
 from pomdp_datasets.manifest import Manifest
 
@@ -45,9 +45,11 @@ def replay_episodes(
 
     Raises:
         ReplayMismatch: If a replayed view differs from the stored one (:mod:`collect.replay`).
+        BadInputError: A version whose actions are labels, not the actions taken (``pomdp dagger``).
     """
     from collect.envs import make_env
 
+    check_replayable(manifest)
     env = make_env(manifest.env, manifest.start)
     replays = []
     for i, seed in enumerate(manifest.episode_seeds):

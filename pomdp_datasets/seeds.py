@@ -7,6 +7,8 @@ All are uint32 words of a numpy ``SeedSequence``, prefix-stable in the count ask
   evaluations use;
 - A2D's reward-update rollouts: ``SeedSequence([seed, 2, round])``;
 - A2D's own evaluation of each round's learner: ``SeedSequence([seed, 3, round])``;
+- DAgger's rollouts of round ``round``: ``SeedSequence([seed, 4, round])``, apart from ``pomdp eval``'s
+  as A2D's are (:func:`dagger_round_seeds`);
 - A2D's root seeds per round: :func:`a2d_round_seed` for the round's collection (whose episodes then
   take ``collection_seeds`` of it) and :func:`a2d_mixture_seed` for the learner's sampled actions in the
   reward-update rollouts.
@@ -22,6 +24,7 @@ import numpy as np
 EVAL_STREAM = 1
 A2D_UPDATE_STREAM = 2
 A2D_EVAL_STREAM = 3
+DAGGER_STREAM = 4
 EVAL_RESERVED = 100_000
 DEFAULT_EVAL_SEED = 0  # pomdp eval's --seed when none is given
 
@@ -74,6 +77,12 @@ def a2d_eval_seeds(seed: int, round_: int, episodes: int, reserved: set[int] | N
     return _apart([seed, A2D_EVAL_STREAM, round_], episodes, reserved)
 
 
+def dagger_round_seeds(seed: int, round_: int, episodes: int, reserved: set[int] | None = None) -> list[int]:
+    """Reset seeds of round ``round_``'s rollouts in a DAgger run, apart from ``pomdp eval``'s."""
+    reserved = reserved_eval_seeds(seed) if reserved is None else reserved
+    return _apart([seed, DAGGER_STREAM, round_], episodes, reserved)
+
+
 def a2d_round_seed(seed: int, round_: int) -> int:
     """The root seed of round ``round_``'s collection in an A2D run of root seed ``seed``."""
     return seed + round_
@@ -91,6 +100,7 @@ __all__ = [
     "a2d_eval_seeds",
     "a2d_update_seeds",
     "collection_seeds",
+    "dagger_round_seeds",
     "eval_seeds",
     "reserved_eval_seeds",
 ]

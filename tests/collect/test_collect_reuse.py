@@ -37,7 +37,7 @@ def test_other_content_is_a_new_version(capsys, store):
 def test_the_same_bytes_from_another_request_or_code_are_a_new_version(capsys, store, monkeypatch):
     request = CollectRequest(env="memory-s7", start="left_room", episodes=4, seed=0)
     first = collect(request, store, progress=False)
-    monkeypatch.setattr(provenance, "_git_commit", lambda: "1" * 40)  # other code, the same bytes
+    monkeypatch.setattr(provenance, "git_commit_of_code", lambda: "1" * 40)  # other code, the same bytes
     other = collect(request, store, progress=False)
     assert (first.version, other.version) == ("r1", "r2") and other.content_hash == first.content_hash
     parented = collect(CollectRequest(**{**vars(request), "parent": other.ref}), store, progress=False)

@@ -26,7 +26,7 @@ COMMIT = "0" * 40
 
 @pytest.fixture(autouse=True)
 def fixed_commit(monkeypatch):
-    monkeypatch.setattr(provenance, "_git_commit", lambda: COMMIT)
+    monkeypatch.setattr(provenance, "git_commit_of_code", lambda: COMMIT)
 
 
 def collected(capsys, *extra: str) -> str:
@@ -75,7 +75,7 @@ def mixed(tmp_path_factory) -> tuple[LocalStore, dict[str, str]]:
     def shard(index: int, count: int = 2, commit: str = COMMIT, version: str | None = None, **changes) -> str:
         request = CollectRequest(**{**MIX, **changes}, shard=(index, count))
         with pytest.MonkeyPatch.context() as patch:
-            patch.setattr(provenance, "_git_commit", lambda: commit)
+            patch.setattr(provenance, "git_commit_of_code", lambda: commit)
             if version is not None:
                 patch.setattr(provenance, "package_version", lambda: version)
             return collect(request, store, progress=False).ref
@@ -230,7 +230,7 @@ def tqdm_monitors() -> list[threading.Thread]:
 
 def test_merge_shows_progress_unless_quiet(capsys, store, monkeypatch):
     refs = [collect(CollectRequest(**MIX, shard=(1, 2)), store, progress=False).ref]
-    monkeypatch.setattr(provenance, "_git_commit", lambda: None)  # one unknown commit is no mismatch
+    monkeypatch.setattr(provenance, "git_commit_of_code", lambda: None)  # one unknown commit is no mismatch
     refs.append(collect(CollectRequest(**MIX, shard=(0, 2)), store, progress=False).ref)
     monitors = tqdm_monitors()
     assert pomdp_main(["datasets", "merge", *refs, "--name", "loud"]) == 0

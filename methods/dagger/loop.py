@@ -1,0 +1,238 @@
+"""DAgger rounds with the full-state expert as the labeller: roll out, label, aggregate, train, repeat.
+
+Asymmetric DAgger (Ross et al., 2011; the base of Warrington et al.'s A2D): the expert sees the full
+state, the learner only its view. Round ``k`` (``k = 0, 1, ...``):
+
+1. *roll out* ``episodes`` episodes on fresh seeds of the run's layouts, the round's mixture acting: the
+   expert's action with chance ``beta_k`` per step, else the previous round's learner's (round 0: the
+   expert alone, its own demonstrations); the ``dp`` expert labels every frame
+   (:mod:`methods.dagger.rollouts`);
+2. *aggregate*: publish version ``r{k+1}`` of the dataset holding every round's episodes so far (its
+   ``parent`` the previous version, ``extra["dagger"]`` the round, its beta and the learner that acted);
+3. *train* the round's learner from scratch on that version (``policies.train.train``).
+
+Where plain behaviour cloning of the expert only shows the states the expert visits, DAgger's data holds
+the learner's own states, the wrong rooms and the dead ends included, each labelled with what the
+expert would do there. A learner that cannot see what the expert sees is then taught, from its own
+history, where the expert goes *given what it has already seen*: the expert's average over the states
+that history allows, which is a search when the target is out of sight.
+
+The last round's learner is the policy to deploy, copied whole to ``OUT/final/``. A stored episode's
+actions are the expert's labels, not the actions taken, so a DAgger version cannot be replayed (the
+replay-based tools refuse it in one line: ``extra["dagger"]``).
+"""
+
+import functools
+import json
+import os
+import shutil
+import sys
+import time
+from collections.abc import Callable, Sequence
+from datetime import UTC, datetime
+from pathlib import Path
+
+from collect.envs import get_task, make_env
+from collect.envs.layouts import draw_seeds
+from collect.experts.dp import DPExpert
+from collect.full_state import state_layout
+from collect.provenance import git_commit_of_code
+from collect.replay import LABELLED
+from methods.dagger.config import DaggerConfig
+from methods.dagger.rollouts import labelled_rollouts
+from policies.loading import load_policy
+from policies.train import train
+from pomdp_datasets import schema
+from pomdp_datasets.command_line import recorded_command
+from pomdp_datasets.episode import EpisodeBatch
+from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.layouts import version_layouts
+from pomdp_datasets.manifest import Manifest, package_version
+from pomdp_datasets.progress import QuietBar
+from pomdp_datasets.seeds import dagger_round_seeds
+from pomdp_datasets.store import LocalStore
+from pomdp_datasets.v3_writer import WRITER_FORMAT, V3Writer
+
+ROUNDS_FILE = "rounds.jsonl"
+FINAL = "final"
+
+
+def describe_round(record: dict) -> str:
+    """One line: the round, its version, who acted and how it went, the learner trained on it."""
+    rolled = record["rollouts"]
+    return (
+        f"round {record['round']}: {record['dataset']} ({record['episodes_total']} episodes); rollouts "
+        f"with beta {record['beta']}: success {rolled['success_rate']:.1%}, mean length "
+        f"{rolled['mean_length']:.1f}; learner {record['policy']}"
+    )
+
+
+def run_dagger(
+    config: DaggerConfig,
+    store: LocalStore,
+    progress: bool = False,
+    echo: Callable[[str], None] | None = None,
+    command: Sequence[str] = ("pomdp", "dagger"),
+) -> list[dict]:
+    """Run the rounds (module docstring); returns one record per round (also in ``OUT/rounds.jsonl``).
+
+    Raises:
+        BadInputError: ``out`` already holds a run, or the store cannot be written.
+    """
+    out = Path(config.out)
+    if (out / ROUNDS_FILE).exists():
+        raise BadInputError(f"{out} already holds a dagger run ({ROUNDS_FILE}); give another --out")
+    store.check_writable()
+    out.mkdir(parents=True, exist_ok=True)
+    batches: list[EpisodeBatch] = []
+    seeds: list[int] = []
+    records: list[dict] = []
+    parent, learner = None, None
+    for k in range(config.rounds):
+        began = time.perf_counter()
+        round_seeds = _round_seeds(config, k)
+        policy = load_policy(learner["policy"]) if learner is not None else None
+        bar = QuietBar(total=len(round_seeds), unit="ep", desc=f"dagger round {k}", disable=not progress)
+        with bar:
+            labelled = labelled_rollouts(
+                config.env,
+                config.start,
+                round_seeds,
+                policy,
+                config.beta(k),
+                config.sample,
+                seed=config.seed * 1000 + k,
+                cap=config.rollout_cap,
+                on_finished=bar.update,
+            )
+        rolled = time.perf_counter()
+        batches.append(labelled.episodes)
+        seeds.extend(round_seeds)
+        extra = _extra(config, k, learner)
+        manifest = _publish(config, store, batches, seeds, parent, extra, [*command, f"(round {k})"])
+        published = time.perf_counter()
+        result = train(
+            config.learner_config(manifest.ref, str(out / f"round-{k}")),
+            store,
+            progress=progress,
+            command=[*command, f"(round {k})"],
+        )
+        record = {
+            "round": k,
+            "dataset": manifest.ref,
+            "content_hash": manifest.content_hash,
+            "beta": config.beta(k),
+            "acted": learner,
+            "rollouts": labelled.stats(),
+            "episodes_total": manifest.episodes,
+            "frames_total": manifest.frames,
+            "policy": str(result.final),
+            "train_loss": result.metrics.get("loss"),
+            "seconds": {
+                "rollouts": round(rolled - began, 1),
+                "publish": round(published - rolled, 1),
+                "train": round(time.perf_counter() - published, 1),
+            },
+        }
+        records.append(record)
+        with (out / ROUNDS_FILE).open("a") as f:
+            f.write(json.dumps(record) + "\n")
+        if echo is not None:
+            echo(describe_round(record))
+        parent = manifest.ref
+        learner = {
+            "policy": str(result.final),
+            "trained_on": manifest.ref,
+            "content_hash": manifest.content_hash,
+        }
+    staged = out / f".{FINAL}.partial"
+    shutil.rmtree(staged, ignore_errors=True)
+    shutil.copytree(records[-1]["policy"], staged)
+    os.replace(staged, out / FINAL)
+    return records
+
+
+def _round_seeds(config: DaggerConfig, k: int) -> list[int]:
+    stream = functools.partial(dagger_round_seeds, config.seed, k)
+    if config.layouts == "all":
+        return stream(config.episodes)
+    return list(draw_seeds(config.env, config.start, stream, config.episodes, config.in_layouts).seeds)
+
+
+def _extra(config: DaggerConfig, k: int, learner: dict | None) -> dict:
+    extra: dict = {
+        LABELLED: {
+            "round": k,
+            "beta": config.beta(k),
+            "sample": config.sample,
+            "rollout_cap": config.rollout_cap,
+            "acted": learner,
+            "labels": "every frame's action is the dp expert's label; the actions taken are not stored",
+        }
+    }
+    if config.layouts != "all":
+        extra["layout_split"] = {
+            "split": config.layouts,
+            "test_share": config.test_share,
+            "skipped_seeds": None,
+        }
+    return extra
+
+
+def _publish(
+    config: DaggerConfig,
+    store: LocalStore,
+    batches: list[EpisodeBatch],
+    seeds: list[int],
+    parent: str | None,
+    extra: dict,
+    command: Sequence[str],
+) -> Manifest:
+    """Every round's episodes so far as the dataset's next version."""
+    probe = make_env(config.env, config.start)
+    probe.reset(seed=seeds[0])
+    layout = state_layout(probe.unwrapped)
+    features = schema.episode_features(layout.width, layout.height, layout.hidden)
+    with store.staging() as staged:
+        with V3Writer(staged, features, robot_type="minigrid") as writer:
+            for batch in batches:
+                writer.add(batch)
+            info = writer.finalize()
+        layouts = len(set(version_layouts(staged)))
+        spec = get_task(config.env)
+        expert_params = {
+            "labeller": DPExpert(config.env).params(),
+            "betas": list(config.betas),
+            "sample": config.sample,
+            "rollout_cap": config.rollout_cap,
+            "seed": config.seed,
+        }
+
+        def make_manifest(version: str) -> Manifest:
+            return Manifest(
+                name=config.dataset_name,
+                version=version,
+                parent=parent,
+                env=config.env,
+                env_id=spec.env_id,
+                start=config.start,
+                expert="dagger",
+                expert_params=expert_params,
+                seed=config.seed,
+                episode_seeds=list(seeds),
+                episodes=info["total_episodes"],
+                frames=info["total_frames"],
+                success_rate=writer.total_successes / info["total_episodes"],
+                mean_length=info["total_frames"] / info["total_episodes"],
+                package_version=package_version(),
+                git_commit=git_commit_of_code(),
+                created=datetime.now(UTC).isoformat(timespec="seconds"),
+                command=recorded_command(command if command is not None else sys.argv),
+                lerobot_codebase_version=schema.CODEBASE_VERSION,
+                layouts=layouts,
+                data_hash=writer.data_hash,
+                writer_format=WRITER_FORMAT,
+                extra=extra,
+            )
+
+        return store.publish(staged, make_manifest)
