@@ -7,8 +7,9 @@ All are uint32 words of a numpy ``SeedSequence``, prefix-stable in the count ask
   evaluations use;
 - A2D's reward-update rollouts: ``SeedSequence([seed, 2, round])``;
 - A2D's own evaluation of each round's learner: ``SeedSequence([seed, 3, round])``;
-- DAgger's rollouts of round ``round``: ``SeedSequence([seed, 4, round])``, apart from ``pomdp eval``'s
-  as A2D's are (:func:`dagger_round_seeds`);
+- DAgger's rollouts of round ``round``: ``SeedSequence([seed, 4, round])``, and its own evaluation of the
+  round's learner: ``SeedSequence([seed, 5, round])``, apart from ``pomdp eval``'s as A2D's are
+  (:func:`dagger_round_seeds`, :func:`dagger_eval_seeds`);
 - A2D's root seeds per round: :func:`a2d_round_seed` for the round's collection (whose episodes then
   take ``collection_seeds`` of it) and :func:`a2d_mixture_seed` for the learner's sampled actions in the
   reward-update rollouts.
@@ -25,6 +26,7 @@ EVAL_STREAM = 1
 A2D_UPDATE_STREAM = 2
 A2D_EVAL_STREAM = 3
 DAGGER_STREAM = 4
+DAGGER_EVAL_STREAM = 5
 EVAL_RESERVED = 100_000
 DEFAULT_EVAL_SEED = 0  # pomdp eval's --seed when none is given
 
@@ -83,6 +85,12 @@ def dagger_round_seeds(seed: int, round_: int, episodes: int, reserved: set[int]
     return _apart([seed, DAGGER_STREAM, round_], episodes, reserved)
 
 
+def dagger_eval_seeds(seed: int, round_: int, episodes: int, reserved: set[int] | None = None) -> list[int]:
+    """Reset seeds of round ``round_``'s evaluation of a DAgger run's learner, apart from ``pomdp eval``'s."""
+    reserved = reserved_eval_seeds(seed) if reserved is None else reserved
+    return _apart([seed, DAGGER_EVAL_STREAM, round_], episodes, reserved)
+
+
 def a2d_round_seed(seed: int, round_: int) -> int:
     """The root seed of round ``round_``'s collection in an A2D run of root seed ``seed``."""
     return seed + round_
@@ -100,6 +108,7 @@ __all__ = [
     "a2d_eval_seeds",
     "a2d_update_seeds",
     "collection_seeds",
+    "dagger_eval_seeds",
     "dagger_round_seeds",
     "eval_seeds",
     "reserved_eval_seeds",

@@ -34,6 +34,8 @@ BASES = {
     " --num-minibatches 2 --eval-episodes 2 --seeds 1 --out {store}/gail --quiet --store {store}",
     ("a2d",): "a2d --env memory-s11 --rounds 1 --episodes 4 --epochs 1 --eval-episodes 2 --update-episodes 2"
     " --out {store}/a2d --quiet --store {store}",
+    ("dagger",): "dagger --env babyai-gotoredball --rounds 1 --episodes 2 --epochs 1 --out {store}/dagger"
+    " --quiet --store {store}",
     ("reproduce", "encoders"): "reproduce encoders --task memory-s11 --seeds 1 --episodes 4 --epochs 1"
     " --eval-every 1 --eval-episodes 2 --encoders single --out {store}/rep --runs-root {store}/runs"
     " --store {store}",

@@ -73,7 +73,7 @@ def test_help_reads_as_words_not_code(path):
         assert not pattern.search(text), f"{path} --help shows {what}: {pattern.search(text).group()!r}"
 
 
-@pytest.mark.parametrize("path", ["pomdp train", "pomdp a2d", "pomdp reproduce encoders"])
+@pytest.mark.parametrize("path", ["pomdp train", "pomdp a2d", "pomdp dagger", "pomdp reproduce encoders"])
 def test_policy_arg_help_lists_every_key_with_its_default(path):
     text = PARSERS[path].format_help()
     for encoder, keys in policy_keys().items():

@@ -37,11 +37,14 @@ class DaggerConfig:
     """Round k's chance per step that the expert acts instead of the learner (the last one repeats). Round
     0 has no learner: its beta must be 1 (the expert's own demonstrations). ``1, 0``: Ross et al.'s
     "beta = 1 only in the first round"."""
-    rollout_cap: float | None = 3.0
-    """Cut a rolled-out episode after this multiple of the expert's shortest solution from its reset (None:
-    the env's step limit, which on the mazes is ~100 times the solution: mostly a lost learner's loops)."""
+    rollout_cap: float = 3.0
+    """Cut a rolled-out episode after this multiple of the expert's shortest solution from its reset; 0:
+    run it to the env's step limit, which on the mazes is ~100 times the solution (a lost learner's loops)."""
     sample: bool = False
     """Sample the learner's actions from its softmax in the rollouts (else greedy, as it is deployed)."""
+    eval_episodes: int = 200
+    """Episodes of the run's layouts each round's learner is judged on, greedy and to the env's step limit,
+    on seeds of the loop's own (never ``pomdp eval``'s): the number to choose settings on; 0: none."""
     seed: int = 0
     """Root seed: round ``k``'s rollouts, its training and the learner's draws derive theirs."""
     policy: str = "lstm"
@@ -73,6 +76,8 @@ class DaggerConfig:
         for key in ("rounds", "epochs"):
             check_whole(f"dagger {key}", getattr(self, key), 1)
         check_episodes("dagger episodes", self.episodes)
+        if self.eval_episodes != 0:
+            check_episodes("dagger eval_episodes", self.eval_episodes)
         if not self.betas or not all(
             isinstance(b, int | float) and not isinstance(b, bool) and math.isfinite(b) and 0 <= b <= 1
             for b in self.betas
@@ -82,8 +87,8 @@ class DaggerConfig:
             raise BadInputError(
                 f"bad dagger betas {self.betas!r}: round 0 has no learner yet, so its beta must be 1"
             )
-        if self.rollout_cap is not None:
-            check_number("dagger rollout_cap", self.rollout_cap, 1)
+        if self.rollout_cap != 0:
+            check_number("dagger rollout_cap (0 or at least 1)", self.rollout_cap, 1)
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or not 0 <= self.seed < 2**32:
             raise BadInputError(f"bad dagger seed {self.seed!r}; it must be a whole number in [0, 2^32)")
         check_output_folder("out", self.out)

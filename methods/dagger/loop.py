@@ -29,6 +29,7 @@ import shutil
 import sys
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -38,6 +39,8 @@ from collect.experts.dp import DPExpert
 from collect.full_state import state_layout
 from collect.provenance import git_commit_of_code
 from collect.replay import LABELLED
+from eval.agents import make_agent
+from eval.rollout import evaluate
 from methods.dagger.config import DaggerConfig
 from methods.dagger.rollouts import labelled_rollouts
 from policies.loading import load_policy
@@ -49,7 +52,7 @@ from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.layouts import version_layouts
 from pomdp_datasets.manifest import Manifest, package_version
 from pomdp_datasets.progress import QuietBar
-from pomdp_datasets.seeds import dagger_round_seeds
+from pomdp_datasets.seeds import dagger_eval_seeds, dagger_round_seeds
 from pomdp_datasets.store import LocalStore
 from pomdp_datasets.v3_writer import WRITER_FORMAT, V3Writer
 
@@ -59,11 +62,14 @@ FINAL = "final"
 
 def describe_round(record: dict) -> str:
     """One line: the round, its version, who acted and how it went, the learner trained on it."""
-    rolled = record["rollouts"]
+    rolled, judged = record["rollouts"], record["eval"]
+    learner = f"learner {record['policy']}"
+    if judged is not None:
+        learner += f": {judged['success_rate']:.1%} on {judged['episodes']} episodes of the run's layouts"
     return (
         f"round {record['round']}: {record['dataset']} ({record['episodes_total']} episodes); rollouts "
         f"with beta {record['beta']}: success {rolled['success_rate']:.1%}, mean length "
-        f"{rolled['mean_length']:.1f}; learner {record['policy']}"
+        f"{rolled['mean_length']:.1f}; {learner}"
     )
 
 
@@ -84,79 +90,111 @@ def run_dagger(
         raise BadInputError(f"{out} already holds a dagger run ({ROUNDS_FILE}); give another --out")
     store.check_writable()
     out.mkdir(parents=True, exist_ok=True)
-    batches: list[EpisodeBatch] = []
-    seeds: list[int] = []
-    records: list[dict] = []
-    parent, learner = None, None
+    run = _Run()
     for k in range(config.rounds):
-        began = time.perf_counter()
-        round_seeds = _round_seeds(config, k)
-        policy = load_policy(learner["policy"]) if learner is not None else None
-        bar = QuietBar(total=len(round_seeds), unit="ep", desc=f"dagger round {k}", disable=not progress)
-        with bar:
-            labelled = labelled_rollouts(
-                config.env,
-                config.start,
-                round_seeds,
-                policy,
-                config.beta(k),
-                config.sample,
-                seed=config.seed * 1000 + k,
-                cap=config.rollout_cap,
-                on_finished=bar.update,
-            )
-        rolled = time.perf_counter()
-        batches.append(labelled.episodes)
-        seeds.extend(round_seeds)
-        extra = _extra(config, k, learner)
-        manifest = _publish(config, store, batches, seeds, parent, extra, [*command, f"(round {k})"])
-        published = time.perf_counter()
-        result = train(
-            config.learner_config(manifest.ref, str(out / f"round-{k}")),
-            store,
-            progress=progress,
-            command=[*command, f"(round {k})"],
-        )
-        record = {
-            "round": k,
-            "dataset": manifest.ref,
-            "content_hash": manifest.content_hash,
-            "beta": config.beta(k),
-            "acted": learner,
-            "rollouts": labelled.stats(),
-            "episodes_total": manifest.episodes,
-            "frames_total": manifest.frames,
-            "policy": str(result.final),
-            "train_loss": result.metrics.get("loss"),
-            "seconds": {
-                "rollouts": round(rolled - began, 1),
-                "publish": round(published - rolled, 1),
-                "train": round(time.perf_counter() - published, 1),
-            },
-        }
-        records.append(record)
+        record = _run_round(config, store, k, run, progress, [*command, f"(round {k})"])
+        run.records.append(record)
         with (out / ROUNDS_FILE).open("a") as f:
             f.write(json.dumps(record) + "\n")
         if echo is not None:
             echo(describe_round(record))
-        parent = manifest.ref
-        learner = {
-            "policy": str(result.final),
-            "trained_on": manifest.ref,
-            "content_hash": manifest.content_hash,
-        }
     staged = out / f".{FINAL}.partial"
     shutil.rmtree(staged, ignore_errors=True)
-    shutil.copytree(records[-1]["policy"], staged)
+    shutil.copytree(run.records[-1]["policy"], staged)
     os.replace(staged, out / FINAL)
-    return records
+    return run.records
 
 
-def _round_seeds(config: DaggerConfig, k: int) -> list[int]:
-    stream = functools.partial(dagger_round_seeds, config.seed, k)
+@dataclass
+class _Run:
+    """What the rounds so far made: every round's episodes and seeds, the records, the last learner."""
+
+    batches: list[EpisodeBatch] = field(default_factory=list)
+    seeds: list[int] = field(default_factory=list)
+    records: list[dict] = field(default_factory=list)
+    learner: dict | None = None
+
+
+def _run_round(
+    config: DaggerConfig, store: LocalStore, k: int, run: _Run, progress: bool, command: Sequence[str]
+) -> dict:
+    """Round ``k``: roll out with the last learner, publish every round's episodes, train; its record."""
+    began = time.perf_counter()
+    round_seeds = _round_seeds(config, k)
+    policy = load_policy(run.learner["policy"]) if run.learner is not None else None
+    with QuietBar(total=len(round_seeds), unit="ep", desc=f"dagger round {k}", disable=not progress) as bar:
+        labelled = labelled_rollouts(
+            config.env,
+            config.start,
+            round_seeds,
+            policy,
+            config.beta(k),
+            config.sample,
+            seed=config.seed * 1000 + k,
+            cap=config.rollout_cap or None,
+            on_finished=bar.update,
+        )
+    rolled = time.perf_counter()
+    run.batches.append(labelled.episodes)
+    run.seeds.extend(round_seeds)
+    parent = run.records[-1]["dataset"] if run.records else None
+    manifest = _publish(
+        config, store, run.batches, run.seeds, parent, _extra(config, k, run.learner), command
+    )
+    published = time.perf_counter()
+    learner = config.learner_config(manifest.ref, str(Path(config.out) / f"round-{k}"))
+    result = train(learner, store, progress=progress, command=command)
+    trained = time.perf_counter()
+    record = {
+        "round": k,
+        "dataset": manifest.ref,
+        "content_hash": manifest.content_hash,
+        "beta": config.beta(k),
+        "acted": run.learner,
+        "rollouts": labelled.stats(),
+        "episodes_total": manifest.episodes,
+        "frames_total": manifest.frames,
+        "policy": str(result.final),
+        "train_loss": result.metrics.get("loss"),
+        "eval": _evaluate(config, k, result.final, progress),
+        "seconds": {
+            "rollouts": round(rolled - began, 1),
+            "publish": round(published - rolled, 1),
+            "train": round(trained - published, 1),
+            "eval": round(time.perf_counter() - trained, 1),
+        },
+    }
+    run.learner = {
+        "policy": str(result.final),
+        "trained_on": manifest.ref,
+        "content_hash": manifest.content_hash,
+    }
+    return record
+
+
+def _round_seeds(
+    config: DaggerConfig, k: int, stream=dagger_round_seeds, episodes: int | None = None
+) -> list[int]:
+    """The first ``episodes`` (the run's per round) seeds of round ``k``'s ``stream`` of the run's layouts."""
+    episodes = config.episodes if episodes is None else episodes
+    seeds = functools.partial(stream, config.seed, k)
     if config.layouts == "all":
-        return stream(config.episodes)
-    return list(draw_seeds(config.env, config.start, stream, config.episodes, config.in_layouts).seeds)
+        return seeds(episodes)
+    return list(draw_seeds(config.env, config.start, seeds, episodes, config.in_layouts).seeds)
+
+
+def _evaluate(config: DaggerConfig, k: int, policy: Path, progress: bool) -> dict | None:
+    """Round ``k``'s learner alone, greedy, on ``eval_episodes`` seeds of the loop's own."""
+    if config.eval_episodes == 0:
+        return None
+    seeds = _round_seeds(config, k, dagger_eval_seeds, config.eval_episodes)
+    result = evaluate(make_agent(str(policy)), config.env, config.start, seeds=seeds, progress=progress)
+    return {
+        "episodes": result.episodes,
+        "success_rate": result.success_rate,
+        "success_ci95": list(result.success_ci95),
+        "mean_length": result.mean_length,
+    }
 
 
 def _extra(config: DaggerConfig, k: int, learner: dict | None) -> dict:
