@@ -99,3 +99,22 @@ def test_popped_episodes_do_not_share_memory():
     recorder.step(1)
     recorder.pop_episode()
     np.testing.assert_array_equal(first.grid, kept)
+
+
+def test_a_label_is_recorded_in_place_of_the_action_taken_and_a_cut_ends_the_episode():
+    recorder = EpisodeRecorder(make_env("doorkey-8x8"))
+    recorder.reset(seed=4)
+    with pytest.raises(RuntimeError, match="recorded step"):
+        recorder.cut()
+    taken, labels = ACTIONS[:6], [2, 2, 1, 0, 3, 5]
+    for action, label in zip(taken, labels, strict=True):
+        recorder.step(action, label=label)
+    recorder.cut()
+    with pytest.raises(RuntimeError, match="reset"):
+        recorder.step(2)
+    episode = recorder.pop_episode()
+    expected = plain_recording("doorkey-8x8", 4, taken)  # the views follow the actions taken
+    assert np.array_equal(episode.grid, np.stack(expected["grid"]))
+    assert np.array_equal(episode.env_state, np.stack(expected["env_state"]))
+    assert episode.action.tolist() == labels
+    assert episode.done.tolist() == [False] * 5 + [True] and not episode.success.any()
