@@ -63,36 +63,72 @@ def manifest_maker(
     command: Sequence[str] | None,
 ) -> Callable[[str], Manifest]:
     """The manifest of the collected version, given the version the store assigns it."""
-    spec = get_task(request.env)
     expert_params = make_expert(request.expert, request.env, **request.expert_params).params()
     git_commit = git_commit_of_code()
     extra = _extra(request) | ({"resumed_at_episode": resumed} if resumed else {})
 
     def make_manifest(version: str) -> Manifest:
-        return Manifest(
+        return version_manifest(
             name=request.dataset_name,
             version=version,
             parent=request.parent,
             env=request.env,
-            env_id=spec.env_id,
             start=request.start,
             expert=request.expert,
             expert_params=expert_params,
             seed=request.seed,
             episode_seeds=seeds,
-            episodes=info["total_episodes"],
-            frames=info["total_frames"],
-            success_rate=successes / info["total_episodes"],
-            mean_length=info["total_frames"] / info["total_episodes"],
-            package_version=package_version(),
+            info=info,
+            successes=successes,
             git_commit=git_commit,
-            created=datetime.now(UTC).isoformat(timespec="seconds"),
-            command=recorded_command(command if command is not None else sys.argv),
-            lerobot_codebase_version=schema.CODEBASE_VERSION,
-            layouts=info["layouts"],
-            data_hash=info["data_hash"],
-            writer_format=WRITER_FORMAT,
+            command=command,
             extra=extra,
         )
 
     return make_manifest
+
+
+def version_manifest(
+    *,
+    name: str,
+    version: str,
+    parent: str | None,
+    env: str,
+    start: str,
+    expert: str,
+    expert_params: dict,
+    seed: int,
+    episode_seeds: list[int],
+    info: dict,
+    successes: int,
+    git_commit: str | None,
+    command: Sequence[str] | None,
+    extra: dict,
+) -> Manifest:
+    """A written version's manifest: what made it, the writer's ``info`` (its totals, plus the version's
+    ``layouts`` count and ``data_hash``) and the code that ran (``command`` None: this process's argv)."""
+    return Manifest(
+        name=name,
+        version=version,
+        parent=parent,
+        env=env,
+        env_id=get_task(env).env_id,
+        start=start,
+        expert=expert,
+        expert_params=expert_params,
+        seed=seed,
+        episode_seeds=episode_seeds,
+        episodes=info["total_episodes"],
+        frames=info["total_frames"],
+        success_rate=successes / info["total_episodes"],
+        mean_length=info["total_frames"] / info["total_episodes"],
+        package_version=package_version(),
+        git_commit=git_commit,
+        created=datetime.now(UTC).isoformat(timespec="seconds"),
+        command=recorded_command(command if command is not None else sys.argv),
+        lerobot_codebase_version=schema.CODEBASE_VERSION,
+        layouts=info["layouts"],
+        data_hash=info["data_hash"],
+        writer_format=WRITER_FORMAT,
+        extra=extra,
+    )

@@ -26,18 +26,16 @@ import functools
 import json
 import os
 import shutil
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
 from pathlib import Path
 
-from collect.envs import get_task, make_env
+from collect.envs import make_env
 from collect.envs.layouts import draw_seeds
 from collect.experts.dp import DPExpert
 from collect.full_state import state_layout
-from collect.provenance import git_commit_of_code
+from collect.provenance import git_commit_of_code, version_manifest
 from collect.replay import LABELLED
 from eval.agents import make_agent
 from eval.rollout import evaluate
@@ -46,15 +44,14 @@ from methods.dagger.rollouts import labelled_rollouts
 from policies.loading import load_policy
 from policies.train import train
 from pomdp_datasets import schema
-from pomdp_datasets.command_line import recorded_command
 from pomdp_datasets.episode import EpisodeBatch
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.layouts import version_layouts
-from pomdp_datasets.manifest import Manifest, package_version
+from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.progress import QuietBar
 from pomdp_datasets.seeds import dagger_eval_seeds, dagger_round_seeds
 from pomdp_datasets.store import LocalStore
-from pomdp_datasets.v3_writer import WRITER_FORMAT, V3Writer
+from pomdp_datasets.v3_writer import V3Writer
 
 ROUNDS_FILE = "rounds.jsonl"
 FINAL = "final"
@@ -236,8 +233,7 @@ def _publish(
             for batch in batches:
                 writer.add(batch)
             info = writer.finalize()
-        layouts = len(set(version_layouts(staged)))
-        spec = get_task(config.env)
+        info = {**info, "layouts": len(set(version_layouts(staged))), "data_hash": writer.data_hash}
         expert_params = {
             "labeller": DPExpert(config.env).params(),
             "betas": list(config.betas),
@@ -245,31 +241,23 @@ def _publish(
             "rollout_cap": config.rollout_cap,
             "seed": config.seed,
         }
+        git_commit = git_commit_of_code()
 
         def make_manifest(version: str) -> Manifest:
-            return Manifest(
+            return version_manifest(
                 name=config.dataset_name,
                 version=version,
                 parent=parent,
                 env=config.env,
-                env_id=spec.env_id,
                 start=config.start,
                 expert="dagger",
                 expert_params=expert_params,
                 seed=config.seed,
                 episode_seeds=list(seeds),
-                episodes=info["total_episodes"],
-                frames=info["total_frames"],
-                success_rate=writer.total_successes / info["total_episodes"],
-                mean_length=info["total_frames"] / info["total_episodes"],
-                package_version=package_version(),
-                git_commit=git_commit_of_code(),
-                created=datetime.now(UTC).isoformat(timespec="seconds"),
-                command=recorded_command(command if command is not None else sys.argv),
-                lerobot_codebase_version=schema.CODEBASE_VERSION,
-                layouts=layouts,
-                data_hash=writer.data_hash,
-                writer_format=WRITER_FORMAT,
+                info=info,
+                successes=writer.total_successes,
+                git_commit=git_commit,
+                command=command,
                 extra=extra,
             )
 
