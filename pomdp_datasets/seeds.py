@@ -57,8 +57,11 @@ def reserved_eval_seeds(seed: int) -> set[int]:
     return reserved
 
 
-def _apart(entropy: list[int], episodes: int, reserved: set[int]) -> list[int]:
-    """The first ``episodes`` words of a stream that are not in ``reserved``."""
+def _apart(seed: int, stream: int, round_: int, episodes: int, reserved: set[int] | None) -> list[int]:
+    """The first ``episodes`` words of a loop's stream ``[seed, stream, round_]`` that are not in
+    ``reserved`` (None: :func:`reserved_eval_seeds` of ``seed``)."""
+    reserved = reserved_eval_seeds(seed) if reserved is None else reserved
+    entropy = [seed, stream, round_]
     words: list[int] = []
     count = episodes
     while len(words) < episodes:
@@ -69,26 +72,22 @@ def _apart(entropy: list[int], episodes: int, reserved: set[int]) -> list[int]:
 
 def a2d_update_seeds(seed: int, round_: int, episodes: int, reserved: set[int] | None = None) -> list[int]:
     """Reset seeds of round ``round_``'s reward-update rollouts, apart from ``pomdp eval``'s."""
-    reserved = reserved_eval_seeds(seed) if reserved is None else reserved
-    return _apart([seed, A2D_UPDATE_STREAM, round_], episodes, reserved)
+    return _apart(seed, A2D_UPDATE_STREAM, round_, episodes, reserved)
 
 
 def a2d_eval_seeds(seed: int, round_: int, episodes: int, reserved: set[int] | None = None) -> list[int]:
     """Reset seeds of round ``round_``'s evaluation of the learner, apart from ``pomdp eval``'s."""
-    reserved = reserved_eval_seeds(seed) if reserved is None else reserved
-    return _apart([seed, A2D_EVAL_STREAM, round_], episodes, reserved)
+    return _apart(seed, A2D_EVAL_STREAM, round_, episodes, reserved)
 
 
 def dagger_round_seeds(seed: int, round_: int, episodes: int, reserved: set[int] | None = None) -> list[int]:
     """Reset seeds of round ``round_``'s rollouts in a DAgger run, apart from ``pomdp eval``'s."""
-    reserved = reserved_eval_seeds(seed) if reserved is None else reserved
-    return _apart([seed, DAGGER_STREAM, round_], episodes, reserved)
+    return _apart(seed, DAGGER_STREAM, round_, episodes, reserved)
 
 
 def dagger_eval_seeds(seed: int, round_: int, episodes: int, reserved: set[int] | None = None) -> list[int]:
     """Reset seeds of round ``round_``'s evaluation of a DAgger run's learner, apart from ``pomdp eval``'s."""
-    reserved = reserved_eval_seeds(seed) if reserved is None else reserved
-    return _apart([seed, DAGGER_EVAL_STREAM, round_], episodes, reserved)
+    return _apart(seed, DAGGER_EVAL_STREAM, round_, episodes, reserved)
 
 
 def a2d_round_seed(seed: int, round_: int) -> int:
