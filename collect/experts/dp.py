@@ -152,14 +152,19 @@ class DPExpert:
         else:
             raise BadInputError(f"the dp expert for {self.task!r} cannot plan for {type(u).__name__}")
 
-    def act(self, env) -> int:
+    def act(self, env, past_limit: bool = False) -> int:
         """The next action of a shortest solution from the env's current state.
 
+        Args:
+            env: The env, in the episode ``reset`` planned.
+            past_limit: Ignore the step limit (``FullStatePlanner.act``): the layer solver never reads it.
+
         Raises:
-            RuntimeError: The goal cannot be reached from this state.
+            RuntimeError: The goal cannot be reached from this state (in the steps left, unless
+                ``past_limit``).
         """
         if self._planner is not None:
-            return self._planner.act(env)
+            return self._planner.act(env, past_limit)
         layer, s = self._locate(env.unwrapped)
         a = layer.action[s]
         if a < 0:

@@ -179,14 +179,10 @@ def _label(expert, base) -> int | None:
         return int(expert.act(base))
     except RuntimeError:
         pass
-    limit = base.max_steps
-    base.max_steps = base.step_count + 100 * (base.width * base.height)  # the planner reads the steps left
     try:
-        return int(expert.act(base))
+        return int(expert.act(base, past_limit=True))
     except RuntimeError:
         return None
-    finally:
-        base.max_steps = limit
 
 
 @torch.no_grad()

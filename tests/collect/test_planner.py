@@ -206,6 +206,28 @@ def test_a_plan_must_fit_the_steps_left():
         planner.act(short)
 
 
+def test_past_limit_plans_a_state_the_limit_has_doomed_and_leaves_the_env_alone():
+    """``act(past_limit=True)`` gives a shortest solution's action where the steps left are too few; the
+    env's limit and step count stay as they were, and a plain ``act`` still refuses."""
+    env = gymnasium.make("MiniGrid-DoorKey-5x5-v0")
+    env.reset(seed=0)
+    best = shortest_solution(env)
+    short = gymnasium.make("MiniGrid-DoorKey-5x5-v0", max_steps=best - 1)
+    short.reset(seed=0)
+    planner = FullStatePlanner()
+    planner.reset(short)
+    with pytest.raises(RuntimeError, match="steps left"):
+        planner.act(short)
+    first = planner.act(short, past_limit=True)
+    assert (short.unwrapped.max_steps, short.unwrapped.step_count) == (best - 1, 0)
+    assert len(planner.plan) == best and planner.plan[0] == first
+    for action in planner.plan:
+        _, reward, terminated, _, _ = env.step(action)
+    assert terminated and reward > 0
+    with pytest.raises(RuntimeError, match="steps left"):
+        planner.act(short)
+
+
 @pytest.mark.parametrize(
     "env_id", ["MiniGrid-DoorKey-5x5-v0", "MiniGrid-DoorKey-8x8-v0", "MiniGrid-DoorKey-16x16-v0"]
 )

@@ -65,6 +65,25 @@ def test_every_frame_of_a_learners_rollout_holds_the_experts_label_for_that_stat
     assert rolled.agreed == int((rolled.episodes.action == LEFT).sum())
 
 
+def test_where_the_learner_spent_the_steps_the_label_is_a_shortest_solution_past_the_limit():
+    rolled = labelled_rollouts(TASK, "default", [3], AlwaysLeft(), beta=0.0, cap=None)
+    (episode,) = rolled.episodes.episodes()
+    env, expert = make_env(TASK), DPExpert(TASK)
+    env.reset(seed=3)
+    expert.reset(env)
+    limit = env.unwrapped.max_steps
+    assert len(episode) == limit and episode.done[-1]  # turning left runs into the step limit
+    doomed = 0
+    for t in range(len(episode)):
+        try:
+            label = expert.act(env)
+        except RuntimeError:  # no success fits in the steps left
+            label, doomed = expert.act(env, past_limit=True), doomed + 1
+        assert episode.action[t] == label
+        env.step(LEFT)
+    assert doomed > 0 and env.unwrapped.max_steps == limit
+
+
 def test_a_rollout_with_the_expert_alone_is_its_own_demonstrations():
     seeds = [5, 6, 7]
     rolled = labelled_rollouts(TASK, "default", seeds)

@@ -12,6 +12,7 @@ from collect.experts.fullstate.sequences import Instruction
 PLAIN_EXPANSIONS = 400
 SEQUENCE_EXPANSIONS = 100_000  # ~10 s here; levels measured to pass it are refused (dp.DP_REFUSED)
 CACHE_SIZE = 256
+PAST_LIMIT_CELLS = 100  # act(past_limit=True): steps left per grid cell, far past any shortest solution
 
 
 class FullStatePlanner:
@@ -42,7 +43,7 @@ class FullStatePlanner:
         self._index: dict[tuple, int] | None = None
         if isinstance(self._rule, Instruction):  # put next, sequences: the state holds the progress
             self._read, self._matches = self._rule.read, self._rule.matches
-            self._plan(self._read(u))
+            self._plan(self._read(u), u.max_steps - u.step_count)
             return
         self._read, self._matches = partial(read_state, self._layout), partial(matches, self._layout)
         free, self._nav = self._relaxed()
@@ -50,16 +51,22 @@ class FullStatePlanner:
         if self._rule.hands is not None and any(door_state(d) == LOCKED for d in self._layout.doors):
             ends = {s[0] >> 2 for s in self._rule.sources}
             self._bound = LockBound(self._layout, free, self._nav, ends, self._rule.hands)
-        self._plan(self._read(u))
+        self._plan(self._read(u), u.max_steps - u.step_count)
 
-    def act(self, env) -> int:
+    def act(self, env, past_limit: bool = False) -> int:
         """The next action of a shortest solution from the env's current state.
+
+        Args:
+            env: The env (gymnasium or unwrapped), in the episode ``reset`` planned.
+            past_limit: Plan as if the episode had ``PAST_LIMIT_CELLS`` steps a cell left, not the steps
+                its limit leaves: what a shortest solution does from a state the limit has doomed (a
+                label for a learner's state, where the learner spent the steps).
 
         Raises:
             RuntimeError: No success is reachable within the steps left, or (put next, sequences) none was
                 found within ``SEQUENCE_EXPANSIONS`` states.
         """
-        i = self._locate(env.unwrapped)
+        i = self._locate(env.unwrapped, past_limit)
         if i < 0:
             raise RuntimeError("full-state planner: no success is reachable in the steps left")
         self._next = i + 1
@@ -67,7 +74,7 @@ class FullStatePlanner:
 
     def value(self, env) -> int:
         """Steps of a shortest solution from the env's current state (``UNREACHABLE`` if none in time)."""
-        i = self._locate(env.unwrapped)
+        i = self._locate(env.unwrapped, False)
         return UNREACHABLE if i < 0 else len(self._actions) - i
 
     @property
@@ -75,11 +82,11 @@ class FullStatePlanner:
         """The actions of the current plan, from its first state."""
         return list(self._actions)
 
-    def _locate(self, u) -> int:
+    def _locate(self, u, past_limit: bool) -> int:
         """The plan index of the env's state (planning again if off the plan); -1 if no plan exists."""
         if u.grid is not self._grid:  # a reset we were not told about
             self.reset(u)
-        left = u.max_steps - u.step_count
+        left = PAST_LIMIT_CELLS * u.width * u.height if past_limit else u.max_steps - u.step_count
         i = self._next
         if i < len(self._states) and self._matches(u, self._states[i]):
             return i if len(self._actions) - i <= left else -1
@@ -89,7 +96,7 @@ class FullStatePlanner:
         i = self._index.get(state, -1)
         if i >= 0 and len(self._actions) - i <= left:
             return i
-        return self._plan(state)
+        return self._plan(state, left)
 
     def _relaxed(self) -> tuple[list[bool], list[int]]:
         """The relaxed grid and distance, cached by what they depend on (a fixed layout plans once)."""
@@ -121,9 +128,8 @@ class FullStatePlanner:
         except Capped:
             return shortest_plan(*args, bound=self._bound)
 
-    def _plan(self, state: tuple) -> int:
-        u = self._u
-        found = self._search(state, u.max_steps - u.step_count)
+    def _plan(self, state: tuple, left: int) -> int:
+        found = self._search(state, left)
         self._states, self._actions = found if found is not None else ([], [])
         self._index, self._next = None, 0
         return 0 if found is not None else -1
