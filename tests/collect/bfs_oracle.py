@@ -25,7 +25,7 @@ def state_key(env) -> tuple:
     """A hashable key of the full state (grid, agent pose, carried object)."""
     u = env.unwrapped
     carrying = None if u.carrying is None else u.carrying.encode()
-    cells = tuple(None if c is None else c.encode() for c in u.grid.grid)
+    cells = tuple([None if c is None else c.encode() for c in u.grid.grid])
     return tuple(int(v) for v in u.agent_pos), int(u.agent_dir), carrying, cells
 
 
@@ -51,20 +51,25 @@ def babyai_state_key(env) -> tuple:
     return state_key(env), _verifier_key(env.unwrapped.instrs)
 
 
+def _shallow(obj: WorldObj) -> WorldObj:
+    """``copy.copy(obj)`` for a plain world object (no ``__copy__``, ``__getstate__`` or slots), faster."""
+    child = object.__new__(type(obj))
+    child.__dict__.update(obj.__dict__)
+    return child
+
+
 def _clone(env):
     """A copy that a ``step`` can change without touching ``env``."""
     child = copy.copy(env)
     child.grid = copy.copy(env.grid)
+    cells = list(env.grid.grid)
     copies = {}
-    cells = []
-    for c in env.grid.grid:
-        if c is not None and not isinstance(c, _IMMUTABLE):
-            copies[id(c)] = copy.copy(c)
-            c = copies[id(c)]
-        cells.append(c)
+    for i in [i for i, c in enumerate(cells) if c is not None and not isinstance(c, _IMMUTABLE)]:
+        copies[id(cells[i])] = _shallow(cells[i])
+        cells[i] = copies[id(cells[i])]
     child.grid.grid = cells
     if env.carrying is not None:
-        child.carrying = copies[id(env.carrying)] = copy.copy(env.carrying)
+        child.carrying = copies[id(env.carrying)] = _shallow(env.carrying)
     for name, value in vars(env).items():
         if isinstance(value, WorldObj) and id(value) in copies:
             setattr(child, name, copies[id(value)])
