@@ -182,6 +182,16 @@ def draw_seeds(
     return SeedDraw(tuple(seeds), tuple(layouts), tried - len(seeds))
 
 
+def layout_seeds(
+    task: str, start: str, stream: Callable[[int], Sequence[int]], episodes: int, eligible=None
+) -> list[int]:
+    """The first ``episodes`` seeds of ``stream``; with ``eligible`` (a layout predicate), only those whose
+    reset layout it keeps (:func:`draw_seeds`), else every seed, no env reset."""
+    if eligible is None:
+        return [int(seed) for seed in stream(episodes)]
+    return list(draw_seeds(task, start, stream, episodes, eligible).seeds)
+
+
 @dataclass(frozen=True)
 class LayoutCount:
     """A task's layouts from one start: all of them, by enumeration, or those a sample of resets made.

@@ -5,7 +5,7 @@ import functools
 from collections.abc import Callable, Sequence
 
 from collect.envs import make_env
-from collect.envs.layouts import draw_seeds
+from collect.envs.layouts import layout_seeds
 from collect.experts.learnable_env import LearnedReward, Trajectory
 from eval.metrics import EvalResult
 from eval.ray_rollouts import ray_rollout
@@ -33,9 +33,8 @@ def _loop_seeds(config: A2DConfig, start: str, stream: Callable[[int], list[int]
     """The loop's rollout seeds of ``stream`` from ``start``: its first ``update_episodes`` or
     ``eval_episodes`` (the larger), only those of the run's layouts."""
     episodes = max(config.update_episodes, config.eval_episodes)
-    if config.layouts == "all":
-        return stream(episodes)
-    return list(draw_seeds(config.env, start, stream, episodes, config.in_layouts).seeds)
+    eligible = None if config.layouts == "all" else config.in_layouts
+    return layout_seeds(config.env, start, stream, episodes, eligible)
 
 
 def update_reward(

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from collect.envs import make_env
-from collect.envs.layouts import draw_seeds
+from collect.envs.layouts import layout_seeds
 from collect.experts.dp import DPExpert
 from collect.full_state import state_layout
 from collect.provenance import git_commit_of_code, version_manifest
@@ -174,10 +174,9 @@ def _round_seeds(
 ) -> list[int]:
     """The first ``episodes`` (the run's per round) seeds of round ``k``'s ``stream`` of the run's layouts."""
     episodes = config.episodes if episodes is None else episodes
+    eligible = None if config.layouts == "all" else config.in_layouts
     seeds = functools.partial(stream, config.seed, k)
-    if config.layouts == "all":
-        return seeds(episodes)
-    return list(draw_seeds(config.env, config.start, seeds, episodes, config.in_layouts).seeds)
+    return layout_seeds(config.env, config.start, seeds, episodes, eligible)
 
 
 def _evaluate(config: DaggerConfig, k: int, policy: Path, progress: bool) -> dict | None:

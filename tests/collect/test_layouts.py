@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from collect.envs import make_env
-from collect.envs.layouts import enumerate_layouts
+from collect.envs.layouts import enumerate_layouts, initial_state, layout_seeds
 from collect.recorder import EpisodeRecorder
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.layouts import check_split, in_split, layout_id, layout_split
@@ -179,3 +179,14 @@ def test_the_path_estimate_that_picks_enumeration_is_near_the_walked_count():
     walked = sum(enumerate_layouts("memory-s17-random").values())
     assert 0.8 * walked <= estimate_paths("memory-s17-random") <= 1.25 * walked
     assert estimate_paths("fourrooms") > MAX_PATHS
+
+
+def test_layout_seeds_keeps_the_streams_order_and_only_eligible_layouts():
+    stream = lambda n: list(range(100, 100 + n))  # noqa: E731  (prefix-stable, as the seed streams are)
+    assert layout_seeds("memory-s17-random", "default", stream, 5) == [100, 101, 102, 103, 104]
+    kept = layout_seeds("memory-s17-random", "default", stream, 20, lambda lay: in_split(lay, "test", 0.2))
+    assert len(kept) == 20 and kept == sorted(kept) and kept[-1] > 119  # seeds were passed over
+    env = make_env("memory-s17-random")
+    for seed in kept:
+        env.reset(seed=seed)
+        assert in_split(layout_id(initial_state(env.unwrapped)), "test", 0.2)
