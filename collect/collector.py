@@ -39,6 +39,7 @@ __all__ = [
     "episode_seeds",
     "resume_key",
     "run_episode",
+    "task_features",
     "validate",
 ]
 
@@ -117,10 +118,7 @@ def collect(
     """
     validate(request)
     store.check_writable()
-    probe = make_env(request.env, request.start)
-    probe.reset(seed=0)
-    layout = state_layout(probe.unwrapped)
-    features = schema.episode_features(layout.width, layout.height, layout.hidden)
+    features = task_features(request.env, request.start)
     seeds = request.seeds()
     with staging(request, store) as (staged, journal), _stop_hint(request, store, journal, len(seeds)):
         info, successes, resumed = _write(request, staged, journal, features, seeds, progress)
@@ -130,6 +128,14 @@ def collect(
         if manifest.version in before:  # the same request made the same bytes: nothing new published
             print(f"collect: {manifest.ref} already holds exactly this content; reusing it", file=sys.stderr)
         return manifest
+
+
+def task_features(task: str, start: str) -> dict[str, dict]:
+    """The features of a task's episode datasets: the full state's layout, read from a reset (seed 0)."""
+    probe = make_env(task, start)
+    probe.reset(seed=0)
+    layout = state_layout(probe.unwrapped)
+    return schema.episode_features(layout.width, layout.height, layout.hidden)
 
 
 def _write(

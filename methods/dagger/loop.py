@@ -31,10 +31,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from collect.envs import make_env
+from collect.collector import task_features
 from collect.envs.layouts import layout_seeds
 from collect.experts.dp import DPExpert
-from collect.full_state import state_layout
 from collect.provenance import git_commit_of_code, version_manifest
 from collect.replay import LABELLED
 from eval.agents import make_agent
@@ -43,7 +42,6 @@ from methods.dagger.config import DaggerConfig
 from methods.dagger.rollouts import labelled_rollouts
 from policies.loading import load_policy
 from policies.train import train
-from pomdp_datasets import schema
 from pomdp_datasets.episode import EpisodeBatch
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.layouts import version_layouts
@@ -87,7 +85,7 @@ def run_dagger(
         raise BadInputError(f"{out} already holds a dagger run ({ROUNDS_FILE}); give another --out")
     store.check_writable()
     out.mkdir(parents=True, exist_ok=True)
-    run = _Run()
+    run = _Run(task_features(config.env, config.start))
     for k in range(config.rounds):
         record = _run_round(config, store, k, run, progress, [*command, f"(round {k})"])
         run.records.append(record)
@@ -104,8 +102,10 @@ def run_dagger(
 
 @dataclass
 class _Run:
-    """What the rounds so far made: every round's episodes and seeds, the records, the last learner."""
+    """What the rounds so far made: every round's episodes and seeds, the records, the last learner; and
+    the features every version is written with."""
 
+    features: dict[str, dict]
     batches: list[EpisodeBatch] = field(default_factory=list)
     seeds: list[int] = field(default_factory=list)
     records: list[dict] = field(default_factory=list)
@@ -135,9 +135,8 @@ def _run_round(
     run.batches.append(labelled.episodes)
     run.seeds.extend(round_seeds)
     parent = run.records[-1]["dataset"] if run.records else None
-    manifest = _publish(
-        config, store, run.batches, run.seeds, parent, _extra(config, k, run.learner), command
-    )
+    extra = _extra(config, k, run.learner)
+    manifest = _publish(config, store, run.features, run.batches, run.seeds, parent, extra, command)
     published = time.perf_counter()
     learner = config.learner_config(manifest.ref, str(Path(config.out) / f"round-{k}"))
     result = train(learner, store, progress=progress, command=command)
@@ -216,6 +215,7 @@ def _extra(config: DaggerConfig, k: int, learner: dict | None) -> dict:
 def _publish(
     config: DaggerConfig,
     store: LocalStore,
+    features: dict[str, dict],
     batches: list[EpisodeBatch],
     seeds: list[int],
     parent: str | None,
@@ -223,10 +223,6 @@ def _publish(
     command: Sequence[str],
 ) -> Manifest:
     """Every round's episodes so far as the dataset's next version."""
-    probe = make_env(config.env, config.start)
-    probe.reset(seed=seeds[0])
-    layout = state_layout(probe.unwrapped)
-    features = schema.episode_features(layout.width, layout.height, layout.hidden)
     with store.staging() as staged:
         with V3Writer(staged, features, robot_type="minigrid") as writer:
             for batch in batches:
