@@ -15,6 +15,7 @@ from pathlib import Path
 
 from collect.experts.learnable_env import LearnedReward
 from methods.a2d.config import A2DConfig
+from methods.run_settings import check_same_settings as check_settings
 from pomdp_datasets.errors import BadInputError
 from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.store import LocalStore
@@ -103,14 +104,7 @@ ENGINE = ("ray",)  # where the episodes run: no byte or number depends on it, so
 
 def check_same_settings(config: A2DConfig, saved: dict, out: Path) -> None:
     """Raises BadInputError naming every setting of ``config`` that differs from the run saved in ``out``."""
-    now = json.loads(json.dumps(asdict(config)))  # tuples as the saved lists
-    differ = [
-        f"{key} {saved.get(key)!r} -> {value!r}"
-        for key, value in now.items()
-        if saved.get(key) != value and key not in ENGINE
-    ]
-    if differ:
-        raise BadInputError(f"cannot resume {out} with other settings: {'; '.join(differ)}")
+    check_settings(config, saved, out, may_change=ENGINE)
 
 
 def _saved_state(out: Path, store: LocalStore, initial: LearnedReward) -> RunState:

@@ -20,6 +20,11 @@ def add_parser(subparsers, help_text: str) -> None:
     add_config_arguments(parser, DaggerConfig, flags={"policy_overrides": "--policy-arg"})
     add_store_argument(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --out after its last finished round (the same settings)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -28,7 +33,12 @@ def run(args) -> int:
 
     config = config_from_args(DaggerConfig, args)
     records = run_dagger(
-        config, LocalStore(args.store), progress=not args.quiet, echo=print, command=["pomdp", *args.argv]
+        config,
+        LocalStore(args.store),
+        progress=not args.quiet,
+        echo=print,
+        command=["pomdp", *(arg for arg in args.argv if arg != "--resume")],  # what the data depends on
+        resume=args.resume,
     )
     print(f"{records[-1]['dataset']}; policy to deploy: {config.out}/final")
     return 0

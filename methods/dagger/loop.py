@@ -28,31 +28,28 @@ import os
 import shutil
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 
-from collect.collector import task_features
 from collect.envs.layouts import layout_seeds
 from collect.experts.dp import DPExpert
 from collect.provenance import git_commit_of_code, version_manifest
 from collect.replay import LABELLED
+from collect.reuse import same_request
 from eval.agents import make_agent
 from eval.rollout import evaluate
 from methods.dagger.config import DaggerConfig
+from methods.dagger.resume import FINAL, ROUNDS_FILE, RunState, open_run
 from methods.dagger.rollouts import labelled_rollouts
 from policies.loading import load_policy
 from policies.train import train
 from pomdp_datasets.episode import EpisodeBatch
-from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.errors import InterruptedByUser
 from pomdp_datasets.layouts import version_layouts
 from pomdp_datasets.manifest import Manifest
 from pomdp_datasets.progress import QuietBar
 from pomdp_datasets.seeds import dagger_eval_seeds, dagger_round_seeds
 from pomdp_datasets.store import LocalStore
 from pomdp_datasets.v3_writer import V3Writer
-
-ROUNDS_FILE = "rounds.jsonl"
-FINAL = "final"
 
 
 def describe_round(record: dict) -> str:
@@ -74,46 +71,58 @@ def run_dagger(
     progress: bool = False,
     echo: Callable[[str], None] | None = None,
     command: Sequence[str] = ("pomdp", "dagger"),
+    resume: bool = False,
 ) -> list[dict]:
     """Run the rounds (module docstring); returns one record per round (also in ``OUT/rounds.jsonl``).
 
+    Args:
+        config: The run.
+        store: Where the versions are published (and the learners' datasets are read from).
+        progress: Show the rollouts' and trainers' progress bars.
+        echo: Called with a one-line summary after each round.
+        command: The command line recorded in the manifests and training runs (the round is appended).
+        resume: Continue the run already in ``out`` after its last finished round (:mod:`.resume`).
+
     Raises:
-        BadInputError: ``out`` already holds a run, or the store cannot be written.
+        BadInputError: ``out`` already holds a run (without ``resume``), or one of other settings (with
+            it); or the store cannot be written.
+        InterruptedByUser: Ctrl-C or SIGTERM; the finished rounds stay, and the message says how to resume.
     """
-    out = Path(config.out)
-    if (out / ROUNDS_FILE).exists():
-        raise BadInputError(f"{out} already holds a dagger run ({ROUNDS_FILE}); give another --out")
     store.check_writable()
-    out.mkdir(parents=True, exist_ok=True)
-    run = _Run(task_features(config.env, config.start))
-    for k in range(config.rounds):
-        record = _run_round(config, store, k, run, progress, [*command, f"(round {k})"])
-        run.records.append(record)
-        with (out / ROUNDS_FILE).open("a") as f:
-            f.write(json.dumps(record) + "\n")
-        if echo is not None:
-            echo(describe_round(record))
-    staged = out / f".{FINAL}.partial"
-    shutil.rmtree(staged, ignore_errors=True)
-    shutil.copytree(run.records[-1]["policy"], staged)
-    os.replace(staged, out / FINAL)
+    run = open_run(config, store, resume)
+    out = Path(config.out)
+    try:
+        for k in range(len(run.records), config.rounds):
+            record = _run_round(config, store, k, run, progress, [*command, f"(round {k})"])
+            run.records.append(record)
+            with (out / ROUNDS_FILE).open("a") as f:
+                f.write(json.dumps(record) + "\n")
+            if echo is not None:
+                echo(describe_round(record))
+    except (KeyboardInterrupt, InterruptedByUser) as err:
+        raise _stopped(config, len(run.records), err) from None
+    if not (out / FINAL).exists():  # a resumed run that had finished has its copy already
+        staged = out / f".{FINAL}.partial"
+        shutil.rmtree(staged, ignore_errors=True)
+        shutil.copytree(run.records[-1]["policy"], staged)
+        os.replace(staged, out / FINAL)
     return run.records
 
 
-@dataclass
-class _Run:
-    """What the rounds so far made: every round's episodes and seeds, the records, the last learner; and
-    the features every version is written with."""
-
-    features: dict[str, dict]
-    batches: list[EpisodeBatch] = field(default_factory=list)
-    seeds: list[int] = field(default_factory=list)
-    records: list[dict] = field(default_factory=list)
-    learner: dict | None = None
+def _stopped(config: DaggerConfig, finished: int, err: BaseException) -> InterruptedByUser:
+    """What an interrupt leaves: the finished rounds, and the command that continues the run."""
+    kept = f"rounds 0-{finished - 1} are kept in {config.out}" if finished else "no round had finished"
+    stopped = InterruptedByUser(
+        f"dagger stopped in round {finished} ({kept}); run the same command with --resume to continue "
+        "from there"
+    )
+    # The exit code tells SIGTERM (143) from Ctrl-C (130) by what the interrupt came from.
+    stopped.__context__ = err if isinstance(err, KeyboardInterrupt) else err.__context__
+    return stopped
 
 
 def _run_round(
-    config: DaggerConfig, store: LocalStore, k: int, run: _Run, progress: bool, command: Sequence[str]
+    config: DaggerConfig, store: LocalStore, k: int, run: RunState, progress: bool, command: Sequence[str]
 ) -> dict:
     """Round ``k``: roll out with the last learner, publish every round's episodes, train; its record."""
     began = time.perf_counter()
@@ -256,4 +265,4 @@ def _publish(
                 extra=extra,
             )
 
-        return store.publish(staged, make_manifest)
+        return store.publish(staged, make_manifest, reuse=same_request)

@@ -4,6 +4,7 @@ aggregated versions and their lineage, the policy to deploy, and the refusals.""
 import dataclasses
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,11 +15,12 @@ from collect.envs import make_env
 from collect.experts.dp import DPExpert
 from collect.minari_export import export_minari
 from collect.recorder import EpisodeRecorder
+from methods.dagger import loop
 from methods.dagger.config import DaggerConfig
 from methods.dagger.loop import run_dagger
 from methods.dagger.rollouts import labelled_rollouts
 from pomdp_cli import main as pomdp_main
-from pomdp_datasets.errors import BadInputError
+from pomdp_datasets.errors import BadInputError, InterruptedByUser
 from pomdp_datasets.layouts import layout_split, version_layouts
 from pomdp_datasets.loader import read_feature
 from pomdp_datasets.schema import ACTION, GRID
@@ -156,6 +158,45 @@ def test_the_same_seed_gives_the_same_data(tmp_path):
         records = run_dagger(config, LocalStore(tmp_path / copy / "store"))
         hashes.append([r["content_hash"] for r in records])
     assert hashes[0] == hashes[1]
+
+
+def test_a_stopped_run_resumes_after_its_last_finished_round_with_the_same_data(tmp_path, monkeypatch):
+    whole = run_dagger(tiny_dagger(tmp_path / "whole", rounds=3), LocalStore(tmp_path / "whole" / "store"))
+    config, store = tiny_dagger(tmp_path, rounds=3), LocalStore(tmp_path / "store")
+    real_train, trained = loop.train, []
+
+    def stop_in_round_two(learner, *args, **kwargs):
+        if len(trained) == 2:  # round 2 published its version, then its training is stopped
+            Path(learner.out, "log.jsonl").parent.mkdir(parents=True, exist_ok=True)
+            Path(learner.out, "log.jsonl").write_text("{}\n")
+            raise KeyboardInterrupt
+        trained.append(learner.out)
+        return real_train(learner, *args, **kwargs)
+
+    monkeypatch.setattr(loop, "train", stop_in_round_two)
+    with pytest.raises(InterruptedByUser, match="round 2 .*rounds 0-1 are kept.*--resume"):
+        run_dagger(config, store)
+    assert len((tmp_path / "out" / "rounds.jsonl").read_text().splitlines()) == 2
+    with pytest.raises(BadInputError, match="stopped after 2 finished rounds.*--resume"):
+        run_dagger(config, store)
+    with pytest.raises(BadInputError, match="other settings: epochs 1 -> 2"):
+        run_dagger(dataclasses.replace(config, epochs=2), store, resume=True)
+    monkeypatch.setattr(loop, "train", real_train)
+    resumed = run_dagger(config, store, resume=True)
+    assert [r["content_hash"] for r in resumed] == [r["content_hash"] for r in whole]
+    assert store.versions(config.dataset_name) == ["r1", "r2", "r3"]  # round 2's version reused, not copied
+    assert (tmp_path / "out" / "final" / "model.safetensors").is_file()
+    assert run_dagger(config, store, resume=True) == resumed  # a finished run: nothing left to do
+
+
+def test_a_resume_refuses_a_run_whose_last_version_changed(tmp_path):
+    config, store = tiny_dagger(tmp_path, rounds=1), LocalStore(tmp_path / "store")
+    (record,) = run_dagger(config, store)
+    data = next(store.path(record["dataset"]).rglob("*.parquet"))
+    data.chmod(0o644)
+    data.write_bytes(data.read_bytes()[:-8])
+    with pytest.raises(BadInputError, match="cannot resume.*round 0"):
+        run_dagger(config, store, resume=True)
 
 
 @pytest.mark.parametrize(
