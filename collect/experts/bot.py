@@ -16,21 +16,26 @@ from collect.experts.fullstate.sequences import ONLY_THE_WINNABLE
 from pomdp_datasets.errors import BadInputError
 
 # Every level on which the bot failed a seed in benchmarks/babyai_check.py (MiniGrid 3.2.0, seeds from 0
-# within a 15 s budget a level): its success there and how it fails. Naming one with --expert bot is one line.
+# within a 160-240 s budget a level, 1,000 seeds on most): its success there and how it fails. Naming one
+# with --expert bot is one line.
 _USE_DP = "; use --expert dp"
+_NO_EXPERT = "; no expert serves it"
 _DEBUG = "which ends a Debug level's episode"
+_LOST = "it asserts: 'nothing left to explore'"
 BOT_REFUSED: dict[str, str] = {
     "BabyAI-KeyInBox-v0": "it solved 0 of 637 seeds (it asserts: it cannot plan a key in a box)" + _USE_DP,
-    "BabyAI-OpenDoorsOrderN2Debug-v0": "it solved 151 of 426 seeds" + ONLY_THE_WINNABLE,
-    "BabyAI-OpenDoorsOrderN4Debug-v0": "it solved 241 of 761 seeds" + ONLY_THE_WINNABLE,
-    "BabyAI-PickupDistDebug-v0": f"it solved 312 of 315 seeds (it picks up a distractor, {_DEBUG})" + _USE_DP,
-    "BabyAI-PutNextS5N2Carrying-v0": "it solved 0 of 1000 seeds (it asserts: 'nothing left to explore')"
-    + _USE_DP,
-    "BabyAI-PutNextS6N3Carrying-v0": "it solved 0 of 518 seeds (it asserts: 'nothing left to explore')"
-    + _USE_DP,
-    "BabyAI-PutNextS7N4Carrying-v0": "it solved 0 of 237 seeds (it asserts: 'nothing left to explore')"
-    + _USE_DP,
-    "BabyAI-SynthS5R2-v0": "it solved 325 of 332 seeds (3 ran out of their 150 steps, on 4 it raised)",
+    "BabyAI-MiniBossLevel-v0": "it solved 998 of 1000 seeds (1 ran out of its 100 steps, on 1 it raised)"
+    + _NO_EXPERT,
+    "BabyAI-OpenDoorsOrderN2Debug-v0": "it solved 352 of 1000 seeds" + ONLY_THE_WINNABLE,
+    "BabyAI-OpenDoorsOrderN4Debug-v0": "it solved 322 of 1000 seeds" + ONLY_THE_WINNABLE,
+    "BabyAI-PickupDistDebug-v0": f"it solved 990 of 1000 seeds (it picks up a distractor, {_DEBUG}; 2 of the "
+    "10 no agent can win)" + _NO_EXPERT,
+    "BabyAI-PutNextS5N2Carrying-v0": f"it solved 0 of 1000 seeds ({_LOST})" + _USE_DP,
+    "BabyAI-PutNextS6N3Carrying-v0": f"it solved 0 of 518 seeds ({_LOST})" + _USE_DP,
+    "BabyAI-PutNextS7N4Carrying-v0": f"it solved 0 of 237 seeds ({_LOST})" + _USE_DP,
+    "BabyAI-SynthS5R2-v0": "it solved 964 of 1000 seeds (on the others it ran out of steps or raised)"
+    + _NO_EXPERT,
+    "BabyAI-UnlockPickupDist-v0": "it solved 999 of 1000 seeds (1 ran out of its 72 steps)" + _USE_DP,
 }
 
 

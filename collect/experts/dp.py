@@ -56,20 +56,27 @@ def _family(task: str) -> str | None:
 
 
 _LEVEL_FAMILIES = frozenset(f"babyai-{level.lower()}" for level in LEVELS | SEQUENCE_LEVELS)
-# BabyAI levels measured in benchmarks/babyai_check.py (MiniGrid 3.2.0, seeds from 0, 20 s a level) on which
-# the planner failed a seed: its record there and why. Naming one with --expert dp is one line.
+# BabyAI levels measured in benchmarks/babyai_check.py (MiniGrid 3.2.0, seeds from 0 within a 20-60 s budget
+# a level) on which the planner failed a seed: its record there and why. Naming one with --expert dp is one
+# line.
 _USE_BOT = "; use --expert bot"
-_TOO_LARGE = f"the search passed its cap of {SEQUENCE_EXPANSIONS:,} states or the 20 s budget"
+_NO_EXPERT = "; no expert serves it"
+_TOO_LARGE = f"the search passed its cap of {SEQUENCE_EXPANSIONS:,} states"
 DP_REFUSED: dict[str, str] = {
-    "BabyAI-BossLevel-v0": f"it planned 3 of 4 seeds (on seed 0 {_TOO_LARGE})" + _USE_BOT,
-    "BabyAI-BossLevelNoUnlock-v0": f"it planned 0 of 1 seeds (on seed 0 {_TOO_LARGE})" + _USE_BOT,
-    "BabyAI-GoToSeq-v0": f"it planned 0 of 1 seeds (on seed 0 {_TOO_LARGE})" + _USE_BOT,
-    "BabyAI-MiniBossLevel-v0": f"it planned 1 of 2 seeds (on seed 1 {_TOO_LARGE})" + _USE_BOT,
-    "BabyAI-MoveTwoAcrossS8N9-v0": f"it planned 0 of 1 seeds (on seed 0 {_TOO_LARGE})" + _USE_BOT,
+    "BabyAI-BossLevel-v0": f"it planned 33 of 41 seeds (on the others {_TOO_LARGE})" + _USE_BOT,
+    "BabyAI-BossLevelNoUnlock-v0": f"it planned 38 of 45 seeds (on the others {_TOO_LARGE})" + _USE_BOT,
+    "BabyAI-GoToSeq-v0": f"it planned 34 of 41 seeds (on the others {_TOO_LARGE})" + _USE_BOT,
+    "BabyAI-GoToSeqS5R2-v0": f"it planned 998 of 1000 seeds (on seeds 172 and 236 {_TOO_LARGE})" + _USE_BOT,
+    "BabyAI-MiniBossLevel-v0": f"it planned 64 of 70 seeds (on the others {_TOO_LARGE})" + _NO_EXPERT,
+    "BabyAI-MoveTwoAcrossS8N9-v0": f"it planned 1 of 8 seeds (on the others {_TOO_LARGE})" + _USE_BOT,
     "BabyAI-OpenDoorsOrderN2Debug-v0": "it planned 352 of 1000 seeds" + ONLY_THE_WINNABLE,
     "BabyAI-OpenDoorsOrderN4Debug-v0": "it planned 322 of 1000 seeds" + ONLY_THE_WINNABLE,
-    "BabyAI-SynthS5R2-v0": f"it planned 293 of 294 seeds (on seed 3 {_TOO_LARGE}); no expert serves it",
-    "BabyAI-SynthSeq-v0": f"it planned 23 of 27 seeds (on seeds 0, 4, 7 and 22 {_TOO_LARGE})" + _USE_BOT,
+    "BabyAI-PickupDistDebug-v0": "it planned 998 of 1000 seeds: seeds 981 and 984 no agent can win (the "
+    "test oracle's search over env copies agrees)" + _NO_EXPERT,
+    "BabyAI-Synth-v0": f"it planned 400 of 401 seeds (on seed 281 {_TOO_LARGE})" + _USE_BOT,
+    "BabyAI-SynthLoc-v0": f"it planned 496 of 497 seeds (on seed 472 {_TOO_LARGE})" + _USE_BOT,
+    "BabyAI-SynthS5R2-v0": f"it planned 615 of 622 seeds (on the others {_TOO_LARGE})" + _NO_EXPERT,
+    "BabyAI-SynthSeq-v0": f"it planned 56 of 65 seeds (on the others {_TOO_LARGE})" + _USE_BOT,
 }
 
 
