@@ -65,8 +65,8 @@ def _clone(env):
     cells = list(env.grid.grid)
     copies = {}
     for i in [i for i, c in enumerate(cells) if c is not None and not isinstance(c, _IMMUTABLE)]:
-        copies[id(cells[i])] = _shallow(cells[i])
-        cells[i] = copies[id(cells[i])]
+        original = cells[i]
+        cells[i] = copies[id(original)] = _shallow(original)
     child.grid.grid = cells
     if env.carrying is not None:
         child.carrying = copies[id(env.carrying)] = _shallow(env.carrying)
